@@ -1,0 +1,142 @@
+// penumbra: the command line.
+//   penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] [--validation] [--cpu]
+// With no scene, renders the demo cloud. The scene document is DESIGN.md section 2a's.
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "penumbra/image/frame.h"
+#include "penumbra/protocol/scene.h"
+#include "penumbra/render/renderer.h"
+#include "penumbra/scene/frame_setup.h"
+
+namespace {
+
+using namespace penumbra;
+
+int fail(const Error& e) {
+  std::cerr << "penumbra: " << (e.field.empty() ? "" : e.field + ": ") << e.message << " ["
+            << e.code << "]\n";
+  return 2;
+}
+
+int usage() {
+  std::cerr << "usage: penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] "
+               "[--validation] [--cpu]\n";
+  return 2;
+}
+
+// The demo: the builtin cloud lit from the upper side, forward-scattering HG.
+const char* kDemoScene = R"({
+  "volume": {"builtin": "cloud", "size": 128},
+  "light": {"direction": [0.6, 0.8, 0.3], "intensity": 2.5, "ambient": 0.15},
+  "transfer_function": {"points": [{"value": 0.0, "opacity": 0.0, "color": [1, 1, 1]},
+                                    {"value": 1.0, "opacity": 0.15, "color": [1, 1, 1]}]},
+  "phase": {"model": "hg", "g": 0.6},
+  "image": {"width": 512, "height": 512, "background": [0.02, 0.03, 0.05, 1.0]}
+})";
+
+Result<std::string> read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{"not_found", "cannot open " + path, ""};
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
+  switch (ref.kind) {
+    case protocol::VolumeRef::Kind::builtin: return scene::make_builtin(ref.builtin, ref.size);
+    case protocol::VolumeRef::Kind::id:
+      return Error{"unsupported", "volume ids name volumes in a daemon's store; the CLI renders "
+                                  "builtin volumes (\"builtin\") or files (\"path\")", "volume.id"};
+    case protocol::VolumeRef::Kind::path:
+      return Error{"unsupported", "volume files are not supported yet; use a builtin volume",
+                   "volume.path"};
+  }
+  return Error{"invalid_value", "unknown volume reference", "volume"};
+}
+
+nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceReport& device) {
+  return {{"device", device.chosen},
+          {"slices", s.plan.slices},
+          {"slice_spacing", s.plan.spacing},
+          {"chunks", s.plan.chunks},
+          {"light_pass", s.light_pass},
+          {"light_resolution", s.plan.light_resolution},
+          {"light_on_viewer_side", s.plan.light_on_viewer_side},
+          {"phase_path", s.phase_path},
+          {"precision", s.precision},
+          {"occupied_fraction", s.occupied_fraction},
+          {"upload_ms", s.upload_ms},
+          {"render_ms", s.render_ms},
+          {"light_ms", s.light_ms},
+          {"eye_ms", s.eye_ms},
+          {"device_bytes", s.device_bytes}};
+}
+
+int render_command(const std::vector<std::string>& args) {
+  std::string scene_path, output;
+  bool print_stats = false;
+  render::ContextOptions ctx_options;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "-o" && i + 1 < args.size()) output = args[++i];
+    else if (a == "--stats") print_stats = true;
+    else if (a == "--validation") ctx_options.validation = true;
+    else if (a == "--cpu") ctx_options.prefer_cpu = true;
+    else if (!a.empty() && a[0] != '-' && scene_path.empty()) scene_path = a;
+    else return usage();
+  }
+  if (output.empty()) return usage();
+
+  std::string text = kDemoScene;
+  if (!scene_path.empty()) {
+    auto file = read_file(scene_path);
+    if (!file) return fail(file.error());
+    text = std::move(*file);
+  }
+  auto scene = protocol::parse_scene_text(text);
+  if (!scene) return fail(scene.error());
+  // The output file's extension decides the format.
+  std::string ext = output.substr(output.find_last_of('.') + 1);
+  if (ext == "png") scene->image.format = protocol::ImageFormat::png;
+  else if (ext == "exr") scene->image.format = protocol::ImageFormat::exr;
+  else if (ext == "jpg" || ext == "jpeg") scene->image.format = protocol::ImageFormat::jpeg;
+  else return fail({"invalid_value", "output must end in .png, .exr, .jpg or .jpeg", "-o"});
+
+  auto volume = load_volume(scene->volume);
+  if (!volume) return fail(volume.error());
+  auto setup = scene::make_frame_setup(*scene, *volume);
+  if (!setup) return fail(setup.error());
+  auto context = render::Context::create(ctx_options);
+  if (!context) return fail(context.error());
+  auto renderer = render::Renderer::create(**context);
+  if (!renderer) return fail(renderer.error());
+  auto frame = (*renderer)->render(*setup, *volume);
+  if (!frame) return fail(frame.error());
+  auto bytes = image::encode(frame->frame, scene->image.format, scene->image.exposure);
+  if (!bytes) return fail(bytes.error());
+  std::ofstream out(output, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(bytes->data()), std::streamsize(bytes->size()));
+  if (!out) return fail({"io_error", "cannot write " + output, "-o"});
+  if (print_stats) std::cout << stats_json(frame->stats, (*context)->report()).dump(2) << "\n";
+  for (const auto& m : (*context)->validation_messages()) std::cerr << "validation " << m << "\n";
+  return (*context)->validation_messages().empty() ? 0 : 3;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty()) return usage();
+  std::string command = args.front();
+  args.erase(args.begin());
+  if (command == "render") return render_command(args);
+  std::cerr << "penumbra: unknown command '" << command << "'\n";
+  return usage();
+}

@@ -1,0 +1,159 @@
+// The scene document of DESIGN.md section 2a: the same JSON for the CLI and the daemon.
+// parse_scene validates everything at the edge (types, ranges, sizes, unknown fields);
+// code that receives a Scene may trust it.
+#pragma once
+
+#include <array>
+#include <nlohmann/json_fwd.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "penumbra/protocol/result.h"
+
+namespace penumbra::protocol {
+
+using Vec3 = std::array<double, 3>;
+using Vec4 = std::array<double, 4>;
+
+// Limits on every size and range a scene may ask for.
+struct Limits {
+  int max_builtin_size = 512;  // voxels per axis of a builtin volume
+  int max_image_side = 4096;   // pixels
+  int max_slices = 4096;
+  int max_light_resolution = 2048;
+  int max_tf_points = 256;
+  double max_abs_coordinate = 1e6;  // camera and target positions, world units
+
+  friend bool operator==(const Limits&, const Limits&) = default;
+};
+
+struct VolumeRef {
+  enum class Kind { id, builtin, path };
+  Kind kind = Kind::builtin;
+  std::string id;                 // kind == id: content hash
+  std::string builtin = "cloud";  // kind == builtin: cloud | box | sphere | shell
+  int size = 64;                  // kind == builtin: voxels per axis
+  std::string path;               // kind == path
+
+  friend bool operator==(const VolumeRef&, const VolumeRef&) = default;
+};
+
+enum class Projection { perspective, orthographic };
+
+struct Camera {
+  Projection projection = Projection::perspective;
+  Vec3 position{2.0, 1.5, 2.5};
+  Vec3 target{0.0, 0.0, 0.0};
+  Vec3 up{0.0, 1.0, 0.0};
+  double fov_y_deg = 30.0;  // (0, 170)
+  double height = 1.5;      // orthographic view height, world units, > 0
+
+  friend bool operator==(const Camera&, const Camera&) = default;
+};
+
+struct Light {
+  std::string type = "directional";
+  Vec3 direction{0.6, 0.8, 0.3};  // toward the light; normalized by the parser, non-zero
+  Vec3 color{1.0, 1.0, 1.0};      // each >= 0
+  double intensity = 1.0;         // >= 0
+  double ambient = 0.0;           // >= 0
+
+  friend bool operator==(const Light&, const Light&) = default;
+};
+
+struct TfPoint {
+  double value = 0.0;
+  Vec3 color{1.0, 1.0, 1.0};  // [0, 1]
+  double opacity = 0.0;       // [0, 1]
+  double g = 0.0;             // (-1, 1)
+
+  friend bool operator==(const TfPoint&, const TfPoint&) = default;
+};
+
+struct TransferFunction {
+  // Sorted by value (the parser sorts; equal values are an error). Empty: the default ramp
+  // over the volume's value range, resolved where the volume is known (scene module).
+  std::vector<TfPoint> points;
+  std::optional<double> opacity_unit_distance;  // world units, > 0; default 1 / max(dims)
+
+  friend bool operator==(const TransferFunction&, const TransferFunction&) = default;
+};
+
+enum class PhaseModel { isotropic, hg, mie };
+enum class Normalization { renormalized = 0, normalized = 1 };  // values match shaders
+enum class GSource { constant = 0, transfer_function = 1, one_minus_alpha = 2 };
+
+struct Phase {
+  PhaseModel model = PhaseModel::hg;
+  double g = 0.6;  // (-1, 1)
+  Normalization normalization = Normalization::renormalized;
+  GSource g_source = GSource::constant;
+
+  friend bool operator==(const Phase&, const Phase&) = default;
+};
+
+enum class ImageFormat { png, exr, jpeg };
+
+struct Image {
+  int width = 512;
+  int height = 512;
+  ImageFormat format = ImageFormat::png;
+  Vec4 background{0.0, 0.0, 0.0, 0.0};  // premultiplied RGBA, linear
+  double exposure = 1.0;                // > 0, PNG/JPEG only
+
+  friend bool operator==(const Image&, const Image&) = default;
+};
+
+enum class Precision { float32, float16 };
+
+struct Quality {
+  std::optional<int> slices;            // explicit slice count; default chosen per scene
+  std::optional<int> light_resolution;  // explicit light-buffer side; default chosen per scene
+  Precision precision = Precision::float32;
+  double max_error = 0.01;  // target relative RMSE, (0, 1]
+
+  friend bool operator==(const Quality&, const Quality&) = default;
+};
+
+struct Scene {
+  VolumeRef volume;
+  Camera camera;
+  Light light;
+  TransferFunction transfer_function;
+  Phase phase;
+  Image image;
+  Quality quality;
+
+  friend bool operator==(const Scene&, const Scene&) = default;
+};
+
+// Parses and validates a scene document. Every field but "volume" is optional. Unknown
+// fields, wrong types and out-of-range numbers are errors naming the field ("camera.fov_y_deg").
+// Error codes: malformed_json (text only, with the byte offset; also a key repeated in one
+// object), invalid_type, unknown_field, missing_field, out_of_range, invalid_value,
+// unsupported. On success light.direction is a unit vector (the default one too) and
+// transfer_function.points is sorted by strictly increasing value.
+Result<Scene> parse_scene(const nlohmann::json& document, const Limits& limits = {});
+Result<Scene> parse_scene_text(std::string_view text, const Limits& limits = {});
+
+// The canonical document of a scene: every field present, defaults filled in, stable key
+// order. parse_scene(to_json(s)) == s for every scene parse_scene returns (a hand-built Scene
+// must have a unit light.direction, and the VolumeRef members its kind does not use left at
+// their defaults).
+nlohmann::json to_json(const Scene& scene);
+
+// The document's spelling of each enum value ("png", "hg", "float16", ...).
+std::string_view to_string(ImageFormat format);
+std::string_view to_string(PhaseModel model);
+std::string_view to_string(Precision precision);
+std::string_view to_string(Projection projection);
+std::string_view to_string(Normalization normalization);
+std::string_view to_string(GSource g_source);
+
+// "png", "exr", "jpeg" or its alias "jpg" (e.g. from an output file's extension); nullopt for
+// anything else.
+std::optional<ImageFormat> parse_image_format(std::string_view name);
+
+}  // namespace penumbra::protocol

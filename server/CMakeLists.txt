@@ -1,0 +1,4 @@
+add_subdirectory(scene)
+add_subdirectory(image)
+add_subdirectory(reference)
+add_subdirectory(render)

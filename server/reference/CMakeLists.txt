@@ -1,0 +1,6 @@
+# The double-precision CPU reference integrator (ground truth for tests and benchmarks).
+add_library(penumbra_reference src/reference.cpp)
+add_library(penumbra::reference ALIAS penumbra_reference)
+target_include_directories(penumbra_reference PUBLIC include)
+target_link_libraries(penumbra_reference PUBLIC penumbra::scene penumbra::image
+  PRIVATE penumbra::shared_math Threads::Threads penumbra::warnings)

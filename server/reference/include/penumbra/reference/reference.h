@@ -1,0 +1,38 @@
+// The CPU reference integrator: the DESIGN.md radiance integral computed directly in double
+// precision, by eye-ray marching with a shadow ray toward the light at every sample. It is the
+// ground truth the GPU slicer is tested and benchmarked against; it is slow on purpose.
+#pragma once
+
+#include <functional>
+
+#include "penumbra/image/frame.h"
+#include "penumbra/scene/frame_setup.h"
+
+namespace penumbra::reference {
+
+struct Options {
+  // Step along eye and shadow rays, as a fraction of the smallest voxel side. Midpoint rule:
+  // the error falls as step^2; 0.25 converges to ~1e-4 relative on the builtin volumes.
+  double step_voxels = 0.25;
+  // Render only pixels with (x % stride == 0 && y % stride == 0); others are left 0. Lets
+  // benchmarks compare full-size frames on a sparse pixel grid at 1/stride^2 the cost.
+  int pixel_stride = 1;
+  // Worker threads; 0 = hardware concurrency.
+  int threads = 0;
+};
+
+// Trilinear sample with clamp-to-edge at a normalized texture coordinate (DESIGN.md: the box
+// spans the outer voxel faces).
+double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordinate);
+
+// Radiance and alpha of one eye ray (premultiplied RGBA, background included).
+// trace_pixel and render throw std::invalid_argument for phase model mie (protocol::Phase has
+// no particle parameters to build a table from) and for a volume whose values do not match
+// its dims; every other FrameSetup is rendered without NaN or Inf.
+glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume,
+                       int px, int py, const Options& options);
+
+image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
+                    const Options& options = {});
+
+}  // namespace penumbra::reference

@@ -1,0 +1,188 @@
+// The CPU reference integrator (DESIGN.md section 1, "Radiance"), by direct ray marching in
+// double precision. Every optical formula (camera rays, box clipping, opacity correction, phase
+// functions, g source) comes from the GLSL/C++ shared headers, so this file and the shaders
+// cannot disagree on the model, only on the discretisation.
+#include "penumbra/reference/reference.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "shared_math.h"
+
+namespace penumbra::reference {
+namespace {
+
+namespace sm = shared::f64;
+
+// Marching stops once the remaining transmittance cannot change a float32 result.
+constexpr double kTransmittanceCutoff = 1e-12;
+
+// Clamp-to-edge voxel index.
+int clamp_index(int i, int n) { return std::clamp(i, 0, n - 1); }
+
+// Midpoint-rule step count and length for a ray segment of `length` world units.
+struct Steps {
+  int count = 0;
+  double length = 0.0;  // world units
+};
+Steps midpoint_steps(double length, double target_step) {
+  if (!(length > 0.0)) return {};
+  const int count = std::max(1, int(std::ceil(length / target_step)));
+  return {count, length / count};
+}
+
+// Precomputed per frame: what every ray needs.
+struct Marcher {
+  const scene::FrameSetup& setup;
+  const scene::Volume& volume;
+  double target_step;  // world units
+  double inv_unit;     // 1 / opacity_unit_distance, per world unit
+
+  Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options)
+      : setup(s), volume(v) {
+    // step_voxels of the smallest voxel side in world units (box side / voxel count).
+    double voxel = 2.0 * s.box_half.x / v.dims[0];
+    voxel = std::min(voxel, 2.0 * s.box_half.y / v.dims[1]);
+    voxel = std::min(voxel, 2.0 * s.box_half.z / v.dims[2]);
+    target_step = options.step_voxels * voxel;
+    inv_unit = 1.0 / s.tf.opacity_unit_distance;
+  }
+
+  scene::TfSample classify(glm::dvec3 x) const {
+    return setup.tf.evaluate(sample_trilinear(volume, scene::world_to_texture(setup, x)));
+  }
+
+  // Transmittance from x toward the light to the box exit: T_light(x) of DESIGN.md.
+  double light_transmittance(glm::dvec3 x) const {
+    const glm::dvec3 l = setup.light.direction;
+    const glm::dvec2 span = sm::pen_ray_box(x, l, setup.box_half);
+    const Steps steps = midpoint_steps(span.y - span.x, target_step);
+    double transmittance = 1.0;
+    for (int j = 0; j < steps.count && transmittance >= kTransmittanceCutoff; ++j) {
+      const glm::dvec3 xj = x + (span.x + (j + 0.5) * steps.length) * l;
+      transmittance *= sm::pen_step_transmittance(classify(xj).opacity, steps.length * inv_unit);
+    }
+    return transmittance;
+  }
+
+  // p(cos theta, g) for one sample; omc/opc = 1 -/+ cos theta of this ray.
+  double phase(double omc, double opc, const scene::TfSample& s) const {
+    const protocol::Phase& ph = setup.phase;
+    const int norm = int(ph.normalization);
+    if (ph.model == protocol::PhaseModel::isotropic) return sm::pen_isotropic(norm);
+    const double g = sm::pen_sample_g(int(ph.g_source), ph.g, s.g, s.opacity);
+    return sm::pen_hg(omc, opc, g, norm);
+  }
+
+  glm::dvec4 trace(int px, int py) const {
+    const scene::CameraSetup& cam = setup.camera;
+    const int projection = cam.projection == protocol::Projection::orthographic
+                               ? sm::PEN_ORTHOGRAPHIC
+                               : sm::PEN_PERSPECTIVE;
+    const glm::dvec2 ndc = sm::pen_pixel_ndc(px, py, setup.image.width, setup.image.height);
+    glm::dvec3 origin, d;
+    sm::pen_camera_ray(projection, cam.position, cam.forward, cam.right, cam.up, cam.scale,
+                       cam.aspect, ndc, origin, d);
+
+    const scene::LightSetup& light = setup.light;
+    const bool lit = light.enabled();
+    // cos theta = dot(d, l) in the cancellation-free form phase.glsl expects.
+    const glm::dvec3 dm = d - light.direction, dp = d + light.direction;
+    const double omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
+
+    glm::dvec3 radiance(0.0);
+    double t_eye = 1.0;
+    const glm::dvec2 span = sm::pen_ray_box(origin, d, setup.box_half);
+    const Steps steps = midpoint_steps(span.y - span.x, target_step);
+    for (int i = 0; i < steps.count && t_eye >= kTransmittanceCutoff; ++i) {
+      const glm::dvec3 x = origin + (span.x + (i + 0.5) * steps.length) * d;
+      const scene::TfSample s = classify(x);
+      const double alpha = sm::pen_step_opacity(s.opacity, steps.length * inv_unit);
+      if (!(alpha > 0.0)) continue;
+      const glm::dvec3 direct =
+          lit ? light.radiance * (light_transmittance(x) * phase(omc, opc, s)) : glm::dvec3(0.0);
+      radiance += (t_eye * alpha) * s.color * (direct + light.ambient);
+      t_eye *= 1.0 - alpha;
+    }
+
+    const protocol::Vec4& bg = setup.image.background;  // premultiplied
+    return {radiance + t_eye * glm::dvec3(bg[0], bg[1], bg[2]), (1.0 - t_eye) + t_eye * bg[3]};
+  }
+};
+
+void check_supported(const scene::FrameSetup& setup, const scene::Volume& volume) {
+  // protocol::Phase carries no particle parameters, so Mie tables cannot be built here.
+  if (setup.phase.model == protocol::PhaseModel::mie)
+    throw std::invalid_argument("reference: phase model mie is not modelled");
+  if (volume.dims[0] < 1 || volume.dims[1] < 1 || volume.dims[2] < 1 ||
+      volume.values.size() != volume.voxel_count())
+    throw std::invalid_argument("reference: volume dims and values disagree");
+}
+
+}  // namespace
+
+double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordinate) {
+  // Voxel i has its centre at texture coordinate (i + 0.5) / n.
+  int lo[3], hi[3];
+  double w[3];
+  for (int a = 0; a < 3; ++a) {
+    const int n = volume.dims[a];
+    const double p = texture_coordinate[a] * n - 0.5;
+    const double base = std::floor(p);
+    w[a] = p - base;
+    // Clamp in double first: far-away coordinates must not overflow the int conversion.
+    const int i = int(std::clamp(base, -1.0, double(n)));
+    lo[a] = clamp_index(i, n);
+    hi[a] = clamp_index(i + 1, n);
+  }
+  auto v = [&](int x, int y, int z) { return double(volume.at(x, y, z)); };
+  auto lerp = [](double a, double b, double t) { return a + (b - a) * t; };
+  const double c00 = lerp(v(lo[0], lo[1], lo[2]), v(hi[0], lo[1], lo[2]), w[0]);
+  const double c10 = lerp(v(lo[0], hi[1], lo[2]), v(hi[0], hi[1], lo[2]), w[0]);
+  const double c01 = lerp(v(lo[0], lo[1], hi[2]), v(hi[0], lo[1], hi[2]), w[0]);
+  const double c11 = lerp(v(lo[0], hi[1], hi[2]), v(hi[0], hi[1], hi[2]), w[0]);
+  return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
+}
+
+glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
+                       const Options& options) {
+  check_supported(setup, volume);
+  return Marcher(setup, volume, options).trace(px, py);
+}
+
+image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
+                    const Options& options) {
+  check_supported(setup, volume);  // before any thread starts: workers must not throw
+  image::Frame frame;
+  frame.width = setup.image.width;
+  frame.height = setup.image.height;
+  frame.rgba.assign(std::size_t(frame.width) * frame.height * 4, 0.0f);
+
+  const Marcher marcher(setup, volume, options);
+  const int stride = std::max(1, options.pixel_stride);
+  const int rows = (frame.height + stride - 1) / stride;  // rows on the stride grid
+  int threads = options.threads > 0 ? options.threads : int(std::thread::hardware_concurrency());
+  threads = std::clamp(threads, 1, std::max(1, rows));
+
+  // Rows are dealt out round-robin so that dense and empty parts of the image spread evenly.
+  auto work = [&](int worker) {
+    for (int r = worker; r < rows; r += threads) {
+      const int y = r * stride;
+      for (int x = 0; x < frame.width; x += stride) {
+        const glm::dvec4 c = marcher.trace(x, y);
+        float* out = frame.pixel(x, y);
+        for (int k = 0; k < 4; ++k) out[k] = float(c[k]);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (std::thread& t : pool) t.join();
+  return frame;
+}
+
+}  // namespace penumbra::reference

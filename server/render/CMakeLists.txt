@@ -1,0 +1,13 @@
+# The only module that includes Vulkan: device context, device memory, the half-angle slicer.
+add_library(penumbra_render
+  src/context.cpp
+  src/device_memory.cpp
+  src/bricks.cpp
+  src/slicing.cpp
+  src/renderer.cpp)
+add_library(penumbra::render ALIAS penumbra_render)
+target_include_directories(penumbra_render PUBLIC include)
+target_link_libraries(penumbra_render
+  PUBLIC penumbra::scene penumbra::image
+  PRIVATE Vulkan::Vulkan penumbra::shaders penumbra::shared_math penumbra::warnings)
+target_compile_definitions(penumbra_render PRIVATE VULKAN_HPP_NO_CONSTRUCTORS)

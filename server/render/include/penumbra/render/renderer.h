@@ -1,0 +1,72 @@
+// The half-angle slicing renderer: volumes resident on the device, frames rendered by a light
+// pass and an eye pass per chunk of slices (see shaders/light_pass.comp, eye_pass.comp), with
+// the pipeline chosen per scene so each frame models only what it needs.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "penumbra/image/frame.h"
+#include "penumbra/render/context.h"
+#include "penumbra/render/slicing.h"
+#include "penumbra/scene/frame_setup.h"
+#include "penumbra/scene/volume.h"
+
+namespace penumbra::render {
+
+// How a per-sample varying g is evaluated (constant g is always one evaluation per ray).
+enum class PhaseEvaluation { analytic, table };
+
+struct RendererOptions {
+  std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
+  std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
+  PhaseEvaluation varying_g = PhaseEvaluation::analytic;
+  int phase_table_theta = 1024;  // rows of the (theta, g) table
+  int phase_table_g = 512;       // columns
+};
+
+// What a frame modelled and what it cost; reported with every frame.
+struct FrameStats {
+  SlicingPlan plan;
+  bool light_pass = false;
+  std::string phase_path;  // "isotropic", "per_ray", "per_sample_analytic", "per_sample_table"
+  std::string precision;   // "float32" or "float16" light/eye buffers
+  double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
+  double upload_ms = 0.0;          // volume upload, 0 when resident
+  double render_ms = 0.0;          // command recording + GPU work + readback
+  double light_ms = 0.0;           // GPU time of the light passes (device timestamps)
+  double eye_ms = 0.0;             // GPU time of the eye passes
+  std::uint64_t device_bytes = 0;  // device memory in use after the frame
+};
+
+struct RenderOutput {
+  image::Frame frame;
+  FrameStats stats;
+};
+
+class RendererImpl;
+
+class Renderer {
+ public:
+  static Result<std::unique_ptr<Renderer>> create(Context& context, const RendererOptions& options = {});
+  ~Renderer();
+
+  // Renders one frame. The volume is uploaded on first use and stays resident (by id).
+  // Not thread-safe: one frame at a time per Renderer.
+  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
+
+  // Empty-space bounds of a volume under a transfer function (world units), from the
+  // volume's min/max bricks. Empty box (min > max) when nothing is visible.
+  static void occupied_box(const scene::FrameSetup& setup, const scene::Volume& volume,
+                           glm::dvec3& lo, glm::dvec3& hi);
+
+  std::uint64_t device_bytes() const;
+  void set_varying_g(PhaseEvaluation evaluation);
+
+ private:
+  explicit Renderer(std::unique_ptr<RendererImpl> impl);
+  std::unique_ptr<RendererImpl> impl_;
+};
+
+}  // namespace penumbra::render

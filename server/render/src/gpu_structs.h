@@ -1,0 +1,16 @@
+// C++ view of the structs the shaders read (shaders/common/frame_params.glsl), with the
+// layout checked against std140 here rather than trusted.
+#pragma once
+
+#include <cstddef>
+#include <glm/glm.hpp>
+
+namespace penumbra::render::gpu {
+using namespace glm;
+#include "frame_params.glsl"
+
+static_assert(sizeof(PenFrameParams) == 19 * 16, "PenFrameParams: every member is one vec4");
+static_assert(offsetof(PenFrameParams, slice_count) == 3 * 16);
+static_assert(offsetof(PenFrameParams, clip_max) == 18 * 16);
+static_assert(sizeof(PenChunk) == 16);
+}  // namespace penumbra::render::gpu

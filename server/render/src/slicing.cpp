@@ -1,0 +1,94 @@
+#include "penumbra/render/slicing.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace penumbra::render {
+namespace {
+
+// Slice density (slices per voxel along s) for a relative-RMSE target. The slab compositing
+// error falls roughly linearly with the spacing; one slice per voxel meets 1% on the builtin
+// volumes (tests/bench/bench_slicer prints the measured curve).
+double slices_per_voxel_for(double max_error) {
+  return std::clamp(0.01 / max_error, 0.25, 4.0);
+}
+
+void corners(glm::dvec3 lo, glm::dvec3 hi, glm::dvec3 out[8]) {
+  for (int i = 0; i < 8; ++i)
+    out[i] = glm::dvec3(i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z);
+}
+
+void project(const glm::dvec3 c[8], glm::dvec3 axis, double& lo, double& hi) {
+  lo = hi = glm::dot(c[0], axis);
+  for (int i = 1; i < 8; ++i) {
+    double p = glm::dot(c[i], axis);
+    lo = std::min(lo, p);
+    hi = std::max(hi, p);
+  }
+}
+
+}  // namespace
+
+SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
+                         glm::dvec3 clip_max, const SlicingLimits& limits) {
+  SlicingPlan plan;
+  plan.clip_min = clip_min;
+  plan.clip_max = clip_max;
+  const glm::dvec3 view = setup.camera.forward;
+  const glm::dvec3 l = setup.light.direction;
+  const glm::dvec3 travel = -l;
+
+  plan.light_on_viewer_side = glm::dot(view, travel) >= 0.0;
+  plan.axis = glm::normalize(plan.light_on_viewer_side ? view + travel : travel - view);
+
+  const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(dims);
+  const double voxel_size = std::min({voxel.x, voxel.y, voxel.z});
+  plan.slices_per_voxel = slices_per_voxel_for(setup.quality.max_error);
+
+  glm::dvec3 box[8], clip[8];
+  corners(-setup.box_half, setup.box_half, box);
+  corners(clip_min, clip_max, clip);
+  double box_lo, box_hi, clip_lo, clip_hi;
+  project(box, plan.axis, box_lo, box_hi);
+  project(clip, plan.axis, clip_lo, clip_hi);
+
+  // An explicit count spans the whole box; the planes outside the non-empty part are skipped.
+  plan.spacing = setup.quality.slices ? (box_hi - box_lo) / *setup.quality.slices
+                                      : voxel_size / plan.slices_per_voxel;
+  plan.slices = std::clamp(int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)), 1,
+                           limits.max_slices);
+  // Centre the planes on the clipped extent; slice k's slab is [plane - ds/2, plane + ds/2].
+  const double covered = plan.slices * plan.spacing;
+  plan.first_plane = 0.5 * (clip_lo + clip_hi) - 0.5 * covered + 0.5 * plan.spacing;
+  plan.light_step = plan.spacing / glm::dot(plan.axis, travel);
+
+  // Light-plane basis: any orthonormal pair perpendicular to l.
+  glm::dvec3 helper = std::abs(l.x) < 0.9 ? glm::dvec3(1, 0, 0) : glm::dvec3(0, 1, 0);
+  plan.light_u = glm::normalize(glm::cross(l, helper));
+  plan.light_v = glm::cross(l, plan.light_u);
+  project(clip, plan.light_u, plan.u_min, plan.u_max);
+  project(clip, plan.light_v, plan.v_min, plan.v_max);
+  // Half a texel of margin so bilinear lookups at the edge see the edge texel.
+  const double light_extent = std::max(plan.u_max - plan.u_min, plan.v_max - plan.v_min);
+  if (setup.quality.light_resolution) {
+    plan.light_resolution = *setup.quality.light_resolution;
+  } else {
+    double texel = voxel_size / std::min(plan.slices_per_voxel, 2.0);
+    plan.light_resolution = std::clamp(int(std::ceil(light_extent / texel)), 16, 1024);
+  }
+  plan.light_resolution = std::min(plan.light_resolution, limits.max_light_resolution);
+  const double pad = 0.5 * light_extent / plan.light_resolution;
+  plan.u_min -= pad; plan.u_max += pad; plan.v_min -= pad; plan.v_max += pad;
+
+  const std::uint64_t layer_bytes =
+      std::uint64_t(plan.light_resolution) * plan.light_resolution * limits.light_texel_bytes;
+  plan.chunk_slices = int(std::clamp<std::uint64_t>(limits.light_buffer_bytes / layer_bytes, 1,
+                                                   std::uint64_t(plan.slices)));
+  plan.chunks = (plan.slices + plan.chunk_slices - 1) / plan.chunk_slices;
+  // The light left behind a ray below this transmittance changes it by less than a tenth of
+  // the error target.
+  plan.early_termination = 0.1 * setup.quality.max_error;
+  return plan;
+}
+
+}  // namespace penumbra::render

@@ -1,0 +1,63 @@
+// A scene resolved against its volume: every derived quantity both renderers (GPU slicer and
+// CPU reference) need, computed once, in double precision. DESIGN.md section 1 conventions.
+#pragma once
+
+#include <glm/glm.hpp>
+#include <vector>
+
+#include "penumbra/protocol/scene.h"
+#include "penumbra/scene/volume.h"
+
+namespace penumbra::scene {
+
+struct CameraSetup {
+  protocol::Projection projection = protocol::Projection::perspective;
+  glm::dvec3 position{0.0}, forward{0, 0, -1}, right{1, 0, 0}, up{0, 1, 0};  // orthonormal
+  double scale = 0.0;   // tan(fov_y/2) (perspective) or height/2 (orthographic)
+  double aspect = 1.0;  // width / height
+};
+
+struct LightSetup {
+  glm::dvec3 direction{0, 1, 0};  // unit, from the scene toward the light
+  glm::dvec3 radiance{1.0};       // color * intensity
+  double ambient = 0.0;
+  bool enabled() const { return radiance.x > 0 || radiance.y > 0 || radiance.z > 0; }
+};
+
+struct TfSample {
+  glm::dvec3 color{0.0};
+  double opacity = 0.0;
+  double g = 0.0;
+};
+
+// Piecewise-linear transfer function over control points sorted by value; constant beyond
+// the first and last point.
+struct TransferFunctionSetup {
+  std::vector<protocol::TfPoint> points;  // never empty
+  double opacity_unit_distance = 1.0;     // world units
+  TfSample evaluate(double value) const;
+  double max_opacity(double lo, double hi) const;  // max of a(s) over [lo, hi]
+};
+
+struct FrameSetup {
+  glm::dvec3 box_half{0.5};  // the volume box is [-box_half, box_half], longest side 1
+  CameraSetup camera;
+  LightSetup light;
+  TransferFunctionSetup tf;
+  protocol::Phase phase;
+  protocol::Image image;
+  protocol::Quality quality;
+};
+
+// The default transfer function for a volume: a grey ramp over its value range, opacity 0 at
+// the minimum rising to 0.05 at the maximum (optical depth ~13 across a 256-voxel cube).
+std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume);
+
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume);
+
+// World position -> normalized texture coordinate in [0, 1]^3 of the box (outer voxel faces).
+inline glm::dvec3 world_to_texture(const FrameSetup& f, glm::dvec3 x) {
+  return (x + f.box_half) / (2.0 * f.box_half);
+}
+
+}  // namespace penumbra::scene

@@ -1,0 +1,145 @@
+// Resolves a scene against its volume (DESIGN.md section 1): the box, camera basis, light,
+// transfer function and defaults both renderers share. Double precision throughout.
+#include "penumbra/scene/frame_setup.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace penumbra::scene {
+namespace {
+
+glm::dvec3 to_glm(const protocol::Vec3& v) { return {v[0], v[1], v[2]}; }
+
+// Below this length a direction is treated as zero: the scene cannot define a basis from it.
+constexpr double kMinDirectionLength = 1e-12;
+
+Result<CameraSetup> make_camera(const protocol::Camera& camera, const protocol::Image& image) {
+  CameraSetup setup;
+  setup.projection = camera.projection;
+  setup.position = to_glm(camera.position);
+  const glm::dvec3 view = to_glm(camera.target) - setup.position;
+  if (glm::length(view) < kMinDirectionLength) {
+    return Error{"invalid_value", "camera.target must differ from camera.position",
+                 "camera.target"};
+  }
+  setup.forward = glm::normalize(view);
+  const glm::dvec3 side = glm::cross(setup.forward, to_glm(camera.up));
+  // up parallel to the view direction leaves the image's roll undefined.
+  if (glm::length(side) < 1e-9 * std::max(1.0, glm::length(to_glm(camera.up)))) {
+    return Error{"invalid_value",
+                 "camera.up must not be parallel to the view direction (target - position)",
+                 "camera.up"};
+  }
+  setup.right = glm::normalize(side);
+  setup.up = glm::cross(setup.right, setup.forward);  // unit: right and forward are orthonormal
+  if (camera.projection == protocol::Projection::perspective) {
+    setup.scale = std::tan(glm::radians(camera.fov_y_deg) / 2.0);
+  } else {
+    setup.scale = camera.height / 2.0;
+  }
+  setup.aspect = double(image.width) / double(image.height);
+  return setup;
+}
+
+Result<LightSetup> make_light(const protocol::Light& light) {
+  LightSetup setup;
+  const glm::dvec3 direction = to_glm(light.direction);
+  if (glm::length(direction) < kMinDirectionLength) {
+    return Error{"invalid_value", "light.direction must be a non-zero vector", "light.direction"};
+  }
+  setup.direction = glm::normalize(direction);
+  setup.radiance = to_glm(light.color) * light.intensity;
+  setup.ambient = light.ambient;
+  return setup;
+}
+
+glm::dvec3 lerp(const protocol::Vec3& a, const protocol::Vec3& b, double t) {
+  // (1 - t) a + t b: exact at t = 0 and t = 1, so the TF is exact at its control points.
+  return (1.0 - t) * to_glm(a) + t * to_glm(b);
+}
+
+}  // namespace
+
+TfSample TransferFunctionSetup::evaluate(double value) const {
+  const auto sample_at = [](const protocol::TfPoint& p) {
+    return TfSample{to_glm(p.color), p.opacity, p.g};
+  };
+  // Constant beyond the ends; NaN takes the first point rather than poisoning the frame.
+  if (!(value > points.front().value)) return sample_at(points.front());
+  if (value >= points.back().value) return sample_at(points.back());
+  // First point with value > value: the segment is [upper - 1, upper].
+  const auto upper =
+      std::upper_bound(points.begin(), points.end(), value,
+                       [](double v, const protocol::TfPoint& p) { return v < p.value; });
+  const protocol::TfPoint& a = *(upper - 1);
+  const protocol::TfPoint& b = *upper;
+  const double t = (value - a.value) / (b.value - a.value);
+  return TfSample{lerp(a.color, b.color, t), (1.0 - t) * a.opacity + t * b.opacity,
+                  (1.0 - t) * a.g + t * b.g};
+}
+
+double TransferFunctionSetup::max_opacity(double lo, double hi) const {
+  if (lo > hi) std::swap(lo, hi);
+  // A piecewise-linear function takes its maximum at an end of the interval or at a control
+  // point inside it.
+  double result = std::max(evaluate(lo).opacity, evaluate(hi).opacity);
+  for (const protocol::TfPoint& p : points) {
+    if (p.value > lo && p.value < hi) result = std::max(result, p.opacity);
+  }
+  return result;
+}
+
+std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume) {
+  // 0.05 per voxel along the longest axis (the default opacity_unit_distance).
+  constexpr double kMaxOpacity = 0.05;
+  const double lo = volume.range[0], hi = volume.range[1];
+  protocol::TfPoint first{lo, {1.0, 1.0, 1.0}, 0.0, 0.0};
+  if (!(hi > lo)) {
+    first.opacity = kMaxOpacity;  // a constant volume: one point, the ramp's top
+    return {first};
+  }
+  return {first, protocol::TfPoint{hi, {1.0, 1.0, 1.0}, kMaxOpacity, 0.0}};
+}
+
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume) {
+  if (scene.phase.model == protocol::PhaseModel::mie) {
+    return Error{"unsupported",
+                 "phase.model \"mie\" needs the tabulated-phase support, not available yet",
+                 "phase.model"};
+  }
+  FrameSetup setup;
+
+  // The box is the physical extent scaled so that its longest side is 1 world unit.
+  const glm::dvec3 extent = glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]) *
+                            glm::dvec3(volume.spacing[0], volume.spacing[1], volume.spacing[2]);
+  const double longest = std::max({extent.x, extent.y, extent.z});
+  if (!(longest > 0.0)) {
+    return Error{"invalid_value", "the volume has no extent (dims and spacing must be positive)",
+                 "volume"};
+  }
+  setup.box_half = extent / longest / 2.0;
+
+  auto camera = make_camera(scene.camera, scene.image);
+  if (!camera) return camera.error();
+  setup.camera = *camera;
+  auto light = make_light(scene.light);
+  if (!light) return light.error();
+  setup.light = *light;
+
+  setup.tf.points = scene.transfer_function.points;
+  if (setup.tf.points.empty()) setup.tf.points = default_transfer_function(volume);
+  // The parser sorts; a Scene built in code may not have, and evaluate() relies on it.
+  std::stable_sort(
+      setup.tf.points.begin(), setup.tf.points.end(),
+      [](const protocol::TfPoint& a, const protocol::TfPoint& b) { return a.value < b.value; });
+  const int max_dim = std::max({volume.dims[0], volume.dims[1], volume.dims[2]});
+  setup.tf.opacity_unit_distance =
+      scene.transfer_function.opacity_unit_distance.value_or(1.0 / double(max_dim));
+
+  setup.phase = scene.phase;
+  setup.image = scene.image;
+  setup.quality = scene.quality;
+  return setup;
+}
+
+}  // namespace penumbra::scene

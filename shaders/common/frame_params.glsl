@@ -1,0 +1,48 @@
+// The uniform block both compute passes read, declared once for GLSL and C++. Every member is
+// a vec4/ivec4 so std140 and the C++ layout agree without padding; render/src/slicer.cpp
+// static_asserts the size and offsets.
+struct PenFrameParams {
+  vec4 box_half;          // xyz: half extent of the volume box (world); w: 1 / opacity_unit_distance
+  vec4 slice_axis;        // xyz: unit slice normal s (light's side first); w: s of slice 0's plane
+  vec4 slice_step;        // x: slice spacing ds along s; y: d_light, the light-ray length between
+                          // slices = ds / dot(s, -l); z: eye early-termination transmittance; w: -
+  ivec4 slice_count;      // x: slice count N of the frame; y, z, w: -
+  vec4 light_dir;         // xyz: unit vector toward the light; w: ambient
+  vec4 light_radiance;    // rgb: color * intensity; w: -
+  vec4 light_u;           // xyz: light-plane axis e1; w: u of the light buffer's first texel edge
+  vec4 light_v;           // xyz: light-plane axis e2; w: v of the light buffer's first texel edge
+  vec4 light_extent;      // x: 1 / (u extent); y: 1 / (v extent); z: light-buffer side (texels);
+                          // w: -
+  vec4 camera_position;   // xyz: eye; w: scale (tan(fov_y/2), or half height for orthographic)
+  vec4 camera_forward;    // xyz; w: aspect (width / height)
+  vec4 camera_right;      // xyz; w: -
+  vec4 camera_up;         // xyz; w: -
+  vec4 image_size;        // x: width; y: height; z, w: -
+  vec4 background;        // premultiplied RGBA added behind the volume (T_eye(end) * background)
+  vec4 phase;             // x: constant g; y, z, w: -
+  vec4 tf_domain;         // x: value at the table's first entry; y: 1 / (value span); z, w: -
+  vec4 clip_min;          // xyz: the part of the box that is not empty under the current
+  vec4 clip_max;          //      transfer function (world); rays and slices are clipped to it
+};
+
+// Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame
+// with more slices runs the two passes once per chunk of slices (in light order).
+struct PenChunk {
+  ivec4 range;  // x: first slice of the chunk; y: one past its last; z: flags (PEN_FLAG_*); w: -
+};
+
+// PenChunk.range.z flags.
+const int PEN_FLAG_FIRST_CHUNK = 1;  // eye state starts at (0, T = 1); light buffer at 1
+const int PEN_FLAG_LAST_CHUNK = 2;   // add the background and write the final frame
+
+// Specialization constants (constant_id) shared by both passes.
+const int PEN_SPEC_LIGHT = 0;       // 0: light off (ambient only), 1: light pass + shadows
+const int PEN_SPEC_PHASE_PATH = 1;  // PEN_PHASE_* below
+const int PEN_SPEC_NORMALIZATION = 2;
+const int PEN_SPEC_G_SOURCE = 3;
+
+// How the phase function is modelled for a frame: the cheapest path that is exact for it.
+const int PEN_PHASE_ISOTROPIC = 0;   // constant, folded into the light radiance
+const int PEN_PHASE_PER_PIXEL = 1;   // constant g: one evaluation per eye ray (theta is per ray)
+const int PEN_PHASE_ANALYTIC = 2;    // g varies per sample: analytic HG per sample
+const int PEN_PHASE_TABLE = 3;       // g varies per sample: 2D (theta, g) table lookup

@@ -1,0 +1,26 @@
+// Bindings and helpers common to the light and eye passes (GLSL only).
+layout(local_size_x = 8, local_size_y = 8) in;
+
+layout(std140, binding = 0) uniform FrameParamsBlock { PenFrameParams params; };
+layout(push_constant) uniform ChunkBlock { PenChunk chunk; };
+layout(binding = 1) uniform sampler3D volume_texture;   // scalar values, volume units, R32F
+layout(binding = 2) uniform sampler1D tf_color_opacity;  // rgb: colour, a: opacity a(s)
+layout(binding = 3) uniform sampler1D tf_anisotropy;     // r: g(s)
+
+layout(constant_id = 0) const int SPEC_LIGHT = 1;
+layout(constant_id = 1) const int SPEC_PHASE_PATH = 1;
+layout(constant_id = 2) const int SPEC_NORMALIZATION = 0;
+layout(constant_id = 3) const int SPEC_G_SOURCE = 0;
+
+float tf_coordinate(float value) {
+  return (value - params.tf_domain.x) * params.tf_domain.y + params.tf_domain.z;
+}
+
+// Volume value at a world position (the box spans the outer voxel faces, DESIGN.md).
+float volume_value(vec3 x) {
+  return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r;
+}
+
+bool inside_clip(vec3 x) {
+  return all(greaterThanEqual(x, params.clip_min.xyz)) && all(lessThanEqual(x, params.clip_max.xyz));
+}

@@ -1,0 +1,137 @@
+#version 450
+// Eye pass of the half-angle slicer: one invocation per pixel marches its eye ray through the
+// chunk's slice planes (the same planes the light pass used), front to back, compositing each
+// slice's sample lit by that slice's light buffer. Equivalent to compositing slice polygons
+// (RTVG 6.1) but the ray is clipped to the non-empty part of the box, so no fragment is spent
+// outside it, and it stops once the ray is opaque.
+#extension GL_GOOGLE_include_directive : require
+#include "glsl_prelude.glsl"
+#include "frame_params.glsl"
+#include "optics.glsl"
+#include "phase.glsl"
+#include "camera.glsl"
+#include "pass_common.glsl"
+
+layout(binding = 4) uniform sampler2DArray light_buffers;  // written by the light pass
+layout(binding = 5) uniform sampler2D phase_table;         // renormalized HG over (theta, g)
+layout(binding = 6, rgba32f) uniform image2D eye_state;    // (C.rgb, T) between chunks
+layout(binding = 7) uniform writeonly image2D frame_out;   // final premultiplied RGBA
+
+float phase_value(float one_minus_cos, float one_plus_cos, float table_u, float g) {
+  if (SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
+    vec2 size = vec2(textureSize(phase_table, 0));
+    vec2 tc = (vec2(table_u, pen_phase_table_v(g)) * (size - 1.0) + 0.5) / size;
+    float renormalized = texture(phase_table, tc).r;
+    return SPEC_NORMALIZATION == PEN_NORM_NORMALIZED ? renormalized * pen_hg_peak(g)
+                                                     : renormalized;
+  }
+  return pen_hg(one_minus_cos, one_plus_cos, g, SPEC_NORMALIZATION);
+}
+
+void main() {
+  ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
+  ivec2 size = ivec2(params.image_size.xy);
+  if (pixel.x >= size.x || pixel.y >= size.y) return;
+
+  int flags = chunk.range.z;
+  bool first = (flags & PEN_FLAG_FIRST_CHUNK) != 0;
+  bool last = (flags & PEN_FLAG_LAST_CHUNK) != 0;
+
+  vec3 origin, dir;
+  vec2 ndc = pen_pixel_ndc(float(pixel.x), float(pixel.y), float(size.x), float(size.y));
+  pen_camera_ray(int(params.camera_right.w), params.camera_position.xyz,
+                 params.camera_forward.xyz, params.camera_right.xyz, params.camera_up.xyz,
+                 params.camera_position.w, params.camera_forward.w, ndc, origin, dir);
+
+  vec3 s = params.slice_axis.xyz;
+  float sd = dot(s, dir);
+  // Chunks arrive in light order (ascending k). Where the ray runs along s that is front to
+  // back for this pixel and the march continues from the state; otherwise each chunk lies in
+  // front of what came before and is composited over it. Decided per pixel, so wide
+  // perspective frusta whose edge rays cross the slice planes the other way stay right.
+  bool back_to_front = sd < 0.0;
+  vec4 prev = first ? vec4(0.0, 0.0, 0.0, 1.0) : imageLoad(eye_state, pixel);
+  vec3 radiance = back_to_front ? vec3(0.0) : prev.rgb;
+  float transmittance = back_to_front ? 1.0 : prev.a;
+
+  vec3 clip_centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
+  vec3 clip_half = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
+  vec2 span = pen_ray_box(origin - clip_centre, dir, clip_half);
+
+  // Slice planes are perpendicular to s; s is chosen so that |sd| is bounded away from 0
+  // inside the view frustum. Guard the degenerate case rather than divide by zero.
+  if (span.x < span.y && abs(sd) > 1e-6 && transmittance > 0.0) {
+    float ds = params.slice_step.x;
+    float s0 = params.slice_axis.w;
+    float so = dot(s, origin);
+    // Fractional slice indices where the ray enters and leaves the clip box.
+    float ka = (so + span.x * sd - s0) / ds;
+    float kb = (so + span.y * sd - s0) / ds;
+    int k_lo = max(int(ceil(min(ka, kb))), chunk.range.x);
+    int k_hi = min(int(floor(max(ka, kb))), chunk.range.y - 1);
+    // Front to back along the ray: ascending k when the ray runs along s.
+    int k_step = sd > 0.0 ? 1 : -1;
+    int k = sd > 0.0 ? k_lo : k_hi;
+    int count = k_hi - k_lo + 1;
+
+    float d_eye_over_u = ds / abs(sd) * params.box_half.w;
+    float half_light_over_u = 0.5 * params.slice_step.y * params.box_half.w;
+    float t = (s0 + float(k) * ds - so) / sd;
+    float dt = float(k_step) * ds / sd;
+    vec3 light_dir = params.light_dir.xyz;
+    vec3 light_radiance = params.light_radiance.rgb;
+    float ambient = params.light_dir.w;
+    float threshold = params.slice_step.z;
+
+    vec3 to_light_minus = dir - light_dir;
+    vec3 to_light_plus = dir + light_dir;
+    float one_minus_cos = 0.5 * dot(to_light_minus, to_light_minus);
+    float one_plus_cos = 0.5 * dot(to_light_plus, to_light_plus);
+    float table_u = SPEC_PHASE_PATH == PEN_PHASE_TABLE ? pen_phase_table_u(one_minus_cos, one_plus_cos) : 0.0;
+    // Constant phase paths are evaluated once per ray (theta only changes between rays).
+    vec3 lit = light_radiance;
+    if (SPEC_PHASE_PATH == PEN_PHASE_ISOTROPIC) lit *= pen_isotropic(SPEC_NORMALIZATION);
+    if (SPEC_PHASE_PATH == PEN_PHASE_PER_PIXEL)
+      lit *= pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
+
+    for (int i = 0; i < count; ++i, k += k_step, t += dt) {
+      vec3 x = origin + t * dir;
+      float tc = tf_coordinate(volume_value(x));
+      vec4 tf = texture(tf_color_opacity, tc);
+      if (tf.a > 0.0) {
+        float alpha = pen_step_opacity(tf.a, d_eye_over_u);
+        vec3 in_scatter = vec3(0.0);
+        if (SPEC_LIGHT != 0) {
+          vec2 luv = vec2((dot(x, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
+                          (dot(x, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
+          float layer = float(k - chunk.range.x);
+          // Light reaching the sample: the slice's buffer times the light's half of its own
+          // slab (midpoint rule along the light ray).
+          float light_t = texture(light_buffers, vec3(luv, layer)).r *
+                          pen_step_transmittance(tf.a, half_light_over_u);
+          vec3 scatter = lit;
+          if (SPEC_PHASE_PATH >= PEN_PHASE_ANALYTIC) {
+            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
+            float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, tf.a));
+            scatter *= phase_value(one_minus_cos, one_plus_cos, table_u, g);
+          }
+          in_scatter = scatter * light_t;
+        }
+        radiance += transmittance * alpha * tf.rgb * (in_scatter + ambient);
+        transmittance *= 1.0 - alpha;
+        if (transmittance < threshold) break;
+      }
+    }
+  }
+
+  if (back_to_front) {  // this chunk lies in front of everything composited so far
+    radiance += transmittance * prev.rgb;
+    transmittance *= prev.a;
+  }
+  if (last) {
+    vec4 result = vec4(radiance, 1.0 - transmittance) + transmittance * params.background;
+    imageStore(frame_out, pixel, result);
+  } else {
+    imageStore(eye_state, pixel, vec4(radiance, transmittance));
+  }
+}

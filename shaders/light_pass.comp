@@ -1,0 +1,50 @@
+#version 450
+// Light pass of the half-angle slicer (RTVG 6.1): one invocation per light-buffer texel walks
+// the light ray through the chunk's slices in light order and stores the transmittance that
+// reaches each slice plane in one layer of the light-buffer array. The eye pass then composites
+// each slice with exactly the light buffer the alternating algorithm would hold at that slice.
+#extension GL_GOOGLE_include_directive : require
+#include "glsl_prelude.glsl"
+#include "frame_params.glsl"
+#include "optics.glsl"
+#include "pass_common.glsl"
+
+// Light buffers of every slice in the chunk; R32F or R16F (written once per texel and layer:
+// the running product stays in float32 registers, so float16 storage does not drift).
+layout(binding = 4) uniform writeonly image2DArray light_buffers;
+// Transmittance after the chunk's last slice, where the next chunk starts.
+layout(binding = 5, r32f) uniform image2D light_carry;
+
+void main() {
+  int side = int(params.light_extent.z);
+  ivec2 texel = ivec2(gl_GlobalInvocationID.xy);
+  if (texel.x >= side || texel.y >= side) return;
+
+  int k0 = chunk.range.x;
+  int k1 = chunk.range.y;
+  bool first = (chunk.range.z & PEN_FLAG_FIRST_CHUNK) != 0;
+
+  vec2 uv = (vec2(texel) + 0.5) / side;
+  float u = params.light_u.w + uv.x / params.light_extent.x;
+  float v = params.light_v.w + uv.y / params.light_extent.y;
+  vec3 s = params.slice_axis.xyz;
+  vec3 travel = -params.light_dir.xyz;  // light propagation direction
+  vec3 on_plane = u * params.light_u.xyz + v * params.light_v.xyz;
+  // Walk along the light ray: plane k sits at s = slice_axis.w + k * ds.
+  float s_k = params.slice_axis.w + float(k0) * params.slice_step.x;
+  float w = (s_k - dot(s, on_plane)) / dot(s, travel);
+  vec3 x = on_plane + w * travel;
+  vec3 step_vec = params.slice_step.y * travel;
+  float d_over_u = params.slice_step.y * params.box_half.w;
+
+  float transmittance = first ? 1.0 : imageLoad(light_carry, texel).r;
+  for (int k = k0; k < k1; ++k) {
+    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance));
+    if (transmittance > 0.0 && inside_clip(x)) {
+      float a = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
+      transmittance *= pen_step_transmittance(a, d_over_u);
+    }
+    x += step_vec;
+  }
+  imageStore(light_carry, texel, vec4(transmittance));
+}

@@ -1,0 +1,24 @@
+include(GoogleTest)
+
+# penumbra_test(name LABEL label SOURCES ... LIBS ...): one executable per test file, linked
+# only with what it tests. Unit tests need no GPU; gpu tests run on the Vulkan device (lavapipe
+# here) with the validation layer on, and any validation message fails them.
+function(penumbra_test name)
+  cmake_parse_arguments(ARG "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main penumbra::warnings)
+  target_compile_definitions(${name} PRIVATE PENUMBRA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+penumbra_test(test_protocol LABEL unit SOURCES unit/test_protocol.cpp LIBS penumbra::protocol)
+penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
+penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
+penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)
+penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::image)
+penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
+  LIBS penumbra::reference penumbra::shared_math)
+penumbra_test(test_slicer LABEL gpu SOURCES gpu/test_slicer.cpp
+  LIBS penumbra::render penumbra::reference)
+
+add_subdirectory(bench)

@@ -1,0 +1,124 @@
+// Speed against error of the half-angle slicer on the demo cloud (256^3, 512x512, shadows on,
+// HG g = 0.6): median milliseconds per frame and relative RMSE against the CPU reference, for
+// several slice counts, plus the 256x256 preview. Ratios are against the plain
+// one-slice-per-voxel configuration measured in the same run.
+//   build/tests/bench/bench_slicer [--size 256] [--frames 5] [--stride 4]
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "../support/compare.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+
+using namespace penumbra;
+
+namespace {
+
+protocol::Scene demo_scene(int size, int side) {
+  protocol::Scene s;
+  s.volume.builtin = "cloud";
+  s.volume.size = size;
+  s.light.direction = {0.6, 0.8, 0.3};
+  s.light.intensity = 2.5;
+  s.light.ambient = 0.15;
+  s.transfer_function.points = {{0.0, {1, 1, 1}, 0.0, 0.0}, {1.0, {1, 1, 1}, 0.15, 0.0}};
+  s.phase.model = protocol::PhaseModel::hg;
+  s.phase.g = 0.6;
+  s.image.width = s.image.height = side;
+  return s;
+}
+
+struct Timing {
+  double median_ms = 0, min_ms = 0;
+  render::RenderOutput last;
+};
+
+Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup, const scene::Volume& volume,
+                   int frames) {
+  std::vector<double> ms;
+  Timing t;
+  for (int i = 0; i < frames + 1; ++i) {  // the first frame builds pipelines and uploads
+    auto out = renderer.render(setup, volume);
+    if (!out) {
+      std::fprintf(stderr, "render failed: %s\n", out.error().message.c_str());
+      std::exit(1);
+    }
+    if (i > 0) ms.push_back(out->stats.render_ms);
+    t.last = std::move(*out);
+  }
+  std::sort(ms.begin(), ms.end());
+  t.median_ms = ms[ms.size() / 2];
+  t.min_ms = ms.front();
+  return t;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int size = 256, frames = 5, stride = 4;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--size")) size = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--stride")) stride = std::atoi(argv[i + 1]);
+  }
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // rows appear as they are measured
+  auto context = render::Context::create();
+  if (!context) return std::fprintf(stderr, "%s\n", context.error().message.c_str()), 1;
+  auto renderer = render::Renderer::create(**context);
+  if (!renderer) return std::fprintf(stderr, "%s\n", renderer.error().message.c_str()), 1;
+  auto volume = scene::make_builtin("cloud", size);
+  std::printf("device: %s\n", (*context)->report().chosen.c_str());
+  std::printf("scene: builtin cloud %d^3, shadows on, HG g = 0.6 renormalized, %d timed frames each\n",
+              size, frames);
+
+  for (int side : {512, 256}) {
+    protocol::Scene s = demo_scene(size, side);
+    auto base_setup = scene::make_frame_setup(s, *volume);
+    const int ref_stride = side == 512 ? stride : std::max(1, stride / 2);
+    std::printf("\n%dx%d frame; reference: CPU integrator, step 0.5 voxel, every %d-th pixel (%d px)\n",
+                side, side, ref_stride, (side / ref_stride) * (side / ref_stride));
+    image::Frame ref = reference::render(*base_setup, *volume, {.step_voxels = 0.5, .pixel_stride = ref_stride});
+
+    // The plain baseline: one slice per voxel along the slicing axis, light buffer at the
+    // volume's resolution.
+    s.quality.max_error = 0.01;
+    auto plain_setup = scene::make_frame_setup(s, *volume);
+    Timing plain = time_frames(**renderer, *plain_setup, *volume, frames);
+    std::printf("%-26s %7s %6s %10s %8s %8s %8s %9s %9s %8s\n", "config", "slices", "light", "median_ms",
+                "min_ms", "light_ms", "eye_ms", "rel_rmse", "max_abs", "vs_plain");
+    auto row = [&](const char* name, const Timing& t) {
+      auto e = testing::compare(t.last.frame, ref, ref_stride);
+      std::printf("%-26s %7d %6d %10.1f %8.1f %8.1f %8.1f %9.5f %9.5f %8.2f\n", name,
+                  t.last.stats.plan.slices, t.last.stats.plan.light_resolution, t.median_ms, t.min_ms,
+                  t.last.stats.light_ms, t.last.stats.eye_ms, e.relative_rmse, e.max_abs,
+                  plain.median_ms / t.median_ms);
+    };
+    row("default (1 slice/voxel)", plain);
+    for (double max_error : {0.04, 0.02, 0.005}) {
+      s.quality = {};
+      s.quality.max_error = max_error;
+      auto setup = scene::make_frame_setup(s, *volume);
+      Timing t = time_frames(**renderer, *setup, *volume, frames);
+      std::string name = "max_error " + std::to_string(max_error).substr(0, 5);
+      row(name.c_str(), t);
+    }
+    for (int slices : {64, 128, 256}) {
+      s.quality = {};
+      s.quality.slices = slices;
+      s.quality.light_resolution = std::min(slices, side);
+      auto setup = scene::make_frame_setup(s, *volume);
+      Timing t = time_frames(**renderer, *setup, *volume, frames);
+      std::string name = "slices " + std::to_string(slices);
+      row(name.c_str(), t);
+    }
+    s.quality = {};
+    s.quality.precision = protocol::Precision::float16;
+    auto setup16 = scene::make_frame_setup(s, *volume);
+    row("default, float16 buffers", time_frames(**renderer, *setup16, *volume, frames));
+  }
+  return 0;
+}

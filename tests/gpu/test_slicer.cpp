@@ -1,0 +1,289 @@
+// The half-angle slicer on the Vulkan device (lavapipe here) against the double-precision CPU
+// reference integrator and against closed forms, with the validation layer on: any
+// validation message fails the test.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "../support/compare.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+
+namespace penumbra {
+namespace {
+
+using protocol::Projection;
+
+class Slicer : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
+    ASSERT_TRUE(context) << context.error().message;
+    context_ = std::move(*context).release();
+    auto renderer = render::Renderer::create(*context_);
+    ASSERT_TRUE(renderer) << renderer.error().message;
+    renderer_ = std::move(*renderer).release();
+  }
+  static void TearDownTestSuite() {
+    delete renderer_;
+    delete context_;
+  }
+  void TearDown() override {
+    for (const auto& m : context_->validation_messages()) ADD_FAILURE() << "validation " << m;
+  }
+
+  static protocol::Scene base_scene(Projection projection) {
+    protocol::Scene s;
+    s.camera.projection = projection;
+    s.camera.position = {1.6, 1.0, 2.4};
+    s.camera.height = 1.6;
+    s.light.direction = {0.0, 1.0, 0.0};
+    s.light.intensity = 2.0;
+    s.light.ambient = 0.1;
+    s.transfer_function.points = {{0.0, {1.0, 0.9, 0.8}, 0.0, 0.0}, {1.0, {0.9, 0.95, 1.0}, 0.2, 0.0}};
+    s.phase.model = protocol::PhaseModel::hg;
+    s.phase.g = 0.6;
+    s.image.width = s.image.height = 48;
+    return s;
+  }
+
+  // Sets the light at `degrees` from the view direction, measured between the view direction
+  // and the light's direction vector (0: light behind the volume, 180: behind the viewer).
+  static void light_at(protocol::Scene& s, double degrees) {
+    glm::dvec3 eye(s.camera.position[0], s.camera.position[1], s.camera.position[2]);
+    glm::dvec3 view = glm::normalize(-eye);
+    glm::dvec3 side = glm::normalize(glm::cross(view, glm::dvec3(0, 1, 0)));
+    double a = glm::radians(degrees);
+    glm::dvec3 d = std::cos(a) * view + std::sin(a) * side;
+    s.light.direction = {d.x, d.y, d.z};
+  }
+
+  static testing::FrameError against_reference(const protocol::Scene& s, const scene::Volume& volume,
+                                               render::FrameStats* stats = nullptr) {
+    auto setup = scene::make_frame_setup(s, volume);
+    EXPECT_TRUE(setup) << setup.error().message;
+    auto gpu = renderer_->render(*setup, volume);
+    EXPECT_TRUE(gpu) << gpu.error().message;
+    if (!gpu) return {};
+    if (stats) *stats = gpu->stats;
+    image::Frame ref = reference::render(*setup, volume, {.step_voxels = 0.5});
+    auto e = testing::compare(gpu->frame, ref);
+    std::printf("    slices %4d light %4d %-20s rel_rmse %.5f max_abs %.5f\n", gpu->stats.plan.slices,
+                gpu->stats.plan.light_resolution, gpu->stats.phase_path.c_str(), e.relative_rmse, e.max_abs);
+    return e;
+  }
+
+  static render::Context* context_;
+  static render::Renderer* renderer_;
+};
+
+render::Context* Slicer::context_ = nullptr;
+render::Renderer* Slicer::renderer_ = nullptr;
+
+scene::Volume cloud(int size) {
+  auto v = scene::make_builtin("cloud", size);
+  EXPECT_TRUE(v);
+  return *v;
+}
+
+// Tolerance for the default slice density (about one slice per voxel) against the converged
+// reference: relative RMSE of linear RGB.
+constexpr double kTolerance = 0.03;
+
+struct LightCase {
+  const char* name;
+  double degrees;
+};
+
+TEST_F(Slicer, MatchesReferenceForBothCamerasAndBranches) {
+  const scene::Volume volume = cloud(40);
+  const LightCase cases[] = {{"behind the volume", 25.0}, {"side, branch boundary", 90.0},
+                             {"viewer's side", 145.0}, {"straight behind the viewer", 180.0},
+                             {"straight behind the volume", 0.0}};
+  for (Projection projection : {Projection::perspective, Projection::orthographic}) {
+    for (const auto& c : cases) {
+      protocol::Scene s = base_scene(projection);
+      light_at(s, c.degrees);
+      render::FrameStats stats;
+      auto e = against_reference(s, volume, &stats);
+      EXPECT_TRUE(e.finite);
+      EXPECT_LT(e.relative_rmse, kTolerance)
+          << c.name << (projection == Projection::perspective ? " perspective" : " orthographic")
+          << ": slices " << stats.plan.slices << " max abs " << e.max_abs;
+      EXPECT_LT(e.alpha_max_abs, 0.05) << c.name;
+      EXPECT_EQ(stats.plan.light_on_viewer_side, c.degrees >= 90.0) << c.name;
+    }
+  }
+}
+
+TEST_F(Slicer, BranchBoundaryIsContinuous) {
+  // Within 1e-6 rad of 90 degrees the two branches slice along different axes; both must
+  // approximate the same integral.
+  const scene::Volume volume = cloud(40);
+  for (double delta : {-1e-6, 1e-6}) {
+    protocol::Scene s = base_scene(Projection::perspective);
+    light_at(s, 90.0 + glm::degrees(delta));
+    render::FrameStats stats;
+    auto e = against_reference(s, volume, &stats);
+    EXPECT_LT(e.relative_rmse, kTolerance) << "delta " << delta;
+    EXPECT_EQ(stats.plan.light_on_viewer_side, delta > 0);
+  }
+}
+
+TEST_F(Slicer, ErrorFallsWithMoreSlices) {
+  const scene::Volume volume = cloud(40);
+  protocol::Scene s = base_scene(Projection::perspective);
+  light_at(s, 120.0);
+  double previous = 1.0;
+  for (int slices : {16, 48, 160}) {
+    s.quality.slices = slices;
+    s.quality.light_resolution = 3 * slices / 2;
+    auto e = against_reference(s, volume);
+    EXPECT_LT(e.relative_rmse, previous) << slices << " slices";
+    previous = e.relative_rmse;
+  }
+  EXPECT_LT(previous, 0.015);
+}
+
+// Closed forms for a constant box (value 1 everywhere, opacity a per unit distance u) seen
+// orthographically down -z: every ray crosses depth 1 with optical depth tau = -ln(1-a)/u.
+TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
+  auto volume = scene::make_builtin("box", 32);
+  ASSERT_TRUE(volume);
+  protocol::Scene s;
+  s.volume.builtin = "box";
+  s.camera.projection = Projection::orthographic;
+  s.camera.position = {0.0, 0.0, 2.0};
+  s.camera.height = 0.8;  // stays inside the box's face: every ray crosses depth 1
+  s.transfer_function.points = {{1.0, {1.0, 1.0, 1.0}, 0.3, 0.0}};
+  s.transfer_function.opacity_unit_distance = 0.25;
+  s.phase.model = protocol::PhaseModel::isotropic;
+  s.image.width = s.image.height = 16;
+  s.quality.slices = 256;
+  const double tau = -std::log(1.0 - 0.3) / 0.25;
+  struct Case { const char* name; protocol::Vec3 dir; double expected; };
+  const Case cases[] = {
+      {"light behind the viewer", {0, 0, 1}, (1 - std::exp(-2 * tau)) / 2},
+      {"light behind the volume", {0, 0, -1}, tau * std::exp(-tau)},
+  };
+  for (const auto& c : cases) {
+    s.light.direction = c.dir;
+    auto setup = scene::make_frame_setup(s, *volume);
+    ASSERT_TRUE(setup);
+    auto out = renderer_->render(*setup, *volume);
+    ASSERT_TRUE(out) << out.error().message;
+    const float* px = out->frame.pixel(8, 8);
+    EXPECT_NEAR(px[0], c.expected, 0.01 * c.expected) << c.name;
+    EXPECT_NEAR(px[3], 1 - std::exp(-tau), 1e-4) << c.name;
+  }
+}
+
+TEST_F(Slicer, HardCasesStayFinite) {
+  const scene::Volume volume = cloud(32);
+  struct Case { const char* name; double opacity; double degrees; };
+  const Case cases[] = {{"opaque, light parallel", 1.0, 0.0}, {"opaque, antiparallel", 1.0, 180.0},
+                        {"transparent", 0.0, 90.0}, {"opaque side", 1.0, 90.0}};
+  for (const auto& c : cases) {
+    protocol::Scene s = base_scene(Projection::perspective);
+    s.transfer_function.points = {{0.0, {1, 1, 1}, c.opacity, 0.0}, {1.0, {1, 1, 1}, c.opacity, 0.0}};
+    s.image.background = {0.1, 0.2, 0.3, 0.5};
+    light_at(s, c.degrees);
+    auto setup = scene::make_frame_setup(s, volume);
+    ASSERT_TRUE(setup);
+    auto out = renderer_->render(*setup, volume);
+    ASSERT_TRUE(out) << out.error().message;
+    for (float v : out->frame.rgba) ASSERT_TRUE(std::isfinite(v)) << c.name;
+    if (c.opacity == 0.0) {
+      const float* px = out->frame.pixel(20, 20);
+      EXPECT_FLOAT_EQ(px[0], 0.1f);
+      EXPECT_FLOAT_EQ(px[3], 0.5f);
+      EXPECT_EQ(out->stats.occupied_fraction, 0.0);
+    } else {
+      // Opaque everywhere: only the first sample of each ray counts, and its light is fully
+      // blocked by its own slab in both the slicer and the reference, so interior pixels show
+      // the ambient term exactly. Silhouette pixels differ (a ray whose chord through the box
+      // is shorter than the slice spacing meets no slice plane), so compare the interior.
+      auto setup_ref = scene::make_frame_setup(s, volume);
+      image::Frame ref = reference::render(*setup_ref, volume, {.step_voxels = 0.5});
+      const float* g = out->frame.pixel(24, 24);
+      const float* r = ref.pixel(24, 24);
+      EXPECT_FLOAT_EQ(g[3], 1.0f) << c.name;
+      for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(g[ch], r[ch], 1e-3) << c.name;
+    }
+  }
+}
+
+TEST_F(Slicer, ChunkedLightBuffersGiveTheSameFrame) {
+  const scene::Volume volume = cloud(40);
+  for (double degrees : {45.0, 135.0}) {
+    protocol::Scene s = base_scene(Projection::perspective);
+    light_at(s, degrees);
+    auto setup = scene::make_frame_setup(s, volume);
+    ASSERT_TRUE(setup);
+    auto whole = renderer_->render(*setup, volume);
+    ASSERT_TRUE(whole);
+    auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
+    ASSERT_TRUE(small);
+    auto chunked = (*small)->render(*setup, volume);
+    ASSERT_TRUE(chunked);
+    EXPECT_GT(chunked->stats.plan.chunks, 3);
+    auto e = testing::compare(chunked->frame, whole->frame);
+    EXPECT_LT(e.max_abs, 1e-5) << degrees;
+  }
+}
+
+TEST_F(Slicer, Float16BuffersStayClose) {
+  const scene::Volume volume = cloud(40);
+  protocol::Scene s = base_scene(Projection::perspective);
+  light_at(s, 120.0);
+  auto setup32 = scene::make_frame_setup(s, volume);
+  s.quality.precision = protocol::Precision::float16;
+  auto setup16 = scene::make_frame_setup(s, volume);
+  auto a = renderer_->render(*setup32, volume);
+  auto b = renderer_->render(*setup16, volume);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(b->stats.precision, "float16");
+  EXPECT_LT(testing::compare(b->frame, a->frame).relative_rmse, 2e-3);
+}
+
+TEST_F(Slicer, VaryingGPathsMatchReference) {
+  const scene::Volume volume = cloud(40);
+  for (auto source : {protocol::GSource::transfer_function, protocol::GSource::one_minus_alpha}) {
+    protocol::Scene s = base_scene(Projection::perspective);
+    light_at(s, 30.0);
+    s.phase.g_source = source;
+    s.transfer_function.points[0].g = 0.8;
+    s.transfer_function.points[1].g = -0.3;
+    for (auto evaluation : {render::PhaseEvaluation::analytic, render::PhaseEvaluation::table}) {
+      renderer_->set_varying_g(evaluation);
+      render::FrameStats stats;
+      auto e = against_reference(s, volume, &stats);
+      EXPECT_LT(e.relative_rmse, kTolerance) << stats.phase_path;
+    }
+  }
+  renderer_->set_varying_g(render::PhaseEvaluation::analytic);
+}
+
+TEST_F(Slicer, ReportsWhatWasModelled) {
+  const scene::Volume volume = cloud(64);
+  protocol::Scene s = base_scene(Projection::perspective);
+  s.light.intensity = 0.0;
+  auto setup = scene::make_frame_setup(s, volume);
+  auto out = renderer_->render(*setup, volume);
+  ASSERT_TRUE(out);
+  EXPECT_FALSE(out->stats.light_pass);
+  EXPECT_EQ(out->stats.phase_path, "none");
+  s.light.intensity = 1.0;
+  s.phase.model = protocol::PhaseModel::isotropic;
+  setup = scene::make_frame_setup(s, volume);
+  out = renderer_->render(*setup, volume);
+  ASSERT_TRUE(out);
+  EXPECT_TRUE(out->stats.light_pass);
+  EXPECT_EQ(out->stats.phase_path, "isotropic");
+  EXPECT_LT(out->stats.occupied_fraction, 1.0);  // the cloud leaves the box's corners empty
+}
+
+}  // namespace
+}  // namespace penumbra

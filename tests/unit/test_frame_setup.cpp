@@ -1,0 +1,264 @@
+// make_frame_setup: box, camera basis, light, transfer function and defaults (DESIGN.md 1).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "penumbra/scene/frame_setup.h"
+
+namespace penumbra::scene {
+namespace {
+
+Volume make_volume(std::array<int, 3> dims, std::array<double, 3> spacing = {1, 1, 1},
+                   std::array<float, 2> range = {0.0f, 1.0f}) {
+  Volume volume;
+  volume.dims = dims;
+  volume.spacing = spacing;
+  volume.range = range;
+  volume.values.assign(volume.voxel_count(), range[0]);
+  return volume;
+}
+
+protocol::TfPoint point(double value, protocol::Vec3 color, double opacity, double g = 0.0) {
+  return protocol::TfPoint{value, color, opacity, g};
+}
+
+TransferFunctionSetup three_point_tf() {
+  TransferFunctionSetup tf;
+  tf.points = {point(0.0, {0, 0, 0}, 0.0, -0.5), point(1.0, {1, 0.5, 0}, 0.8, 0.5),
+               point(3.0, {0, 1, 1}, 0.2, 0.0)};
+  return tf;
+}
+
+TEST(FrameSetup, BoxHalfLongestSideIsOne) {
+  // Extent (64, 64, 16): x and y tie for the longest side.
+  auto setup = make_frame_setup(protocol::Scene{}, make_volume({64, 32, 16}, {1, 2, 1}));
+  ASSERT_TRUE(setup.ok()) << setup.error().message;
+  EXPECT_DOUBLE_EQ(setup->box_half.x, 0.5);
+  EXPECT_DOUBLE_EQ(setup->box_half.y, 0.5);
+  EXPECT_DOUBLE_EQ(setup->box_half.z, 0.125);
+
+  // Extent (40, 20, 10): the most voxels (z) is the shortest side once spacing counts.
+  auto flat = make_frame_setup(protocol::Scene{}, make_volume({10, 20, 40}, {4, 1, 0.25}));
+  ASSERT_TRUE(flat.ok());
+  EXPECT_DOUBLE_EQ(flat->box_half.x, 0.5);
+  EXPECT_DOUBLE_EQ(flat->box_half.y, 0.25);
+  EXPECT_DOUBLE_EQ(flat->box_half.z, 0.125);
+}
+
+TEST(FrameSetup, WorldToTextureSpansOuterFaces) {
+  auto setup = make_frame_setup(protocol::Scene{}, make_volume({64, 32, 16}, {1, 2, 1}));
+  ASSERT_TRUE(setup.ok());
+  const glm::dvec3 lo = world_to_texture(*setup, -setup->box_half);
+  const glm::dvec3 hi = world_to_texture(*setup, setup->box_half);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_DOUBLE_EQ(lo[i], 0.0);
+    EXPECT_DOUBLE_EQ(hi[i], 1.0);
+  }
+}
+
+TEST(FrameSetup, CameraBasisOrthonormalRightHanded) {
+  protocol::Scene scene;
+  scene.camera.position = {2.0, 1.5, 2.5};
+  scene.camera.target = {0.1, -0.2, 0.3};
+  scene.camera.up = {0.2, 1.0, -0.1};  // not perpendicular to the view: re-orthogonalized
+  scene.image.width = 640;
+  scene.image.height = 480;
+  scene.camera.fov_y_deg = 40.0;
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok()) << setup.error().message;
+  const CameraSetup& c = setup->camera;
+  EXPECT_NEAR(glm::length(c.forward), 1.0, 1e-12);
+  EXPECT_NEAR(glm::length(c.right), 1.0, 1e-12);
+  EXPECT_NEAR(glm::length(c.up), 1.0, 1e-12);
+  EXPECT_NEAR(glm::dot(c.forward, c.right), 0.0, 1e-12);
+  EXPECT_NEAR(glm::dot(c.forward, c.up), 0.0, 1e-12);
+  EXPECT_NEAR(glm::dot(c.right, c.up), 0.0, 1e-12);
+  // right x up = -forward: a right-handed frame looking down its -z axis.
+  const glm::dvec3 back = glm::cross(c.right, c.up);
+  EXPECT_NEAR(glm::length(back + c.forward), 0.0, 1e-12);
+  const glm::dvec3 expected_forward = glm::normalize(glm::dvec3(-1.9, -1.7, -2.2));
+  EXPECT_NEAR(glm::length(c.forward - expected_forward), 0.0, 1e-12);
+  EXPECT_GT(glm::dot(c.up, glm::dvec3(0.2, 1.0, -0.1)), 0.0);  // up keeps the scene's sense
+  EXPECT_NEAR(c.scale, std::tan(20.0 * M_PI / 180.0), 1e-12);
+  EXPECT_DOUBLE_EQ(c.aspect, 640.0 / 480.0);
+  EXPECT_EQ(c.projection, protocol::Projection::perspective);
+}
+
+TEST(FrameSetup, DefaultCameraLooksAtOriginWithWorldUp) {
+  protocol::Scene scene;
+  scene.camera.position = {0, 0, 3};
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_NEAR(glm::length(setup->camera.forward - glm::dvec3(0, 0, -1)), 0.0, 1e-15);
+  EXPECT_NEAR(glm::length(setup->camera.right - glm::dvec3(1, 0, 0)), 0.0, 1e-15);
+  EXPECT_NEAR(glm::length(setup->camera.up - glm::dvec3(0, 1, 0)), 0.0, 1e-15);
+}
+
+TEST(FrameSetup, OrthographicScaleIsHalfHeight) {
+  protocol::Scene scene;
+  scene.camera.projection = protocol::Projection::orthographic;
+  scene.camera.height = 1.8;
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_EQ(setup->camera.projection, protocol::Projection::orthographic);
+  EXPECT_DOUBLE_EQ(setup->camera.scale, 0.9);
+}
+
+TEST(FrameSetup, DegenerateCameraIsAnError) {
+  protocol::Scene scene;
+  scene.camera.position = {0, 2, 0};
+  scene.camera.up = {0, 1, 0};  // parallel to the view direction
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_FALSE(setup.ok());
+  EXPECT_EQ(setup.error().field, "camera.up");
+  scene.camera.position = scene.camera.target;
+  EXPECT_EQ(make_frame_setup(scene, make_volume({8, 8, 8})).error().field, "camera.target");
+}
+
+TEST(FrameSetup, LightNormalizedAndRadiance) {
+  protocol::Scene scene;
+  scene.light.direction = {0.0, 3.0, 4.0};
+  scene.light.color = {1.0, 0.5, 0.25};
+  scene.light.intensity = 2.0;
+  scene.light.ambient = 0.1;
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_NEAR(glm::length(setup->light.direction - glm::dvec3(0.0, 0.6, 0.8)), 0.0, 1e-15);
+  EXPECT_EQ(setup->light.radiance, glm::dvec3(2.0, 1.0, 0.5));
+  EXPECT_DOUBLE_EQ(setup->light.ambient, 0.1);
+  EXPECT_TRUE(setup->light.enabled());
+  scene.light.intensity = 0.0;
+  EXPECT_FALSE(make_frame_setup(scene, make_volume({8, 8, 8}))->light.enabled());
+}
+
+TEST(FrameSetup, OpacityUnitDistanceDefaultAndExplicit) {
+  protocol::Scene scene;
+  auto setup = make_frame_setup(scene, make_volume({64, 200, 16}, {3, 1, 1}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_DOUBLE_EQ(setup->tf.opacity_unit_distance, 1.0 / 200.0);
+  scene.transfer_function.opacity_unit_distance = 0.02;
+  EXPECT_DOUBLE_EQ(make_frame_setup(scene, make_volume({64, 200, 16}))->tf.opacity_unit_distance,
+                   0.02);
+}
+
+TEST(FrameSetup, CopiesPhaseImageQualityAndTf) {
+  protocol::Scene scene;
+  scene.phase.model = protocol::PhaseModel::hg;
+  scene.phase.g = -0.3;
+  scene.phase.g_source = protocol::GSource::one_minus_alpha;
+  scene.image.width = 300;
+  scene.image.format = protocol::ImageFormat::exr;
+  scene.quality.slices = 77;
+  // Given out of order: the setup sorts by value.
+  scene.transfer_function.points = {point(5.0, {1, 1, 1}, 0.5), point(1.0, {0, 0, 0}, 0.1)};
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_DOUBLE_EQ(setup->phase.g, -0.3);
+  EXPECT_EQ(setup->phase.g_source, protocol::GSource::one_minus_alpha);
+  EXPECT_EQ(setup->image.width, 300);
+  EXPECT_EQ(setup->image.format, protocol::ImageFormat::exr);
+  EXPECT_EQ(setup->quality.slices, 77);
+  ASSERT_EQ(setup->tf.points.size(), 2u);
+  EXPECT_EQ(setup->tf.points[0].value, 1.0);
+  EXPECT_EQ(setup->tf.points[1].value, 5.0);
+}
+
+TEST(FrameSetup, MieIsUnsupported) {
+  protocol::Scene scene;
+  scene.phase.model = protocol::PhaseModel::mie;
+  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_FALSE(setup.ok());
+  EXPECT_EQ(setup.error().code, "unsupported");
+  EXPECT_EQ(setup.error().field, "phase.model");
+  EXPECT_NE(setup.error().message.find("mie"), std::string::npos);
+}
+
+TEST(TransferFunction, ExactAtPoints) {
+  const TransferFunctionSetup tf = three_point_tf();
+  for (const protocol::TfPoint& p : tf.points) {
+    const TfSample s = tf.evaluate(p.value);
+    EXPECT_EQ(s.opacity, p.opacity) << "value " << p.value;
+    EXPECT_EQ(s.g, p.g);
+    EXPECT_EQ(s.color, glm::dvec3(p.color[0], p.color[1], p.color[2]));
+  }
+}
+
+TEST(TransferFunction, LinearBetweenPoints) {
+  const TransferFunctionSetup tf = three_point_tf();
+  const TfSample quarter = tf.evaluate(0.25);
+  EXPECT_DOUBLE_EQ(quarter.opacity, 0.2);
+  EXPECT_DOUBLE_EQ(quarter.g, -0.25);
+  EXPECT_NEAR(glm::length(quarter.color - glm::dvec3(0.25, 0.125, 0.0)), 0.0, 1e-15);
+  const TfSample two = tf.evaluate(2.0);  // halfway between 1 and 3
+  EXPECT_DOUBLE_EQ(two.opacity, 0.5);
+  EXPECT_DOUBLE_EQ(two.g, 0.25);
+  EXPECT_NEAR(glm::length(two.color - glm::dvec3(0.5, 0.75, 0.5)), 0.0, 1e-15);
+}
+
+TEST(TransferFunction, ConstantBeyondEnds) {
+  const TransferFunctionSetup tf = three_point_tf();
+  EXPECT_EQ(tf.evaluate(-10.0).opacity, 0.0);
+  EXPECT_EQ(tf.evaluate(-10.0).g, -0.5);
+  EXPECT_EQ(tf.evaluate(1e9).opacity, 0.2);
+  EXPECT_EQ(tf.evaluate(1e9).color, glm::dvec3(0, 1, 1));
+  EXPECT_EQ(tf.evaluate(std::nan("")).opacity, 0.0);  // NaN takes the first point, no NaN out
+}
+
+TEST(TransferFunction, SinglePointIsConstant) {
+  TransferFunctionSetup tf;
+  tf.points = {point(2.0, {0.5, 0.5, 0.5}, 0.3)};
+  EXPECT_EQ(tf.evaluate(-1.0).opacity, 0.3);
+  EXPECT_EQ(tf.evaluate(2.0).opacity, 0.3);
+  EXPECT_EQ(tf.evaluate(9.0).opacity, 0.3);
+  EXPECT_EQ(tf.max_opacity(0.0, 1.0), 0.3);
+}
+
+TEST(TransferFunction, MaxOpacityExact) {
+  const TransferFunctionSetup tf = three_point_tf();
+  EXPECT_EQ(tf.max_opacity(0.0, 3.0), 0.8);  // interior control point
+  EXPECT_EQ(tf.max_opacity(0.5, 2.0), 0.8);
+  EXPECT_DOUBLE_EQ(tf.max_opacity(0.0, 0.5), 0.4);  // rising segment: the upper end
+  EXPECT_DOUBLE_EQ(tf.max_opacity(2.0, 3.0), 0.5);  // falling segment: the lower end
+  EXPECT_DOUBLE_EQ(tf.max_opacity(2.0, 2.0), 0.5);  // a single value
+  EXPECT_EQ(tf.max_opacity(-5.0, -1.0), 0.0);       // beyond the first point
+  EXPECT_EQ(tf.max_opacity(4.0, 9.0), 0.2);         // beyond the last point
+  EXPECT_EQ(tf.max_opacity(3.0, 0.0), 0.8);         // reversed bounds
+  // Brute-force check on a fine grid never exceeds the exact maximum, and gets close to it.
+  const double lo = 0.3, hi = 2.7;
+  double sampled = 0.0;
+  for (int i = 0; i <= 2400; ++i)
+    sampled = std::max(sampled, tf.evaluate(lo + (hi - lo) * i / 2400).opacity);
+  EXPECT_LE(sampled, tf.max_opacity(lo, hi));
+  EXPECT_NEAR(sampled, tf.max_opacity(lo, hi), 1e-12);
+}
+
+TEST(TransferFunction, DefaultRampOverRange) {
+  const auto points = default_transfer_function(make_volume({8, 8, 8}, {1, 1, 1}, {-2.0f, 6.0f}));
+  ASSERT_EQ(points.size(), 2u);
+  EXPECT_EQ(points[0].value, -2.0);
+  EXPECT_EQ(points[0].opacity, 0.0);
+  EXPECT_EQ(points[1].value, 6.0);
+  EXPECT_EQ(points[1].opacity, 0.05);
+  for (const auto& p : points) {
+    EXPECT_EQ(p.color, (protocol::Vec3{1, 1, 1}));
+    EXPECT_EQ(p.g, 0.0);
+  }
+  auto setup =
+      make_frame_setup(protocol::Scene{}, make_volume({8, 8, 8}, {1, 1, 1}, {-2.0f, 6.0f}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_DOUBLE_EQ(setup->tf.evaluate(2.0).opacity, 0.025);
+}
+
+TEST(TransferFunction, DefaultForConstantVolume) {
+  const auto points = default_transfer_function(make_volume({4, 4, 4}, {1, 1, 1}, {1.0f, 1.0f}));
+  ASSERT_EQ(points.size(), 1u);
+  EXPECT_EQ(points[0].value, 1.0);
+  EXPECT_EQ(points[0].opacity, 0.05);
+  auto setup = make_frame_setup(protocol::Scene{}, make_volume({4, 4, 4}, {1, 1, 1}, {1.0f, 1.0f}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_EQ(setup->tf.evaluate(1.0).opacity, 0.05);
+  EXPECT_EQ(setup->tf.max_opacity(0.0, 2.0), 0.05);
+}
+
+}  // namespace
+}  // namespace penumbra::scene

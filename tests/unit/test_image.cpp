@@ -1,0 +1,201 @@
+// Frame encodings: EXR bit-exact, PNG sRGB with straight alpha, JPEG over black, and errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "penumbra/image/frame.h"
+
+namespace penumbra::image {
+namespace {
+
+using protocol::ImageFormat;
+
+Frame uniform_frame(int width, int height, std::array<float, 4> rgba) {
+  Frame frame;
+  frame.width = width;
+  frame.height = height;
+  for (int i = 0; i < width * height; ++i)
+    frame.rgba.insert(frame.rgba.end(), rgba.begin(), rgba.end());
+  return frame;
+}
+
+// IEC 61966-2-1, written out here independently of the shared shader math.
+int srgb_byte(double linear) {
+  linear = std::clamp(linear, 0.0, 1.0);
+  const double encoded =
+      linear <= 0.0031308 ? 12.92 * linear : 1.055 * std::pow(linear, 1.0 / 2.4) - 0.055;
+  return int(std::lround(encoded * 255.0));
+}
+
+int stored_byte(float decoded) { return int(std::lround(decoded * 255.0f)); }
+
+Frame round_trip(const Frame& frame, ImageFormat format, double exposure = 1.0) {
+  auto bytes = encode(frame, format, exposure);
+  EXPECT_TRUE(bytes.ok()) << bytes.error().message;
+  if (!bytes.ok()) return {};
+  auto decoded = decode(*bytes);
+  EXPECT_TRUE(decoded.ok()) << decoded.error().message;
+  if (!decoded.ok()) return {};
+  EXPECT_EQ(decoded->width, frame.width);
+  EXPECT_EQ(decoded->height, frame.height);
+  EXPECT_EQ(decoded->rgba.size(), frame.rgba.size());
+  return std::move(decoded).value();
+}
+
+TEST(Exr, RoundTripIsBitExactFloat32) {
+  Frame frame;
+  frame.width = 4;
+  frame.height = 3;
+  // Beyond float16 (65504 max, 2^-24 min subnormal) and values float16 would round.
+  const float values[] = {0.0f, 1.0f,        65504.0f,    65520.0f, 1.0e6f,  3.0e37f, 1.0e-30f,
+                          0.1f, 1.0f / 3.0f, 123456.789f, 0.5f,     2.0e-8f, -0.25f};
+  for (int i = 0; i < frame.width * frame.height * 4; ++i)
+    frame.rgba.push_back(values[i % 13] * float(1 + i % 5));
+  const Frame decoded = round_trip(frame, ImageFormat::exr);
+  ASSERT_EQ(decoded.rgba.size(), frame.rgba.size());
+  EXPECT_EQ(std::memcmp(decoded.rgba.data(), frame.rgba.data(), frame.rgba.size() * sizeof(float)),
+            0);
+}
+
+TEST(Exr, KeepsNonFiniteValuesAndIgnoresExposure) {
+  const float inf = std::numeric_limits<float>::infinity();
+  Frame frame = uniform_frame(2, 1, {std::nanf(""), inf, -inf, 0.5f});
+  frame.pixel(1, 0)[0] = 7.0f;
+  const Frame decoded = round_trip(frame, ImageFormat::exr, 4.0);
+  ASSERT_EQ(decoded.rgba.size(), 8u);
+  EXPECT_TRUE(std::isnan(decoded.rgba[0]));
+  EXPECT_EQ(decoded.rgba[1], inf);
+  EXPECT_EQ(decoded.rgba[2], -inf);
+  EXPECT_EQ(decoded.rgba[3], 0.5f);
+  EXPECT_EQ(decoded.pixel(1, 0)[0], 7.0f);
+}
+
+TEST(Exr, RowZeroIsTheTop) {
+  Frame frame = uniform_frame(1, 2, {0, 0, 0, 1});
+  frame.pixel(0, 0)[0] = 1.0f;
+  const Frame decoded = round_trip(frame, ImageFormat::exr);
+  EXPECT_EQ(decoded.pixel(0, 0)[0], 1.0f);
+  EXPECT_EQ(decoded.pixel(0, 1)[0], 0.0f);
+}
+
+TEST(Png, OpaqueLinearToSrgbBytes) {
+  const Frame frame = uniform_frame(3, 2, {0.5f, 0.0f, 1.0f, 1.0f});
+  const Frame decoded = round_trip(frame, ImageFormat::png);
+  ASSERT_EQ(decoded.rgba.size(), 24u);
+  EXPECT_EQ(stored_byte(decoded.rgba[0]), 188);
+  EXPECT_EQ(stored_byte(decoded.rgba[1]), 0);
+  EXPECT_EQ(stored_byte(decoded.rgba[2]), 255);
+  EXPECT_EQ(stored_byte(decoded.rgba[3]), 255);
+  // The decoder returns stored / 255 exactly.
+  EXPECT_EQ(decoded.rgba[0], 188.0f / 255.0f);
+}
+
+TEST(Png, SrgbCurveAcrossValues) {
+  Frame frame = uniform_frame(64, 1, {0, 0, 0, 1});
+  for (int x = 0; x < 64; ++x) frame.pixel(x, 0)[1] = float(x) / 63.0f * float(x) / 63.0f;
+  const Frame decoded = round_trip(frame, ImageFormat::png);
+  for (int x = 0; x < 64; ++x) {
+    EXPECT_EQ(stored_byte(decoded.pixel(x, 0)[1]), srgb_byte(frame.pixel(x, 0)[1])) << "x = " << x;
+  }
+}
+
+TEST(Png, StraightAlpha) {
+  // Premultiplied 0.25 at alpha 0.5 is straight 0.5: sRGB 188; alpha stays linear (127.5 -> 128).
+  const Frame frame = uniform_frame(1, 1, {0.25f, 0.0f, 0.125f, 0.5f});
+  const Frame decoded = round_trip(frame, ImageFormat::png);
+  ASSERT_EQ(decoded.rgba.size(), 4u);
+  EXPECT_EQ(stored_byte(decoded.rgba[0]), 188);
+  EXPECT_EQ(stored_byte(decoded.rgba[1]), 0);
+  EXPECT_EQ(stored_byte(decoded.rgba[2]), srgb_byte(0.25));
+  EXPECT_EQ(stored_byte(decoded.rgba[3]), 128);
+}
+
+TEST(Png, ExposureScalesLinearRadiance) {
+  const Frame frame = uniform_frame(1, 1, {0.25f, 0.1f, 0.6f, 1.0f});
+  const Frame decoded = round_trip(frame, ImageFormat::png, 2.0);
+  EXPECT_EQ(stored_byte(decoded.rgba[0]), 188);
+  EXPECT_EQ(stored_byte(decoded.rgba[1]), srgb_byte(0.2));
+  EXPECT_EQ(stored_byte(decoded.rgba[2]), 255);  // 1.2 clamps
+  EXPECT_EQ(stored_byte(decoded.rgba[3]), 255);  // alpha is not exposed
+}
+
+TEST(Png, TransparentPixelsHaveNoColour) {
+  const Frame frame = uniform_frame(2, 2, {0.7f, 0.3f, 0.9f, 0.0f});
+  const Frame decoded = round_trip(frame, ImageFormat::png);
+  for (float v : decoded.rgba) EXPECT_EQ(v, 0.0f);
+}
+
+TEST(Png, NonFiniteValuesDoNotCrash) {
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::nanf("");
+  Frame frame = uniform_frame(4, 1, {0, 0, 0, 1});
+  const std::array<float, 4> pixels[] = {
+      {nan, inf, -inf, 1.0f}, {0.5f, 0.5f, 0.5f, nan}, {inf, 0.1f, nan, inf}, {nan, nan, nan, nan}};
+  for (int x = 0; x < 4; ++x) std::copy(pixels[x].begin(), pixels[x].end(), frame.pixel(x, 0));
+  const Frame decoded = round_trip(frame, ImageFormat::png);
+  ASSERT_EQ(decoded.rgba.size(), 16u);
+  const int expected[16] = {0, 255, 0, 255, 0, 0, 0, 0, 255, srgb_byte(0.1), 0, 255, 0, 0, 0, 0};
+  for (int i = 0; i < 16; ++i) EXPECT_EQ(stored_byte(decoded.rgba[i]), expected[i]) << "i = " << i;
+  EXPECT_TRUE(encode(frame, ImageFormat::jpeg, 1.0).ok());
+}
+
+TEST(Jpeg, PremultipliedColourOverBlack) {
+  // A flat image survives JPEG nearly exactly; alpha is dropped (decodes as 1).
+  const Frame frame = uniform_frame(16, 16, {0.2f, 0.1f, 0.05f, 0.5f});
+  const Frame decoded = round_trip(frame, ImageFormat::jpeg, 1.0);
+  ASSERT_EQ(decoded.rgba.size(), frame.rgba.size());
+  const int expected[3] = {srgb_byte(0.2), srgb_byte(0.1), srgb_byte(0.05)};
+  for (int p = 0; p < 16 * 16; ++p) {
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(stored_byte(decoded.rgba[p * 4 + c]), expected[c], 3);
+    EXPECT_EQ(decoded.rgba[p * 4 + 3], 1.0f);
+  }
+}
+
+TEST(Jpeg, ExposureApplies) {
+  const Frame frame = uniform_frame(8, 8, {0.1f, 0.1f, 0.1f, 1.0f});
+  const Frame decoded = round_trip(frame, ImageFormat::jpeg, 5.0);
+  EXPECT_NEAR(stored_byte(decoded.rgba[0]), srgb_byte(0.5), 3);
+}
+
+TEST(Decode, GarbageIsAnError) {
+  const std::vector<std::vector<std::uint8_t>> inputs = {
+      {},
+      {1, 2, 3, 4, 5, 6, 7, 8, 9, 10},
+      {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R', 1, 2},
+      {0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0, 9, 9},
+      {0xff, 0xd8, 0xff, 0xe0, 0, 0x10, 'J', 'F'}};
+  for (const auto& bytes : inputs) {
+    auto frame = decode(bytes);
+    ASSERT_FALSE(frame.ok()) << "accepted " << bytes.size() << " garbage bytes";
+    EXPECT_EQ(frame.error().code, "decode_failed");
+    EXPECT_FALSE(frame.error().message.empty());
+  }
+}
+
+TEST(Encode, MalformedFrameIsAnError) {
+  Frame frame = uniform_frame(4, 4, {0, 0, 0, 0});
+  frame.rgba.pop_back();
+  auto bytes = encode(frame, ImageFormat::png, 1.0);
+  ASSERT_FALSE(bytes.ok());
+  EXPECT_EQ(bytes.error().code, "encode_failed");
+  EXPECT_FALSE(encode(Frame{}, ImageFormat::exr, 1.0).ok());
+}
+
+TEST(Encode, SignaturesAndMimeTypes) {
+  const Frame frame = uniform_frame(2, 2, {0.1f, 0.2f, 0.3f, 1.0f});
+  auto png = encode(frame, ImageFormat::png, 1.0);
+  auto exr = encode(frame, ImageFormat::exr, 1.0);
+  auto jpeg = encode(frame, ImageFormat::jpeg, 1.0);
+  ASSERT_TRUE(png.ok() && exr.ok() && jpeg.ok());
+  EXPECT_EQ((*png)[1], 'P');
+  EXPECT_EQ((*exr)[0], 0x76);
+  EXPECT_EQ((*jpeg)[0], 0xff);
+  EXPECT_EQ(mime_type(ImageFormat::png), "image/png");
+  EXPECT_EQ(mime_type(ImageFormat::exr), "image/x-exr");
+  EXPECT_EQ(mime_type(ImageFormat::jpeg), "image/jpeg");
+}
+
+}  // namespace
+}  // namespace penumbra::image

@@ -1,0 +1,321 @@
+// The CPU reference integrator against closed-form solutions of the DESIGN.md radiance
+// integral for a homogeneous box, plus its limits (opaque, empty, degenerate light angles),
+// trilinear sampling and the pixel grid.
+//
+// The slab: a 16^3 volume of 1.0 on the box [-0.5, 0.5]^3, a one-point transfer function
+// (colour c, opacity a per u = 1/16 world units), an orthographic camera at z = 2 looking down
+// -z. Every ray crosses depth D = 1 of constant extinction sigma = -ln(1 - a) / u, optical depth
+// tau = sigma D. With s the depth below the front face z = 0.5, T_eye(s) = e^{-sigma s}.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+#include "penumbra/reference/reference.h"
+
+namespace {
+
+namespace ref = penumbra::reference;
+namespace scene = penumbra::scene;
+namespace protocol = penumbra::protocol;
+
+constexpr int kSide = 9;                  // image side, pixels
+constexpr double kOrthoHalfHeight = 0.4;  // world units: every ray stays inside the box
+constexpr double kUnit = 1.0 / 16.0;      // opacity_unit_distance = one voxel, world units
+constexpr double kOpacity = 0.1;          // per kUnit
+const glm::dvec3 kColor(0.9, 0.6, 0.3);
+const double kSigma = -std::log(1.0 - kOpacity) / kUnit;  // 1.686 per world unit
+const double kTau = kSigma * 1.0;                         // depth D = 1
+
+scene::Volume constant_volume(int n, float value) {
+  scene::Volume v;
+  v.dims = {n, n, n};
+  v.values.assign(v.voxel_count(), value);
+  v.range = {value, value};
+  return v;
+}
+
+scene::FrameSetup slab_setup(double opacity = kOpacity) {
+  scene::FrameSetup f;
+  f.box_half = glm::dvec3(0.5);
+  f.camera.projection = protocol::Projection::orthographic;
+  f.camera.position = {0, 0, 2};
+  f.camera.forward = {0, 0, -1};
+  f.camera.right = {1, 0, 0};
+  f.camera.up = {0, 1, 0};
+  f.camera.scale = kOrthoHalfHeight;
+  f.camera.aspect = 1.0;
+  f.light.radiance = glm::dvec3(0.0);
+  f.light.ambient = 0.0;
+  f.tf.points = {protocol::TfPoint{1.0, {kColor.r, kColor.g, kColor.b}, opacity, 0.0}};
+  f.tf.opacity_unit_distance = kUnit;
+  f.phase.model = protocol::PhaseModel::isotropic;
+  f.phase.normalization = protocol::Normalization::renormalized;
+  f.image.width = f.image.height = kSide;
+  f.image.background = {0, 0, 0, 0};
+  return f;
+}
+
+void light(scene::FrameSetup& f, glm::dvec3 direction, double radiance) {
+  f.light.direction = glm::normalize(direction);
+  f.light.radiance = glm::dvec3(radiance);
+}
+
+// World x of pixel column px (orthographic: x = ndc_x * half height * aspect).
+double pixel_world_x(int px) { return (2.0 * (px + 0.5) / kSide - 1.0) * kOrthoHalfHeight; }
+
+double relative_error(double value, double expected) {
+  return std::abs(value - expected) / std::abs(expected);
+}
+
+// Largest relative error of rgb over a few pixels against expected(px) * kColor.
+template <class Expected>
+double max_rgb_error(const scene::FrameSetup& f, const ref::Options& options, Expected expected) {
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  double worst = 0.0;
+  for (int px : {0, 4, 8}) {
+    for (int py : {0, 4, 8}) {
+      const glm::dvec4 c = ref::trace_pixel(f, volume, px, py, options);
+      for (int k = 0; k < 3; ++k)
+        worst = std::max(worst, relative_error(c[k], expected(px) * kColor[k]));
+    }
+  }
+  return worst;
+}
+
+// 1. Light off, ambient A: L = int_0^D e^{-sigma s} sigma A c ds = A c (1 - e^{-tau}),
+// alpha = 1 - e^{-tau}. The midpoint rule telescopes to this exactly for constant sigma.
+TEST(Reference, AmbientOnlySlab) {
+  scene::FrameSetup f = slab_setup();
+  f.light.ambient = 0.7;
+  const double expected = 0.7 * (1.0 - std::exp(-kTau));
+  EXPECT_LT(max_rgb_error(f, {}, [&](int) { return expected; }), 1e-12);
+  const glm::dvec4 c = ref::trace_pixel(f, constant_volume(16, 1.0f), 4, 4, {});
+  EXPECT_NEAR(c.a, 1.0 - std::exp(-kTau), 1e-12);
+
+  // The premultiplied background shows through the remaining transmittance e^{-tau}.
+  f.image.background = {0.2, 0.1, 0.05, 0.5};
+  const glm::dvec4 b = ref::trace_pixel(f, constant_volume(16, 1.0f), 4, 4, {});
+  EXPECT_NEAR(b.r, expected * kColor.r + std::exp(-kTau) * 0.2, 1e-12);
+  EXPECT_NEAR(b.a, (1.0 - std::exp(-kTau)) + std::exp(-kTau) * 0.5, 1e-12);
+}
+
+// 2. Light behind the viewer, direction (0,0,1) (theta = 180 deg), isotropic renormalized p = 1,
+// radiance E. The light crosses depth s to reach the sample: T_light = e^{-sigma s}, so
+// L = c E int_0^D sigma e^{-2 sigma s} ds = c E (1 - e^{-2 tau}) / 2. The midpoint rule gives
+// that divided by cosh(sigma h / 2): relative error (sigma h)^2 / 8 = 8.7e-5 at h = 1/64.
+TEST(Reference, LightBehindViewerSlab) {
+  scene::FrameSetup f = slab_setup();
+  light(f, {0, 0, 1}, 2.0);
+  auto expected = [](int) { return 2.0 * (1.0 - std::exp(-2.0 * kTau)) / 2.0; };
+  const double coarse = max_rgb_error(f, {.step_voxels = 0.25}, expected);
+  const double fine = max_rgb_error(f, {.step_voxels = 0.125}, expected);
+  EXPECT_LT(coarse, 1e-4);
+  // Second order: halving the step quarters the error.
+  EXPECT_NEAR(coarse / fine, 4.0, 0.1);
+}
+
+// 3. Light behind the volume, direction (0,0,-1) (theta = 0, forward scattering). The light
+// crosses D - s: L = c E p int_0^D sigma e^{-sigma s} e^{-sigma (D - s)} ds = c E p tau e^{-tau}.
+TEST(Reference, LightBehindVolumeSlab) {
+  const double e = 1.5;
+  struct Case {
+    protocol::PhaseModel model;
+    protocol::Normalization normalization;
+    double p;  // phase value at theta = 0, g = 0.6
+  };
+  const double g = 0.6;
+  const Case cases[] = {
+      {protocol::PhaseModel::isotropic, protocol::Normalization::renormalized, 1.0},
+      {protocol::PhaseModel::isotropic, protocol::Normalization::normalized,
+       1.0 / (4.0 * std::numbers::pi)},
+      {protocol::PhaseModel::hg, protocol::Normalization::renormalized, 1.0},
+      // G(0, g) = (1 - g^2) / (4 pi (1 - g)^3) = 10 / (4 pi) at g = 0.6 (RTVG eq. 6.1).
+      {protocol::PhaseModel::hg, protocol::Normalization::normalized,
+       (1.0 - g * g) / (4.0 * std::numbers::pi * std::pow(1.0 - g, 3))},
+  };
+  for (const Case& c : cases) {
+    scene::FrameSetup f = slab_setup();
+    light(f, {0, 0, -1}, e);
+    f.phase.model = c.model;
+    f.phase.normalization = c.normalization;
+    f.phase.g = g;
+    auto expected = [&](int) { return e * c.p * kTau * std::exp(-kTau); };
+    // Midpoint rule: tau e^{-tau} times sinh(x)/x, x = sigma h / 2: error (sigma h)^2 / 24.
+    const double coarse = max_rgb_error(f, {.step_voxels = 0.25}, expected);
+    const double fine = max_rgb_error(f, {.step_voxels = 0.125}, expected);
+    EXPECT_LT(coarse, 1e-4) << "p = " << c.p;
+    EXPECT_NEAR(coarse / fine, 4.0, 0.1) << "p = " << c.p;
+  }
+}
+
+// 4. Light from the side, direction (1,0,0) (theta = 90 deg). At pixel world x the light
+// crosses 0.5 - x at every depth: L = c E e^{-sigma (0.5 - x)} (1 - e^{-tau}) p(cos = 0), exact
+// for the midpoint rule. HG renormalized at 90 deg: ((1 - g)^2 / (1 + g^2))^1.5.
+TEST(Reference, SideLightSlab) {
+  const double e = 1.0, g = 0.6;
+  scene::FrameSetup f = slab_setup();
+  light(f, {1, 0, 0}, e);
+  f.phase.model = protocol::PhaseModel::hg;
+  f.phase.g = g;
+  const double p = std::pow((1.0 - g) * (1.0 - g) / (1.0 + g * g), 1.5);
+  auto expected = [&](int px) {
+    return e * std::exp(-kSigma * (0.5 - pixel_world_x(px))) * (1.0 - std::exp(-kTau)) * p;
+  };
+  EXPECT_LT(max_rgb_error(f, {}, expected), 1e-10);
+
+  // g from the transfer function and from 1 - a: the same closed form with that g.
+  f.phase.g_source = protocol::GSource::transfer_function;
+  f.tf.points[0].g = g;
+  EXPECT_LT(max_rgb_error(f, {}, expected), 1e-10);
+  f.phase.g_source = protocol::GSource::one_minus_alpha;
+  f.phase.g = 0.0;
+  f.tf.points[0].opacity = 1.0 - g;  // a = 0.4 changes sigma: compare with the phase only
+  f.light.direction = {0, 0, -1};    // theta = 0: renormalized p = 1 for any g
+  const double sigma = -std::log(g) / kUnit;
+  auto forward = [&](int) { return e * sigma * std::exp(-sigma); };
+  EXPECT_LT(max_rgb_error(f, {.step_voxels = 0.0625}, forward), 1e-4);
+}
+
+// Perspective: the centre pixel of an odd image looks straight down the forward axis.
+TEST(Reference, PerspectiveCentreRayMatchesSlab) {
+  scene::FrameSetup f = slab_setup();
+  f.camera.projection = protocol::Projection::perspective;
+  f.camera.scale = std::tan(0.5 * 30.0 * std::numbers::pi / 180.0);
+  f.light.ambient = 1.0;
+  const glm::dvec4 c = ref::trace_pixel(f, constant_volume(16, 1.0f), 4, 4, {});
+  EXPECT_NEAR(c.r, kColor.r * (1.0 - std::exp(-kTau)), 1e-12);
+  EXPECT_NEAR(c.a, 1.0 - std::exp(-kTau), 1e-12);
+}
+
+// Opacity 1 is infinite extinction: alpha exactly 1, finite radiance, whatever the light.
+// Opacity 0 is empty: the background, exactly. Light along +-view with |g| at the clamp.
+TEST(Reference, LimitsStayFinite) {
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  const glm::dvec3 directions[] = {{0, 0, 1}, {0, 0, -1}, {1, 0, 0}, {0.3, -0.4, 0.866}};
+  for (double opacity : {0.0, 1e-9, 0.5, 1.0 - 1e-12, 1.0}) {
+    for (glm::dvec3 direction : directions) {
+      for (double g : {-0.9999, 0.0, 0.9999, 1.0}) {
+        scene::FrameSetup f = slab_setup(opacity);
+        light(f, direction, 3.0);
+        f.light.ambient = 0.25;
+        f.phase.model = protocol::PhaseModel::hg;
+        f.phase.g = g;
+        f.image.background = {0.1, 0.2, 0.3, 0.4};
+        for (auto normalization :
+             {protocol::Normalization::renormalized, protocol::Normalization::normalized}) {
+          f.phase.normalization = normalization;
+          const glm::dvec4 c = ref::trace_pixel(f, volume, 4, 4, {});
+          for (int k = 0; k < 4; ++k) ASSERT_TRUE(std::isfinite(c[k])) << opacity << " " << g;
+          if (opacity == 1.0) {
+            EXPECT_EQ(c.a, 1.0);
+          }
+          if (opacity == 0.0) {
+            EXPECT_EQ(c, glm::dvec4(0.1, 0.2, 0.3, 0.4));
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(Reference, MieIsRejected) {
+  scene::FrameSetup f = slab_setup();
+  f.phase.model = protocol::PhaseModel::mie;
+  EXPECT_THROW(ref::render(f, constant_volume(4, 1.0f)), std::invalid_argument);
+}
+
+// A 3 x 2 x 4 volume (one axis of each parity and a two-voxel axis).
+TEST(Reference, TrilinearSampling) {
+  scene::Volume v;
+  v.dims = {3, 2, 4};
+  v.values.resize(v.voxel_count());
+  for (int z = 0; z < 4; ++z)
+    for (int y = 0; y < 2; ++y)
+      for (int x = 0; x < 3; ++x)
+        v.values[x + 3 * (y + 2 * z)] = float((x * 7 + y * 13 + z * 5) % 11);
+  auto centre = [&](double x, double y, double z) {  // voxel coordinates -> texture
+    return glm::dvec3((x + 0.5) / 3.0, (y + 0.5) / 2.0, (z + 0.5) / 4.0);
+  };
+  // Exact at voxel centres.
+  for (int z = 0; z < 4; ++z)
+    for (int y = 0; y < 2; ++y)
+      for (int x = 0; x < 3; ++x)
+        EXPECT_NEAR(ref::sample_trilinear(v, centre(x, y, z)), v.at(x, y, z), 1e-12);
+  // Linear between centres, along each axis and in the cell interior.
+  EXPECT_NEAR(ref::sample_trilinear(v, centre(0.25, 1, 2)),
+              0.75 * v.at(0, 1, 2) + 0.25 * v.at(1, 1, 2), 1e-12);
+  EXPECT_NEAR(ref::sample_trilinear(v, centre(1, 0.5, 3)), 0.5 * (v.at(1, 0, 3) + v.at(1, 1, 3)),
+              1e-12);
+  EXPECT_NEAR(ref::sample_trilinear(v, centre(2, 1, 2.8)),
+              0.2 * v.at(2, 1, 2) + 0.8 * v.at(2, 1, 3), 1e-12);
+  double cell = 0.0;  // the centre of the cell between voxels (1..2, 0..1, 1..2): the mean
+  for (int k = 0; k < 8; ++k) cell += v.at(1 + (k & 1), (k >> 1) & 1, 1 + (k >> 2)) / 8.0;
+  EXPECT_NEAR(ref::sample_trilinear(v, centre(1.5, 0.5, 1.5)), cell, 1e-12);
+  // Clamp to edge: constant from the outer voxel centre to the box face and beyond.
+  EXPECT_NEAR(ref::sample_trilinear(v, {0.0, 0.0, 0.0}), v.at(0, 0, 0), 1e-12);
+  EXPECT_NEAR(ref::sample_trilinear(v, {1.0, 1.0, 1.0}), v.at(2, 1, 3), 1e-12);
+  EXPECT_NEAR(ref::sample_trilinear(v, {-3.0, 0.75, 7.0}), v.at(0, 1, 3), 1e-12);
+  EXPECT_NEAR(ref::sample_trilinear(v, centre(1e12, -1e12, 0)), v.at(2, 0, 0), 1e-12);
+}
+
+TEST(Reference, PixelStrideLeavesOtherPixelsZero) {
+  scene::FrameSetup f = slab_setup();
+  f.light.ambient = 1.0;
+  light(f, {0.3, 0.5, 0.8}, 1.0);
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  const penumbra::image::Frame frame = ref::render(f, volume, {.pixel_stride = 3, .threads = 2});
+  ASSERT_EQ(frame.width, kSide);
+  ASSERT_EQ(frame.height, kSide);
+  ASSERT_EQ(frame.rgba.size(), std::size_t(kSide * kSide * 4));
+  for (int y = 0; y < kSide; ++y) {
+    for (int x = 0; x < kSide; ++x) {
+      const float* p = frame.pixel(x, y);
+      if (x % 3 == 0 && y % 3 == 0) {
+        const glm::dvec4 c = ref::trace_pixel(f, volume, x, y, {});
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(p[k], float(c[k])) << x << "," << y;
+        EXPECT_GT(p[3], 0.0f);
+      } else {
+        for (int k = 0; k < 4; ++k) EXPECT_EQ(p[k], 0.0f) << x << "," << y;
+      }
+    }
+  }
+  // The thread count changes nothing.
+  EXPECT_EQ(ref::render(f, volume, {.threads = 1}).rgba,
+            ref::render(f, volume, {.threads = 3}).rgba);
+}
+
+// Not a correctness test: reports the reference's cost (one thread) on a 64^3 Gaussian blob
+// at step 0.25 voxel with an oblique light, so benchmarks can size their pixel grids.
+TEST(Reference, ReportsSpeed) {
+  scene::Volume v = constant_volume(64, 0.0f);
+  for (int z = 0; z < 64; ++z)
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const glm::dvec3 p = (glm::dvec3(x, y, z) + 0.5) / 64.0 - 0.5;
+        v.values[x + 64 * (y + 64 * z)] = float(std::exp(-glm::dot(p, p) / 0.05));
+      }
+  v.range = {0.0f, 1.0f};
+  scene::FrameSetup f = slab_setup();
+  f.tf.points = {protocol::TfPoint{0.0, {1, 1, 1}, 0.0, 0.0},
+                 protocol::TfPoint{1.0, {1, 0.8, 0.6}, 0.05, 0.0}};
+  f.tf.opacity_unit_distance = 1.0 / 64.0;
+  f.camera.scale = 0.5;  // the box fills the frame
+  light(f, {0.6, 0.8, 0.3}, 1.0);
+  f.phase.model = protocol::PhaseModel::hg;
+  f.image.width = f.image.height = 16;
+  const auto start = std::chrono::steady_clock::now();
+  const penumbra::image::Frame frame = ref::render(f, v, {.step_voxels = 0.25, .threads = 1});
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double us_per_pixel = 1e6 * seconds / (16 * 16);
+  std::printf("reference: %.0f us/pixel (64^3, step 0.25 voxel, 1 thread)\n", us_per_pixel);
+  RecordProperty("us_per_pixel", std::to_string(us_per_pixel));
+  EXPECT_GT(frame.pixel(8, 8)[3], 0.0f);
+}
+
+}  // namespace
