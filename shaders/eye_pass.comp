@@ -75,7 +75,6 @@ void main() {
     int count = k_hi - k_lo + 1;
 
     float d_eye_over_u = ds / abs(sd) * params.box_half.w;
-    float half_light_over_u = 0.5 * params.slice_step.y * params.box_half.w;
     float t = (s0 + float(k) * ds - so) / sd;
     float dt = float(k_step) * ds / sd;
     vec3 light_dir = params.light_dir.xyz;
@@ -98,21 +97,21 @@ void main() {
       vec3 x = origin + t * dir;
       float tc = tf_coordinate(volume_value(x));
       vec4 tf = texture(tf_color_opacity, tc);
-      if (tf.a > 0.0) {
-        float alpha = pen_step_opacity(tf.a, d_eye_over_u);
+      if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
+        float alpha = 1.0 - pen_od_transmittance(tf.a, d_eye_over_u);
         vec3 in_scatter = vec3(0.0);
         if (SPEC_LIGHT != 0) {
           vec2 luv = vec2((dot(x, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
                           (dot(x, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
           float layer = float(k - chunk.range.x);
-          // Light reaching the sample: the slice's buffer times the light's half of its own
-          // slab (midpoint rule along the light ray).
-          float light_t = texture(light_buffers, vec3(luv, layer)).r *
-                          pen_step_transmittance(tf.a, half_light_over_u);
+          // Light reaching the sample's slice plane (the light pass includes the first half of
+          // the sample's own slab).
+          float light_t = texture(light_buffers, vec3(luv, layer)).r;
           vec3 scatter = lit;
           if (SPEC_PHASE_PATH >= PEN_PHASE_ANALYTIC) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
-            float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, tf.a));
+            float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
+            float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
             scatter *= phase_value(one_minus_cos, one_plus_cos, table_u, g);
           }
           in_scatter = scatter * light_t;

@@ -1,7 +1,9 @@
 #version 450
 // Light pass of the half-angle slicer (RTVG 6.1): one invocation per light-buffer texel walks
 // the light ray through the chunk's slices in light order and stores the transmittance that
-// reaches each slice plane in one layer of the light-buffer array. The eye pass then composites
+// reaches each slice plane in one layer of the light-buffer array. Slice k stands for the slab
+// [plane - ds/2, plane + ds/2] (midpoint rule), so the light reaching its plane has crossed the
+// slabs before it and the first half of its own. The eye pass then composites
 // each slice with exactly the light buffer the alternating algorithm would hold at that slice.
 #extension GL_GOOGLE_include_directive : require
 #include "glsl_prelude.glsl"
@@ -39,11 +41,13 @@ void main() {
 
   float transmittance = first ? 1.0 : imageLoad(light_carry, texel).r;
   for (int k = k0; k < k1; ++k) {
-    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance));
+    float slab = 1.0;
     if (transmittance > 0.0 && inside_clip(x)) {
-      float a = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
-      transmittance *= pen_step_transmittance(a, d_over_u);
+      float od = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
+      slab = pen_od_transmittance(od, d_over_u);
     }
+    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance * sqrt(slab)));
+    transmittance *= slab;
     x += step_vec;
   }
   imageStore(light_carry, texel, vec4(transmittance));

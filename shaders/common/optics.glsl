@@ -14,6 +14,14 @@ REAL pen_step_transmittance(REAL a, REAL d_over_u) {
   return REAL(1) - pen_step_opacity(a, d_over_u);
 }
 
+// The same through the optical depth per opacity_unit_distance in bits, od = -log2(1 - a), which
+// the GPU tables hold so a sample costs one exp2 (a = 1 is stored as the largest float: any
+// step is then opaque, exp2(-inf) = 0).
+REAL pen_od_transmittance(REAL od, REAL d_over_u) { return exp2(-od * d_over_u); }
+REAL pen_optical_depth_bits(REAL a) {
+  return a >= REAL(1) ? REAL(3.0e38) : -log2(REAL(1) - max(a, REAL(0)));
+}
+
 // g source selector values (match protocol::GSource).
 const int PEN_G_CONSTANT = 0;
 const int PEN_G_TRANSFER_FUNCTION = 1;

@@ -4,7 +4,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(std140, binding = 0) uniform FrameParamsBlock { PenFrameParams params; };
 layout(push_constant) uniform ChunkBlock { PenChunk chunk; };
 layout(binding = 1) uniform sampler3D volume_texture;   // scalar values, volume units, R32F
-layout(binding = 2) uniform sampler1D tf_color_opacity;  // rgb: colour, a: opacity a(s)
+layout(binding = 2) uniform sampler1D tf_color_opacity;  // rgb: colour, a: -log2(1 - a(s))
 layout(binding = 3) uniform sampler1D tf_anisotropy;     // r: g(s)
 
 layout(constant_id = 0) const int SPEC_LIGHT = 1;

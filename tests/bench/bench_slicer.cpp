@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -60,7 +61,9 @@ Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup, c
 
 int main(int argc, char** argv) {
   int size = 256, frames = 5, stride = 4;
+  bool sweep = false;  // --sweep 1: slices x light-resolution grid at 512x512
   for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--sweep")) sweep = std::atoi(argv[i + 1]) != 0;
     if (!std::strcmp(argv[i], "--size")) size = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--stride")) stride = std::atoi(argv[i + 1]);
@@ -83,9 +86,19 @@ int main(int argc, char** argv) {
                 side, side, ref_stride, (side / ref_stride) * (side / ref_stride));
     image::Frame ref = reference::render(*base_setup, *volume, {.step_voxels = 0.5, .pixel_stride = ref_stride});
 
-    // The plain baseline: one slice per voxel along the slicing axis, light buffer at the
-    // volume's resolution.
-    s.quality.max_error = 0.01;
+    // The plain baseline: one slice per voxel along the slicing axis (the diagonal's voxel count),
+    // light buffer at the volume's resolution.
+    {
+      auto probe = scene::make_frame_setup(s, *volume);
+      auto out = (*renderer)->render(*probe, *volume);
+      const auto& plan = out->stats.plan;
+      const glm::dvec3 box = 2.0 * probe->box_half;
+      const double along_s = glm::dot(glm::abs(plan.axis), box);
+      const double voxel = box.x / size;
+      s.quality.slices = int(std::lround(along_s / voxel));
+      s.quality.light_resolution =
+          int(std::lround(std::max(plan.u_max - plan.u_min, plan.v_max - plan.v_min) / voxel));
+    }
     auto plain_setup = scene::make_frame_setup(s, *volume);
     Timing plain = time_frames(**renderer, *plain_setup, *volume, frames);
     std::printf("%-26s %7s %6s %10s %8s %8s %8s %9s %9s %8s\n", "config", "slices", "light", "median_ms",
@@ -97,8 +110,20 @@ int main(int argc, char** argv) {
                   t.last.stats.light_ms, t.last.stats.eye_ms, e.relative_rmse, e.max_abs,
                   plain.median_ms / t.median_ms);
     };
-    row("default (1 slice/voxel)", plain);
-    for (double max_error : {0.04, 0.02, 0.005}) {
+    row("one slice per voxel", plain);
+    if (sweep && side == 512) {
+      for (int slices : {48, 64, 96, 128, 176})
+        for (int light : {48, 64, 96, 128, 192}) {
+          s.quality = {};
+          s.quality.slices = slices;
+          s.quality.light_resolution = light;
+          auto setup = scene::make_frame_setup(s, *volume);
+          std::string name = "sweep " + std::to_string(slices) + "x" + std::to_string(light);
+          row(name.c_str(), time_frames(**renderer, *setup, *volume, frames));
+        }
+      continue;
+    }
+    for (double max_error : {0.04, 0.02, 0.01, 0.005, 0.0025}) {
       s.quality = {};
       s.quality.max_error = max_error;
       auto setup = scene::make_frame_setup(s, *volume);
@@ -106,7 +131,7 @@ int main(int argc, char** argv) {
       std::string name = "max_error " + std::to_string(max_error).substr(0, 5);
       row(name.c_str(), t);
     }
-    for (int slices : {64, 128, 256}) {
+    for (int slices : {64, 128, 256, 512}) {
       s.quality = {};
       s.quality.slices = slices;
       s.quality.light_resolution = std::min(slices, side);

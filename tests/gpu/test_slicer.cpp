@@ -88,9 +88,9 @@ scene::Volume cloud(int size) {
   return *v;
 }
 
-// Tolerance for the default slice density (about one slice per voxel) against the converged
-// reference: relative RMSE of linear RGB.
-constexpr double kTolerance = 0.03;
+// Tolerance at the default quality (quality.max_error = 0.01) against the converged reference:
+// relative RMSE of linear RGB. The slicer must meet the error target it was given.
+constexpr double kTolerance = 0.01;
 
 struct LightCase {
   const char* name;

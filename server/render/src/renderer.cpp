@@ -326,7 +326,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   SlicingLimits limits;
   limits.light_buffer_bytes = options.light_buffer_bytes;
   limits.light_texel_bytes = fp16 ? 2 : 4;
-  stats.plan = plan_slicing(setup, dims, clip_lo, clip_hi, limits);
+  stats.plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]), clip_lo, clip_hi,
+                            limits);
   if (!light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
     stats.plan.light_resolution = 8;
     stats.plan.chunk_slices = stats.plan.slices;
@@ -388,7 +389,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
     tf[i * 4 + 0] = float(s.color.r);
     tf[i * 4 + 1] = float(s.color.g);
     tf[i * 4 + 2] = float(s.color.b);
-    tf[i * 4 + 3] = float(s.opacity);
+    tf[i * 4 + 3] = float(shared::f64::pen_optical_depth_bits(s.opacity));
     tf[kTfEntries * 4 + i] = float(s.g);
   }
   p.clip_min = v4(clip_lo, 0.0);

@@ -6,12 +6,21 @@
 namespace penumbra::render {
 namespace {
 
-// Slice density (slices per voxel along s) for a relative-RMSE target. The slab compositing
-// error falls roughly linearly with the spacing; one slice per voxel meets 1% on the builtin
-// volumes (tests/bench/bench_slicer prints the measured curve).
-double slices_per_voxel_for(double max_error) {
-  return std::clamp(0.01 / max_error, 0.25, 4.0);
+// Slice density (slices per voxel of the finest axis) for a relative-RMSE target.
+// The midpoint slab scheme is second order: measured on the demo cloud (bench_slicer --sweep 1)
+// the error falls as ds^2.2, and 0.25 slices per voxel gives 0.3% at an optical depth of 0.16
+// per voxel. The per-slab error grows with the optical depth of a slab, so dense media get
+// proportionally more slices, up to one per voxel (beyond that, thin opaque features are
+// resolved and more slices buy little); ds scales as sqrt(max_error).
+double slices_per_voxel_for(double max_error, double optical_depth_per_voxel) {
+  const double density = std::clamp(1.5 * optical_depth_per_voxel, 0.25, 1.0);
+  return std::clamp(density * std::sqrt(0.01 / max_error), 0.1, 4.0);
 }
+
+// Structure larger than a voxel is what coarse slicing blurs; small volumes carry the same
+// shapes in fewer voxels, so a floor on the slice count across the box keeps their error
+// under the target too (a 40^3 cloud needs about 80 slices for 1%, tests/gpu/test_slicer).
+double min_slices_for(double max_error) { return 80.0 * std::sqrt(0.01 / max_error); }
 
 void corners(glm::dvec3 lo, glm::dvec3 hi, glm::dvec3 out[8]) {
   for (int i = 0; i < 8; ++i)
@@ -29,8 +38,8 @@ void project(const glm::dvec3 c[8], glm::dvec3 axis, double& lo, double& hi) {
 
 }  // namespace
 
-SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
-                         glm::dvec3 clip_max, const SlicingLimits& limits) {
+SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec2 value_range,
+                         glm::dvec3 clip_min, glm::dvec3 clip_max, const SlicingLimits& limits) {
   SlicingPlan plan;
   plan.clip_min = clip_min;
   plan.clip_max = clip_max;
@@ -43,7 +52,11 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
 
   const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(dims);
   const double voxel_size = std::min({voxel.x, voxel.y, voxel.z});
-  plan.slices_per_voxel = slices_per_voxel_for(setup.quality.max_error);
+  // Densest extinction the transfer function gives, as optical depth across one voxel.
+  const double a_max = std::min(setup.tf.max_opacity(value_range.x, value_range.y), 1.0);
+  const double depth_per_voxel =
+      a_max >= 1.0 ? 1e9 : -std::log1p(-a_max) * voxel_size / setup.tf.opacity_unit_distance;
+  plan.slices_per_voxel = slices_per_voxel_for(setup.quality.max_error, depth_per_voxel);
 
   glm::dvec3 box[8], clip[8];
   corners(-setup.box_half, setup.box_half, box);
@@ -53,8 +66,11 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   project(clip, plan.axis, clip_lo, clip_hi);
 
   // An explicit count spans the whole box; the planes outside the non-empty part are skipped.
-  plan.spacing = setup.quality.slices ? (box_hi - box_lo) / *setup.quality.slices
-                                      : voxel_size / plan.slices_per_voxel;
+  plan.spacing = setup.quality.slices
+                     ? (box_hi - box_lo) / *setup.quality.slices
+                     : std::min(voxel_size / plan.slices_per_voxel,
+                                (box_hi - box_lo) / min_slices_for(setup.quality.max_error));
+  plan.slices_per_voxel = voxel_size / plan.spacing;
   plan.slices = std::clamp(int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)), 1,
                            limits.max_slices);
   // Centre the planes on the clipped extent; slice k's slab is [plane - ds/2, plane + ds/2].
@@ -73,7 +89,9 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   if (setup.quality.light_resolution) {
     plan.light_resolution = *setup.quality.light_resolution;
   } else {
-    double texel = voxel_size / std::min(plan.slices_per_voxel, 2.0);
+    // The light buffer needs about as many texels across as there are slices (the sweep in
+    // bench_slicer: below that the error rises, above it only the cost does).
+    double texel = plan.spacing;
     plan.light_resolution = std::clamp(int(std::ceil(light_extent / texel)), 16, 1024);
   }
   plan.light_resolution = std::min(plan.light_resolution, limits.max_light_resolution);

@@ -40,9 +40,11 @@ struct SlicingLimits {
   int light_texel_bytes = 4;                        // 4 (float32) or 2 (float16)
 };
 
-// clip_min/clip_max: the non-empty part of the box under the transfer function (world units;
-// the whole box if unknown). dims: the volume's voxel counts.
-SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
-                         glm::dvec3 clip_max, const SlicingLimits& limits);
+// dims: the volume's voxel counts; value_range: its min and max value; clip_min/clip_max: the
+// non-empty part of the box under the transfer function (world units; the whole box if unknown).
+// Explicit quality.slices / light_resolution are honoured; otherwise both follow from the
+// volume's resolution along s, the densest extinction of the transfer function, and max_error.
+SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec2 value_range,
+                         glm::dvec3 clip_min, glm::dvec3 clip_max, const SlicingLimits& limits);
 
 }  // namespace penumbra::render
