@@ -30,14 +30,17 @@ int usage() {
   return 2;
 }
 
-// The demo: the builtin cloud lit from the upper side, forward-scattering HG.
+// The demo: the builtin cloud lit from behind, so forward-scattering HG gives it a silver
+// lining and the volumetric shadow darkens its core.
 const char* kDemoScene = R"({
   "volume": {"builtin": "cloud", "size": 128},
-  "light": {"direction": [0.6, 0.8, 0.3], "intensity": 2.5, "ambient": 0.15},
+  "camera": {"position": [1.3, 0.95, 1.6]},
+  "light": {"direction": [-0.75, 0.1, -0.65], "intensity": 4.0, "ambient": 0.05,
+            "color": [1.0, 0.97, 0.9]},
   "transfer_function": {"points": [{"value": 0.0, "opacity": 0.0, "color": [1, 1, 1]},
                                     {"value": 1.0, "opacity": 0.15, "color": [1, 1, 1]}]},
   "phase": {"model": "hg", "g": 0.6},
-  "image": {"width": 512, "height": 512, "background": [0.02, 0.03, 0.05, 1.0]}
+  "image": {"width": 512, "height": 512, "background": [0.1, 0.15, 0.25, 1.0]}
 })";
 
 Result<std::string> read_file(const std::string& path) {

@@ -20,7 +20,8 @@ struct PenFrameParams {
   vec4 image_size;        // x: width; y: height; z, w: -
   vec4 background;        // premultiplied RGBA added behind the volume (T_eye(end) * background)
   vec4 phase;             // x: constant g; y, z, w: -
-  vec4 tf_domain;         // x: value at the table's first entry; y: 1 / (value span); z, w: -
+  vec4 tf_domain;         // x: value at the table's first entry; y, z: value -> table coordinate
+                          // scale and offset; w: volume value per sampled texel value
   vec4 clip_min;          // xyz: the part of the box that is not empty under the current
   vec4 clip_max;          //      transfer function (world); rays and slices are clipped to it
 };

@@ -18,7 +18,7 @@ float tf_coordinate(float value) {
 
 // Volume value at a world position (the box spans the outer voxel faces, DESIGN.md).
 float volume_value(vec3 x) {
-  return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r;
+  return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r * params.tf_domain.w;
 }
 
 bool inside_clip(vec3 x) {

@@ -61,20 +61,26 @@ REAL pen_isotropic(int normalization) {
 // renormalized value; pen_hg_peak turns it into the normalized one.
 // theta: theta = pi (1 - cos(pi u)) / 2, so rows crowd towards both peaks (0 and 180 deg)
 //   where HG is narrowest; theta itself is taken from the stable half-angle form.
-// g: uniform in sign(g) (1 - sqrt(1 - |g|)), so columns crowd towards |g| = 1.
+// g: the peak's width scales with m = 1 - |g|, and its value at a fixed angle changes by
+//   ~3 dg / m, so columns must be spaced ~ m apart near |g| = 1: uniform in
+//   sign(g) log(1 + K |g| / m) (K = 8 keeps them near-uniform around g = 0).
+const REAL PEN_TABLE_G_K = REAL(8);
 REAL pen_phase_table_u(REAL one_minus_cos, REAL one_plus_cos) {
   REAL theta = REAL(2) * atan(sqrt(one_minus_cos), sqrt(one_plus_cos));
   return acos(clamp(REAL(1) - REAL(2) * theta / PEN_PI, REAL(-1), REAL(1))) / PEN_PI;
 }
+REAL pen_phase_table_g_span() {
+  return log(REAL(1) + PEN_TABLE_G_K * PEN_G_MAX / (REAL(1) - PEN_G_MAX));
+}
 REAL pen_phase_table_v(REAL g) {
   g = pen_clamp_g(g);
-  REAL s = (REAL(1) - sqrt(REAL(1) - abs(g))) / (REAL(1) - sqrt(REAL(1) - PEN_G_MAX));
+  REAL s = log(REAL(1) + PEN_TABLE_G_K * abs(g) / (REAL(1) - abs(g))) / pen_phase_table_g_span();
   return REAL(0.5) + REAL(0.5) * (g >= REAL(0) ? s : -s);
 }
 // Inverses, used to fill the table.
 REAL pen_phase_table_cos(REAL u) { return cos(PEN_PI * REAL(0.5) * (REAL(1) - cos(PEN_PI * u))); }
 REAL pen_phase_table_g(REAL v) {
-  REAL s = abs(REAL(2) * v - REAL(1)) * (REAL(1) - sqrt(REAL(1) - PEN_G_MAX));
-  REAL a = REAL(1) - (REAL(1) - s) * (REAL(1) - s);
+  REAL y = exp(abs(REAL(2) * v - REAL(1)) * pen_phase_table_g_span()) - REAL(1);
+  REAL a = y / (PEN_TABLE_G_K + y);
   return v >= REAL(0.5) ? a : -a;
 }

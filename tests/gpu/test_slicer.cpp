@@ -266,6 +266,60 @@ TEST_F(Slicer, VaryingGPathsMatchReference) {
   renderer_->set_varying_g(render::PhaseEvaluation::analytic);
 }
 
+// The 2D (theta, g) table against per-sample analytic HG on a back-lit cloud (the forward peak
+// in view) with g fixed through the transfer function, in both normalizations.
+TEST_F(Slicer, PhaseTableStaysCloseToAnalyticHg) {
+  const scene::Volume volume = cloud(40);
+  for (double g : {0.9, 0.99, -0.9}) {
+    for (auto normalization : {protocol::Normalization::renormalized, protocol::Normalization::normalized}) {
+      protocol::Scene s = base_scene(Projection::perspective);
+      light_at(s, g > 0 ? 8.0 : 172.0);
+      s.phase.g_source = protocol::GSource::transfer_function;
+      s.phase.normalization = normalization;
+      for (auto& p : s.transfer_function.points) p.g = g;
+      auto setup = scene::make_frame_setup(s, volume);
+      ASSERT_TRUE(setup);
+      renderer_->set_varying_g(render::PhaseEvaluation::analytic);
+      auto analytic = renderer_->render(*setup, volume);
+      renderer_->set_varying_g(render::PhaseEvaluation::table);
+      auto table = renderer_->render(*setup, volume);
+      renderer_->set_varying_g(render::PhaseEvaluation::analytic);
+      ASSERT_TRUE(analytic && table);
+      auto e = testing::compare(table->frame, analytic->frame);
+      std::printf("    table vs analytic g %+.2f %s: rel_rmse %.2e max_abs %.2e\n", g,
+                  normalization == protocol::Normalization::normalized ? "normalized" : "renormalized",
+                  e.relative_rmse, e.max_abs);
+      EXPECT_LT(e.relative_rmse, 3e-3) << g;
+    }
+  }
+}
+
+// Integer volumes keep their values on the device (R16 unorm) and are filtered exactly: the
+// same cloud quantized to uint8 and uint16 renders like the float volume of the same values.
+TEST_F(Slicer, IntegerVolumesRenderLikeTheirFloatValues) {
+  const scene::Volume source = cloud(40);
+  for (auto dtype : {scene::Dtype::uint8, scene::Dtype::uint16}) {
+    const double top = dtype == scene::Dtype::uint8 ? 255.0 : 65535.0;
+    scene::Volume quantized = source;
+    quantized.dtype = dtype;
+    quantized.id = std::string("test:quantized:") + std::string(scene::to_string(dtype));
+    for (float& v : quantized.values) v = float(std::round(v * top));
+    scene::update_range(quantized);
+    scene::Volume as_float = quantized;
+    as_float.dtype = scene::Dtype::float32;
+    as_float.id += ":float";
+    protocol::Scene s = base_scene(Projection::perspective);
+    light_at(s, 60.0);
+    for (auto& p : s.transfer_function.points) p.value *= top;
+    auto setup = scene::make_frame_setup(s, quantized);
+    ASSERT_TRUE(setup);
+    auto a = renderer_->render(*setup, quantized);
+    auto b = renderer_->render(*setup, as_float);
+    ASSERT_TRUE(a && b);
+    EXPECT_LT(testing::compare(a->frame, b->frame).max_abs, 2e-5) << scene::to_string(dtype);
+  }
+}
+
 TEST_F(Slicer, ReportsWhatWasModelled) {
   const scene::Volume volume = cloud(64);
   protocol::Scene s = base_scene(Projection::perspective);

@@ -70,6 +70,8 @@ std::string unsuitable_reason(const vk::raii::PhysicalDevice& device, std::uint3
        "RGBA32F filter+storage"},
       {vk::Format::eR16G16B16A16Sfloat, vk::FormatFeatureFlagBits::eStorageImage,
        "RGBA16F storage"},
+      {vk::Format::eR16Unorm, vk::FormatFeatureFlagBits::eSampledImageFilterLinear,
+       "R16 unorm filter"},
   };
   for (const auto& need : needs) {
     auto fp = device.getFormatProperties(need.format);

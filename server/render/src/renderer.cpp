@@ -71,6 +71,7 @@ void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Ima
 struct ResidentVolume {
   Image image;
   BrickGrid bricks;
+  double value_scale = 1.0;  // volume value = sampled texel * value_scale
   std::uint64_t last_used = 0;
 };
 
@@ -236,8 +237,13 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
     return &it->second;
   }
   auto t0 = Clock::now();
-  const std::uint64_t bytes = volume.voxel_count() * sizeof(float);
-  ImageDesc desc{vk::ImageType::e3D, vk::Format::eR32Sfloat,
+  // Integer volumes stay integers on the device: uint16 as R16_UNORM, and uint8 as R16_UNORM
+  // too (v * 257 / 65535 == v / 255 exactly), because lavapipe filters 8-bit textures with
+  // 8-bit weights (errors up to 5e-3 of the range) but 16-bit ones in float; float32 as R32F.
+  const bool integer = volume.dtype != scene::Dtype::float32;
+  const std::uint64_t texel_bytes = integer ? 2 : 4;
+  const std::uint64_t bytes = volume.voxel_count() * texel_bytes;
+  ImageDesc desc{vk::ImageType::e3D, integer ? vk::Format::eR16Unorm : vk::Format::eR32Sfloat,
                  {std::uint32_t(volume.dims[0]), std::uint32_t(volume.dims[1]), std::uint32_t(volume.dims[2])},
                  1, vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
                  vk::ImageViewType::e3D};
@@ -254,10 +260,20 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
                                                 MemoryDomain::upload, "volume staging")
                          : Result<Buffer>(image.error());
     if (image && staging) {
-      std::memcpy(staging->mapped, volume.values.data(), bytes);
+      if (integer) {
+        const float to_texel = volume.dtype == scene::Dtype::uint8 ? 257.0f : 1.0f;
+        auto* texels = static_cast<std::uint16_t*>(staging->mapped);
+        for (std::size_t i = 0; i < volume.voxel_count(); ++i)
+          texels[i] = std::uint16_t(std::lround(volume.values[i] * to_texel));
+      } else {
+        std::memcpy(staging->mapped, volume.values.data(), bytes);
+      }
       Status st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
       if (!st) return st.error();
-      ResidentVolume entry{std::move(*image), compute_bricks(volume), ++use_counter};
+      const double value_scale = volume.dtype == scene::Dtype::uint8    ? 255.0
+                                 : volume.dtype == scene::Dtype::uint16 ? 65535.0
+                                                                        : 1.0;
+      ResidentVolume entry{std::move(*image), compute_bricks(volume), value_scale, ++use_counter};
       auto [pos, _] = volumes.emplace(volume.id, std::move(entry));
       upload_ms = ms_since(t0);
       return &pos->second;
@@ -382,7 +398,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   const auto& points = setup.tf.points;
   double v0 = points.front().value, v1 = points.back().value;
   if (v1 <= v0) { v0 -= 0.5; v1 += 0.5; }
-  p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)), 0.5f / kTfEntries, 0.0f);
+  p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)), 0.5f / kTfEntries,
+                          float(vol.value_scale));
   auto* tf = static_cast<float*>(tf_staging.mapped);
   for (int i = 0; i < kTfEntries; ++i) {
     scene::TfSample s = setup.tf.evaluate(v0 + (v1 - v0) * i / (kTfEntries - 1));

@@ -23,7 +23,7 @@ struct RendererOptions {
   std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
   PhaseEvaluation varying_g = PhaseEvaluation::analytic;
   int phase_table_theta = 1024;  // rows of the (theta, g) table
-  int phase_table_g = 512;       // columns
+  int phase_table_g = 1024;      // columns (4 MiB of float32 with 1024 rows)
 };
 
 // What a frame modelled and what it cost; reported with every frame.
