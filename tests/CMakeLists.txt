@@ -18,7 +18,12 @@ penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::image)
 penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
+penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)
 penumbra_test(test_slicer LABEL gpu SOURCES gpu/test_slicer.cpp
   LIBS penumbra::render penumbra::reference)
+penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
+  LIBS penumbra::render penumbra::image penumbra::protocol)
+target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
+add_dependencies(test_cli penumbra)
 
 add_subdirectory(bench)

@@ -164,9 +164,12 @@ TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
   s.quality.slices = 256;
   const double tau = -std::log(1.0 - 0.3) / 0.25;
   struct Case { const char* name; protocol::Vec3 dir; double expected; };
+  const double sigma = tau;  // depth 1: tau = sigma * 1
   const Case cases[] = {
       {"light behind the viewer", {0, 0, 1}, (1 - std::exp(-2 * tau)) / 2},
       {"light behind the volume", {0, 0, -1}, tau * std::exp(-tau)},
+      // Light along +x: a ray at world x sees light attenuated over 0.5 - x.
+      {"light from the side", {1, 0, 0}, 0.0},
   };
   for (const auto& c : cases) {
     s.light.direction = c.dir;
@@ -174,10 +177,56 @@ TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
     ASSERT_TRUE(setup);
     auto out = renderer_->render(*setup, *volume);
     ASSERT_TRUE(out) << out.error().message;
-    const float* px = out->frame.pixel(8, 8);
-    EXPECT_NEAR(px[0], c.expected, 0.01 * c.expected) << c.name;
-    EXPECT_NEAR(px[3], 1 - std::exp(-tau), 1e-4) << c.name;
+    for (int px : {2, 8, 13}) {
+      const float* p = out->frame.pixel(px, 8);
+      double expected = c.expected;
+      if (expected == 0.0) {
+        const double x = (px + 0.5) / 16 * 0.8 - 0.4;  // pixel centre, ortho height 0.8
+        expected = std::exp(-sigma * (0.5 - x)) * (1 - std::exp(-tau));
+      }
+      EXPECT_NEAR(p[0], expected, 0.01 * expected) << c.name << " pixel " << px;
+      EXPECT_NEAR(p[3], 1 - std::exp(-tau), 1e-4) << c.name;
+    }
   }
+  // Ambient only (light off): rgb = ambient * c * (1 - e^-tau), exact for any slicing.
+  s.light.intensity = 0.0;
+  s.light.ambient = 0.7;
+  auto setup = scene::make_frame_setup(s, *volume);
+  auto out = renderer_->render(*setup, *volume);
+  ASSERT_TRUE(out);
+  EXPECT_NEAR(out->frame.pixel(8, 8)[0], 0.7 * (1 - std::exp(-tau)), 1e-4);
+  EXPECT_FALSE(out->stats.light_pass);
+}
+
+// Device memory is accounted in one place: a budget too small for a volume fails with the sizes
+// in the message, and older volumes are evicted (least recently used) to make room.
+TEST_F(Slicer, DeviceMemoryBudgetIsEnforced) {
+  auto big = scene::make_builtin("box", 64);  // 1 MiB as float32
+  ASSERT_TRUE(big);
+  protocol::Scene s = base_scene(Projection::perspective);
+  s.transfer_function.points = {{1.0, {1, 1, 1}, 0.1, 0.0}};
+  auto setup = scene::make_frame_setup(s, *big);
+  auto tiny = render::Renderer::create(*context_, {.memory_budget = 12ull << 20});
+  ASSERT_TRUE(tiny) << tiny.error().message;
+  auto refused = render::Renderer::create(*context_, {.memory_budget = 1ull << 20});
+  if (refused) {  // the fixed tables fit: the volume must not
+    auto out = (*refused)->render(*setup, *big);
+    ASSERT_FALSE(out);
+    EXPECT_EQ(out.error().code, "out_of_device_memory");
+    EXPECT_NE(out.error().message.find("MiB"), std::string::npos) << out.error().message;
+  } else {
+    EXPECT_EQ(refused.error().code, "out_of_device_memory");
+  }
+  // Four 1 MiB volumes through a budget that holds about two: each renders, memory stays bounded.
+  std::uint64_t peak = 0;
+  for (int i = 0; i < 4; ++i) {
+    scene::Volume v = *big;
+    v.id = "test:budget:" + std::to_string(i);
+    auto out = (*tiny)->render(*setup, v);
+    ASSERT_TRUE(out) << out.error().message;
+    peak = std::max(peak, out->stats.device_bytes);
+  }
+  EXPECT_LE(peak, 12ull << 20);
 }
 
 TEST_F(Slicer, HardCasesStayFinite) {

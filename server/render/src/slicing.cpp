@@ -71,8 +71,12 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
                      : std::min(voxel_size / plan.slices_per_voxel,
                                 (box_hi - box_lo) / min_slices_for(setup.quality.max_error));
   plan.slices_per_voxel = voxel_size / plan.spacing;
-  plan.slices = std::clamp(int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)), 1,
-                           limits.max_slices);
+  plan.slices = std::max(1, int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)));
+  if (plan.slices > limits.max_slices) {  // fewer, wider slices still cover the whole extent
+    plan.slices = limits.max_slices;
+    plan.spacing = (clip_hi - clip_lo) / plan.slices;
+    plan.slices_per_voxel = voxel_size / plan.spacing;
+  }
   // Centre the planes on the clipped extent; slice k's slab is [plane - ds/2, plane + ds/2].
   const double covered = plan.slices * plan.spacing;
   plan.first_plane = 0.5 * (clip_lo + clip_hi) - 0.5 * covered + 0.5 * plan.spacing;

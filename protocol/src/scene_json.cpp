@@ -1,0 +1,115 @@
+// The canonical document of a scene (to_json) and the spelling of each enum value.
+#include <nlohmann/json.hpp>
+#include <span>
+
+#include "penumbra/protocol/scene.h"
+#include "scene_names.h"
+
+namespace penumbra::protocol {
+namespace {
+
+using detail::EnumName;
+using detail::kGSources;
+using detail::kImageFormats;
+using detail::kNormalizations;
+using detail::kPhaseModels;
+using detail::kPrecisions;
+using detail::kProjections;
+using nlohmann::json;
+
+template <class E>
+std::string_view name_of(std::span<const EnumName<E>> names, E value) {
+  for (const EnumName<E>& entry : names) {
+    if (entry.value == value && !entry.alias) return entry.name;
+  }
+  return "unknown";  // unreachable for a valid enum value
+}
+
+}  // namespace
+
+json to_json(const Scene& scene) {
+  json volume = json::object();
+  switch (scene.volume.kind) {
+    case VolumeRef::Kind::id:
+      volume["id"] = scene.volume.id;
+      break;
+    case VolumeRef::Kind::builtin:
+      volume["builtin"] = scene.volume.builtin;
+      volume["size"] = scene.volume.size;
+      break;
+    case VolumeRef::Kind::path:
+      volume["path"] = scene.volume.path;
+      break;
+  }
+
+  const Camera& c = scene.camera;
+  const json camera = {{"projection", to_string(c.projection)},
+                       {"position", c.position},
+                       {"target", c.target},
+                       {"up", c.up},
+                       {"fov_y_deg", c.fov_y_deg},
+                       {"height", c.height}};
+
+  const Light& l = scene.light;
+  const json light = {{"type", l.type},
+                      {"direction", l.direction},
+                      {"color", l.color},
+                      {"intensity", l.intensity},
+                      {"ambient", l.ambient}};
+
+  json transfer_function = json::object();
+  if (!scene.transfer_function.points.empty()) {
+    json points = json::array();
+    for (const TfPoint& p : scene.transfer_function.points) {
+      points.push_back(
+          json{{"value", p.value}, {"color", p.color}, {"opacity", p.opacity}, {"g", p.g}});
+    }
+    transfer_function["points"] = std::move(points);
+  }
+  if (scene.transfer_function.opacity_unit_distance) {
+    transfer_function["opacity_unit_distance"] = *scene.transfer_function.opacity_unit_distance;
+  }
+
+  const Phase& ph = scene.phase;
+  const json phase = {{"model", to_string(ph.model)},
+                      {"g", ph.g},
+                      {"normalization", to_string(ph.normalization)},
+                      {"g_source", to_string(ph.g_source)}};
+
+  const Image& im = scene.image;
+  const json image = {{"width", im.width},
+                      {"height", im.height},
+                      {"format", to_string(im.format)},
+                      {"background", im.background},
+                      {"exposure", im.exposure}};
+
+  const Quality& q = scene.quality;
+  json quality = {{"precision", to_string(q.precision)}, {"max_error", q.max_error}};
+  if (q.slices) quality["slices"] = *q.slices;
+  if (q.light_resolution) quality["light_resolution"] = *q.light_resolution;
+
+  return {{"volume", std::move(volume)},
+          {"camera", camera},
+          {"light", light},
+          {"transfer_function", std::move(transfer_function)},
+          {"phase", phase},
+          {"image", image},
+          {"quality", std::move(quality)}};
+}
+
+std::string_view to_string(ImageFormat format) {
+  return name_of<ImageFormat>(kImageFormats, format);
+}
+std::string_view to_string(PhaseModel model) { return name_of<PhaseModel>(kPhaseModels, model); }
+std::string_view to_string(Precision precision) {
+  return name_of<Precision>(kPrecisions, precision);
+}
+std::string_view to_string(Projection projection) {
+  return name_of<Projection>(kProjections, projection);
+}
+std::string_view to_string(Normalization normalization) {
+  return name_of<Normalization>(kNormalizations, normalization);
+}
+std::string_view to_string(GSource g_source) { return name_of<GSource>(kGSources, g_source); }
+
+}  // namespace penumbra::protocol

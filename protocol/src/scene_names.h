@@ -1,0 +1,34 @@
+// The document's spelling of each enum value, shared by the reader (scene.cpp) and the writer
+// (scene_json.cpp). Private to the protocol module.
+#pragma once
+
+#include <string_view>
+
+#include "penumbra/protocol/scene.h"
+
+namespace penumbra::protocol::detail {
+
+template <class E>
+struct EnumName {
+  std::string_view name;
+  E value;
+  bool alias = false;  // accepted on input, never written or listed
+};
+
+inline constexpr EnumName<Projection> kProjections[] = {{"perspective", Projection::perspective},
+                                                        {"orthographic", Projection::orthographic}};
+inline constexpr EnumName<PhaseModel> kPhaseModels[] = {
+    {"isotropic", PhaseModel::isotropic}, {"hg", PhaseModel::hg}, {"mie", PhaseModel::mie}};
+inline constexpr EnumName<Normalization> kNormalizations[] = {
+    {"renormalized", Normalization::renormalized}, {"normalized", Normalization::normalized}};
+inline constexpr EnumName<GSource> kGSources[] = {{"constant", GSource::constant},
+                                                  {"transfer_function", GSource::transfer_function},
+                                                  {"one_minus_alpha", GSource::one_minus_alpha}};
+inline constexpr EnumName<ImageFormat> kImageFormats[] = {{"png", ImageFormat::png},
+                                                          {"exr", ImageFormat::exr},
+                                                          {"jpeg", ImageFormat::jpeg},
+                                                          {"jpg", ImageFormat::jpeg, true}};
+inline constexpr EnumName<Precision> kPrecisions[] = {{"float32", Precision::float32},
+                                                      {"float16", Precision::float16}};
+
+}  // namespace penumbra::protocol::detail

@@ -1,0 +1,140 @@
+// The `penumbra` command as a user runs it: a real process, real files, decoded frames.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cmath>
+#include <cstdlib>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "../support/compare.h"
+#include "penumbra/image/frame.h"
+#include "penumbra/protocol/scene.h"
+#include "penumbra/render/renderer.h"
+
+namespace penumbra {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int exit_code = -1;
+  std::string stderr_text;
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("penumbra_cli_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  void write(const std::string& name, const std::string& text) const {
+    std::ofstream(path(name)) << text;
+  }
+
+  CliRun run(const std::string& args) const {
+    const std::string err = path("stderr.txt");
+    std::string command = std::string(PENUMBRA_CLI) + " " + args + " 2>" + err + " >/dev/null";
+    int status = std::system(command.c_str());
+    CliRun r;
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    std::ifstream in(err);
+    std::stringstream s;
+    s << in.rdbuf();
+    r.stderr_text = s.str();
+    return r;
+  }
+
+  image::Frame decode_file(const std::string& name) const {
+    std::ifstream in(path(name), std::ios::binary);
+    std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
+    auto frame = image::decode(bytes);
+    EXPECT_TRUE(frame) << frame.error().message;
+    return frame ? *frame : image::Frame{};
+  }
+
+  fs::path dir_;
+};
+
+const char* kScene = R"({
+  "volume": {"builtin": "cloud", "size": 32},
+  "light": {"direction": [-0.5, 0.5, -0.7], "intensity": 3.0, "ambient": 0.1},
+  "transfer_function": {"points": [{"value": 0, "opacity": 0}, {"value": 1, "opacity": 0.3}]},
+  "image": {"width": 64, "height": 48}
+})";
+
+TEST_F(Cli, RendersPngAndExrOfTheSameScene) {
+  write("scene.json", kScene);
+  CliRun png = run("render " + path("scene.json") + " -o " + path("frame.png") + " --validation");
+  ASSERT_EQ(png.exit_code, 0) << png.stderr_text;
+  CliRun exr = run("render " + path("scene.json") + " -o " + path("frame.exr") + " --validation");
+  ASSERT_EQ(exr.exit_code, 0) << exr.stderr_text;
+
+  image::Frame p = decode_file("frame.png");
+  image::Frame e = decode_file("frame.exr");
+  ASSERT_EQ(p.width, 64);
+  ASSERT_EQ(p.height, 48);
+  ASSERT_EQ(e.width, 64);
+  // The EXR holds what the renderer computes in-process for the same scene.
+  auto scene = protocol::parse_scene_text(kScene);
+  ASSERT_TRUE(scene);
+  auto volume = scene::make_builtin("cloud", 32);
+  auto setup = scene::make_frame_setup(*scene, *volume);
+  auto context = render::Context::create();
+  ASSERT_TRUE(context);
+  auto renderer = render::Renderer::create(**context);
+  ASSERT_TRUE(renderer);
+  auto direct = (*renderer)->render(*setup, *volume);
+  ASSERT_TRUE(direct);
+  EXPECT_LT(testing::compare(e, direct->frame).max_abs, 1e-6);
+  // The PNG is the same frame, sRGB-encoded with straight alpha (centre pixel is inside the
+  // cloud, so alpha > 0).
+  const float* lin = e.pixel(32, 24);
+  const float* enc = p.pixel(32, 24);
+  ASSERT_GT(lin[3], 0.1f);
+  EXPECT_NEAR(enc[3], lin[3], 1.0 / 255);
+  const double straight = std::min(1.0, double(lin[0]) / lin[3]);
+  const double srgb = straight <= 0.0031308 ? 12.92 * straight : 1.055 * std::pow(straight, 1 / 2.4) - 0.055;
+  EXPECT_NEAR(enc[0], srgb, 1.0 / 255);
+}
+
+TEST_F(Cli, RendersTheDemoWithoutAScene) {
+  CliRun r = run("render -o " + path("demo.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  image::Frame f = decode_file("demo.png");
+  ASSERT_EQ(f.width, 512);
+  double lo = 1, hi = 0;
+  for (int i = 0; i < f.width * f.height; ++i) {
+    lo = std::min<double>(lo, f.rgba[i * 4]);
+    hi = std::max<double>(hi, f.rgba[i * 4]);
+  }
+  EXPECT_GT(hi - lo, 0.3) << "the demo frame is blank";
+}
+
+TEST_F(Cli, BadSceneNamesTheField) {
+  write("bad.json", R"({"volume": {"builtin": "cloud"}, "camera": {"fov_y_deg": 200}})");
+  CliRun r = run("render " + path("bad.json") + " -o " + path("x.png"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.stderr_text.find("camera.fov_y_deg"), std::string::npos) << r.stderr_text;
+  EXPECT_FALSE(fs::exists(path("x.png")));
+
+  write("unknown.json", R"({"volume": {"builtin": "cloud"}, "lights": {}})");
+  r = run("render " + path("unknown.json") + " -o " + path("x.png"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.stderr_text.find("lights"), std::string::npos) << r.stderr_text;
+
+  r = run("render -o " + path("x.tiff"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.stderr_text.find(".png"), std::string::npos) << r.stderr_text;
+}
+
+}  // namespace
+}  // namespace penumbra
