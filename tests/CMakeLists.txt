@@ -19,11 +19,18 @@ penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::i
 penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
 penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)
+penumbra_test(test_loaders LABEL unit SOURCES unit/test_loaders.cpp LIBS penumbra::scene)
+penumbra_test(test_volume_store LABEL unit SOURCES unit/test_volume_store.cpp LIBS penumbra::scene)
 penumbra_test(test_slicer LABEL gpu SOURCES gpu/test_slicer.cpp
   LIBS penumbra::render penumbra::reference)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
   LIBS penumbra::render penumbra::image penumbra::protocol)
 target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_cli penumbra)
+pkg_check_modules(httplib_client REQUIRED IMPORTED_TARGET cpp-httplib)
+penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
+  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
+add_dependencies(test_daemon penumbrad penumbra)
 
 add_subdirectory(bench)

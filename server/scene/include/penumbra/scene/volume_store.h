@@ -1,0 +1,78 @@
+// The daemon's volume store: volumes on disk in the data directory, addressed by content hash,
+// with a bounded host-memory cache in front. Nothing stored is ever lost or corrupted by a
+// crash: each volume is one file written to a temporary name, fsynced, then renamed into
+// place; a partial upload leaves only a temporary file, removed when the store opens.
+// Thread-safe.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "penumbra/scene/volume.h"
+
+namespace penumbra::scene {
+
+struct VolumeInfo {
+  std::string id;
+  std::array<int, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing{1, 1, 1};
+  Dtype dtype = Dtype::float32;
+  std::array<float, 2> range{0, 0};
+  std::vector<std::uint64_t> histogram;  // 256 bins, evenly over range
+  std::uint64_t file_bytes = 0;          // on disk
+  std::uint64_t voxels = 0;
+};
+
+VolumeInfo describe(const Volume& volume);  // id, dims, ..., histogram (file_bytes 0)
+
+// True for a store id: 64 lowercase hex digits (^[0-9a-f]{64}$). Nothing else touches the
+// filesystem, so an id can never name a path outside the store.
+bool is_volume_id(std::string_view id);
+
+// A volume file that failed its check when the store opened.
+struct SkippedFile {
+  std::filesystem::path path;        // where it was found
+  std::filesystem::path renamed_to;  // <name>.corrupt (never deleted); empty if left in place
+  std::string reason;                // what was wrong, for the operator's log
+};
+
+class VolumeStoreImpl;
+
+class VolumeStore {
+ public:
+  // Opens (creating) dir/volumes and dir/tmp; removes leftover temporary files; indexes the
+  // volume files, skipping (and reporting in `skipped`) any that fail their header check.
+  // One store per data directory: dir/lock is held (flock) while the store lives, and a
+  // second open fails with "data_dir_in_use". Other errors: "io_error".
+  static Result<std::unique_ptr<VolumeStore>> open(const std::filesystem::path& dir,
+                                                   std::uint64_t host_cache_bytes);
+  ~VolumeStore();
+
+  // Stores a volume (its id is set to content_hash). Storing the same data again is a no-op
+  // returning the same info; `created` tells which. Errors: "storage_full" (disk full, the
+  // message says how much was needed), "io_error".
+  Result<VolumeInfo> put(Volume volume, bool* created = nullptr);
+  // Loads through the host cache. Error "not_found" (field "id") for unknown ids. A file
+  // whose payload fails its checksum gives "corrupt_volume"; it is renamed <name>.corrupt and
+  // dropped from the index (putting the same data again stores it afresh).
+  Result<std::shared_ptr<const Volume>> get(const std::string& id);
+  std::optional<VolumeInfo> info(const std::string& id) const;
+  std::vector<VolumeInfo> list() const;  // sorted by id
+  Status remove(const std::string& id);
+  std::vector<std::string> skipped() const;        // files that failed their check at open
+  std::vector<SkippedFile> skipped_files() const;  // the same, with where they went and why
+  std::uint64_t cached_bytes() const;
+
+ private:
+  explicit VolumeStore(std::unique_ptr<VolumeStoreImpl> impl);
+  std::unique_ptr<VolumeStoreImpl> impl_;
+};
+
+}  // namespace penumbra::scene

@@ -1,0 +1,64 @@
+// The volume store's file format (private to server/scene). One file per volume:
+//
+//   "PENVOL1\n"                 8 bytes of magic (the 1 is the format version)
+//   header_bytes                uint32 little-endian, the length of the JSON header
+//   header                      JSON: id, dims, spacing, dtype, range, histogram, voxels,
+//                               payload_bytes, payload_sha256
+//   payload                     the values in the volume's own dtype, x fastest: uint8 1 byte,
+//                               uint16 2 bytes LE, float32 4 bytes LE (so disk use is what the
+//                               data needs, and uint8/uint16 round-trip exactly)
+//
+// The header is checked when the store opens (cheap: magic, JSON, sizes against the file
+// length); the payload checksum and the content hash only when a volume is loaded.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "penumbra/scene/volume_store.h"
+
+namespace penumbra::scene::volume_file {
+
+inline constexpr char kMagic[] = "PENVOL1\n";
+inline constexpr std::size_t kMagicBytes = 8;
+inline constexpr std::size_t kPreambleBytes = kMagicBytes + 4;  // magic + header length
+// A real header is ~3 KiB (the histogram dominates); anything far larger is garbage.
+inline constexpr std::uint32_t kMaxHeaderBytes = 1u << 20;
+
+std::size_t bytes_per_value(Dtype dtype);
+
+// The size of the file that holds a volume of this shape and header.
+std::uint64_t file_bytes(const VolumeInfo& info, std::size_t header_bytes);
+
+// A volume that can be stored as given: dims >= 1, values.size() matching, spacing finite and
+// positive, values finite, and integers within range for uint8/uint16 (so nothing is lost
+// when they are written in their own dtype). Errors are "invalid_value".
+Status check_storable(const Volume& volume);
+
+struct Header {
+  VolumeInfo info;  // file_bytes is the file's length
+  std::string payload_sha256;
+  std::uint64_t header_bytes = 0;
+};
+
+// Writes a new file at `path` (which must not exist) holding `volume` described by `info`,
+// and fsyncs it. On failure the partial file is removed. Errors: "storage_full" (ENOSPC or
+// EDQUOT; the message says how many MiB were needed), "io_error" (the cause and the path).
+// Returns the file's size in bytes.
+Result<std::uint64_t> write(const std::filesystem::path& path, const Volume& volume,
+                            const VolumeInfo& info);
+
+// Reads and checks the header: magic, JSON fields, the id matching the file name, and the
+// sizes adding up to the file's length. Errors: "corrupt_volume", "io_error".
+Result<Header> read_header(const std::filesystem::path& path);
+
+// Reads the whole volume and checks everything: the header as above, the payload's SHA-256,
+// the range and histogram, and content_hash(volume) == id (so a flipped digit in the spacing
+// is caught too). Errors: "corrupt_volume", "not_found" (the file vanished), "io_error".
+Result<Volume> read(const std::filesystem::path& path);
+
+// fsyncs a directory so that renames and unlinks in it survive a crash.
+Status fsync_dir(const std::filesystem::path& dir);
+
+}  // namespace penumbra::scene::volume_file

@@ -1,0 +1,355 @@
+// The volume store: an index of the files in <dir>/volumes, a host cache in front of them, and
+// the write protocol (temporary file, fsync, rename, fsync the directory) that keeps every
+// stored volume whole across crashes. File I/O runs outside the store's mutex.
+#include "penumbra/scene/volume_store.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <condition_variable>
+#include <cstdio>
+#include <future>
+#include <list>
+#include <map>
+#include <random>
+#include <set>
+#include <system_error>
+#include <unordered_map>
+
+#include "penumbra/scene/loaders.h"
+#include "volume_file.h"
+
+namespace penumbra::scene {
+namespace {
+
+namespace fs = std::filesystem;
+
+using SharedVolume = std::shared_ptr<const Volume>;
+using LoadResult = Result<SharedVolume>;
+
+Error not_found(const std::string& id) {
+  // Only a well-formed id is echoed; anything else could be arbitrarily long or hostile.
+  const std::string shown = is_volume_id(id) ? id : "(malformed id)";
+  return Error{"not_found", "no volume with id " + shown + " in this store", "id"};
+}
+
+Error io_error(const std::string& what, const fs::path& path, const std::error_code& ec) {
+  return Error{"io_error", what + " " + path.string() + ": " + ec.message(), ""};
+}
+
+Error io_error(const std::string& what, const fs::path& path, int err) {
+  return io_error(what, path, std::error_code(err, std::generic_category()));
+}
+
+std::string random_suffix() {
+  thread_local std::mt19937_64 generator{std::random_device{}()};
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(generator()));
+  return text;
+}
+
+// Least-recently-used volumes in host memory, bounded by the bytes of their float values.
+class HostCache {
+ public:
+  explicit HostCache(std::uint64_t budget) : budget_(budget) {}
+
+  SharedVolume find(const std::string& id) {
+    const auto it = by_id_.find(id);
+    if (it == by_id_.end()) return nullptr;
+    lru_.splice(lru_.begin(), lru_, it->second);  // now the most recently used
+    return it->second->volume;
+  }
+
+  // Keeps `volume`, evicting the least recently used until within budget. A volume larger
+  // than the whole budget is not kept (it would evict everything and still not fit).
+  void insert(SharedVolume volume) {
+    if (find(volume->id)) return;
+    const std::uint64_t bytes = volume->values.size() * sizeof(float);
+    if (bytes > budget_) return;
+    while (bytes_ + bytes > budget_) erase(lru_.back().volume->id);
+    lru_.push_front(Entry{std::move(volume), bytes});
+    by_id_[lru_.front().volume->id] = lru_.begin();
+    bytes_ += bytes;
+  }
+
+  void erase(const std::string& id) {
+    const auto it = by_id_.find(id);
+    if (it == by_id_.end()) return;
+    bytes_ -= it->second->bytes;
+    lru_.erase(it->second);
+    by_id_.erase(it);
+  }
+
+  std::uint64_t bytes() const { return bytes_; }
+
+ private:
+  struct Entry {
+    SharedVolume volume;
+    std::uint64_t bytes;
+  };
+  std::uint64_t budget_;
+  std::uint64_t bytes_ = 0;
+  std::list<Entry> lru_;  // most recently used first
+  std::unordered_map<std::string, std::list<Entry>::iterator> by_id_;
+};
+
+}  // namespace
+
+class VolumeStoreImpl {
+ public:
+  VolumeStoreImpl(const fs::path& dir, std::uint64_t host_cache_bytes)
+      : volumes_dir(dir / "volumes"), tmp_dir(dir / "tmp"), cache(host_cache_bytes) {}
+  ~VolumeStoreImpl() {
+    if (lock_fd >= 0) ::close(lock_fd);
+  }
+
+  fs::path path_of(const std::string& id) const { return volumes_dir / (id + ".pvol"); }
+
+  Status lock_dir(const fs::path& dir) {
+    const fs::path lock_path = dir / "lock";
+    lock_fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd < 0) return io_error("cannot open", lock_path, errno);
+    if (::flock(lock_fd, LOCK_EX | LOCK_NB) == 0) return Ok{};
+    if (errno != EWOULDBLOCK) return io_error("cannot lock", lock_path, errno);
+    return Error{"data_dir_in_use",
+                 "another volume store (another penumbrad?) already uses the data directory " +
+                     dir.string() + "; give each daemon its own --data-dir",
+                 ""};
+  }
+
+  // A partial write from before a crash is all that tmp/ can hold; none of it is a volume.
+  Status clear_tmp() {
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(tmp_dir, ec)) {
+      fs::remove_all(entry.path(), ec);
+      if (ec) return io_error("cannot remove the leftover", entry.path(), ec);
+    }
+    if (ec) return io_error("cannot list", tmp_dir, ec);
+    return Ok{};
+  }
+
+  Status scan() {
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(volumes_dir, ec)) {
+      if (entry.path().extension() != ".pvol" || !entry.is_regular_file()) continue;
+      auto header = volume_file::read_header(entry.path());
+      if (header) {
+        index[header->info.id] = header->info;
+        continue;
+      }
+      SkippedFile file{entry.path(), {}, header.error().message};
+      // Only a file known to be bad is moved aside; an unreadable one (permissions, EIO) stays.
+      if (header.error().code == "corrupt_volume") file.renamed_to = set_aside(entry.path());
+      skipped.push_back(std::move(file));
+    }
+    if (ec) return io_error("cannot list", volumes_dir, ec);
+    if (!skipped.empty()) (void)volume_file::fsync_dir(volumes_dir);
+    return Ok{};
+  }
+
+  // Renames a bad file to <name>.corrupt (or .corrupt.N if taken): kept for inspection,
+  // never deleted, and no longer a *.pvol the store would read. Returns the new path, or
+  // an empty one if the rename failed.
+  fs::path set_aside(const fs::path& path) {
+    std::error_code ec;
+    fs::path target = path.string() + ".corrupt";
+    for (int n = 1; fs::exists(target, ec) && n < 1000; ++n) {
+      target = path.string() + ".corrupt." + std::to_string(n);
+    }
+    if (::rename(path.c_str(), target.c_str()) != 0) return {};
+    return target;
+  }
+
+  // Called with the mutex held, after a load found the file corrupt.
+  void drop_corrupt(const std::string& id) {
+    if (!index.contains(id)) return;  // removed meanwhile
+    set_aside(path_of(id));
+    (void)volume_file::fsync_dir(volumes_dir);
+    index.erase(id);
+    cache.erase(id);
+  }
+
+  // Writes the volume file and renames it into place (no lock held: only this thread writes
+  // this id, see `writing`).
+  Result<VolumeInfo> write_file(const Volume& volume) {
+    VolumeInfo info = describe(volume);
+    const fs::path part = tmp_dir / (volume.id + "." + random_suffix() + ".part");
+    auto bytes = volume_file::write(part, volume, info);
+    if (!bytes) return bytes.error();
+    info.file_bytes = *bytes;
+    const fs::path final_path = path_of(volume.id);
+    if (::rename(part.c_str(), final_path.c_str()) != 0) {
+      const int err = errno;
+      ::unlink(part.c_str());
+      return io_error("cannot rename " + part.string() + " to", final_path, err);
+    }
+    if (auto synced = volume_file::fsync_dir(volumes_dir); !synced) return synced.error();
+    return info;
+  }
+
+  fs::path volumes_dir;
+  fs::path tmp_dir;
+  int lock_fd = -1;
+
+  mutable std::mutex mutex;  // guards everything below
+  std::condition_variable put_done;
+  std::map<std::string, VolumeInfo> index;  // ordered: list() is sorted by id
+  std::set<std::string> writing;            // ids whose put is writing the file now
+  std::map<std::string, std::shared_future<LoadResult>> loading;  // ids being read from disk
+  HostCache cache;
+  std::vector<SkippedFile> skipped;
+};
+
+bool is_volume_id(std::string_view id) {
+  if (id.size() != 64) return false;
+  for (char c : id) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
+VolumeInfo describe(const Volume& volume) {
+  VolumeInfo info;
+  info.id = volume.id;
+  info.dims = volume.dims;
+  info.spacing = volume.spacing;
+  info.dtype = volume.dtype;
+  info.range = volume.range;
+  info.voxels = volume.voxel_count();
+  info.histogram.assign(256, 0);
+  const double lo = volume.range[0];
+  const double width = double(volume.range[1]) - lo;
+  for (float v : volume.values) {
+    std::size_t bin = 0;
+    if (width > 0) {
+      const double t = (double(v) - lo) / width * 256.0;
+      bin = !(t > 0) ? 0 : t >= 255 ? 255 : std::size_t(t);  // the maximum lands in bin 255
+    }
+    ++info.histogram[bin];
+  }
+  return info;
+}
+
+VolumeStore::VolumeStore(std::unique_ptr<VolumeStoreImpl> impl) : impl_(std::move(impl)) {}
+VolumeStore::~VolumeStore() = default;
+
+Result<std::unique_ptr<VolumeStore>> VolumeStore::open(const fs::path& dir,
+                                                       std::uint64_t host_cache_bytes) {
+  auto impl = std::make_unique<VolumeStoreImpl>(dir, host_cache_bytes);
+  for (const fs::path& sub : {impl->volumes_dir, impl->tmp_dir}) {
+    std::error_code ec;
+    fs::create_directories(sub, ec);
+    if (ec) return io_error("cannot create", sub, ec);
+  }
+  if (auto locked = impl->lock_dir(dir); !locked) return locked.error();
+  if (auto cleared = impl->clear_tmp(); !cleared) return cleared.error();
+  if (auto scanned = impl->scan(); !scanned) return scanned.error();
+  return std::unique_ptr<VolumeStore>(new VolumeStore(std::move(impl)));
+}
+
+Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
+  if (created) *created = false;
+  if (auto storable = volume_file::check_storable(volume); !storable) return storable.error();
+  update_range(volume);  // the stored range and histogram must describe these very values
+  volume.id = content_hash(volume);
+  const std::string id = volume.id;
+  VolumeStoreImpl& store = *impl_;
+  {
+    // One writer per id: a concurrent put of the same data waits for it, then finds it stored.
+    std::unique_lock lock(store.mutex);
+    store.put_done.wait(lock, [&] { return !store.writing.contains(id); });
+    if (const auto it = store.index.find(id); it != store.index.end()) return it->second;
+    store.writing.insert(id);
+  }
+  auto stored = store.write_file(volume);
+  {
+    std::lock_guard lock(store.mutex);
+    store.writing.erase(id);
+    if (stored) {
+      store.index[id] = *stored;
+      store.cache.insert(std::make_shared<const Volume>(std::move(volume)));
+    }
+  }
+  store.put_done.notify_all();
+  if (stored && created) *created = true;
+  return stored;
+}
+
+Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
+  VolumeStoreImpl& store = *impl_;
+  std::promise<LoadResult> promise;
+  std::shared_future<LoadResult> pending;
+  {
+    std::lock_guard lock(store.mutex);
+    if (!is_volume_id(id) || !store.index.contains(id)) return not_found(id);
+    if (auto hit = store.cache.find(id)) return hit;
+    // Concurrent gets of one uncached volume share a single read (and a single copy).
+    if (const auto it = store.loading.find(id); it != store.loading.end()) {
+      pending = it->second;
+    } else {
+      store.loading[id] = promise.get_future().share();
+    }
+  }
+  if (pending.valid()) return pending.get();
+
+  auto loaded = volume_file::read(store.path_of(id));
+  LoadResult result = loaded ? LoadResult(std::make_shared<const Volume>(std::move(loaded).value()))
+                             : LoadResult(loaded.error());
+  {
+    std::lock_guard lock(store.mutex);
+    store.loading.erase(id);
+    if (!result && result.error().code == "corrupt_volume") store.drop_corrupt(id);
+    if (!result && result.error().code == "not_found") result = not_found(id);
+    if (result && store.index.contains(id)) store.cache.insert(*result);  // unless removed
+  }
+  promise.set_value(result);
+  return result;
+}
+
+std::optional<VolumeInfo> VolumeStore::info(const std::string& id) const {
+  std::lock_guard lock(impl_->mutex);
+  if (!is_volume_id(id)) return std::nullopt;
+  const auto it = impl_->index.find(id);
+  if (it == impl_->index.end()) return std::nullopt;
+  return it->second;
+}
+
+std::vector<VolumeInfo> VolumeStore::list() const {
+  std::lock_guard lock(impl_->mutex);
+  std::vector<VolumeInfo> infos;
+  infos.reserve(impl_->index.size());
+  for (const auto& [id, info] : impl_->index) infos.push_back(info);
+  return infos;
+}
+
+Status VolumeStore::remove(const std::string& id) {
+  VolumeStoreImpl& store = *impl_;
+  std::lock_guard lock(store.mutex);
+  if (!is_volume_id(id) || !store.index.contains(id)) return not_found(id);
+  const fs::path path = store.path_of(id);
+  if (::unlink(path.c_str()) != 0 && errno != ENOENT) return io_error("cannot remove", path, errno);
+  store.index.erase(id);
+  store.cache.erase(id);
+  return volume_file::fsync_dir(store.volumes_dir);
+}
+
+std::vector<std::string> VolumeStore::skipped() const {
+  std::lock_guard lock(impl_->mutex);
+  std::vector<std::string> paths;
+  for (const auto& file : impl_->skipped) paths.push_back(file.path.string());
+  return paths;
+}
+
+std::vector<SkippedFile> VolumeStore::skipped_files() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->skipped;
+}
+
+std::uint64_t VolumeStore::cached_bytes() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->cache.bytes();
+}
+
+}  // namespace penumbra::scene
