@@ -1,11 +1,9 @@
 #!/usr/bin/env bash
-# Builds Penumbra and renders the built-in demo cloud to demo.png (the daemon arrives with the
-# HTTP service; until then the CLI is the way in). Usage: ./run.sh [OUTPUT.png]
+# Builds Penumbra and starts the daemon on http://127.0.0.1:8080/ with the built-in demo cloud
+# stored (its id is printed). Ctrl-C stops it cleanly. Usage: ./run.sh [extra penumbrad flags]
 set -euo pipefail
 cd "$(dirname "$0")"
 ./deploy/setup.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo
-cmake --build build -j"$(nproc)" --target penumbra
-out="${1:-demo.png}"
-./build/penumbra render -o "$out" --stats
-echo "wrote $out"
+cmake --build build -j"$(nproc)" --target penumbrad penumbra
+exec ./build/penumbrad --demo 1 --data-dir "${PENUMBRA_DATA_DIR:-penumbra-data}" "$@"

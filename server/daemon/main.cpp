@@ -1,0 +1,156 @@
+// penumbrad: the rendering daemon. Flags override environment variables (PENUMBRA_<FLAG>,
+// e.g. PENUMBRA_PORT, PENUMBRA_TOKEN), which override the defaults.
+#include <pthread.h>
+#include <signal.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <map>
+#include <string>
+#include <thread>
+
+#include "penumbra/http/server.h"
+#include "penumbra/scene/loaders.h"
+#include "penumbra/service/render_service.h"
+
+namespace {
+
+using namespace penumbra;
+
+struct Flag {
+  const char* name;
+  const char* help;
+  std::string value;
+};
+
+int usage(const std::map<std::string, Flag>& flags) {
+  std::cerr << "usage: penumbrad [--flag value ...]\n";
+  for (const auto& [name, f] : flags)
+    std::cerr << "  --" << name << " (env PENUMBRA_" << [&] {
+      std::string env;
+      for (char c : name) env += c == '-' ? '_' : char(std::toupper(c));
+      return env;
+    }() << ", default '" << f.value << "'): " << f.help << "\n";
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::map<std::string, Flag> flags = {
+      {"address", {"address", "listen address (loopback by default)", "127.0.0.1"}},
+      {"port", {"port", "listen port (0: any free port)", "8080"}},
+      {"data-dir", {"data-dir", "where volumes are stored", "penumbra-data"}},
+      {"device-budget-mib", {"device-budget-mib", "device memory for volumes and frames", "4096"}},
+      {"host-cache-mib", {"host-cache-mib", "volumes kept in host memory", "2048"}},
+      {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
+      {"deadline-ms", {"deadline-ms", "per-request deadline, queueing included", "30000"}},
+      {"max-body-mib", {"max-body-mib", "largest request body", "1024"}},
+      {"threads", {"threads", "HTTP request threads", "16"}},
+      {"token", {"token", "access token; empty: no token needed", ""}},
+      {"cors-origins", {"cors-origins", "comma-separated origins allowed by CORS ('*' for any)", ""}},
+      {"import-allowlist", {"import-allowlist", "comma-separated directories scenes may name by path", ""}},
+      {"demo", {"demo", "1: store the builtin demo cloud at start and print its id", "0"}},
+      {"access-log", {"access-log", "1: one JSON line per request on stderr", "1"}},
+      {"validation", {"validation", "1: Vulkan validation layer on", "0"}},
+  };
+  for (auto& [name, f] : flags) {
+    std::string env = "PENUMBRA_";
+    for (char c : name) env += c == '-' ? '_' : char(std::toupper(c));
+    if (const char* v = std::getenv(env.c_str())) f.value = v;
+  }
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--help" || a == "-h") return usage(flags);
+    if (a.rfind("--", 0) != 0 || i + 1 >= argc || !flags.count(a.substr(2))) {
+      std::cerr << "penumbrad: unknown or incomplete flag '" << a << "'\n";
+      return usage(flags);
+    }
+    flags[a.substr(2)].value = argv[++i];
+  }
+  auto number = [&](const char* name) -> long long {
+    const std::string& v = flags[name].value;
+    char* end = nullptr;
+    long long n = std::strtoll(v.c_str(), &end, 10);
+    if (v.empty() || *end != '\0' || n < 0) {
+      std::cerr << "penumbrad: --" << name << " must be a non-negative integer, got '" << v << "'\n";
+      std::exit(2);
+    }
+    return n;
+  };
+  auto list = [&](const char* name) {
+    std::vector<std::string> out;
+    std::string v = flags[name].value, item;
+    for (std::size_t start = 0, end; start <= v.size(); start = end + 1) {
+      end = v.find(',', start);
+      if (end == std::string::npos) end = v.size();
+      item = v.substr(start, end - start);
+      if (!item.empty()) out.push_back(item);
+    }
+    return out;
+  };
+
+  // Signals are taken by one thread (sigwait) so they can stop the server cleanly.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  service::ServiceOptions options;
+  options.data_dir = flags["data-dir"].value;
+  options.device_budget = std::uint64_t(number("device-budget-mib")) << 20;
+  options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
+  options.queue_length = int(number("queue-length"));
+  options.deadline = std::chrono::milliseconds(number("deadline-ms"));
+  for (const auto& dir : list("import-allowlist")) options.import_allowlist.push_back(dir);
+  options.device.validation = flags["validation"].value == "1";
+  auto service = service::RenderService::create(options);
+  if (!service) {
+    std::cerr << "penumbrad: " << service.error().message << " [" << service.error().code << "]\n";
+    return 1;
+  }
+  for (const auto& skipped : (*service)->volumes().skipped())
+    std::cerr << "penumbrad: skipped damaged volume file " << skipped << "\n";
+
+  http::HttpOptions http_options;
+  http_options.address = flags["address"].value;
+  http_options.port = int(number("port"));
+  http_options.token = flags["token"].value;
+  http_options.cors_origins = list("cors-origins");
+  http_options.max_body_bytes = std::size_t(number("max-body-mib")) << 20;
+  http_options.threads = std::max(1, int(number("threads")));
+  http_options.access_log = flags["access-log"].value == "1";
+  http::HttpServer server(**service, http_options);
+  if (Status st = server.bind(); !st) {
+    std::cerr << "penumbrad: " << st.error().message << "\n";
+    return 1;
+  }
+
+  if (flags["demo"].value == "1") {
+    auto cloud = scene::make_builtin("cloud", 128);
+    auto info = cloud ? (*service)->volumes().put(std::move(*cloud)) : Result<scene::VolumeInfo>(cloud.error());
+    if (!info) {
+      std::cerr << "penumbrad: storing the demo volume failed: " << info.error().message << "\n";
+      return 1;
+    }
+    std::cout << "demo volume: " << info->id << " (builtin cloud 128^3)\n";
+  }
+  std::cout << "penumbrad listening on http://" << http_options.address << ":" << server.port() << "/ ("
+            << (*service)->device().chosen << ")" << std::endl;
+
+  std::thread stopper([&] {
+    int sig = 0;
+    sigwait(&signals, &sig);
+    std::cerr << "penumbrad: signal " << sig << ", draining\n";
+    server.stop();  // stop accepting; requests in flight finish
+  });
+  server.serve();
+  (*service)->shutdown();
+  pthread_kill(stopper.native_handle(), SIGTERM);  // wake the waiter if serve() ended on its own
+  stopper.join();
+  std::cerr << "penumbrad: stopped\n";
+  return 0;
+}

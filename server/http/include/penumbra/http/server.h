@@ -1,0 +1,49 @@
+// The HTTP/JSON API of penumbrad (DESIGN.md 2a): routes, status codes, access, CORS, the
+// access log. The only module that knows HTTP status codes.
+#pragma once
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "penumbra/protocol/result.h"
+#include "penumbra/service/render_service.h"
+
+namespace penumbra::http {
+
+struct HttpOptions {
+  std::string address = "127.0.0.1";  // loopback unless told otherwise
+  int port = 8080;                     // 0: any free port (see HttpServer::port)
+  std::string token;                   // non-empty: every endpoint but /healthz needs it
+  std::vector<std::string> cors_origins;
+  std::size_t max_body_bytes = 1ull << 30;
+  int threads = 16;                    // request threads (rendering itself is one queue)
+  std::chrono::seconds read_timeout{10};  // per read: slow clients do not hold a thread long
+  bool access_log = true;              // one JSON line per request on stderr
+  protocol::Limits limits;             // scene limits (image size, slices, ...)
+};
+
+// The status an Error code maps to.
+int status_for(const Error& error);
+
+class HttpServerImpl;
+
+class HttpServer {
+ public:
+  HttpServer(service::RenderService& service, const HttpOptions& options);
+  ~HttpServer();
+  // Binds; returns an error naming the address if it cannot.
+  Status bind();
+  int port() const;
+  // Serves until stop() (blocking).
+  void serve();
+  // Stops accepting, lets requests in flight finish.
+  void stop();
+
+ private:
+  std::unique_ptr<HttpServerImpl> impl_;
+};
+
+}  // namespace penumbra::http

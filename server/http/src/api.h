@@ -1,0 +1,31 @@
+// Private to server/http: what the route files share.
+#pragma once
+
+#include <httplib.h>
+
+#include <atomic>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "penumbra/http/server.h"
+
+namespace penumbra::http {
+
+struct Api {
+  service::RenderService& service;
+  HttpOptions options;
+  std::atomic<bool> stopping{false};
+  protocol::Limits limits;
+  const protocol::Limits& service_limits() const { return limits; }
+};
+
+void send_json(httplib::Response& res, int status, const nlohmann::json& body);
+void send_error(httplib::Response& res, const Error& error);
+// Parses a request body as JSON; errors are malformed_json with the byte offset.
+Result<nlohmann::json> parse_body(const httplib::Request& req);
+
+void add_volume_routes(httplib::Server& server, Api& api);
+void add_render_routes(httplib::Server& server, Api& api);
+const char* openapi_document();
+
+}  // namespace penumbra::http

@@ -1,0 +1,69 @@
+// The OpenAPI 3 description of the /v1 API, served at /v1/openapi.json.
+#include "api.h"
+
+namespace penumbra::http {
+
+const char* openapi_document() {
+  return R"JSON({
+  "openapi": "3.0.3",
+  "info": {"title": "Penumbra", "version": "1",
+           "description": "Remote volume rendering with half-angle slicing (volumetric shadows) and phase functions. Scenes are whole JSON documents (DESIGN.md 2a); volumes are addressed by content hash."},
+  "components": {
+    "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer"}},
+    "schemas": {
+      "Error": {"type": "object", "required": ["error"], "properties": {"error": {"type": "object",
+        "required": ["code", "message"], "properties": {"code": {"type": "string"}, "message": {"type": "string"}, "field": {"type": "string", "nullable": true}}}}},
+      "Vec3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+      "Scene": {"type": "object", "required": ["volume"], "additionalProperties": false, "properties": {
+        "volume": {"type": "object", "description": "exactly one of id, builtin (with size), path (allowlisted directories only)",
+                   "properties": {"id": {"type": "string"}, "builtin": {"enum": ["cloud", "box", "sphere", "shell"]}, "size": {"type": "integer", "minimum": 1, "maximum": 512}, "path": {"type": "string"}}},
+        "camera": {"type": "object", "properties": {"projection": {"enum": ["perspective", "orthographic"]}, "position": {"$ref": "#/components/schemas/Vec3"}, "target": {"$ref": "#/components/schemas/Vec3"}, "up": {"$ref": "#/components/schemas/Vec3"}, "fov_y_deg": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 170}, "height": {"type": "number"}}},
+        "light": {"type": "object", "properties": {"type": {"enum": ["directional"]}, "direction": {"$ref": "#/components/schemas/Vec3"}, "color": {"$ref": "#/components/schemas/Vec3"}, "intensity": {"type": "number", "minimum": 0}, "ambient": {"type": "number", "minimum": 0}}},
+        "transfer_function": {"type": "object", "properties": {"points": {"type": "array", "items": {"type": "object", "required": ["value"], "properties": {"value": {"type": "number"}, "color": {"$ref": "#/components/schemas/Vec3"}, "opacity": {"type": "number", "minimum": 0, "maximum": 1}, "g": {"type": "number", "minimum": -0.9999, "maximum": 0.9999}}}}, "opacity_unit_distance": {"type": "number", "exclusiveMinimum": 0}}},
+        "phase": {"type": "object", "properties": {"model": {"enum": ["isotropic", "hg", "mie"]}, "g": {"type": "number", "minimum": -0.9999, "maximum": 0.9999}, "normalization": {"enum": ["renormalized", "normalized"]}, "g_source": {"enum": ["constant", "transfer_function", "one_minus_alpha"]}}},
+        "image": {"type": "object", "properties": {"width": {"type": "integer", "minimum": 1, "maximum": 4096}, "height": {"type": "integer", "minimum": 1, "maximum": 4096}, "format": {"enum": ["png", "exr", "jpeg"]}, "background": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4}, "exposure": {"type": "number"}}},
+        "quality": {"type": "object", "properties": {"slices": {"type": "integer", "minimum": 1, "maximum": 4096}, "light_resolution": {"type": "integer", "minimum": 8, "maximum": 2048}, "precision": {"enum": ["float32", "float16"]}, "max_error": {"type": "number", "exclusiveMinimum": 0, "maximum": 1}}}}},
+      "Volume": {"type": "object", "properties": {"id": {"type": "string"}, "dims": {"type": "array", "items": {"type": "integer"}}, "spacing": {"$ref": "#/components/schemas/Vec3"}, "dtype": {"enum": ["uint8", "uint16", "float32"]}, "range": {"type": "array", "items": {"type": "number"}}, "voxels": {"type": "integer"}, "file_bytes": {"type": "integer"}, "histogram": {"type": "array", "items": {"type": "integer"}, "description": "256 bins over range (metadata endpoint only)"}}}
+    },
+    "responses": {
+      "Error": {"description": "error", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}},
+      "Frame": {"description": "a frame; headers X-Penumbra-Slices, -Light-Resolution, -Light-Pass, -Phase-Path, -Precision, -Chunks, -Render-Ms, -Encode-Ms, -Queue-Ms, -Cache and ETag",
+                "content": {"image/png": {}, "image/x-exr": {}, "image/jpeg": {}}}
+    }
+  },
+  "security": [{"bearer": []}],
+  "paths": {
+    "/healthz": {"get": {"security": [], "summary": "liveness", "responses": {"200": {"description": "alive"}}}},
+    "/readyz": {"get": {"summary": "readiness", "responses": {"200": {"description": "ready"}, "503": {"$ref": "#/components/responses/Error"}}}},
+    "/metrics": {"get": {"summary": "Prometheus metrics", "responses": {"200": {"description": "text exposition format"}}}},
+    "/v1/device": {"get": {"summary": "the Vulkan device chosen, why, and device memory", "responses": {"200": {"description": "device"}}}},
+    "/v1/volumes": {
+      "get": {"summary": "list volumes", "responses": {"200": {"description": "a JSON array of volumes", "content": {"application/json": {"schema": {"type": "array", "items": {"$ref": "#/components/schemas/Volume"}}}}}}},
+      "post": {"summary": "upload a volume: the body is the file (NRRD detected from content) or raw samples described by the query",
+               "parameters": [{"name": "dims", "in": "query", "schema": {"type": "string"}, "example": "64,64,32"}, {"name": "dtype", "in": "query", "schema": {"enum": ["uint8", "uint16", "int16", "float32"]}}, {"name": "spacing", "in": "query", "schema": {"type": "string"}}, {"name": "endian", "in": "query", "schema": {"enum": ["little", "big"]}}],
+               "requestBody": {"content": {"application/octet-stream": {}}},
+               "responses": {"201": {"description": "stored", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Volume"}}}}, "200": {"description": "the same data was already stored (same id)"}, "400": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}, "507": {"$ref": "#/components/responses/Error"}}}},
+    "/v1/volumes/{id}": {"parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}],
+      "get": {"summary": "volume metadata with histogram", "responses": {"200": {"description": "volume"}, "404": {"$ref": "#/components/responses/Error"}}},
+      "delete": {"summary": "delete a volume", "responses": {"204": {"description": "deleted"}, "404": {"$ref": "#/components/responses/Error"}}}},
+    "/v1/render": {"post": {"summary": "render a self-contained scene", "parameters": [{"name": "If-None-Match", "in": "header", "schema": {"type": "string"}}],
+      "requestBody": {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/Scene"}}}},
+      "responses": {"200": {"$ref": "#/components/responses/Frame"}, "304": {"description": "not modified"}, "400": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}, "503": {"$ref": "#/components/responses/Error"}}}},
+    "/v1/phase": {"post": {"summary": "evaluate a phase function over [0, 180] degrees", "requestBody": {"content": {"application/json": {"schema": {"type": "object", "properties": {"phase": {"$ref": "#/components/schemas/Scene/properties/phase"}, "samples": {"type": "integer", "minimum": 2, "maximum": 10000}}}}}}, "responses": {"200": {"description": "angles_deg and values"}}}},
+    "/v1/scenes": {"get": {"summary": "scene ids", "responses": {"200": {"description": "array of ids"}}},
+                   "post": {"summary": "create a scene", "requestBody": {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/Scene"}}}}, "responses": {"201": {"description": "id and canonical scene"}, "429": {"$ref": "#/components/responses/Error"}}}},
+    "/v1/scenes/{id}": {"parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}],
+      "get": {"summary": "the scene document", "responses": {"200": {"description": "scene"}}},
+      "patch": {"summary": "JSON merge patch (RFC 7386) of the scene document", "responses": {"200": {"description": "scene"}}},
+      "delete": {"summary": "delete the scene", "responses": {"204": {"description": "deleted"}}}},
+    "/v1/scenes/{id}/{part}": {"parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}, {"name": "part", "in": "path", "required": true, "schema": {"enum": ["camera", "light", "transfer_function", "phase", "image", "quality"]}}],
+      "put": {"summary": "replace one part of the scene", "responses": {"200": {"description": "scene"}}}},
+    "/v1/scenes/{id}/frame": {"parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}],
+      "get": {"summary": "the scene's current frame; a newer request supersedes a queued older one (409)", "responses": {"200": {"$ref": "#/components/responses/Frame"}, "304": {"description": "not modified"}, "409": {"$ref": "#/components/responses/Error"}, "503": {"$ref": "#/components/responses/Error"}}}},
+    "/v1/scenes/{id}/phase": {"parameters": [{"name": "id", "in": "path", "required": true, "schema": {"type": "string"}}, {"name": "samples", "in": "query", "schema": {"type": "integer"}}],
+      "get": {"summary": "the scene's phase function over angle", "responses": {"200": {"description": "angles_deg and values"}}}}
+  }
+})JSON";
+}
+
+}  // namespace penumbra::http

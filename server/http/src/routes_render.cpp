@@ -1,0 +1,204 @@
+// Stateless renders (/v1/render), scenes for interactive clients (/v1/scenes...), and phase
+// function evaluation for plots (/v1/phase, /v1/scenes/{id}/phase).
+#include <cmath>
+#include <sstream>
+
+#include "api.h"
+#include "penumbra/image/frame.h"
+#include "shared_math.h"
+
+namespace penumbra::http {
+namespace {
+
+Result<protocol::Scene> scene_from(const nlohmann::json& document, const Api& api) {
+  return protocol::parse_scene(document, api.service_limits());
+}
+
+std::string fixed(double v) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(2);
+  s << v;
+  return s.str();
+}
+
+// A frame, or 304 when the client already has it; headers say what was modelled and its cost.
+void send_frame(const httplib::Request& req, httplib::Response& res, const service::EncodedFrame& f) {
+  res.set_header("ETag", f.etag);
+  res.set_header("Cache-Control", "no-cache");
+  const auto& st = f.stats;
+  res.set_header("X-Penumbra-Slices", std::to_string(st.plan.slices));
+  res.set_header("X-Penumbra-Light-Resolution", std::to_string(st.plan.light_resolution));
+  res.set_header("X-Penumbra-Light-Pass", st.light_pass ? "on" : "off");
+  res.set_header("X-Penumbra-Phase-Path", st.phase_path);
+  res.set_header("X-Penumbra-Precision", st.precision);
+  res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
+  res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));
+  res.set_header("X-Penumbra-Encode-Ms", fixed(f.encode_ms));
+  res.set_header("X-Penumbra-Queue-Ms", fixed(f.queue_ms));
+  res.set_header("X-Penumbra-Load-Ms", fixed(f.load_ms));
+  res.set_header("X-Penumbra-Upload-Ms", fixed(st.upload_ms));
+  res.set_header("X-Penumbra-Cache", f.cached ? "hit" : "miss");
+  res.set_header("Server-Timing", "load;dur=" + fixed(f.load_ms) + ", queue;dur=" + fixed(f.queue_ms) +
+                                      ", upload;dur=" + fixed(st.upload_ms) + ", render;dur=" +
+                                      fixed(st.render_ms) + ", encode;dur=" + fixed(f.encode_ms));
+  if (req.get_header_value("If-None-Match") == f.etag) {
+    res.status = 304;
+    return;
+  }
+  res.status = 200;
+  res.set_content(std::string(f.bytes.begin(), f.bytes.end()), std::string(image::mime_type(f.format)));
+}
+
+void render_and_send(Api& api, const httplib::Request& req, httplib::Response& res,
+                     const protocol::Scene& scene, const std::string& supersede_key) {
+  // A client that already holds this frame gets 304 without any rendering.
+  const std::string etag = service::RenderService::etag_of(scene);
+  if (req.get_header_value("If-None-Match") == etag) {
+    res.set_header("ETag", etag);
+    res.status = 304;
+    return;
+  }
+  auto frame = api.service.render(scene, supersede_key);
+  if (!frame) return send_error(res, frame.error());
+  send_frame(req, res, *frame);
+}
+
+nlohmann::json phase_curve(const protocol::Phase& phase, int samples) {
+  nlohmann::json angles = nlohmann::json::array(), values = nlohmann::json::array();
+  const int norm = int(phase.normalization);
+  for (int i = 0; i < samples; ++i) {
+    const double theta = M_PI * i / (samples - 1);
+    // Stable forms of 1 -+ cos(theta): 2 sin^2(theta/2), 2 cos^2(theta/2).
+    const double omc = 2.0 * std::pow(std::sin(theta / 2), 2), opc = 2.0 * std::pow(std::cos(theta / 2), 2);
+    const double v = phase.model == protocol::PhaseModel::isotropic
+                         ? shared::f64::pen_isotropic(norm)
+                         : shared::f64::pen_hg(omc, opc, phase.g, norm);
+    angles.push_back(theta * 180.0 / M_PI);
+    values.push_back(v);
+  }
+  return {{"model", protocol::to_string(phase.model)}, {"g", phase.g},
+          {"normalization", phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized"},
+          {"angles_deg", angles}, {"values", values}};
+}
+
+Result<int> samples_param(const std::string& text) {
+  if (text.empty()) return 181;
+  char* end = nullptr;
+  long n = std::strtol(text.c_str(), &end, 10);
+  if (*end != '\0' || n < 2 || n > 10000)
+    return Error{"out_of_range", "samples must be an integer in [2, 10000]", "samples"};
+  return int(n);
+}
+
+}  // namespace
+
+void add_render_routes(httplib::Server& server, Api& api) {
+  server.Post("/v1/render", [&api](const httplib::Request& req, httplib::Response& res) {
+    auto body = parse_body(req);
+    if (!body) return send_error(res, body.error());
+    auto scene = scene_from(*body, api);
+    if (!scene) return send_error(res, scene.error());
+    render_and_send(api, req, res, *scene, {});
+  });
+
+  server.Post("/v1/phase", [](const httplib::Request& req, httplib::Response& res) {
+    auto body = parse_body(req);
+    if (!body) return send_error(res, body.error());
+    if (!body->is_object()) return send_error(res, {"invalid_type", "the body must be an object", ""});
+    int samples = 181;
+    nlohmann::json doc = {{"volume", {{"builtin", "box"}}}};
+    for (const auto& [key, value] : body->items()) {
+      if (key == "phase") doc["phase"] = value;
+      else if (key == "samples") {
+        if (!value.is_number_integer() || value.get<long>() < 2 || value.get<long>() > 10000)
+          return send_error(res, {"out_of_range", "samples must be an integer in [2, 10000]", "samples"});
+        samples = value.get<int>();
+      } else {
+        return send_error(res, {"unknown_field", "unknown field '" + key + "' (allowed: phase, samples)", key});
+      }
+    }
+    auto scene = protocol::parse_scene(doc);
+    if (!scene) return send_error(res, scene.error());
+    send_json(res, 200, phase_curve(scene->phase, samples));
+  });
+
+  server.Post("/v1/scenes", [&api](const httplib::Request& req, httplib::Response& res) {
+    auto body = parse_body(req);
+    if (!body) return send_error(res, body.error());
+    auto scene = scene_from(*body, api);
+    if (!scene) return send_error(res, scene.error());
+    auto id = api.service.create_scene(*scene);
+    if (!id) return send_error(res, id.error());
+    res.set_header("Location", "/v1/scenes/" + *id);
+    send_json(res, 201, {{"id", *id}, {"scene", protocol::to_json(*scene)}});
+  });
+
+  server.Get("/v1/scenes", [&api](const httplib::Request&, httplib::Response& res) {
+    send_json(res, 200, api.service.scene_ids());
+  });
+
+  server.Get("/v1/scenes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
+    auto scene = api.service.get_scene(req.matches[1]);
+    if (!scene) return send_error(res, scene.error());
+    send_json(res, 200, {{"id", std::string(req.matches[1])}, {"scene", protocol::to_json(*scene)}});
+  });
+
+  // JSON merge patch (RFC 7386) over the scene document; the result is validated whole.
+  server.Patch("/v1/scenes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
+    const std::string id = req.matches[1];
+    auto scene = api.service.get_scene(id);
+    if (!scene) return send_error(res, scene.error());
+    auto body = parse_body(req);
+    if (!body) return send_error(res, body.error());
+    if (!body->is_object()) return send_error(res, {"invalid_type", "a merge patch must be an object", ""});
+    nlohmann::json doc = protocol::to_json(*scene);
+    doc.merge_patch(*body);
+    auto updated = scene_from(doc, api);
+    if (!updated) return send_error(res, updated.error());
+    Status st = api.service.put_scene(id, *updated);
+    if (!st) return send_error(res, st.error());
+    send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
+  });
+
+  // Replaces one part of a scene: camera, light, transfer_function, phase, image or quality.
+  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality)",
+             [&api](const httplib::Request& req, httplib::Response& res) {
+               const std::string id = req.matches[1], part = req.matches[2];
+               auto scene = api.service.get_scene(id);
+               if (!scene) return send_error(res, scene.error());
+               auto body = parse_body(req);
+               if (!body) return send_error(res, body.error());
+               nlohmann::json doc = protocol::to_json(*scene);
+               doc[part] = *body;
+               auto updated = scene_from(doc, api);
+               if (!updated) return send_error(res, updated.error());
+               Status st = api.service.put_scene(id, *updated);
+               if (!st) return send_error(res, st.error());
+               send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
+             });
+
+  server.Delete("/v1/scenes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
+    Status st = api.service.delete_scene(req.matches[1]);
+    if (!st) return send_error(res, st.error());
+    res.status = 204;
+  });
+
+  // The scene's current frame. A newer request for the same scene supersedes one still queued.
+  server.Get("/v1/scenes/([^/]+)/frame", [&api](const httplib::Request& req, httplib::Response& res) {
+    const std::string id = req.matches[1];
+    auto scene = api.service.get_scene(id);
+    if (!scene) return send_error(res, scene.error());
+    render_and_send(api, req, res, *scene, "scene:" + id);
+  });
+
+  server.Get("/v1/scenes/([^/]+)/phase", [&api](const httplib::Request& req, httplib::Response& res) {
+    auto scene = api.service.get_scene(req.matches[1]);
+    if (!scene) return send_error(res, scene.error());
+    auto samples = samples_param(req.get_param_value("samples"));
+    if (!samples) return send_error(res, samples.error());
+    send_json(res, 200, phase_curve(scene->phase, *samples));
+  });
+}
+
+}  // namespace penumbra::http

@@ -1,0 +1,282 @@
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <regex>
+#include <sstream>
+
+#include "api.h"
+
+namespace penumbra::http {
+
+int status_for(const Error& e) {
+  const std::string& c = e.code;
+  if (c == "malformed_json" || c == "invalid_type" || c == "unknown_field" || c == "missing_field")
+    return 400;
+  if (c == "unauthorized") return 401;
+  if (c == "forbidden") return 403;
+  if (c == "not_found") return 404;
+  if (c == "method_not_allowed") return 405;
+  if (c == "superseded") return 409;
+  if (c == "too_large" || c == "volume_too_large" || c == "out_of_device_memory" ||
+      c == "body_too_large")
+    return 413;
+  if (c == "unsupported_media_type") return 415;
+  if (c == "invalid_value" || c == "out_of_range" || c == "size_mismatch" || c == "unsupported")
+    return 422;
+  if (c == "too_many_scenes") return 429;
+  if (c == "queue_full" || c == "deadline_exceeded" || c == "shutting_down" ||
+      c == "device_unavailable")
+    return 503;
+  if (c == "storage_full") return 507;
+  return 500;
+}
+
+void send_json(httplib::Response& res, int status, const nlohmann::json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void send_error(httplib::Response& res, const Error& error) {
+  const int status = status_for(error);
+  nlohmann::json field =
+      error.field.empty() ? nlohmann::json(nullptr) : nlohmann::json(error.field);
+  send_json(res, status,
+            {{"error", {{"code", error.code}, {"message", error.message}, {"field", field}}}});
+  if (status == 503) res.set_header("Retry-After", "1");
+}
+
+Result<nlohmann::json> parse_body(const httplib::Request& req) {
+  try {
+    return nlohmann::json::parse(req.body);
+  } catch (const nlohmann::json::parse_error& e) {
+    return Error{"malformed_json",
+                 "the body is not valid JSON (at byte " + std::to_string(e.byte) + ")", ""};
+  }
+}
+
+namespace {
+
+// Known routes and their methods, so a known path with another method answers 405.
+struct Route {
+  std::regex pattern;
+  std::string methods;  // "GET,POST"
+};
+const std::vector<Route>& routes() {
+  static const std::vector<Route> r = {
+      {std::regex("/healthz"), "GET"},
+      {std::regex("/readyz"), "GET"},
+      {std::regex("/metrics"), "GET"},
+      {std::regex("/v1/device"), "GET"},
+      {std::regex("/v1/openapi.json"), "GET"},
+      {std::regex("/v1/volumes"), "GET,POST"},
+      {std::regex("/v1/volumes/[^/]+"), "GET,DELETE"},
+      {std::regex("/v1/render"), "POST"},
+      {std::regex("/v1/phase"), "POST"},
+      {std::regex("/v1/scenes"), "GET,POST"},
+      {std::regex("/v1/scenes/[^/]+"), "GET,PATCH,DELETE"},
+      {std::regex("/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality)"), "PUT"},
+      {std::regex("/v1/scenes/[^/]+/(frame|phase)"), "GET"},
+  };
+  return r;
+}
+
+std::string utc_now() {
+  std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+// Route label for metrics: the pattern, not the concrete path (bounded cardinality).
+std::string route_label(const std::string& path) {
+  for (const auto& r : routes())
+    if (std::regex_match(path, r.pattern)) {
+      std::string label = path;
+      static const std::regex id("/(v1/(volumes|scenes))/[^/]+");
+      return std::regex_replace(label, id, "/$1/{id}");
+    }
+  return "other";
+}
+
+}  // namespace
+
+class HttpServerImpl {
+ public:
+  HttpServerImpl(service::RenderService& service, const HttpOptions& options)
+      : api{service, options} {
+    api.limits = options.limits;
+  }
+  Api api;
+  httplib::Server server;
+  int port = 0;
+};
+
+HttpServer::HttpServer(service::RenderService& service, const HttpOptions& options)
+    : impl_(std::make_unique<HttpServerImpl>(service, options)) {
+  auto& server = impl_->server;
+  Api& api = impl_->api;
+  const int threads = options.threads;
+  server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  server.set_payload_max_length(options.max_body_bytes);
+  server.set_read_timeout(options.read_timeout.count(), 0);
+  server.set_write_timeout(30, 0);
+  server.set_keep_alive_max_count(100);
+
+  server.set_pre_routing_handler([&api](const httplib::Request& req, httplib::Response& res) {
+    // CORS: only configured origins are answered with the allow headers.
+    if (req.has_header("Origin")) {
+      const std::string origin = req.get_header_value("Origin");
+      for (const auto& allowed : api.options.cors_origins)
+        if (allowed == origin || allowed == "*") {
+          res.set_header("Access-Control-Allow-Origin", origin);
+          res.set_header("Vary", "Origin");
+          res.set_header("Access-Control-Expose-Headers",
+                         "ETag, X-Penumbra-Slices, X-Penumbra-Render-Ms");
+        }
+    }
+    if (req.method == "OPTIONS") {
+      res.set_header("Access-Control-Allow-Methods", "GET, POST, PUT, PATCH, DELETE, OPTIONS");
+      res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, If-None-Match");
+      res.status = 204;
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    if (!api.options.token.empty() && req.path != "/healthz") {
+      const std::string expected = "Bearer " + api.options.token;
+      const std::string got = req.get_header_value("Authorization");
+      // Constant-time compare: the token is a secret.
+      bool same = got.size() == expected.size();
+      unsigned diff = 0;
+      for (std::size_t i = 0; same && i < got.size(); ++i) diff |= unsigned(got[i] ^ expected[i]);
+      if (!same || diff != 0) {
+        send_error(res,
+                   {"unauthorized", "this endpoint needs 'Authorization: Bearer <token>'", ""});
+        res.set_header("WWW-Authenticate", "Bearer");
+        return httplib::Server::HandlerResponse::Handled;
+      }
+    }
+    // A path may match several patterns (/v1/scenes/{id}/phase takes PUT and GET): the
+    // methods allowed are the union over all of them, compared as whole names.
+    std::string allowed;
+    bool matched = false;
+    for (const auto& r : routes())
+      if (std::regex_match(req.path, r.pattern)) {
+        matched = true;
+        if (("," + r.methods + ",").find("," + req.method + ",") != std::string::npos)
+          return httplib::Server::HandlerResponse::Unhandled;
+        allowed += (allowed.empty() ? "" : ",") + r.methods;
+      }
+    if (!matched) {
+      send_error(res, {"not_found", "no such endpoint: " + req.path, ""});
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    send_error(res,
+               {"method_not_allowed",
+                req.method + " is not allowed on " + req.path + " (allowed: " + allowed + ")", ""});
+    res.set_header("Allow", allowed);
+    return httplib::Server::HandlerResponse::Handled;
+  });
+
+  // Errors httplib raises itself (413 for oversized bodies, 400 for broken requests) get the
+  // JSON error body too.
+  server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    if (res.status == 413)
+      send_error(res, {"body_too_large", "the request body exceeds the daemon's limit", "body"});
+    else if (res.status == 400)
+      send_error(res, {"malformed_request", "the HTTP request could not be parsed", ""}),
+          res.status = 400;
+    else if (res.status == 404)
+      send_error(res, {"not_found", "not found", ""});
+  });
+
+  server.set_logger([&api](const httplib::Request& req, const httplib::Response& res) {
+    api.service.metrics().count_request(route_label(req.path), res.status);
+    if (!api.options.access_log) return;
+    nlohmann::json line = {{"time", utc_now()},        {"method", req.method},
+                           {"path", req.path},         {"status", res.status},
+                           {"bytes", res.body.size()}, {"remote", req.remote_addr}};
+    if (res.has_header("X-Penumbra-Render-Ms"))
+      line["render_ms"] = std::stod(res.get_header_value("X-Penumbra-Render-Ms"));
+    std::fprintf(stderr, "%s\n", line.dump().c_str());
+  });
+
+  server.Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
+    send_json(res, 200, {{"status", "ok"}});
+  });
+  server.Get("/readyz", [&api](const httplib::Request&, httplib::Response& res) {
+    if (api.stopping) return send_error(res, {"shutting_down", "the daemon is shutting down", ""});
+    send_json(res, 200, {{"status", "ready"}, {"queue_depth", api.service.queue_depth()}});
+  });
+  server.Get("/v1/device", [&api](const httplib::Request&, httplib::Response& res) {
+    const auto& d = api.service.device();
+    send_json(res, 200,
+              {{"device", d.chosen},
+               {"why", d.why},
+               {"rejected", d.rejected},
+               {"validation", d.validation},
+               {"device_memory_used_bytes", api.service.device_bytes()},
+               {"device_memory_budget_bytes", api.service.device_budget()}});
+  });
+  server.Get("/v1/openapi.json", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content(openapi_document(), "application/json");
+  });
+  server.Get("/metrics", [&api](const httplib::Request&, httplib::Response& res) {
+    auto& m = api.service.metrics();
+    std::ostringstream s;
+    s << m.requests_text();
+    s << m.render_ms.text("penumbra_render_ms",
+                          "Render time per frame (device work and readback).");
+    s << m.encode_ms.text("penumbra_encode_ms", "Encode time per frame.");
+    s << m.queue_ms.text("penumbra_queue_ms", "Time frames waited for the device.");
+    auto gauge = [&](const char* name, const char* help, double v, const char* type = "gauge") {
+      s << "# HELP " << name << " " << help << "\n# TYPE " << name << " " << type << "\n"
+        << name << " " << v << "\n";
+    };
+    gauge("penumbra_queue_depth", "Frames waiting for the device.", api.service.queue_depth());
+    gauge("penumbra_device_memory_used_bytes", "Device memory in use.",
+          double(api.service.device_bytes()));
+    gauge("penumbra_device_memory_budget_bytes", "Device memory budget.",
+          double(api.service.device_budget()));
+    gauge("penumbra_frame_cache_hits_total", "Frames served from the cache.",
+          double(m.frame_cache_hits), "counter");
+    gauge("penumbra_frame_cache_misses_total", "Frames rendered.", double(m.frame_cache_misses),
+          "counter");
+    gauge("penumbra_superseded_total", "Queued frames replaced by newer ones.",
+          double(m.superseded), "counter");
+    gauge("penumbra_queue_full_total", "Frames refused with 503 (queue full).",
+          double(m.rejected_queue_full), "counter");
+    gauge("penumbra_deadline_exceeded_total", "Frames past their deadline.",
+          double(m.deadline_exceeded), "counter");
+    gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
+    gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
+          double(api.service.volumes().cached_bytes()));
+    res.set_content(s.str(), "text/plain; version=0.0.4");
+  });
+  add_volume_routes(server, api);
+  add_render_routes(server, api);
+}
+
+HttpServer::~HttpServer() = default;
+
+Status HttpServer::bind() {
+  auto& s = *impl_;
+  if (s.api.options.port == 0)
+    s.port = s.server.bind_to_any_port(s.api.options.address);
+  else
+    s.port =
+        s.server.bind_to_port(s.api.options.address, s.api.options.port) ? s.api.options.port : -1;
+  if (s.port <= 0)
+    return Error{
+        "bind_failed",
+        "cannot listen on " + s.api.options.address + ":" + std::to_string(s.api.options.port), ""};
+  return Ok{};
+}
+
+int HttpServer::port() const { return impl_->port; }
+void HttpServer::serve() { impl_->server.listen_after_bind(); }
+void HttpServer::stop() {
+  impl_->api.stopping = true;
+  impl_->server.stop();
+}
+
+}  // namespace penumbra::http

@@ -1,0 +1,41 @@
+// Prometheus metrics of the daemon: counters, gauges and fixed-bucket histograms, written in
+// the text exposition format. Thread-safe.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <string>
+
+namespace penumbra::service {
+
+class Histogram {
+ public:
+  // Upper bounds in milliseconds: previews are ~10-50 ms, full frames 50-500 ms on lavapipe.
+  static constexpr std::array<double, 12> kBounds = {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000};
+  void observe(double ms);
+  std::string text(const std::string& name, const std::string& help) const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::array<std::uint64_t, kBounds.size() + 1> counts_{};
+  double sum_ = 0.0;
+  std::uint64_t count_ = 0;
+};
+
+struct Metrics {
+  Histogram render_ms, encode_ms, queue_ms, request_ms;
+  std::atomic<std::uint64_t> frame_cache_hits{0}, frame_cache_misses{0};
+  std::atomic<std::uint64_t> superseded{0}, rejected_queue_full{0}, deadline_exceeded{0};
+  // Requests by route and status: "route|status" -> count.
+  void count_request(const std::string& route, int status);
+  std::string requests_text() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<std::string, std::uint64_t> requests_;
+};
+
+}  // namespace penumbra::service

@@ -1,0 +1,86 @@
+// The rendering service behind the HTTP API: resolves a scene's volume (store, builtin or an
+// allowlisted path), queues the frame on the one render worker that owns the device, encodes
+// it, and caches encoded frames by ETag. Many request threads, one device: the queue is
+// bounded (full -> "queue_full"), each request has a deadline, and a newer request with the
+// same supersede key replaces an older one still waiting. Thread-safe.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "penumbra/protocol/scene.h"
+#include "penumbra/render/renderer.h"
+#include "penumbra/scene/loaders.h"
+#include "penumbra/scene/volume_store.h"
+#include "penumbra/service/metrics.h"
+
+namespace penumbra::service {
+
+struct ServiceOptions {
+  std::filesystem::path data_dir = "penumbra-data";
+  std::uint64_t device_budget = 4ull << 30;      // device memory for volumes and frames
+  std::uint64_t host_cache_bytes = 2ull << 30;   // volumes kept in host memory
+  std::uint64_t frame_cache_bytes = 256ull << 20;  // encoded frames kept by ETag
+  int queue_length = 32;                         // frames waiting for the device
+  std::chrono::milliseconds deadline{30000};     // per request, queueing included
+  protocol::Limits limits;
+  scene::LoadLimits load_limits;
+  std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
+  render::ContextOptions device;
+};
+
+struct EncodedFrame {
+  std::vector<std::uint8_t> bytes;
+  protocol::ImageFormat format = protocol::ImageFormat::png;
+  std::string etag;            // quoted strong ETag of the canonical scene (volume id inside)
+  render::FrameStats stats;
+  double load_ms = 0.0;        // resolving the volume (host cache or disk)
+  double queue_ms = 0.0;       // waiting for the device
+  double encode_ms = 0.0;
+  bool cached = false;         // served from the frame cache
+};
+
+class RenderServiceImpl;
+
+class RenderService {
+ public:
+  static Result<std::unique_ptr<RenderService>> create(const ServiceOptions& options);
+  ~RenderService();
+
+  // The ETag a frame of this scene has (cheap: no rendering).
+  static std::string etag_of(const protocol::Scene& scene);
+
+  // Renders a scene, or returns the cached frame with the same ETag. Errors: "not_found"
+  // (volume id), "queue_full", "deadline_exceeded", "superseded", "shutting_down",
+  // "out_of_device_memory"/"volume_too_large", "forbidden" (path outside the allowlist), ...
+  Result<EncodedFrame> render(const protocol::Scene& scene, const std::string& supersede_key = {});
+
+  // Scene state for interactive clients: whole scene documents by id (random, 32 hex).
+  // At most kMaxScenes; beyond, "too_many_scenes". Unknown ids: "not_found" (field "id").
+  static constexpr std::size_t kMaxScenes = 4096;
+  Result<std::string> create_scene(const protocol::Scene& scene);
+  Result<protocol::Scene> get_scene(const std::string& id) const;
+  Status put_scene(const std::string& id, const protocol::Scene& scene);
+  Status delete_scene(const std::string& id);
+  std::vector<std::string> scene_ids() const;
+
+  scene::VolumeStore& volumes();
+  const render::DeviceReport& device() const;
+  Metrics& metrics();
+  int queue_depth() const;
+  std::uint64_t device_bytes() const;
+  std::uint64_t device_budget() const;
+
+  // Stops taking frames: queued ones fail with "shutting_down", the one rendering finishes.
+  void shutdown();
+
+ private:
+  explicit RenderService(std::unique_ptr<RenderServiceImpl> impl);
+  std::unique_ptr<RenderServiceImpl> impl_;
+};
+
+}  // namespace penumbra::service

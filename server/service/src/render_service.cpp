@@ -1,0 +1,341 @@
+#include "penumbra/service/render_service.h"
+
+#include <condition_variable>
+#include <deque>
+#include <fstream>
+#include <future>
+#include <iomanip>
+#include <list>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <unordered_map>
+
+#include "penumbra/image/frame.h"
+
+namespace penumbra::service {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_between(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+// Bumped whenever the renderer's output for the same scene changes, so old ETags expire.
+constexpr const char* kRendererVersion = "penumbra-render-1";
+
+struct Job {
+  scene::FrameSetup setup;
+  std::shared_ptr<const scene::Volume> volume;
+  std::string supersede_key;
+  Clock::time_point enqueued, deadline;
+  Clock::time_point started;  // set by the worker when the device takes the job
+  std::promise<Result<render::RenderOutput>> promise;
+};
+
+}  // namespace
+
+class RenderServiceImpl {
+ public:
+  ServiceOptions options;
+  std::unique_ptr<render::Context> context;
+  std::unique_ptr<render::Renderer> renderer;
+  std::unique_ptr<scene::VolumeStore> store;
+  Metrics metrics;
+
+  mutable std::mutex queue_mutex;
+  std::condition_variable queue_cv;
+  std::deque<std::shared_ptr<Job>> queue;
+  bool stopping = false;
+  std::thread worker;
+
+  std::mutex volumes_mutex;  // builtin and path volumes, loaded once
+  std::map<std::string, std::shared_ptr<const scene::Volume>> loaded;
+
+  mutable std::mutex scenes_mutex;
+  std::map<std::string, protocol::Scene> scenes;
+
+  std::mutex cache_mutex;
+  std::list<EncodedFrame> cache_lru;  // front = most recent
+  std::unordered_map<std::string, std::list<EncodedFrame>::iterator> cache_index;
+  std::uint64_t cache_bytes = 0;
+
+  ~RenderServiceImpl() { stop_worker(); }
+
+  void stop_worker() {
+    {
+      std::lock_guard lock(queue_mutex);
+      if (stopping && !worker.joinable()) return;
+      stopping = true;
+      for (auto& job : queue)
+        job->promise.set_value(Error{"shutting_down", "the daemon is shutting down", ""});
+      queue.clear();
+    }
+    queue_cv.notify_all();
+    if (worker.joinable()) worker.join();
+  }
+
+  void run_worker() {
+    for (;;) {
+      std::shared_ptr<Job> job;
+      {
+        std::unique_lock lock(queue_mutex);
+        queue_cv.wait(lock, [&] { return stopping || !queue.empty(); });
+        if (queue.empty()) return;  // stopping and drained
+        job = queue.front();
+        queue.pop_front();
+      }
+      if (Clock::now() > job->deadline) {
+        ++metrics.deadline_exceeded;
+        job->promise.set_value(Error{"deadline_exceeded",
+                                     "the frame waited past its deadline in the render queue", ""});
+        continue;
+      }
+      job->started = Clock::now();
+      job->promise.set_value(renderer->render(job->setup, *job->volume));
+    }
+  }
+
+  Result<std::shared_ptr<const scene::Volume>> resolve(const protocol::VolumeRef& ref) {
+    using Kind = protocol::VolumeRef::Kind;
+    if (ref.kind == Kind::id) {
+      // Name the field as the scene document spells it, like every other scene error.
+      auto volume = store->get(ref.id);
+      if (!volume && volume.error().field == "id") {
+        Error e = volume.error();
+        e.field = "volume.id";
+        return e;
+      }
+      return volume;
+    }
+    std::string key;
+    std::filesystem::path file;
+    if (ref.kind == Kind::builtin) {
+      key = "builtin:" + ref.builtin + ":" + std::to_string(ref.size);
+    } else {
+      std::error_code ec;
+      file = std::filesystem::weakly_canonical(ref.path, ec);
+      bool allowed = false;
+      for (const auto& dir : options.import_allowlist) {
+        auto base = std::filesystem::weakly_canonical(dir, ec);
+        auto rel = file.lexically_relative(base);
+        if (!rel.empty() && *rel.begin() != "..") allowed = true;
+      }
+      if (!allowed)
+        return Error{"forbidden",
+                     "volume.path is outside the daemon's import allowlist; upload the file to "
+                     "/v1/volumes instead",
+                     "volume.path"};
+      key = "path:" + file.string();
+    }
+    std::lock_guard lock(volumes_mutex);
+    auto it = loaded.find(key);
+    if (it != loaded.end()) return it->second;
+    Result<scene::Volume> volume = Error{"internal", "", ""};
+    if (ref.kind == Kind::builtin) {
+      volume = scene::make_builtin(ref.builtin, ref.size);
+    } else {
+      std::ifstream in(file, std::ios::binary);
+      if (!in) return Error{"not_found", "cannot read " + file.string(), "volume.path"};
+      std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
+      volume = scene::load_volume_bytes(bytes, std::nullopt, options.load_limits);
+      if (volume) volume->id = scene::content_hash(*volume);
+    }
+    if (!volume) return volume.error();
+    auto shared = std::make_shared<const scene::Volume>(std::move(*volume));
+    loaded.emplace(key, shared);
+    return shared;
+  }
+
+  std::optional<EncodedFrame> cache_get(const std::string& etag) {
+    std::lock_guard lock(cache_mutex);
+    auto it = cache_index.find(etag);
+    if (it == cache_index.end()) return std::nullopt;
+    cache_lru.splice(cache_lru.begin(), cache_lru, it->second);
+    return *it->second;
+  }
+
+  void cache_put(const EncodedFrame& frame) {
+    if (frame.bytes.size() > options.frame_cache_bytes / 4) return;  // keep the cache useful
+    std::lock_guard lock(cache_mutex);
+    if (cache_index.count(frame.etag)) return;
+    cache_lru.push_front(frame);
+    cache_index[frame.etag] = cache_lru.begin();
+    cache_bytes += frame.bytes.size();
+    while (cache_bytes > options.frame_cache_bytes && !cache_lru.empty()) {
+      cache_bytes -= cache_lru.back().bytes.size();
+      cache_index.erase(cache_lru.back().etag);
+      cache_lru.pop_back();
+    }
+  }
+};
+
+RenderService::RenderService(std::unique_ptr<RenderServiceImpl> impl) : impl_(std::move(impl)) {}
+RenderService::~RenderService() = default;
+
+Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOptions& options) {
+  auto impl = std::make_unique<RenderServiceImpl>();
+  impl->options = options;
+  auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes);
+  if (!store) return store.error();
+  impl->store = std::move(*store);
+  auto context = render::Context::create(options.device);
+  if (!context) return context.error();
+  impl->context = std::move(*context);
+  auto renderer =
+      render::Renderer::create(*impl->context, {.memory_budget = options.device_budget});
+  if (!renderer) return renderer.error();
+  impl->renderer = std::move(*renderer);
+  RenderServiceImpl* raw = impl.get();
+  impl->worker = std::thread([raw] { raw->run_worker(); });
+  return std::unique_ptr<RenderService>(new RenderService(std::move(impl)));
+}
+
+std::string RenderService::etag_of(const protocol::Scene& scene) {
+  // FNV-1a 64 of the canonical document: stable across runs, machines and replicas.
+  const std::string text = std::string(kRendererVersion) + protocol::to_json(scene).dump();
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  std::ostringstream s;
+  s << '"' << std::hex << h << '"';
+  return s.str();
+}
+
+Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
+                                           const std::string& supersede_key) {
+  RenderServiceImpl& s = *impl_;
+  const auto start = Clock::now();
+  const std::string etag = etag_of(scene);
+  if (auto hit = s.cache_get(etag)) {
+    ++s.metrics.frame_cache_hits;
+    hit->cached = true;
+    hit->queue_ms = hit->encode_ms = hit->load_ms = 0.0;
+    return *hit;
+  }
+  ++s.metrics.frame_cache_misses;
+  auto volume = s.resolve(scene.volume);
+  if (!volume) return volume.error();
+  const double load_ms = ms_between(start, Clock::now());
+  auto setup = scene::make_frame_setup(scene, **volume);
+  if (!setup) return setup.error();
+
+  auto job = std::make_shared<Job>();
+  job->setup = std::move(*setup);
+  job->volume = *volume;
+  job->supersede_key = supersede_key;
+  job->enqueued = Clock::now();
+  job->deadline = start + s.options.deadline;
+  auto future = job->promise.get_future();
+  {
+    std::lock_guard lock(s.queue_mutex);
+    if (s.stopping) return Error{"shutting_down", "the daemon is shutting down", ""};
+    if (!supersede_key.empty()) {
+      for (auto it = s.queue.begin(); it != s.queue.end();) {
+        if ((*it)->supersede_key == supersede_key) {
+          ++s.metrics.superseded;
+          (*it)->promise.set_value(
+              Error{"superseded", "a newer frame of this scene was requested", ""});
+          it = s.queue.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+    if (int(s.queue.size()) >= s.options.queue_length) {
+      ++s.metrics.rejected_queue_full;
+      return Error{"queue_full",
+                   "the render queue is full (" + std::to_string(s.options.queue_length) +
+                       " frames); retry shortly",
+                   ""};
+    }
+    s.queue.push_back(job);
+  }
+  s.queue_cv.notify_one();
+  if (future.wait_until(job->deadline) != std::future_status::ready) {
+    ++s.metrics.deadline_exceeded;
+    return Error{"deadline_exceeded",
+                 "the frame was not ready within the " +
+                     std::to_string(s.options.deadline.count()) + " ms deadline",
+                 ""};
+  }
+  auto rendered = future.get();
+  if (!rendered) return rendered.error();
+  const auto rendered_at = Clock::now();
+
+  EncodedFrame frame;
+  frame.format = scene.image.format;
+  frame.etag = etag;
+  frame.stats = rendered->stats;
+  frame.queue_ms = ms_between(job->enqueued, job->started);
+  frame.load_ms = load_ms;
+  auto bytes = image::encode(rendered->frame, scene.image.format, scene.image.exposure);
+  if (!bytes) return bytes.error();
+  frame.bytes = std::move(*bytes);
+  frame.encode_ms = ms_between(rendered_at, Clock::now());
+  s.metrics.render_ms.observe(frame.stats.render_ms);
+  s.metrics.encode_ms.observe(frame.encode_ms);
+  s.metrics.queue_ms.observe(frame.queue_ms);
+  s.cache_put(frame);
+  return frame;
+}
+
+Result<std::string> RenderService::create_scene(const protocol::Scene& scene) {
+  static thread_local std::mt19937_64 random{std::random_device{}()};
+  std::lock_guard lock(impl_->scenes_mutex);
+  if (impl_->scenes.size() >= kMaxScenes)
+    return Error{"too_many_scenes",
+                 "the daemon holds " + std::to_string(kMaxScenes) + " scenes; delete some first",
+                 ""};
+  std::ostringstream id;
+  id << std::hex << std::setfill('0') << std::setw(16) << random() << std::setw(16) << random();
+  impl_->scenes[id.str()] = scene;
+  return id.str();
+}
+
+Result<protocol::Scene> RenderService::get_scene(const std::string& id) const {
+  std::lock_guard lock(impl_->scenes_mutex);
+  auto it = impl_->scenes.find(id);
+  if (it == impl_->scenes.end()) return Error{"not_found", "no scene with id " + id, "id"};
+  return it->second;
+}
+
+Status RenderService::put_scene(const std::string& id, const protocol::Scene& scene) {
+  std::lock_guard lock(impl_->scenes_mutex);
+  auto it = impl_->scenes.find(id);
+  if (it == impl_->scenes.end()) return Error{"not_found", "no scene with id " + id, "id"};
+  it->second = scene;
+  return Ok{};
+}
+
+Status RenderService::delete_scene(const std::string& id) {
+  std::lock_guard lock(impl_->scenes_mutex);
+  if (!impl_->scenes.erase(id)) return Error{"not_found", "no scene with id " + id, "id"};
+  return Ok{};
+}
+
+std::vector<std::string> RenderService::scene_ids() const {
+  std::lock_guard lock(impl_->scenes_mutex);
+  std::vector<std::string> ids;
+  for (const auto& [id, _] : impl_->scenes) ids.push_back(id);
+  return ids;
+}
+
+scene::VolumeStore& RenderService::volumes() { return *impl_->store; }
+const render::DeviceReport& RenderService::device() const { return impl_->context->report(); }
+Metrics& RenderService::metrics() { return impl_->metrics; }
+int RenderService::queue_depth() const {
+  std::lock_guard lock(impl_->queue_mutex);
+  return int(impl_->queue.size());
+}
+std::uint64_t RenderService::device_bytes() const { return impl_->renderer->device_bytes(); }
+std::uint64_t RenderService::device_budget() const { return impl_->options.device_budget; }
+void RenderService::shutdown() { impl_->stop_worker(); }
+
+}  // namespace penumbra::service
