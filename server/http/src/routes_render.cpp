@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "api.h"
+#include "penumbra/protocol/api.h"
 #include "penumbra/image/frame.h"
 #include "shared_math.h"
 
@@ -65,21 +66,21 @@ void render_and_send(Api& api, const httplib::Request& req, httplib::Response& r
 }
 
 nlohmann::json phase_curve(const protocol::Phase& phase, int samples) {
-  nlohmann::json angles = nlohmann::json::array(), values = nlohmann::json::array();
+  protocol::PhaseCurve curve;
+  curve.model = protocol::to_string(phase.model);
+  curve.g = phase.g;
+  curve.normalization = phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized";
   const int norm = int(phase.normalization);
   for (int i = 0; i < samples; ++i) {
     const double theta = M_PI * i / (samples - 1);
     // Stable forms of 1 -+ cos(theta): 2 sin^2(theta/2), 2 cos^2(theta/2).
     const double omc = 2.0 * std::pow(std::sin(theta / 2), 2), opc = 2.0 * std::pow(std::cos(theta / 2), 2);
-    const double v = phase.model == protocol::PhaseModel::isotropic
-                         ? shared::f64::pen_isotropic(norm)
-                         : shared::f64::pen_hg(omc, opc, phase.g, norm);
-    angles.push_back(theta * 180.0 / M_PI);
-    values.push_back(v);
+    curve.angles_deg.push_back(theta * 180.0 / M_PI);
+    curve.values.push_back(phase.model == protocol::PhaseModel::isotropic
+                               ? shared::f64::pen_isotropic(norm)
+                               : shared::f64::pen_hg(omc, opc, phase.g, norm));
   }
-  return {{"model", protocol::to_string(phase.model)}, {"g", phase.g},
-          {"normalization", phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized"},
-          {"angles_deg", angles}, {"values", values}};
+  return protocol::to_json(curve);
 }
 
 Result<int> samples_param(const std::string& text) {

@@ -3,21 +3,23 @@
 #include <optional>
 
 #include "api.h"
+#include "penumbra/protocol/api.h"
 #include "penumbra/scene/loaders.h"
 
 namespace penumbra::http {
 namespace {
 
 nlohmann::json info_json(const scene::VolumeInfo& info, bool with_histogram) {
-  nlohmann::json j = {{"id", info.id},
-                      {"dims", info.dims},
-                      {"spacing", info.spacing},
-                      {"dtype", scene::to_string(info.dtype)},
-                      {"range", info.range},
-                      {"voxels", info.voxels},
-                      {"file_bytes", info.file_bytes}};
-  if (with_histogram) j["histogram"] = info.histogram;
-  return j;
+  protocol::VolumeDescription d;
+  d.id = info.id;
+  d.dims = info.dims;
+  d.spacing = info.spacing;
+  d.dtype = scene::to_string(info.dtype);
+  d.range = {info.range[0], info.range[1]};
+  d.voxels = info.voxels;
+  d.file_bytes = info.file_bytes;
+  if (with_histogram) d.histogram = info.histogram;
+  return protocol::to_json(d);
 }
 
 std::optional<std::string> param(const httplib::Request& req, const char* name) {

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "api.h"
+#include "penumbra/protocol/api.h"
 
 namespace penumbra::http {
 

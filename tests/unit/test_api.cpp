@@ -1,0 +1,44 @@
+// Response bodies of the /v1 API round-trip through the shared protocol types.
+#include <gtest/gtest.h>
+
+#include "penumbra/protocol/api.h"
+
+namespace penumbra::protocol {
+namespace {
+
+TEST(Api, ErrorBodyHasCodeMessageAndField) {
+  auto body = error_body({"out_of_range", "phase.g must be in [-0.9999, 0.9999]", "phase.g"});
+  EXPECT_EQ(body["error"]["code"], "out_of_range");
+  EXPECT_EQ(body["error"]["field"], "phase.g");
+  auto back = parse_error_body(body);
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->message, "phase.g must be in [-0.9999, 0.9999]");
+  // No field: JSON null, parsed back as empty.
+  auto no_field = error_body({"queue_full", "full", ""});
+  EXPECT_TRUE(no_field["error"]["field"].is_null());
+  EXPECT_EQ(parse_error_body(no_field)->field, "");
+  EXPECT_FALSE(parse_error_body(nlohmann::json{{"id", 1}}));
+}
+
+TEST(Api, VolumeDescriptionRoundTrips) {
+  VolumeDescription v{"ab", {64, 32, 16}, {1, 2, 0.5}, "uint16", {0, 4095}, 32768, 65700, {1, 2, 3}};
+  auto parsed = parse_volume_description(to_json(v));
+  ASSERT_TRUE(parsed) << parsed.error().message;
+  EXPECT_EQ(*parsed, v);
+  v.histogram.clear();
+  EXPECT_FALSE(to_json(v).contains("histogram"));  // only the metadata endpoint sends it
+  auto bad = parse_volume_description(nlohmann::json{{"id", "x"}});
+  ASSERT_FALSE(bad);
+  EXPECT_EQ(bad.error().code, "invalid_type");
+}
+
+TEST(Api, PhaseCurveRoundTrips) {
+  PhaseCurve c{"hg", "renormalized", 0.6, {0, 90, 180}, {1, 0.03, 0.01}};
+  auto parsed = parse_phase_curve(to_json(c));
+  ASSERT_TRUE(parsed);
+  EXPECT_EQ(parsed->values, c.values);
+  EXPECT_EQ(parsed->g, 0.6);
+}
+
+}  // namespace
+}  // namespace penumbra::protocol
