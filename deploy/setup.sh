@@ -7,7 +7,7 @@ packages=(
   build-essential cmake pkg-config git
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libopenimageio-dev openimageio-tools
-  nlohmann-json3-dev libcpp-httplib-dev libglm-dev
+  nlohmann-json3-dev libcpp-httplib-dev libglm-dev libssl-dev zlib1g-dev
   libgtest-dev googletest
 )
 
