@@ -1,10 +1,12 @@
 // penumbra: the command line.
 //   penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] [--validation] [--cpu]
+//   penumbra info FILE [--json]
 // With no scene, renders the demo cloud. The scene document is DESIGN.md section 2a's.
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -13,6 +15,7 @@
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
 #include "penumbra/scene/frame_setup.h"
+#include "penumbra/scene/loaders.h"
 
 namespace {
 
@@ -26,7 +29,8 @@ int fail(const Error& e) {
 
 int usage() {
   std::cerr << "usage: penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] "
-               "[--validation] [--cpu]\n";
+               "[--validation] [--cpu]\n"
+               "       penumbra info FILE [--json]   (NRRD files)\n";
   return 2;
 }
 
@@ -57,9 +61,14 @@ Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
     case protocol::VolumeRef::Kind::id:
       return Error{"unsupported", "volume ids name volumes in a daemon's store; the CLI renders "
                                   "builtin volumes (\"builtin\") or files (\"path\")", "volume.id"};
-    case protocol::VolumeRef::Kind::path:
-      return Error{"unsupported", "volume files are not supported yet; use a builtin volume",
-                   "volume.path"};
+    case protocol::VolumeRef::Kind::path: {
+      auto bytes = read_file(ref.path);
+      if (!bytes) return Error{bytes.error().code, bytes.error().message, "volume.path"};
+      auto volume = scene::load_volume_bytes(
+          std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()), std::nullopt);
+      if (volume) volume->id = scene::content_hash(*volume);
+      return volume;
+    }
   }
   return Error{"invalid_value", "unknown volume reference", "volume"};
 }
@@ -80,6 +89,37 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"light_ms", s.light_ms},
           {"eye_ms", s.eye_ms},
           {"device_bytes", s.device_bytes}};
+}
+
+// penumbra info FILE --json: what a volume file holds (DESIGN.md 2a).
+int info_command(const std::vector<std::string>& args) {
+  std::string path;
+  bool json = false;
+  for (const auto& a : args) {
+    if (a == "--json") json = true;
+    else if (path.empty() && !a.empty() && a[0] != '-') path = a;
+    else return usage();
+  }
+  if (path.empty()) return usage();
+  auto bytes = read_file(path);
+  if (!bytes) return fail(bytes.error());
+  auto volume = scene::load_volume_bytes(
+      std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()), std::nullopt);
+  if (!volume) return fail(volume.error());
+  nlohmann::json out = {{"dims", volume->dims},
+                        {"spacing", volume->spacing},
+                        {"dtype", scene::to_string(volume->dtype)},
+                        {"range", volume->range},
+                        {"voxels", volume->voxel_count()},
+                        {"id", scene::content_hash(*volume)}};
+  if (json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << path << ": " << volume->dims[0] << "x" << volume->dims[1] << "x" << volume->dims[2] << " "
+              << scene::to_string(volume->dtype) << ", spacing " << out["spacing"].dump() << ", range "
+              << out["range"].dump() << "\n";
+  }
+  return 0;
 }
 
 int render_command(const std::vector<std::string>& args) {
@@ -140,6 +180,7 @@ int main(int argc, char** argv) {
   std::string command = args.front();
   args.erase(args.begin());
   if (command == "render") return render_command(args);
+  if (command == "info") return info_command(args);
   std::cerr << "penumbra: unknown command '" << command << "'\n";
   return usage();
 }

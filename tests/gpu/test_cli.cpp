@@ -12,6 +12,8 @@
 #include <string>
 
 #include "../support/compare.h"
+#include <nlohmann/json.hpp>
+
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
@@ -134,6 +136,41 @@ TEST_F(Cli, BadSceneNamesTheField) {
   r = run("render -o " + path("x.tiff"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.stderr_text.find(".png"), std::string::npos) << r.stderr_text;
+}
+
+// A NRRD file written here: `info --json` reports what the header and data say, and a scene
+// naming the file by path renders.
+TEST_F(Cli, InfoAndPathScenesReadNrrd) {
+  std::string nrrd = "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nspacings: 1 1 2.5\n"
+                     "encoding: raw\nendian: little\n\n";
+  for (int i = 0; i < 8 * 6 * 4; ++i) {
+    const std::uint16_t v = std::uint16_t(100 + i * 7);
+    nrrd.push_back(char(v & 0xff));
+    nrrd.push_back(char(v >> 8));
+  }
+  write("small.nrrd", nrrd);
+  const std::string json_out = path("info.json");
+  int status = std::system((std::string(PENUMBRA_CLI) + " info " + path("small.nrrd") + " --json > " + json_out).c_str());
+  ASSERT_EQ(WEXITSTATUS(status), 0);
+  std::ifstream in(json_out);
+  auto info = nlohmann::json::parse(in);
+  EXPECT_EQ(info["dims"], nlohmann::json({8, 6, 4}));
+  EXPECT_EQ(info["spacing"], nlohmann::json({1.0, 1.0, 2.5}));
+  EXPECT_EQ(info["dtype"], "uint16");
+  EXPECT_EQ(info["range"][0], 100.0);
+  EXPECT_EQ(info["range"][1], 100.0 + 191 * 7);
+
+  write("path.json", R"({"volume": {"path": ")" + path("small.nrrd") +
+                         R"("}, "transfer_function": {"points": [{"value": 100, "opacity": 0}, {"value": 1437, "opacity": 0.5}]},
+                         "image": {"width": 32, "height": 32}})");
+  CliRun r = run("render " + path("path.json") + " -o " + path("nrrd.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  EXPECT_EQ(decode_file("nrrd.png").width, 32);
+
+  write("broken.nrrd", "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nencoding: raw\n\nshort");
+  r = run("info " + path("broken.nrrd"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.stderr_text.find("bytes"), std::string::npos) << r.stderr_text;
 }
 
 }  // namespace
