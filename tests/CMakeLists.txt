@@ -12,6 +12,7 @@ function(penumbra_test name)
 endfunction()
 
 penumbra_test(test_protocol LABEL unit SOURCES unit/test_protocol.cpp LIBS penumbra::protocol)
+penumbra_test(test_api LABEL unit SOURCES unit/test_api.cpp LIBS penumbra::protocol)
 penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)

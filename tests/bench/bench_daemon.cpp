@@ -150,7 +150,8 @@ int main(int argc, char** argv) {
         httplib::Client client("127.0.0.1", port);
         client.set_read_timeout(60, 0);
         for (int i = 0; !stop; ++i) {
-          const std::string body = scene_json(c * 0.37 + i * 0.013, 256, "jpeg").dump();
+          // Distinct per round, client and frame: no frame-cache hits.
+          const std::string body = scene_json(clients * 10.0 + c * 0.37 + i * 0.013, 256, "jpeg").dump();
           auto t = Clock::now();
           auto res = client.Post("/v1/render", body, "application/json");
           if (res && res->status == 200) latencies[c].push_back(ms_since(t));
@@ -169,6 +170,19 @@ int main(int argc, char** argv) {
     }
     std::printf("%8d %8zu %9.1f %9.1f %9.1f %9d\n", clients, all.size(), all.size() / elapsed,
                 percentile(all, 0.5), percentile(all, 0.95), failed);
+  }
+  // The same scene again: answered from the frame cache (ETag of the canonical scene).
+  {
+    httplib::Client client("127.0.0.1", port);
+    const std::string body = scene_json(2.0, 256, "jpeg").dump();
+    client.Post("/v1/render", body, "application/json");
+    std::vector<double> ms;
+    for (int i = 0; i < 50; ++i) {
+      auto t = Clock::now();
+      auto res = client.Post("/v1/render", body, "application/json");
+      if (res && res->get_header_value("X-Penumbra-Cache") == "hit") ms.push_back(ms_since(t));
+    }
+    std::printf("\nrepeated scene (frame cache hit): %.2f ms median, %zu of 50 hits\n", median(ms), ms.size());
   }
   kill(pid, SIGTERM);
   waitpid(pid, nullptr, 0);

@@ -1,3 +1,5 @@
+#include <sys/socket.h>
+
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -34,7 +36,9 @@ int status_for(const Error& e) {
 
 void send_json(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  // Replace invalid UTF-8 (echoed paths and parameter names) instead of throwing.
+  res.set_content(body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace),
+                  "application/json");
 }
 
 void send_error(httplib::Response& res, const Error& error) {
@@ -110,6 +114,7 @@ class HttpServerImpl {
   Api api;
   httplib::Server server;
   int port = 0;
+  ::socket_t listen_socket = INVALID_SOCKET;
 };
 
 HttpServer::HttpServer(service::RenderService& service, const HttpOptions& options)
@@ -122,8 +127,23 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   server.set_read_timeout(options.read_timeout.count(), 0);
   server.set_write_timeout(30, 0);
   server.set_keep_alive_max_count(100);
+  // httplib listens with a backlog of 5 (CPPHTTPLIB_LISTEN_BACKLOG, compiled into the
+  // library): a burst of clients overflows it, the kernel falls back to SYN cookies, and some
+  // of those connections are reset. bind() listens again on the socket with SOMAXCONN.
+  server.set_socket_options([impl = impl_.get()](::socket_t sock) {
+    httplib::default_socket_options(sock);
+    impl->listen_socket = sock;
+  });
 
   server.set_pre_routing_handler([&api](const httplib::Request& req, httplib::Response& res) {
+    // curl -d / --data-binary label bodies application/x-www-form-urlencoded, which httplib
+    // would parse into query parameters (and refuse past 8 KiB). No route takes form data:
+    // treat such bodies as the raw bytes they are. The body has not been read yet here.
+    if (req.get_header_value("Content-Type") == "application/x-www-form-urlencoded") {
+      auto& headers = const_cast<httplib::Request&>(req).headers;
+      headers.erase("Content-Type");
+      headers.emplace("Content-Type", "application/octet-stream");
+    }
     // CORS: only configured origins are answered with the allow headers.
     if (req.has_header("Origin")) {
       const std::string origin = req.get_header_value("Origin");
@@ -198,7 +218,9 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
                            {"bytes", res.body.size()}, {"remote", req.remote_addr}};
     if (res.has_header("X-Penumbra-Render-Ms"))
       line["render_ms"] = std::stod(res.get_header_value("X-Penumbra-Render-Ms"));
-    std::fprintf(stderr, "%s\n", line.dump().c_str());
+    // The path may hold any bytes (%FF): replace invalid UTF-8, a throw here would terminate.
+    const std::string text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+    std::fprintf(stderr, "%s\n", text.c_str());
   });
 
   server.Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
@@ -270,6 +292,9 @@ Status HttpServer::bind() {
     return Error{
         "bind_failed",
         "cannot listen on " + s.api.options.address + ":" + std::to_string(s.api.options.port), ""};
+  // Listening again on a listening socket only changes its backlog (Linux, POSIX).
+  if (s.listen_socket != INVALID_SOCKET && ::listen(s.listen_socket, SOMAXCONN) != 0)
+    return Error{"bind_failed", "cannot raise the listen backlog on " + s.api.options.address, ""};
   return Ok{};
 }
 

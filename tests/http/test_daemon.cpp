@@ -1,0 +1,895 @@
+// penumbrad as a client sees it: a real daemon process on a loopback port with its own data
+// directory, driven over HTTP (DESIGN.md 2a). Every error is checked for its status, its JSON
+// body ({"error": {"code", "message", "field"}}) and that the daemon goes on serving.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "penumbra/image/frame.h"
+
+namespace penumbra {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+// A port nobody listens on now: bind port 0, read what the kernel chose, close. Another
+// process may take it before the daemon does; start() then retries with a new one.
+int free_port() {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  socklen_t len = sizeof addr;
+  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) {
+    if (fd >= 0) ::close(fd);
+    return -1;
+  }
+  ::close(fd);
+  return ntohs(addr.sin_port);
+}
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::vector<std::uint8_t> bytes_of(const std::string& body) {
+  return std::vector<std::uint8_t>(body.begin(), body.end());
+}
+
+// A raw TCP connection to the daemon, for requests httplib::Client would not send as they are
+// (undecodable paths, bodies cut short). -1 if it cannot connect.
+int connect_loopback(int port) {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return -1;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = htons(std::uint16_t(port));
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+bool send_all(int fd, const std::string& bytes) {
+  for (std::size_t sent = 0; sent < bytes.size();) {
+    const ssize_t n = ::send(fd, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
+    if (n <= 0) return false;
+    sent += std::size_t(n);
+  }
+  return true;
+}
+
+// Sends one request ("Connection: close" in it) and returns the whole response.
+std::string raw_exchange(int port, const std::string& request) {
+  const int fd = connect_loopback(port);
+  if (fd < 0 || !send_all(fd, request)) {
+    if (fd >= 0) ::close(fd);
+    return "";
+  }
+  std::string response;
+  char buf[4096];
+  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;) response.append(buf, std::size_t(n));
+  ::close(fd);
+  return response;
+}
+
+// The test fixture: one penumbrad process at a time, started with start(flags), on a fresh
+// temporary data directory that restarts keep.
+class Daemon : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    static std::atomic<int> counter{0};
+    root_ = fs::temp_directory_path() /
+            ("penumbra_daemon_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+
+  void TearDown() override {
+    const int code = stop();
+    if (code != -2) {
+      EXPECT_EQ(code, 0) << "penumbrad did not exit cleanly on SIGTERM";
+    }
+    if (HasFailure()) {
+      const std::string log = read_text(log_path());
+      std::cerr << "---- penumbrad log (last 4000 bytes) ----\n"
+                << log.substr(log.size() > 4000 ? log.size() - 4000 : 0) << "\n";
+    }
+    fs::remove_all(root_);
+  }
+
+  fs::path data_dir() const { return root_ / "data"; }
+  fs::path log_path() const { return root_ / "daemon.log"; }
+  fs::path path(const std::string& name) const { return root_ / name; }
+
+  // Starts penumbrad with these extra flags and waits until /healthz answers (30 s).
+  void start(std::vector<std::string> flags = {}) {
+    flags_ = std::move(flags);
+    for (int attempt = 0; attempt < 5; ++attempt) {
+      port_ = free_port();
+      ASSERT_GT(port_, 0);
+      std::vector<std::string> args = {PENUMBRAD, "--port", std::to_string(port_), "--data-dir",
+                                       data_dir().string()};
+      args.insert(args.end(), flags_.begin(), flags_.end());
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      const std::string log = log_path().string();
+      pid_ = ::fork();
+      ASSERT_GE(pid_, 0);
+      if (pid_ == 0) {
+        // Only async-signal-safe calls between fork and exec.
+        int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+        if (fd >= 0) {
+          ::dup2(fd, 1);
+          ::dup2(fd, 2);
+        }
+        ::execv(argv[0], argv.data());
+        ::_exit(127);
+      }
+      if (wait_healthy()) return;
+      if (pid_ > 0) {  // alive but not answering: give up on it
+        ::kill(pid_, SIGKILL);
+        ::waitpid(pid_, nullptr, 0);
+        pid_ = -1;
+      }
+    }
+    FAIL() << "penumbrad did not become healthy; log:\n" << read_text(log_path());
+  }
+
+  // SIGTERM, then SIGKILL after 10 s. Returns the exit code (-1: killed by a signal, -2: no
+  // daemon was running).
+  int stop() {
+    if (pid_ <= 0) return -2;
+    ::kill(pid_, SIGTERM);
+    int status = 0;
+    const auto until = Clock::now() + std::chrono::seconds(10);
+    pid_t done = 0;
+    while ((done = ::waitpid(pid_, &status, WNOHANG)) == 0 && Clock::now() < until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (done == 0) {
+      ADD_FAILURE() << "penumbrad ignored SIGTERM for 10 s";
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, &status, 0);
+    }
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+  void kill9() {
+    ASSERT_GT(pid_, 0);
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
+
+  // Same data directory, same flags.
+  void restart() {
+    EXPECT_EQ(stop(), 0);
+    start(flags_);
+  }
+
+  int port() const { return port_; }
+
+  // Renders take 0.05-2 s on lavapipe, and many more when queued: generous timeouts.
+  httplib::Client client() const {
+    httplib::Client c("127.0.0.1", port_);
+    c.set_connection_timeout(5, 0);
+    c.set_read_timeout(120, 0);
+    c.set_write_timeout(60, 0);
+    return c;
+  }
+
+  // The daemon still answers after whatever the test did to it.
+  void expect_serving() {
+    auto c = client();
+    auto r = c.Get("/healthz");
+    ASSERT_TRUE(r) << "penumbrad stopped answering: " << httplib::to_string(r.error());
+    EXPECT_EQ(r->status, 200);
+    auto list = c.Get("/v1/volumes");
+    ASSERT_TRUE(list);
+    EXPECT_EQ(list->status, 200);
+  }
+
+  json volume_list() {
+    auto c = client();
+    auto r = c.Get("/v1/volumes");
+    EXPECT_TRUE(r);
+    if (!r || r->status != 200) return json::array();
+    return json::parse(r->body);
+  }
+
+  std::set<std::string> volume_ids() {
+    std::set<std::string> ids;
+    for (const auto& v : volume_list()) ids.insert(v.at("id").get<std::string>());
+    return ids;
+  }
+
+  // POST /v1/volumes of raw samples; returns the id (empty on failure).
+  std::string upload_raw(const std::string& bytes, const std::string& dims,
+                         const std::string& dtype, int expected_status = 201) {
+    auto c = client();
+    auto r =
+        c.Post("/v1/volumes?dims=" + dims + "&dtype=" + dtype, bytes, "application/octet-stream");
+    EXPECT_TRUE(r);
+    if (!r) return "";
+    EXPECT_EQ(r->status, expected_status) << r->body;
+    if (r->status != 200 && r->status != 201) return "";
+    return json::parse(r->body).at("id").get<std::string>();
+  }
+
+  httplib::Result render(const json& scene, const httplib::Headers& headers = {}) {
+    auto c = client();
+    return c.Post("/v1/render", headers, scene.dump(), "application/json");
+  }
+
+  bool wait_healthy() {
+    httplib::Client c("127.0.0.1", port_);
+    c.set_connection_timeout(0, 200000);
+    c.set_read_timeout(1, 0);
+    const auto until = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < until) {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {  // exited (port taken, bad flag, ...)
+        pid_ = -1;
+        return false;
+      }
+      if (auto r = c.Get("/healthz"); r && r->status == 200) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  }
+
+  fs::path root_;
+  pid_t pid_ = -1;
+  int port_ = -1;
+  std::vector<std::string> flags_;
+};
+
+// The response is the JSON error of DESIGN.md 2a with this status, code and field (an empty
+// field: JSON null).
+void expect_error(const httplib::Result& r, int status, const std::string& code,
+                  std::optional<std::string> field = std::nullopt) {
+  ASSERT_TRUE(r) << httplib::to_string(r.error());
+  EXPECT_EQ(r->status, status) << r->body;
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json");
+  json body;
+  try {
+    body = json::parse(r->body);
+  } catch (const json::exception& e) {
+    FAIL() << "error body is not JSON: " << r->body;
+  }
+  ASSERT_TRUE(body.is_object() && body.contains("error")) << r->body;
+  const json& e = body["error"];
+  ASSERT_TRUE(e.is_object()) << r->body;
+  EXPECT_EQ(e.value("code", ""), code) << r->body;
+  ASSERT_TRUE(e.contains("message") && e["message"].is_string()) << r->body;
+  EXPECT_FALSE(e["message"].get<std::string>().empty());
+  ASSERT_TRUE(e.contains("field")) << r->body;
+  if (field) {
+    if (field->empty())
+      EXPECT_TRUE(e["field"].is_null()) << r->body;
+    else
+      EXPECT_EQ(e["field"], *field) << r->body;
+  }
+}
+
+#define EXPECT_API_ERROR(result, ...)  \
+  do {                                 \
+    SCOPED_TRACE(#result);             \
+    expect_error(result, __VA_ARGS__); \
+  } while (0)
+
+json small_scene(const std::string& builtin = "cloud", int size = 32,
+                 const std::string& format = "png") {
+  return {{"volume", {{"builtin", builtin}, {"size", size}}},
+          {"light", {{"direction", {-0.5, 0.5, -0.7}}, {"intensity", 3.0}, {"ambient", 0.1}}},
+          {"transfer_function",
+           {{"points", {{{"value", 0}, {"opacity", 0}}, {{"value", 1}, {"opacity", 0.3}}}}}},
+          {"image", {{"width", 64}, {"height", 64}, {"format", format}}}};
+}
+
+json id_scene(const std::string& id, const std::string& format = "png") {
+  return {{"volume", {{"id", id}}}, {"image", {{"width", 64}, {"height", 64}, {"format", format}}}};
+}
+
+// 32^3 uint8 samples with structure in all three axes (x fastest).
+std::string uint8_volume() {
+  std::string bytes(32 * 32 * 32, '\0');
+  for (int z = 0; z < 32; ++z)
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 32; ++x)
+        bytes[(z * 32 + y) * 32 + x] = char(std::uint8_t((x * 8 + y * 3 + z * 5) % 256));
+  return bytes;
+}
+
+// n^3 float32 little-endian samples: a soft ball of this radius (fraction of the box).
+std::string float_ball(int n, double radius) {
+  std::vector<float> values(std::size_t(n) * n * n);
+  for (int z = 0; z < n; ++z)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const double dx = (x + 0.5) / n - 0.5, dy = (y + 0.5) / n - 0.5, dz = (z + 0.5) / n - 0.5;
+        const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+        values[(std::size_t(z) * n + y) * n + x] = float(std::clamp(1.0 - d / radius, 0.0, 1.0));
+      }
+  return std::string(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float));
+}
+
+bool is_hex64(const std::string& s) { return std::regex_match(s, std::regex("[0-9a-f]{64}")); }
+
+image::Frame decode_body(const std::string& body) {
+  auto frame = image::decode(bytes_of(body));
+  EXPECT_TRUE(frame) << frame.error().message;
+  return frame ? *frame : image::Frame{};
+}
+
+double max_abs_difference(const image::Frame& a, const image::Frame& b) {
+  if (a.width != b.width || a.height != b.height || a.rgba.size() != b.rgba.size()) return INFINITY;
+  double worst = 0;
+  for (std::size_t i = 0; i < a.rgba.size(); ++i)
+    worst = std::max(worst, std::abs(double(a.rgba[i]) - double(b.rgba[i])));
+  return worst;
+}
+
+// ---- 1. Volumes -------------------------------------------------------------------------------
+
+TEST_F(Daemon, UploadsRawAndNrrdToOneContentId) {
+  start();
+  auto c = client();
+  const std::string samples = uint8_volume();
+
+  auto first = c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", samples, "application/octet-stream");
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 201) << first->body;
+  const std::string id = json::parse(first->body).at("id");
+  EXPECT_TRUE(is_hex64(id)) << id;
+  EXPECT_EQ(first->get_header_value("Location"), "/v1/volumes/" + id);
+
+  auto again = c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", samples, "application/octet-stream");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 200) << again->body;
+  EXPECT_EQ(json::parse(again->body).at("id"), id);
+
+  const std::string nrrd =
+      "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 32 32 32\nencoding: raw\n\n" + samples;
+  auto from_nrrd = c.Post("/v1/volumes", nrrd, "application/octet-stream");
+  ASSERT_TRUE(from_nrrd);
+  EXPECT_EQ(from_nrrd->status, 200) << from_nrrd->body;
+  EXPECT_EQ(json::parse(from_nrrd->body).at("id"), id) << "NRRD and raw of the same data differ";
+
+  // curl's default for --data-binary is application/x-www-form-urlencoded; the 32 KiB body
+  // must still arrive as bytes (httplib alone would parse it as a form and refuse > 8 KiB).
+  auto as_form = c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", samples, "application/x-www-form-urlencoded");
+  ASSERT_TRUE(as_form);
+  EXPECT_EQ(as_form->status, 200) << as_form->body;
+  EXPECT_EQ(json::parse(as_form->body).at("id"), id);
+
+  auto list = c.Get("/v1/volumes");
+  ASSERT_TRUE(list);
+  ASSERT_EQ(list->status, 200);
+  json volumes = json::parse(list->body);
+  ASSERT_TRUE(volumes.is_array()) << list->body;
+  ASSERT_EQ(volumes.size(), 1u) << list->body;
+  EXPECT_EQ(volumes[0].at("id"), id);
+
+  auto meta = c.Get("/v1/volumes/" + id);
+  ASSERT_TRUE(meta);
+  ASSERT_EQ(meta->status, 200);
+  json info = json::parse(meta->body);
+  EXPECT_EQ(info.at("dims"), json({32, 32, 32}));
+  EXPECT_EQ(info.at("dtype"), "uint8");
+  EXPECT_EQ(info.at("range"), json({0.0, 255.0}));
+  ASSERT_EQ(info.at("histogram").size(), 256u);
+  std::uint64_t total = 0;
+  for (const auto& bin : info["histogram"]) total += bin.get<std::uint64_t>();
+  EXPECT_EQ(total, 32u * 32 * 32);
+
+  // The stored volume renders.
+  auto frame = render(id_scene(id));
+  ASSERT_TRUE(frame);
+  EXPECT_EQ(frame->status, 200) << frame->body;
+
+  auto removed = c.Delete("/v1/volumes/" + id);
+  ASSERT_TRUE(removed);
+  EXPECT_EQ(removed->status, 204);
+  EXPECT_TRUE(removed->body.empty());
+  EXPECT_API_ERROR(c.Get("/v1/volumes/" + id), 404, "not_found");
+  EXPECT_API_ERROR(c.Delete("/v1/volumes/" + id), 404, "not_found");
+  EXPECT_TRUE(volume_list().empty());
+  expect_serving();
+}
+
+// ---- 2. Stateless renders ---------------------------------------------------------------------
+
+TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
+  start();
+  for (const std::string format : {"exr", "png"}) {
+    SCOPED_TRACE(format);
+    const json scene = small_scene("cloud", 32, format);
+    auto r = render(scene);
+    ASSERT_TRUE(r) << httplib::to_string(r.error());
+    ASSERT_EQ(r->status, 200) << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), format == "exr" ? "image/x-exr" : "image/png");
+    for (const char* h :
+         {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
+          "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms", "ETag"})
+      EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
+    EXPECT_GT(std::stoi(r->get_header_value("X-Penumbra-Slices")), 0);
+    EXPECT_EQ(r->get_header_value("X-Penumbra-Precision"), "float32");
+    const image::Frame daemon_frame = decode_body(r->body);
+    ASSERT_EQ(daemon_frame.width, 64);
+    ASSERT_EQ(daemon_frame.height, 64);
+
+    // The CLI on the same document.
+    std::ofstream(path("scene.json")) << scene.dump(2);
+    const std::string out = path("cli." + format).string();
+    const std::string command = std::string(PENUMBRA_CLI) + " render " +
+                                path("scene.json").string() + " -o " + out + " >" +
+                                path("cli.log").string() + " 2>&1";
+    ASSERT_EQ(std::system(command.c_str()), 0) << read_text(path("cli.log"));
+    const image::Frame cli_frame = decode_body(read_text(out));
+    if (format == "exr")
+      EXPECT_LT(max_abs_difference(daemon_frame, cli_frame), 1e-6);
+    else
+      EXPECT_EQ(daemon_frame.rgba, cli_frame.rgba) << "PNG pixels differ from the CLI's";
+
+    // A client holding the frame gets 304 without a body.
+    const std::string etag = r->get_header_value("ETag");
+    auto unchanged = render(scene, {{"If-None-Match", etag}});
+    ASSERT_TRUE(unchanged);
+    EXPECT_EQ(unchanged->status, 304);
+    EXPECT_TRUE(unchanged->body.empty());
+    EXPECT_EQ(unchanged->get_header_value("ETag"), etag);
+    // Another ETag is not a match.
+    auto stale = render(scene, {{"If-None-Match", "\"0\""}});
+    ASSERT_TRUE(stale);
+    EXPECT_EQ(stale->status, 200);
+    EXPECT_EQ(stale->body, r->body);
+  }
+  expect_serving();
+}
+
+// ---- 3. Scenes --------------------------------------------------------------------------------
+
+TEST_F(Daemon, ScenesChangeByPutAndPatchAndKeepStateOnBadPatch) {
+  start();
+  auto c = client();
+  auto created = c.Post("/v1/scenes", small_scene("sphere", 32).dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  json doc = json::parse(created->body);
+  const std::string id = doc.at("id");
+  ASSERT_FALSE(id.empty());
+  ASSERT_TRUE(doc.contains("scene"));
+  EXPECT_EQ(doc["scene"]["volume"]["builtin"], "sphere");
+  const std::string base = "/v1/scenes/" + id;
+
+  auto frame_etag = [&] {
+    auto f = c.Get(base + "/frame");
+    EXPECT_TRUE(f);
+    if (!f) return std::string();
+    EXPECT_EQ(f->status, 200) << f->body;
+    EXPECT_EQ(f->get_header_value("Content-Type"), "image/png");
+    EXPECT_EQ(decode_body(f->body).width, 64);
+    return f->get_header_value("ETag");
+  };
+  auto current = [&] {
+    auto g = c.Get(base);
+    EXPECT_TRUE(g);
+    if (!g || g->status != 200) return json();
+    return json::parse(g->body).at("scene");
+  };
+
+  const std::string etag0 = frame_etag();
+  ASSERT_FALSE(etag0.empty());
+
+  auto put =
+      c.Put(base + "/light", R"({"direction": [1, 1, 0], "intensity": 2.0})", "application/json");
+  ASSERT_TRUE(put);
+  ASSERT_EQ(put->status, 200) << put->body;
+  json scene = current();
+  EXPECT_DOUBLE_EQ(scene["light"]["intensity"].get<double>(), 2.0);
+  EXPECT_NEAR(scene["light"]["direction"][0].get<double>(), std::sqrt(0.5), 1e-9);
+  const std::string etag1 = frame_etag();
+  EXPECT_NE(etag1, etag0);
+
+  auto patch = c.Patch(base, R"({"phase": {"g": 0.2}})", "application/json");
+  ASSERT_TRUE(patch);
+  ASSERT_EQ(patch->status, 200) << patch->body;
+  scene = current();
+  EXPECT_DOUBLE_EQ(scene["phase"]["g"].get<double>(), 0.2);
+  EXPECT_DOUBLE_EQ(scene["light"]["intensity"].get<double>(), 2.0) << "PATCH lost the PUT light";
+  const std::string etag2 = frame_etag();
+  EXPECT_NE(etag2, etag1);
+
+  EXPECT_API_ERROR(c.Patch(base, R"({"phase": {"g": 2}})", "application/json"), 422, "out_of_range",
+                   "phase.g");
+  EXPECT_EQ(current(), scene) << "a rejected PATCH changed the scene";
+  EXPECT_EQ(frame_etag(), etag2);
+
+  auto phase = c.Get(base + "/phase?samples=19");
+  ASSERT_TRUE(phase);
+  ASSERT_EQ(phase->status, 200) << phase->body;
+  json curve = json::parse(phase->body);
+  ASSERT_EQ(curve.at("angles_deg").size(), 19u);
+  ASSERT_EQ(curve.at("values").size(), 19u);
+  double peak = 0;
+  for (int i = 0; i < 19; ++i) {
+    const double deg = curve["angles_deg"][i].get<double>(), v = curve["values"][i].get<double>();
+    EXPECT_NEAR(deg, 10.0 * i, 1e-9);
+    // Renormalized HG: G(theta, g) / G(0, g) = ((1 - g)^2 / (1 + g^2 - 2 g cos theta))^1.5.
+    const double g = 0.2, ct = std::cos(deg * M_PI / 180);
+    EXPECT_NEAR(v, std::pow((1 - g) * (1 - g) / (1 + g * g - 2 * g * ct), 1.5), 1e-9) << deg;
+    peak = std::max(peak, v);
+  }
+  EXPECT_NEAR(peak, 1.0, 1e-12);
+  EXPECT_API_ERROR(c.Get(base + "/phase?samples=1"), 422, "out_of_range", "samples");
+  // /phase takes GET and PUT (two route patterns): other methods get both in Allow.
+  auto wrong_method = c.Delete(base + "/phase");
+  EXPECT_API_ERROR(wrong_method, 405, "method_not_allowed", "");
+  ASSERT_TRUE(wrong_method);
+  const std::string allow = wrong_method->get_header_value("Allow");
+  EXPECT_NE(allow.find("GET"), std::string::npos) << allow;
+  EXPECT_NE(allow.find("PUT"), std::string::npos) << allow;
+
+  auto removed = c.Delete(base);
+  ASSERT_TRUE(removed);
+  EXPECT_EQ(removed->status, 204);
+  EXPECT_API_ERROR(c.Get(base), 404, "not_found", "id");
+  EXPECT_API_ERROR(c.Get(base + "/frame"), 404, "not_found", "id");
+  expect_serving();
+}
+
+// ---- 4. Error classes -------------------------------------------------------------------------
+
+TEST_F(Daemon, AnswersEachErrorClassAndKeepsServing) {
+  start({"--max-body-mib", "1"});
+  auto c = client();
+  const json good = small_scene();
+
+  EXPECT_API_ERROR(c.Post("/v1/render", "{\"volume\": ", "application/json"), 400,
+                   "malformed_json");
+  expect_serving();
+  json unknown = good;
+  unknown["colour"] = 1;
+  EXPECT_API_ERROR(render(unknown), 400, "unknown_field", "colour");
+  expect_serving();
+  json wrong_type = good;
+  wrong_type["image"]["width"] = "64";
+  EXPECT_API_ERROR(render(wrong_type), 400, "invalid_type", "image.width");
+  expect_serving();
+  EXPECT_API_ERROR(render(id_scene(std::string(64, '0'))), 404, "not_found", "volume.id");
+  expect_serving();
+  EXPECT_API_ERROR(c.Get("/v1/nothing"), 404, "not_found", "");
+  expect_serving();
+
+  auto wrong_method = c.Put("/v1/render", good.dump(), "application/json");
+  EXPECT_API_ERROR(wrong_method, 405, "method_not_allowed", "");
+  ASSERT_TRUE(wrong_method);
+  EXPECT_EQ(wrong_method->get_header_value("Allow"), "POST");
+  expect_serving();
+
+  const std::set<std::string> before = volume_ids();
+  EXPECT_API_ERROR(c.Post("/v1/volumes?dims=128,128,32&dtype=float32", std::string(2 << 20, '\0'),
+                          "application/octet-stream"),
+                   413, "body_too_large", "body");
+  expect_serving();
+  EXPECT_API_ERROR(
+      c.Post("/v1/volumes?dims=32,32,31&dtype=uint8", uint8_volume(), "application/octet-stream"),
+      422, "size_mismatch", "body");
+  expect_serving();
+  EXPECT_API_ERROR(c.Post("/v1/volumes", uint8_volume(), "application/octet-stream"), 415,
+                   "unsupported_media_type");
+  expect_serving();
+  json bad_g = good;
+  bad_g["phase"] = {{"g", 1.5}};
+  EXPECT_API_ERROR(render(bad_g), 422, "out_of_range", "phase.g");
+  expect_serving();
+  json huge_image = good;
+  huge_image["image"]["width"] = 100000;
+  EXPECT_API_ERROR(render(huge_image), 422, "out_of_range", "image.width");
+  expect_serving();
+
+  // 65536^3 float32 is 1 PiB: refused from the parameters alone, nothing stored.
+  auto huge = c.Post("/v1/volumes?dims=65536,65536,65536&dtype=float32", std::string(4096, '\0'),
+                     "application/octet-stream");
+  ASSERT_TRUE(huge);
+  EXPECT_GE(huge->status, 400);
+  EXPECT_LT(huge->status, 500) << huge->body;
+  EXPECT_API_ERROR(huge, huge->status, "out_of_range", "dims");
+  EXPECT_EQ(volume_ids(), before);
+  expect_serving();
+
+  // Bytes that are not UTF-8 in a path (%FF decodes to 0xFF) are echoed in the message and
+  // the access log: they must not turn into a 500 or an exception that ends the daemon.
+  const std::string bad_path =
+      raw_exchange(port(), "GET /%FF HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(bad_path.substr(0, 12), "HTTP/1.1 404") << bad_path;
+  expect_serving();
+  // curl's default Content-Type (form-urlencoded) on a binary upload is taken as the bytes
+  // it is (no route takes form data).
+  auto as_form = c.Post("/v1/volumes?dims=16,16,16&dtype=uint8", uint8_volume().substr(0, 4096),
+                        "application/x-www-form-urlencoded");
+  ASSERT_TRUE(as_form);
+  EXPECT_EQ(as_form->status, 201) << as_form->body;
+  expect_serving();
+
+  // A normal render still works after all of the above.
+  auto r = render(good);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+}
+
+TEST_F(Daemon, TokenAndCors) {
+  start({"--token", "secret", "--cors-origins", "http://a.test"});
+  auto c = client();
+  EXPECT_API_ERROR(c.Get("/v1/volumes"), 401, "unauthorized");
+  EXPECT_API_ERROR(c.Get("/v1/volumes", {{"Authorization", "Bearer wrong"}}), 401, "unauthorized");
+  EXPECT_API_ERROR(c.Get("/v1/volumes", {{"Authorization", "Bearer secretX"}}), 401,
+                   "unauthorized");
+  EXPECT_API_ERROR(c.Post("/v1/render", {}, small_scene().dump(), "application/json"), 401,
+                   "unauthorized");
+  auto right = c.Get("/v1/volumes", {{"Authorization", "Bearer secret"}});
+  ASSERT_TRUE(right);
+  EXPECT_EQ(right->status, 200);
+  auto frame = c.Post("/v1/render", {{"Authorization", "Bearer secret"}}, small_scene().dump(),
+                      "application/json");
+  ASSERT_TRUE(frame);
+  EXPECT_EQ(frame->status, 200) << frame->body;
+  auto health = c.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+
+  auto allowed =
+      c.Get("/v1/volumes", {{"Authorization", "Bearer secret"}, {"Origin", "http://a.test"}});
+  ASSERT_TRUE(allowed);
+  EXPECT_EQ(allowed->status, 200);
+  EXPECT_EQ(allowed->get_header_value("Access-Control-Allow-Origin"), "http://a.test");
+  auto other =
+      c.Get("/v1/volumes", {{"Authorization", "Bearer secret"}, {"Origin", "http://b.test"}});
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 200);
+  EXPECT_FALSE(other->has_header("Access-Control-Allow-Origin"));
+  auto none = c.Get("/v1/volumes", {{"Authorization", "Bearer secret"}});
+  ASSERT_TRUE(none);
+  EXPECT_FALSE(none->has_header("Access-Control-Allow-Origin"));
+}
+
+// ---- 5. Overload and superseding --------------------------------------------------------------
+
+TEST_F(Daemon, RefusesWith503WhenTheQueueIsFullAndRecovers) {
+  start({"--queue-length", "1", "--threads", "32"});
+  json slow = small_scene("cloud", 96);
+  slow["image"]["width"] = 256;
+  slow["image"]["height"] = 256;
+  slow["quality"] = {{"slices", 400}};
+  {
+    json warm = small_scene("cloud", 96);  // builds the builtin once, outside the burst
+    auto r = render(warm);
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << r->body;
+  }
+
+  constexpr int kClients = 24;
+  std::vector<std::optional<httplib::Result>> results(kClients);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < kClients; ++i)
+    threads.emplace_back([&, i] {
+      json scene = slow;
+      scene["light"]["intensity"] = 1.0 + 0.01 * i;  // distinct frames: no cache hits
+      results[i].emplace(render(scene));
+    });
+  for (auto& t : threads) t.join();
+  int ok = 0, refused = 0;
+  for (auto& result : results) {
+    ASSERT_TRUE(result.has_value());
+    const httplib::Result& r = *result;
+    ASSERT_TRUE(r) << httplib::to_string(r.error());
+    if (r->status == 200) {
+      ++ok;
+    } else {
+      EXPECT_API_ERROR(r, 503, "queue_full", "");
+      EXPECT_FALSE(r->get_header_value("Retry-After").empty());
+      ++refused;
+    }
+  }
+  EXPECT_GT(ok, 0);
+  EXPECT_GT(refused, 0) << "24 slow renders into a queue of 1 were all accepted";
+  auto after = render(small_scene());
+  ASSERT_TRUE(after);
+  EXPECT_EQ(after->status, 200) << after->body;
+  expect_serving();
+}
+
+TEST_F(Daemon, SupersedesQueuedFramesOfAChangingScene) {
+  start({"--queue-length", "8"});
+  auto c = client();
+  json scene = small_scene("cloud", 48);
+  scene["image"]["width"] = 128;
+  scene["image"]["height"] = 128;
+  scene["quality"] = {{"slices", 200}};
+  auto created = c.Post("/v1/scenes", scene.dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
+
+  std::atomic<bool> done{false};
+  std::atomic<int> patches_failed{0};
+  std::thread patcher([&] {
+    auto pc = client();
+    for (int k = 0; !done && k < 200; ++k) {
+      json light = {{"intensity", 1.0 + 0.01 * k}};
+      auto r = pc.Patch(base, json{{"light", light}}.dump(), "application/json");
+      if (!r || r->status != 200) ++patches_failed;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+  std::mutex m;
+  std::map<int, int> statuses;
+  std::vector<std::thread> viewers;
+  for (int i = 0; i < 8; ++i)
+    viewers.emplace_back([&] {
+      auto vc = client();
+      for (int k = 0; k < 3; ++k) {
+        auto r = vc.Get(base + "/frame");
+        std::lock_guard lock(m);
+        ++statuses[r ? r->status : -1];
+        if (r && r->status != 200) {
+          const json body = json::parse(r->body, nullptr, false);
+          const std::string code = body.is_object() ? body["error"].value("code", "") : "";
+          EXPECT_TRUE(r->status == 409 ? code == "superseded" : code == "queue_full") << r->body;
+        }
+      }
+    });
+  for (auto& t : viewers) t.join();
+  done = true;
+  patcher.join();
+  EXPECT_EQ(patches_failed, 0);
+  for (const auto& [status, count] : statuses)
+    EXPECT_TRUE(status == 200 || status == 409 || status == 503)
+        << count << " answers of " << status;
+  EXPECT_GT(statuses[200], 0);
+
+  auto last = c.Get(base + "/frame");
+  ASSERT_TRUE(last);
+  EXPECT_EQ(last->status, 200) << last->body;
+  expect_serving();
+}
+
+// ---- 6. Concurrency ---------------------------------------------------------------------------
+
+TEST_F(Daemon, ConcurrentClientsGetIdenticalFrames) {
+  start();
+  const json scene = small_scene();
+  constexpr int kClients = 16, kEach = 3;
+  std::vector<std::string> bodies(kClients * kEach), failures(kClients * kEach);
+  std::vector<int> statuses(kClients * kEach, -1);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < kClients; ++i)
+    threads.emplace_back([&, i] {
+      for (int k = 0; k < kEach; ++k) {
+        auto r = render(scene);
+        if (!r) {
+          failures[i * kEach + k] = httplib::to_string(r.error());
+          continue;
+        }
+        statuses[i * kEach + k] = r->status;
+        bodies[i * kEach + k] = r->body;
+      }
+    });
+  for (auto& t : threads) t.join();
+  ASSERT_FALSE(bodies[0].empty());
+  for (int i = 0; i < kClients * kEach; ++i) {
+    EXPECT_EQ(statuses[i], 200) << "request " << i << ": " << failures[i]
+                                << (statuses[i] == 200 ? "" : bodies[i]);
+    EXPECT_TRUE(bodies[i] == bodies[0]) << "request " << i << " got different bytes ("
+                                        << bodies[i].size() << " vs " << bodies[0].size() << ")";
+  }
+}
+
+// ---- 7-9. Persistence -------------------------------------------------------------------------
+
+TEST_F(Daemon, RestartKeepsVolumes) {
+  start();
+  const std::string a = upload_raw(uint8_volume(), "32,32,32", "uint8");
+  const std::string b = upload_raw(float_ball(32, 0.4), "32,32,32", "float32");
+  ASSERT_TRUE(is_hex64(a) && is_hex64(b));
+  ASSERT_NE(a, b);
+  restart();
+  EXPECT_EQ(volume_ids(), (std::set<std::string>{a, b}));
+  for (const auto& id : {a, b}) {
+    auto r = render(id_scene(id));
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << r->body;
+  }
+}
+
+TEST_F(Daemon, EvictsVolumesToStayWithinTheDeviceBudget) {
+  start({"--device-budget-mib", "40"});
+  std::vector<std::string> ids;
+  for (int i = 0; i < 4; ++i)
+    ids.push_back(upload_raw(float_ball(128, 0.2 + 0.08 * i), "128,128,128", "float32"));
+  for (const auto& id : ids) ASSERT_TRUE(is_hex64(id));
+  ASSERT_EQ(std::set<std::string>(ids.begin(), ids.end()).size(), 4u);
+  auto c = client();
+  for (int round = 0; round < 2; ++round)
+    for (const auto& id : ids) {
+      SCOPED_TRACE("round " + std::to_string(round) + " volume " + id);
+      json scene = id_scene(id);
+      scene["light"] = {{"intensity", 1.0 + round}};  // a new frame each round: no cache hit
+      auto r = render(scene);
+      ASSERT_TRUE(r);
+      EXPECT_EQ(r->status, 200) << r->body;
+      auto device = c.Get("/v1/device");
+      ASSERT_TRUE(device);
+      ASSERT_EQ(device->status, 200);
+      json d = json::parse(device->body);
+      EXPECT_LE(d.at("device_memory_used_bytes").get<std::uint64_t>(),
+                d.at("device_memory_budget_bytes").get<std::uint64_t>());
+    }
+  expect_serving();
+}
+
+TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
+  start();
+  const std::string a = upload_raw(float_ball(32, 0.4), "32,32,32", "float32");
+  ASSERT_TRUE(is_hex64(a));
+
+  // Half of a 1 MiB upload, then kill -9 while the daemon waits for the rest.
+  const int fd = connect_loopback(port());
+  ASSERT_GE(fd, 0);
+  std::string request =
+      "POST /v1/volumes?dims=64,64,64&dtype=float32 HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+      "Content-Type: application/octet-stream\r\nContent-Length: 1048576\r\n\r\n";
+  request += float_ball(64, 0.3).substr(0, 524288);
+  ASSERT_TRUE(send_all(fd, request));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  kill9();
+  ::close(fd);
+
+  start();
+  EXPECT_EQ(volume_ids(), std::set<std::string>{a});
+  auto r = render(id_scene(a));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+  const fs::path tmp = data_dir() / "tmp";
+  ASSERT_TRUE(fs::is_directory(tmp));
+  EXPECT_TRUE(fs::is_empty(tmp)) << "leftovers in " << tmp;
+}
+
+}  // namespace
+}  // namespace penumbra
