@@ -85,6 +85,14 @@ int main(int argc, char** argv) {
     std::printf("\n%dx%d frame; reference: CPU integrator, step 0.5 voxel, every %d-th pixel (%d px)\n",
                 side, side, ref_stride, (side / ref_stride) * (side / ref_stride));
     image::Frame ref = reference::render(*base_setup, *volume, {.step_voxels = 0.5, .pixel_stride = ref_stride});
+    if (side == 512) {
+      // The reference's own error: step 0.5 against step 0.25 voxel on a sparser grid.
+      const int check_stride = ref_stride * 4;
+      image::Frame fine = reference::render(*base_setup, *volume, {.step_voxels = 0.25, .pixel_stride = check_stride});
+      auto e = testing::compare(ref, fine, check_stride);
+      std::printf("reference self-check (step 0.5 vs 0.25 voxel, %d px): rel_rmse %.5f max_abs %.5f\n", e.pixels,
+                  e.relative_rmse, e.max_abs);
+    }
 
     // The plain baseline: one slice per voxel along the slicing axis (the diagonal's voxel count),
     // light buffer at the volume's resolution.
