@@ -57,15 +57,19 @@ Result<std::string> read_file(const std::string& path) {
 
 Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
   switch (ref.kind) {
-    case protocol::VolumeRef::Kind::builtin: return scene::make_builtin(ref.builtin, ref.size);
+    case protocol::VolumeRef::Kind::builtin:
+      return scene::make_builtin(ref.builtin, ref.size);
     case protocol::VolumeRef::Kind::id:
-      return Error{"unsupported", "volume ids name volumes in a daemon's store; the CLI renders "
-                                  "builtin volumes (\"builtin\") or files (\"path\")", "volume.id"};
+      return Error{"unsupported",
+                   "volume ids name volumes in a daemon's store; the CLI renders "
+                   "builtin volumes (\"builtin\") or files (\"path\")",
+                   "volume.id"};
     case protocol::VolumeRef::Kind::path: {
       auto bytes = read_file(ref.path);
       if (!bytes) return Error{bytes.error().code, bytes.error().message, "volume.path"};
       auto volume = scene::load_volume_bytes(
-          std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()), std::nullopt);
+          std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()),
+          std::nullopt);
       if (volume) volume->id = scene::content_hash(*volume);
       return volume;
     }
@@ -96,9 +100,12 @@ int info_command(const std::vector<std::string>& args) {
   std::string path;
   bool json = false;
   for (const auto& a : args) {
-    if (a == "--json") json = true;
-    else if (path.empty() && !a.empty() && a[0] != '-') path = a;
-    else return usage();
+    if (a == "--json")
+      json = true;
+    else if (path.empty() && !a.empty() && a[0] != '-')
+      path = a;
+    else
+      return usage();
   }
   if (path.empty()) return usage();
   auto bytes = read_file(path);
@@ -115,9 +122,9 @@ int info_command(const std::vector<std::string>& args) {
   if (json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::cout << path << ": " << volume->dims[0] << "x" << volume->dims[1] << "x" << volume->dims[2] << " "
-              << scene::to_string(volume->dtype) << ", spacing " << out["spacing"].dump() << ", range "
-              << out["range"].dump() << "\n";
+    std::cout << path << ": " << volume->dims[0] << "x" << volume->dims[1] << "x" << volume->dims[2]
+              << " " << scene::to_string(volume->dtype) << ", spacing " << out["spacing"].dump()
+              << ", range " << out["range"].dump() << "\n";
   }
   return 0;
 }
@@ -128,12 +135,18 @@ int render_command(const std::vector<std::string>& args) {
   render::ContextOptions ctx_options;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    if (a == "-o" && i + 1 < args.size()) output = args[++i];
-    else if (a == "--stats") print_stats = true;
-    else if (a == "--validation") ctx_options.validation = true;
-    else if (a == "--cpu") ctx_options.prefer_cpu = true;
-    else if (!a.empty() && a[0] != '-' && scene_path.empty()) scene_path = a;
-    else return usage();
+    if (a == "-o" && i + 1 < args.size())
+      output = args[++i];
+    else if (a == "--stats")
+      print_stats = true;
+    else if (a == "--validation")
+      ctx_options.validation = true;
+    else if (a == "--cpu")
+      ctx_options.prefer_cpu = true;
+    else if (!a.empty() && a[0] != '-' && scene_path.empty())
+      scene_path = a;
+    else
+      return usage();
   }
   if (output.empty()) return usage();
 
@@ -147,10 +160,14 @@ int render_command(const std::vector<std::string>& args) {
   if (!scene) return fail(scene.error());
   // The output file's extension decides the format.
   std::string ext = output.substr(output.find_last_of('.') + 1);
-  if (ext == "png") scene->image.format = protocol::ImageFormat::png;
-  else if (ext == "exr") scene->image.format = protocol::ImageFormat::exr;
-  else if (ext == "jpg" || ext == "jpeg") scene->image.format = protocol::ImageFormat::jpeg;
-  else return fail({"invalid_value", "output must end in .png, .exr, .jpg or .jpeg", "-o"});
+  if (ext == "png")
+    scene->image.format = protocol::ImageFormat::png;
+  else if (ext == "exr")
+    scene->image.format = protocol::ImageFormat::exr;
+  else if (ext == "jpg" || ext == "jpeg")
+    scene->image.format = protocol::ImageFormat::jpeg;
+  else
+    return fail({"invalid_value", "output must end in .png, .exr, .jpg or .jpeg", "-o"});
 
   auto volume = load_volume(scene->volume);
   if (!volume) return fail(volume.error());

@@ -3,10 +3,11 @@
 namespace penumbra::protocol {
 
 nlohmann::json error_body(const Error& error) {
-  return {{"error",
-           {{"code", error.code},
-            {"message", error.message},
-            {"field", error.field.empty() ? nlohmann::json(nullptr) : nlohmann::json(error.field)}}}};
+  return {
+      {"error",
+       {{"code", error.code},
+        {"message", error.message},
+        {"field", error.field.empty() ? nlohmann::json(nullptr) : nlohmann::json(error.field)}}}};
 }
 
 std::optional<Error> parse_error_body(const nlohmann::json& body) {
@@ -21,9 +22,9 @@ std::optional<Error> parse_error_body(const nlohmann::json& body) {
 }
 
 nlohmann::json to_json(const VolumeDescription& v) {
-  nlohmann::json j = {{"id", v.id},         {"dims", v.dims},   {"spacing", v.spacing},
-                      {"dtype", v.dtype},   {"range", v.range}, {"voxels", v.voxels},
-                      {"file_bytes", v.file_bytes}};
+  nlohmann::json j = {
+      {"id", v.id},       {"dims", v.dims},     {"spacing", v.spacing},      {"dtype", v.dtype},
+      {"range", v.range}, {"voxels", v.voxels}, {"file_bytes", v.file_bytes}};
   if (!v.histogram.empty()) j["histogram"] = v.histogram;
   return j;
 }
@@ -38,7 +39,8 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
     v.range = body.at("range").get<std::array<double, 2>>();
     v.voxels = body.at("voxels").get<std::uint64_t>();
     v.file_bytes = body.at("file_bytes").get<std::uint64_t>();
-    if (body.contains("histogram")) v.histogram = body["histogram"].get<std::vector<std::uint64_t>>();
+    if (body.contains("histogram"))
+      v.histogram = body["histogram"].get<std::vector<std::uint64_t>>();
     return v;
   } catch (const nlohmann::json::exception& ex) {
     return Error{"invalid_type", std::string("not a volume description: ") + ex.what(), ""};
@@ -46,8 +48,11 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
 }
 
 nlohmann::json to_json(const PhaseCurve& c) {
-  return {{"model", c.model},           {"normalization", c.normalization}, {"g", c.g},
-          {"angles_deg", c.angles_deg}, {"values", c.values}};
+  return {{"model", c.model},
+          {"normalization", c.normalization},
+          {"g", c.g},
+          {"angles_deg", c.angles_deg},
+          {"values", c.values}};
 }
 
 Result<PhaseCurve> parse_phase_curve(const nlohmann::json& body) {

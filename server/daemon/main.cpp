@@ -27,11 +27,13 @@ struct Flag {
 int usage(const std::map<std::string, Flag>& flags) {
   std::cerr << "usage: penumbrad [--flag value ...]\n";
   for (const auto& [name, f] : flags)
-    std::cerr << "  --" << name << " (env PENUMBRA_" << [&] {
-      std::string env;
-      for (char c : name) env += c == '-' ? '_' : char(std::toupper(c));
-      return env;
-    }() << ", default '" << f.value << "'): " << f.help << "\n";
+    std::cerr << "  --" << name << " (env PENUMBRA_" <<
+        [&] {
+          std::string env;
+          for (char c : name) env += c == '-' ? '_' : char(std::toupper(c));
+          return env;
+        }() << ", default '"
+              << f.value << "'): " << f.help << "\n";
   return 2;
 }
 
@@ -49,8 +51,10 @@ int main(int argc, char** argv) {
       {"max-body-mib", {"max-body-mib", "largest request body", "1024"}},
       {"threads", {"threads", "HTTP request threads", "16"}},
       {"token", {"token", "access token; empty: no token needed", ""}},
-      {"cors-origins", {"cors-origins", "comma-separated origins allowed by CORS ('*' for any)", ""}},
-      {"import-allowlist", {"import-allowlist", "comma-separated directories scenes may name by path", ""}},
+      {"cors-origins",
+       {"cors-origins", "comma-separated origins allowed by CORS ('*' for any)", ""}},
+      {"import-allowlist",
+       {"import-allowlist", "comma-separated directories scenes may name by path", ""}},
       {"demo", {"demo", "1: store the builtin demo cloud at start and print its id", "0"}},
       {"access-log", {"access-log", "1: one JSON line per request on stderr", "1"}},
       {"validation", {"validation", "1: Vulkan validation layer on", "0"}},
@@ -74,7 +78,8 @@ int main(int argc, char** argv) {
     char* end = nullptr;
     long long n = std::strtoll(v.c_str(), &end, 10);
     if (v.empty() || *end != '\0' || n < 0) {
-      std::cerr << "penumbrad: --" << name << " must be a non-negative integer, got '" << v << "'\n";
+      std::cerr << "penumbrad: --" << name << " must be a non-negative integer, got '" << v
+                << "'\n";
       std::exit(2);
     }
     return n;
@@ -131,15 +136,16 @@ int main(int argc, char** argv) {
 
   if (flags["demo"].value == "1") {
     auto cloud = scene::make_builtin("cloud", 128);
-    auto info = cloud ? (*service)->volumes().put(std::move(*cloud)) : Result<scene::VolumeInfo>(cloud.error());
+    auto info = cloud ? (*service)->volumes().put(std::move(*cloud))
+                      : Result<scene::VolumeInfo>(cloud.error());
     if (!info) {
       std::cerr << "penumbrad: storing the demo volume failed: " << info.error().message << "\n";
       return 1;
     }
     std::cout << "demo volume: " << info->id << " (builtin cloud 128^3)\n";
   }
-  std::cout << "penumbrad listening on http://" << http_options.address << ":" << server.port() << "/ ("
-            << (*service)->device().chosen << ")" << std::endl;
+  std::cout << "penumbrad listening on http://" << http_options.address << ":" << server.port()
+            << "/ (" << (*service)->device().chosen << ")" << std::endl;
 
   std::thread stopper([&] {
     int sig = 0;

@@ -45,7 +45,8 @@ nlohmann::json scene_json(double angle, int side, const char* format) {
   return {{"volume", {{"builtin", "cloud"}, {"size", 128}}},
           {"camera", {{"position", {2.6 * std::sin(angle), 1.2, 2.6 * std::cos(angle)}}}},
           {"light", {{"direction", {-0.75, 0.1, -0.65}}, {"intensity", 4.0}, {"ambient", 0.05}}},
-          {"transfer_function", {{"points", {{{"value", 0.0}, {"opacity", 0.0}}, {{"value", 1.0}, {"opacity", 0.15}}}}}},
+          {"transfer_function",
+           {{"points", {{{"value", 0.0}, {"opacity", 0.0}}, {{"value", 1.0}, {"opacity", 0.15}}}}}},
           {"image", {{"width", side}, {"height", side}, {"format", format}}}};
 }
 
@@ -84,9 +85,11 @@ int main(int argc, char** argv) {
   auto scene512 = protocol::parse_scene(scene_json(0.2, 512, "png"));
   auto frame512 = (*renderer)->render(*scene::make_frame_setup(*scene512, *volume), *volume);
   std::printf("device: %s\n", (*context)->report().chosen.c_str());
-  std::printf("direct render: 256x256 %.1f ms, 512x512 %.1f ms (median of 7)\n", direct_preview, direct_full);
+  std::printf("direct render: 256x256 %.1f ms, 512x512 %.1f ms (median of 7)\n", direct_preview,
+              direct_full);
   std::printf("scene parse + validate: %.3f ms (median of 200)\n", median(parse_ms));
-  for (auto format : {protocol::ImageFormat::png, protocol::ImageFormat::jpeg, protocol::ImageFormat::exr}) {
+  for (auto format :
+       {protocol::ImageFormat::png, protocol::ImageFormat::jpeg, protocol::ImageFormat::exr}) {
     std::vector<double> ms;
     std::size_t bytes = 0;
     for (int i = 0; i < 9; ++i) {
@@ -102,7 +105,8 @@ int main(int argc, char** argv) {
   context->reset();
 
   // The daemon, on a free loopback port with a scratch data directory.
-  const auto data_dir = std::filesystem::temp_directory_path() / ("penumbra_bench_" + std::to_string(getpid()));
+  const auto data_dir =
+      std::filesystem::temp_directory_path() / ("penumbra_bench_" + std::to_string(getpid()));
   const int port = 18000 + getpid() % 1000;
   pid_t pid = fork();
   if (pid == 0) {
@@ -112,7 +116,8 @@ int main(int argc, char** argv) {
     std::_Exit(127);
   }
   httplib::Client probe("127.0.0.1", port);
-  for (int i = 0; i < 300 && !probe.Get("/healthz"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  for (int i = 0; i < 300 && !probe.Get("/healthz"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
 
   // Sequential: end-to-end latency against the daemon's own render time.
   for (int side : {256, 512}) {
@@ -124,21 +129,27 @@ int main(int argc, char** argv) {
       auto t = Clock::now();
       auto res = client.Post("/v1/render", body, "application/json");
       double e2e = ms_since(t);
-      if (!res || res->status != 200) { std::printf("render failed\n"); break; }
+      if (!res || res->status != 200) {
+        std::printf("render failed\n");
+        break;
+      }
       if (i < 2) continue;  // warm-up: pipelines, volume upload
       total.push_back(e2e);
       render.push_back(std::stod(res->get_header_value("X-Penumbra-Render-Ms")));
       encode.push_back(std::stod(res->get_header_value("X-Penumbra-Encode-Ms")));
     }
     const double direct = side == 256 ? direct_preview : direct_full;
-    std::printf("daemon %dx%d png, one client: end-to-end %.1f ms = render %.1f + encode %.1f + other %.1f; "
-                "end-to-end / direct render = %.2f\n",
-                side, side, median(total), median(render), median(encode),
-                median(total) - median(render) - median(encode), median(total) / direct);
+    std::printf(
+        "daemon %dx%d png, one client: end-to-end %.1f ms = render %.1f + encode %.1f + other "
+        "%.1f; "
+        "end-to-end / direct render = %.2f\n",
+        side, side, median(total), median(render), median(encode),
+        median(total) - median(render) - median(encode), median(total) / direct);
   }
 
   // Concurrent preview clients (JPEG, 256x256), each with its own orbit.
-  std::printf("\n%8s %8s %9s %9s %9s %9s\n", "clients", "frames", "fps", "p50_ms", "p95_ms", "non_200");
+  std::printf("\n%8s %8s %9s %9s %9s %9s\n", "clients", "frames", "fps", "p50_ms", "p95_ms",
+              "non_200");
   for (int clients : {1, 4, 16, 64}) {
     std::atomic<bool> stop{false};
     std::vector<std::vector<double>> latencies(clients);
@@ -151,11 +162,14 @@ int main(int argc, char** argv) {
         client.set_read_timeout(60, 0);
         for (int i = 0; !stop; ++i) {
           // Distinct per round, client and frame: no frame-cache hits.
-          const std::string body = scene_json(clients * 10.0 + c * 0.37 + i * 0.013, 256, "jpeg").dump();
+          const std::string body =
+              scene_json(clients * 10.0 + c * 0.37 + i * 0.013, 256, "jpeg").dump();
           auto t = Clock::now();
           auto res = client.Post("/v1/render", body, "application/json");
-          if (res && res->status == 200) latencies[c].push_back(ms_since(t));
-          else ++failures[c];
+          if (res && res->status == 200)
+            latencies[c].push_back(ms_since(t));
+          else
+            ++failures[c];
         }
       });
     std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
@@ -182,7 +196,8 @@ int main(int argc, char** argv) {
       auto res = client.Post("/v1/render", body, "application/json");
       if (res && res->get_header_value("X-Penumbra-Cache") == "hit") ms.push_back(ms_since(t));
     }
-    std::printf("\nrepeated scene (frame cache hit): %.2f ms median, %zu of 50 hits\n", median(ms), ms.size());
+    std::printf("\nrepeated scene (frame cache hit): %.2f ms median, %zu of 50 hits\n", median(ms),
+                ms.size());
   }
   kill(pid, SIGTERM);
   waitpid(pid, nullptr, 0);

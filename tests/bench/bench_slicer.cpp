@@ -4,9 +4,9 @@
 // one-slice-per-voxel configuration measured in the same run.
 //   build/tests/bench/bench_slicer [--size 256] [--frames 5] [--stride 4]
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -38,8 +38,8 @@ struct Timing {
   render::RenderOutput last;
 };
 
-Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup, const scene::Volume& volume,
-                   int frames) {
+Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup,
+                   const scene::Volume& volume, int frames) {
   std::vector<double> ms;
   Timing t;
   for (int i = 0; i < frames + 1; ++i) {  // the first frame builds pipelines and uploads
@@ -64,9 +64,12 @@ int main(int argc, char** argv) {
   bool sweep = false;  // --sweep 1: slices x light-resolution grid at 512x512
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--sweep")) sweep = std::atoi(argv[i + 1]) != 0;
-    if (!std::strcmp(argv[i], "--size")) size = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--stride")) stride = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--size"))
+      size = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--frames"))
+      frames = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--stride"))
+      stride = std::atoi(argv[i + 1]);
   }
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // rows appear as they are measured
   auto context = render::Context::create();
@@ -75,23 +78,28 @@ int main(int argc, char** argv) {
   if (!renderer) return std::fprintf(stderr, "%s\n", renderer.error().message.c_str()), 1;
   auto volume = scene::make_builtin("cloud", size);
   std::printf("device: %s\n", (*context)->report().chosen.c_str());
-  std::printf("scene: builtin cloud %d^3, shadows on, HG g = 0.6 renormalized, %d timed frames each\n",
-              size, frames);
+  std::printf(
+      "scene: builtin cloud %d^3, shadows on, HG g = 0.6 renormalized, %d timed frames each\n",
+      size, frames);
 
   for (int side : {512, 256}) {
     protocol::Scene s = demo_scene(size, side);
     auto base_setup = scene::make_frame_setup(s, *volume);
     const int ref_stride = side == 512 ? stride : std::max(1, stride / 2);
-    std::printf("\n%dx%d frame; reference: CPU integrator, step 0.5 voxel, every %d-th pixel (%d px)\n",
-                side, side, ref_stride, (side / ref_stride) * (side / ref_stride));
-    image::Frame ref = reference::render(*base_setup, *volume, {.step_voxels = 0.5, .pixel_stride = ref_stride});
+    std::printf(
+        "\n%dx%d frame; reference: CPU integrator, step 0.5 voxel, every %d-th pixel (%d px)\n",
+        side, side, ref_stride, (side / ref_stride) * (side / ref_stride));
+    image::Frame ref =
+        reference::render(*base_setup, *volume, {.step_voxels = 0.5, .pixel_stride = ref_stride});
     if (side == 512) {
       // The reference's own error: step 0.5 against step 0.25 voxel on a sparser grid.
       const int check_stride = ref_stride * 4;
-      image::Frame fine = reference::render(*base_setup, *volume, {.step_voxels = 0.25, .pixel_stride = check_stride});
+      image::Frame fine = reference::render(*base_setup, *volume,
+                                            {.step_voxels = 0.25, .pixel_stride = check_stride});
       auto e = testing::compare(ref, fine, check_stride);
-      std::printf("reference self-check (step 0.5 vs 0.25 voxel, %d px): rel_rmse %.5f max_abs %.5f\n", e.pixels,
-                  e.relative_rmse, e.max_abs);
+      std::printf(
+          "reference self-check (step 0.5 vs 0.25 voxel, %d px): rel_rmse %.5f max_abs %.5f\n",
+          e.pixels, e.relative_rmse, e.max_abs);
     }
 
     // The plain baseline: one slice per voxel along the slicing axis (the diagonal's voxel count),
@@ -109,13 +117,13 @@ int main(int argc, char** argv) {
     }
     auto plain_setup = scene::make_frame_setup(s, *volume);
     Timing plain = time_frames(**renderer, *plain_setup, *volume, frames);
-    std::printf("%-26s %7s %6s %10s %8s %8s %8s %9s %9s %8s\n", "config", "slices", "light", "median_ms",
-                "min_ms", "light_ms", "eye_ms", "rel_rmse", "max_abs", "vs_plain");
+    std::printf("%-26s %7s %6s %10s %8s %8s %8s %9s %9s %8s\n", "config", "slices", "light",
+                "median_ms", "min_ms", "light_ms", "eye_ms", "rel_rmse", "max_abs", "vs_plain");
     auto row = [&](const char* name, const Timing& t) {
       auto e = testing::compare(t.last.frame, ref, ref_stride);
       std::printf("%-26s %7d %6d %10.1f %8.1f %8.1f %8.1f %9.5f %9.5f %8.2f\n", name,
-                  t.last.stats.plan.slices, t.last.stats.plan.light_resolution, t.median_ms, t.min_ms,
-                  t.last.stats.light_ms, t.last.stats.eye_ms, e.relative_rmse, e.max_abs,
+                  t.last.stats.plan.slices, t.last.stats.plan.light_resolution, t.median_ms,
+                  t.min_ms, t.last.stats.light_ms, t.last.stats.eye_ms, e.relative_rmse, e.max_abs,
                   plain.median_ms / t.median_ms);
     };
     row("one slice per voxel", plain);

@@ -1,19 +1,18 @@
 // The `penumbra` command as a user runs it: a real process, real files, decoded frames.
 #include <gtest/gtest.h>
-
-#include <cstdio>
-#include <cmath>
-#include <cstdlib>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
 #include "../support/compare.h"
-#include <nlohmann/json.hpp>
-
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
@@ -104,7 +103,8 @@ TEST_F(Cli, RendersPngAndExrOfTheSameScene) {
   ASSERT_GT(lin[3], 0.1f);
   EXPECT_NEAR(enc[3], lin[3], 1.0 / 255);
   const double straight = std::min(1.0, double(lin[0]) / lin[3]);
-  const double srgb = straight <= 0.0031308 ? 12.92 * straight : 1.055 * std::pow(straight, 1 / 2.4) - 0.055;
+  const double srgb =
+      straight <= 0.0031308 ? 12.92 * straight : 1.055 * std::pow(straight, 1 / 2.4) - 0.055;
   EXPECT_NEAR(enc[0], srgb, 1.0 / 255);
 }
 
@@ -141,8 +141,9 @@ TEST_F(Cli, BadSceneNamesTheField) {
 // A NRRD file written here: `info --json` reports what the header and data say, and a scene
 // naming the file by path renders.
 TEST_F(Cli, InfoAndPathScenesReadNrrd) {
-  std::string nrrd = "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nspacings: 1 1 2.5\n"
-                     "encoding: raw\nendian: little\n\n";
+  std::string nrrd =
+      "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nspacings: 1 1 2.5\n"
+      "encoding: raw\nendian: little\n\n";
   for (int i = 0; i < 8 * 6 * 4; ++i) {
     const std::uint16_t v = std::uint16_t(100 + i * 7);
     nrrd.push_back(char(v & 0xff));
@@ -150,7 +151,9 @@ TEST_F(Cli, InfoAndPathScenesReadNrrd) {
   }
   write("small.nrrd", nrrd);
   const std::string json_out = path("info.json");
-  int status = std::system((std::string(PENUMBRA_CLI) + " info " + path("small.nrrd") + " --json > " + json_out).c_str());
+  int status = std::system(
+      (std::string(PENUMBRA_CLI) + " info " + path("small.nrrd") + " --json > " + json_out)
+          .c_str());
   ASSERT_EQ(WEXITSTATUS(status), 0);
   std::ifstream in(json_out);
   auto info = nlohmann::json::parse(in);
@@ -160,14 +163,17 @@ TEST_F(Cli, InfoAndPathScenesReadNrrd) {
   EXPECT_EQ(info["range"][0], 100.0);
   EXPECT_EQ(info["range"][1], 100.0 + 191 * 7);
 
-  write("path.json", R"({"volume": {"path": ")" + path("small.nrrd") +
-                         R"("}, "transfer_function": {"points": [{"value": 100, "opacity": 0}, {"value": 1437, "opacity": 0.5}]},
+  write(
+      "path.json",
+      R"({"volume": {"path": ")" + path("small.nrrd") +
+          R"("}, "transfer_function": {"points": [{"value": 100, "opacity": 0}, {"value": 1437, "opacity": 0.5}]},
                          "image": {"width": 32, "height": 32}})");
   CliRun r = run("render " + path("path.json") + " -o " + path("nrrd.png"));
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
   EXPECT_EQ(decode_file("nrrd.png").width, 32);
 
-  write("broken.nrrd", "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nencoding: raw\n\nshort");
+  write("broken.nrrd",
+        "NRRD0004\ntype: uint16\ndimension: 3\nsizes: 8 6 4\nencoding: raw\n\nshort");
   r = run("info " + path("broken.nrrd"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.stderr_text.find("bytes"), std::string::npos) << r.stderr_text;

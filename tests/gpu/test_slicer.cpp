@@ -42,7 +42,8 @@ class Slicer : public ::testing::Test {
     s.light.direction = {0.0, 1.0, 0.0};
     s.light.intensity = 2.0;
     s.light.ambient = 0.1;
-    s.transfer_function.points = {{0.0, {1.0, 0.9, 0.8}, 0.0, 0.0}, {1.0, {0.9, 0.95, 1.0}, 0.2, 0.0}};
+    s.transfer_function.points = {{0.0, {1.0, 0.9, 0.8}, 0.0, 0.0},
+                                  {1.0, {0.9, 0.95, 1.0}, 0.2, 0.0}};
     s.phase.model = protocol::PhaseModel::hg;
     s.phase.g = 0.6;
     s.image.width = s.image.height = 48;
@@ -60,7 +61,8 @@ class Slicer : public ::testing::Test {
     s.light.direction = {d.x, d.y, d.z};
   }
 
-  static testing::FrameError against_reference(const protocol::Scene& s, const scene::Volume& volume,
+  static testing::FrameError against_reference(const protocol::Scene& s,
+                                               const scene::Volume& volume,
                                                render::FrameStats* stats = nullptr) {
     auto setup = scene::make_frame_setup(s, volume);
     EXPECT_TRUE(setup) << setup.error().message;
@@ -70,8 +72,9 @@ class Slicer : public ::testing::Test {
     if (stats) *stats = gpu->stats;
     image::Frame ref = reference::render(*setup, volume, {.step_voxels = 0.5});
     auto e = testing::compare(gpu->frame, ref);
-    std::printf("    slices %4d light %4d %-20s rel_rmse %.5f max_abs %.5f\n", gpu->stats.plan.slices,
-                gpu->stats.plan.light_resolution, gpu->stats.phase_path.c_str(), e.relative_rmse, e.max_abs);
+    std::printf("    slices %4d light %4d %-20s rel_rmse %.5f max_abs %.5f\n",
+                gpu->stats.plan.slices, gpu->stats.plan.light_resolution,
+                gpu->stats.phase_path.c_str(), e.relative_rmse, e.max_abs);
     return e;
   }
 
@@ -99,8 +102,10 @@ struct LightCase {
 
 TEST_F(Slicer, MatchesReferenceForBothCamerasAndBranches) {
   const scene::Volume volume = cloud(40);
-  const LightCase cases[] = {{"behind the volume", 25.0}, {"side, branch boundary", 90.0},
-                             {"viewer's side", 145.0}, {"straight behind the viewer", 180.0},
+  const LightCase cases[] = {{"behind the volume", 25.0},
+                             {"side, branch boundary", 90.0},
+                             {"viewer's side", 145.0},
+                             {"straight behind the viewer", 180.0},
                              {"straight behind the volume", 0.0}};
   for (Projection projection : {Projection::perspective, Projection::orthographic}) {
     for (const auto& c : cases) {
@@ -163,7 +168,11 @@ TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
   s.image.width = s.image.height = 16;
   s.quality.slices = 256;
   const double tau = -std::log(1.0 - 0.3) / 0.25;
-  struct Case { const char* name; protocol::Vec3 dir; double expected; };
+  struct Case {
+    const char* name;
+    protocol::Vec3 dir;
+    double expected;
+  };
   const double sigma = tau;  // depth 1: tau = sigma * 1
   const Case cases[] = {
       {"light behind the viewer", {0, 0, 1}, (1 - std::exp(-2 * tau)) / 2},
@@ -231,12 +240,19 @@ TEST_F(Slicer, DeviceMemoryBudgetIsEnforced) {
 
 TEST_F(Slicer, HardCasesStayFinite) {
   const scene::Volume volume = cloud(32);
-  struct Case { const char* name; double opacity; double degrees; };
-  const Case cases[] = {{"opaque, light parallel", 1.0, 0.0}, {"opaque, antiparallel", 1.0, 180.0},
-                        {"transparent", 0.0, 90.0}, {"opaque side", 1.0, 90.0}};
+  struct Case {
+    const char* name;
+    double opacity;
+    double degrees;
+  };
+  const Case cases[] = {{"opaque, light parallel", 1.0, 0.0},
+                        {"opaque, antiparallel", 1.0, 180.0},
+                        {"transparent", 0.0, 90.0},
+                        {"opaque side", 1.0, 90.0}};
   for (const auto& c : cases) {
     protocol::Scene s = base_scene(Projection::perspective);
-    s.transfer_function.points = {{0.0, {1, 1, 1}, c.opacity, 0.0}, {1.0, {1, 1, 1}, c.opacity, 0.0}};
+    s.transfer_function.points = {{0.0, {1, 1, 1}, c.opacity, 0.0},
+                                  {1.0, {1, 1, 1}, c.opacity, 0.0}};
     s.image.background = {0.1, 0.2, 0.3, 0.5};
     light_at(s, c.degrees);
     auto setup = scene::make_frame_setup(s, volume);
@@ -320,7 +336,8 @@ TEST_F(Slicer, VaryingGPathsMatchReference) {
 TEST_F(Slicer, PhaseTableStaysCloseToAnalyticHg) {
   const scene::Volume volume = cloud(40);
   for (double g : {0.9, 0.99, -0.9}) {
-    for (auto normalization : {protocol::Normalization::renormalized, protocol::Normalization::normalized}) {
+    for (auto normalization :
+         {protocol::Normalization::renormalized, protocol::Normalization::normalized}) {
       protocol::Scene s = base_scene(Projection::perspective);
       light_at(s, g > 0 ? 8.0 : 172.0);
       s.phase.g_source = protocol::GSource::transfer_function;
@@ -335,9 +352,10 @@ TEST_F(Slicer, PhaseTableStaysCloseToAnalyticHg) {
       renderer_->set_varying_g(render::PhaseEvaluation::analytic);
       ASSERT_TRUE(analytic && table);
       auto e = testing::compare(table->frame, analytic->frame);
-      std::printf("    table vs analytic g %+.2f %s: rel_rmse %.2e max_abs %.2e\n", g,
-                  normalization == protocol::Normalization::normalized ? "normalized" : "renormalized",
-                  e.relative_rmse, e.max_abs);
+      std::printf(
+          "    table vs analytic g %+.2f %s: rel_rmse %.2e max_abs %.2e\n", g,
+          normalization == protocol::Normalization::normalized ? "normalized" : "renormalized",
+          e.relative_rmse, e.max_abs);
       EXPECT_LT(e.relative_rmse, 3e-3) << g;
     }
   }

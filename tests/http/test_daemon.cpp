@@ -393,7 +393,8 @@ TEST_F(Daemon, UploadsRawAndNrrdToOneContentId) {
 
   // curl's default for --data-binary is application/x-www-form-urlencoded; the 32 KiB body
   // must still arrive as bytes (httplib alone would parse it as a form and refuse > 8 KiB).
-  auto as_form = c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", samples, "application/x-www-form-urlencoded");
+  auto as_form =
+      c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", samples, "application/x-www-form-urlencoded");
   ASSERT_TRUE(as_form);
   EXPECT_EQ(as_form->status, 200) << as_form->body;
   EXPECT_EQ(json::parse(as_form->body).at("id"), id);

@@ -21,7 +21,8 @@ TEST(Api, ErrorBodyHasCodeMessageAndField) {
 }
 
 TEST(Api, VolumeDescriptionRoundTrips) {
-  VolumeDescription v{"ab", {64, 32, 16}, {1, 2, 0.5}, "uint16", {0, 4095}, 32768, 65700, {1, 2, 3}};
+  VolumeDescription v{"ab",      {64, 32, 16}, {1, 2, 0.5}, "uint16",
+                      {0, 4095}, 32768,        65700,       {1, 2, 3}};
   auto parsed = parse_volume_description(to_json(v));
   ASSERT_TRUE(parsed) << parsed.error().message;
   EXPECT_EQ(*parsed, v);

@@ -4,8 +4,8 @@
 #include <sstream>
 
 #include "api.h"
-#include "penumbra/protocol/api.h"
 #include "penumbra/image/frame.h"
+#include "penumbra/protocol/api.h"
 #include "shared_math.h"
 
 namespace penumbra::http {
@@ -24,7 +24,8 @@ std::string fixed(double v) {
 }
 
 // A frame, or 304 when the client already has it; headers say what was modelled and its cost.
-void send_frame(const httplib::Request& req, httplib::Response& res, const service::EncodedFrame& f) {
+void send_frame(const httplib::Request& req, httplib::Response& res,
+                const service::EncodedFrame& f) {
   res.set_header("ETag", f.etag);
   res.set_header("Cache-Control", "no-cache");
   const auto& st = f.stats;
@@ -40,15 +41,17 @@ void send_frame(const httplib::Request& req, httplib::Response& res, const servi
   res.set_header("X-Penumbra-Load-Ms", fixed(f.load_ms));
   res.set_header("X-Penumbra-Upload-Ms", fixed(st.upload_ms));
   res.set_header("X-Penumbra-Cache", f.cached ? "hit" : "miss");
-  res.set_header("Server-Timing", "load;dur=" + fixed(f.load_ms) + ", queue;dur=" + fixed(f.queue_ms) +
-                                      ", upload;dur=" + fixed(st.upload_ms) + ", render;dur=" +
-                                      fixed(st.render_ms) + ", encode;dur=" + fixed(f.encode_ms));
+  res.set_header("Server-Timing",
+                 "load;dur=" + fixed(f.load_ms) + ", queue;dur=" + fixed(f.queue_ms) +
+                     ", upload;dur=" + fixed(st.upload_ms) + ", render;dur=" + fixed(st.render_ms) +
+                     ", encode;dur=" + fixed(f.encode_ms));
   if (req.get_header_value("If-None-Match") == f.etag) {
     res.status = 304;
     return;
   }
   res.status = 200;
-  res.set_content(std::string(f.bytes.begin(), f.bytes.end()), std::string(image::mime_type(f.format)));
+  res.set_content(std::string(f.bytes.begin(), f.bytes.end()),
+                  std::string(image::mime_type(f.format)));
 }
 
 void render_and_send(Api& api, const httplib::Request& req, httplib::Response& res,
@@ -69,12 +72,14 @@ nlohmann::json phase_curve(const protocol::Phase& phase, int samples) {
   protocol::PhaseCurve curve;
   curve.model = protocol::to_string(phase.model);
   curve.g = phase.g;
-  curve.normalization = phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized";
+  curve.normalization =
+      phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized";
   const int norm = int(phase.normalization);
   for (int i = 0; i < samples; ++i) {
     const double theta = M_PI * i / (samples - 1);
     // Stable forms of 1 -+ cos(theta): 2 sin^2(theta/2), 2 cos^2(theta/2).
-    const double omc = 2.0 * std::pow(std::sin(theta / 2), 2), opc = 2.0 * std::pow(std::cos(theta / 2), 2);
+    const double omc = 2.0 * std::pow(std::sin(theta / 2), 2),
+                 opc = 2.0 * std::pow(std::cos(theta / 2), 2);
     curve.angles_deg.push_back(theta * 180.0 / M_PI);
     curve.values.push_back(phase.model == protocol::PhaseModel::isotropic
                                ? shared::f64::pen_isotropic(norm)
@@ -106,17 +111,21 @@ void add_render_routes(httplib::Server& server, Api& api) {
   server.Post("/v1/phase", [](const httplib::Request& req, httplib::Response& res) {
     auto body = parse_body(req);
     if (!body) return send_error(res, body.error());
-    if (!body->is_object()) return send_error(res, {"invalid_type", "the body must be an object", ""});
+    if (!body->is_object())
+      return send_error(res, {"invalid_type", "the body must be an object", ""});
     int samples = 181;
     nlohmann::json doc = {{"volume", {{"builtin", "box"}}}};
     for (const auto& [key, value] : body->items()) {
-      if (key == "phase") doc["phase"] = value;
+      if (key == "phase")
+        doc["phase"] = value;
       else if (key == "samples") {
         if (!value.is_number_integer() || value.get<long>() < 2 || value.get<long>() > 10000)
-          return send_error(res, {"out_of_range", "samples must be an integer in [2, 10000]", "samples"});
+          return send_error(
+              res, {"out_of_range", "samples must be an integer in [2, 10000]", "samples"});
         samples = value.get<int>();
       } else {
-        return send_error(res, {"unknown_field", "unknown field '" + key + "' (allowed: phase, samples)", key});
+        return send_error(
+            res, {"unknown_field", "unknown field '" + key + "' (allowed: phase, samples)", key});
       }
     }
     auto scene = protocol::parse_scene(doc);
@@ -142,7 +151,8 @@ void add_render_routes(httplib::Server& server, Api& api) {
   server.Get("/v1/scenes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
     auto scene = api.service.get_scene(req.matches[1]);
     if (!scene) return send_error(res, scene.error());
-    send_json(res, 200, {{"id", std::string(req.matches[1])}, {"scene", protocol::to_json(*scene)}});
+    send_json(res, 200,
+              {{"id", std::string(req.matches[1])}, {"scene", protocol::to_json(*scene)}});
   });
 
   // JSON merge patch (RFC 7386) over the scene document; the result is validated whole.
@@ -152,7 +162,8 @@ void add_render_routes(httplib::Server& server, Api& api) {
     if (!scene) return send_error(res, scene.error());
     auto body = parse_body(req);
     if (!body) return send_error(res, body.error());
-    if (!body->is_object()) return send_error(res, {"invalid_type", "a merge patch must be an object", ""});
+    if (!body->is_object())
+      return send_error(res, {"invalid_type", "a merge patch must be an object", ""});
     nlohmann::json doc = protocol::to_json(*scene);
     doc.merge_patch(*body);
     auto updated = scene_from(doc, api);
@@ -186,20 +197,22 @@ void add_render_routes(httplib::Server& server, Api& api) {
   });
 
   // The scene's current frame. A newer request for the same scene supersedes one still queued.
-  server.Get("/v1/scenes/([^/]+)/frame", [&api](const httplib::Request& req, httplib::Response& res) {
-    const std::string id = req.matches[1];
-    auto scene = api.service.get_scene(id);
-    if (!scene) return send_error(res, scene.error());
-    render_and_send(api, req, res, *scene, "scene:" + id);
-  });
+  server.Get("/v1/scenes/([^/]+)/frame",
+             [&api](const httplib::Request& req, httplib::Response& res) {
+               const std::string id = req.matches[1];
+               auto scene = api.service.get_scene(id);
+               if (!scene) return send_error(res, scene.error());
+               render_and_send(api, req, res, *scene, "scene:" + id);
+             });
 
-  server.Get("/v1/scenes/([^/]+)/phase", [&api](const httplib::Request& req, httplib::Response& res) {
-    auto scene = api.service.get_scene(req.matches[1]);
-    if (!scene) return send_error(res, scene.error());
-    auto samples = samples_param(req.get_param_value("samples"));
-    if (!samples) return send_error(res, samples.error());
-    send_json(res, 200, phase_curve(scene->phase, *samples));
-  });
+  server.Get("/v1/scenes/([^/]+)/phase",
+             [&api](const httplib::Request& req, httplib::Response& res) {
+               auto scene = api.service.get_scene(req.matches[1]);
+               if (!scene) return send_error(res, scene.error());
+               auto samples = samples_param(req.get_param_value("samples"));
+               if (!samples) return send_error(res, samples.error());
+               send_json(res, 200, phase_curve(scene->phase, *samples));
+             });
 }
 
 }  // namespace penumbra::http

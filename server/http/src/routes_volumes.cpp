@@ -33,8 +33,10 @@ void add_volume_routes(httplib::Server& server, Api& api) {
   server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res) {
     for (const auto& [key, _] : req.params)
       if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian")
-        return send_error(res, {"unknown_field", "unknown query parameter '" + key +
-                                                     "' (allowed: dims, dtype, spacing, endian)", key});
+        return send_error(
+            res,
+            {"unknown_field",
+             "unknown query parameter '" + key + "' (allowed: dims, dtype, spacing, endian)", key});
     std::optional<scene::RawParams> raw;
     if (req.has_param("dims") || req.has_param("dtype")) {
       auto parsed = scene::parse_raw_params(param(req, "dims"), param(req, "dtype"),
@@ -61,7 +63,9 @@ void add_volume_routes(httplib::Server& server, Api& api) {
 
   server.Get("/v1/volumes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
     auto info = api.service.volumes().info(req.matches[1]);
-    if (!info) return send_error(res, {"not_found", "no volume with id " + std::string(req.matches[1]), "id"});
+    if (!info)
+      return send_error(res,
+                        {"not_found", "no volume with id " + std::string(req.matches[1]), "id"});
     send_json(res, 200, info_json(*info, true));
   });
 

@@ -13,8 +13,8 @@ VKAPI_ATTR VkBool32 VKAPI_CALL on_validation_message(
     VkDebugUtilsMessageSeverityFlagBitsEXT severity, VkDebugUtilsMessageTypeFlagsEXT,
     const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
   auto* impl = static_cast<ContextImpl*>(user);
-  std::string text = (severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT) ? "error: "
-                                                                                 : "warning: ";
+  std::string text =
+      (severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT) ? "error: " : "warning: ";
   text += data->pMessage ? data->pMessage : "(no message)";
   std::lock_guard lock(impl->messages_mutex);
   impl->messages.push_back(std::move(text));
@@ -29,21 +29,30 @@ bool has_layer(const vk::raii::Context& loader, const char* name) {
 
 std::string device_type_name(vk::PhysicalDeviceType type) {
   switch (type) {
-    case vk::PhysicalDeviceType::eDiscreteGpu: return "discrete GPU";
-    case vk::PhysicalDeviceType::eIntegratedGpu: return "integrated GPU";
-    case vk::PhysicalDeviceType::eVirtualGpu: return "virtual GPU";
-    case vk::PhysicalDeviceType::eCpu: return "cpu";
-    default: return "other";
+    case vk::PhysicalDeviceType::eDiscreteGpu:
+      return "discrete GPU";
+    case vk::PhysicalDeviceType::eIntegratedGpu:
+      return "integrated GPU";
+    case vk::PhysicalDeviceType::eVirtualGpu:
+      return "virtual GPU";
+    case vk::PhysicalDeviceType::eCpu:
+      return "cpu";
+    default:
+      return "other";
   }
 }
 
 int device_rank(vk::PhysicalDeviceType type, bool prefer_cpu) {
   if (prefer_cpu) return type == vk::PhysicalDeviceType::eCpu ? 4 : 1;
   switch (type) {
-    case vk::PhysicalDeviceType::eDiscreteGpu: return 4;
-    case vk::PhysicalDeviceType::eIntegratedGpu: return 3;
-    case vk::PhysicalDeviceType::eVirtualGpu: return 2;
-    default: return 1;
+    case vk::PhysicalDeviceType::eDiscreteGpu:
+      return 4;
+    case vk::PhysicalDeviceType::eIntegratedGpu:
+      return 3;
+    case vk::PhysicalDeviceType::eVirtualGpu:
+      return 2;
+    default:
+      return 1;
   }
 }
 
@@ -54,19 +63,31 @@ std::string unsuitable_reason(const vk::raii::PhysicalDevice& device, std::uint3
   auto families = device.getQueueFamilyProperties();
   family = UINT32_MAX;
   for (std::uint32_t i = 0; i < families.size(); ++i)
-    if (families[i].queueFlags & vk::QueueFlagBits::eCompute) { family = i; break; }
+    if (families[i].queueFlags & vk::QueueFlagBits::eCompute) {
+      family = i;
+      break;
+    }
   if (family == UINT32_MAX) return "no compute queue";
   auto features = device.getFeatures();
   if (!features.shaderStorageImageWriteWithoutFormat)
     return "no shaderStorageImageWriteWithoutFormat";
-  struct Need { vk::Format format; vk::FormatFeatureFlags features; const char* what; };
+  struct Need {
+    vk::Format format;
+    vk::FormatFeatureFlags features;
+    const char* what;
+  };
   const Need needs[] = {
-      {vk::Format::eR32Sfloat, vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
-                                   vk::FormatFeatureFlagBits::eStorageImage, "R32F filter+storage"},
-      {vk::Format::eR16Sfloat, vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
-                                   vk::FormatFeatureFlagBits::eStorageImage, "R16F filter+storage"},
-      {vk::Format::eR32G32B32A32Sfloat, vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
-                                            vk::FormatFeatureFlagBits::eStorageImage,
+      {vk::Format::eR32Sfloat,
+       vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
+           vk::FormatFeatureFlagBits::eStorageImage,
+       "R32F filter+storage"},
+      {vk::Format::eR16Sfloat,
+       vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
+           vk::FormatFeatureFlagBits::eStorageImage,
+       "R16F filter+storage"},
+      {vk::Format::eR32G32B32A32Sfloat,
+       vk::FormatFeatureFlagBits::eSampledImageFilterLinear |
+           vk::FormatFeatureFlagBits::eStorageImage,
        "RGBA32F filter+storage"},
       {vk::Format::eR16G16B16A16Sfloat, vk::FormatFeatureFlagBits::eStorageImage,
        "RGBA16F storage"},
@@ -125,7 +146,8 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
     if (validation && !has_layer(impl->loader, kValidationLayer))
       return Error{"device_unavailable",
                    "validation requested but VK_LAYER_KHRONOS_validation is not installed "
-                   "(Debian package vulkan-validationlayers)", ""};
+                   "(Debian package vulkan-validationlayers)",
+                   ""};
 
     vk::ApplicationInfo app{.pApplicationName = "penumbra", .apiVersion = VK_API_VERSION_1_1};
     std::vector<const char*> layers, extensions;
@@ -134,21 +156,21 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
       extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
     }
     impl->instance = vk::raii::Instance(
-        impl->loader, vk::InstanceCreateInfo{.pApplicationInfo = &app,
-                                             .enabledLayerCount = std::uint32_t(layers.size()),
-                                             .ppEnabledLayerNames = layers.data(),
-                                             .enabledExtensionCount = std::uint32_t(extensions.size()),
-                                             .ppEnabledExtensionNames = extensions.data()});
+        impl->loader,
+        vk::InstanceCreateInfo{.pApplicationInfo = &app,
+                               .enabledLayerCount = std::uint32_t(layers.size()),
+                               .ppEnabledLayerNames = layers.data(),
+                               .enabledExtensionCount = std::uint32_t(extensions.size()),
+                               .ppEnabledExtensionNames = extensions.data()});
     if (validation) {
       using S = vk::DebugUtilsMessageSeverityFlagBitsEXT;
       using T = vk::DebugUtilsMessageTypeFlagBitsEXT;
       impl->messenger = vk::raii::DebugUtilsMessengerEXT(
-          impl->instance,
-          vk::DebugUtilsMessengerCreateInfoEXT{
-              .messageSeverity = S::eWarning | S::eError,
-              .messageType = T::eGeneral | T::eValidation | T::ePerformance,
-              .pfnUserCallback = on_validation_message,
-              .pUserData = impl.get()});
+          impl->instance, vk::DebugUtilsMessengerCreateInfoEXT{
+                              .messageSeverity = S::eWarning | S::eError,
+                              .messageType = T::eGeneral | T::eValidation | T::ePerformance,
+                              .pfnUserCallback = on_validation_message,
+                              .pUserData = impl.get()});
     }
 
     vk::raii::PhysicalDevices devices(impl->instance);
@@ -189,29 +211,30 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
     auto props = impl->physical.getProperties();
     impl->limits = props.limits;
     std::ostringstream chosen;
-    chosen << props.deviceName.data() << ", " << device_type_name(props.deviceType)
-           << ", Vulkan " << VK_API_VERSION_MAJOR(props.apiVersion) << "."
-           << VK_API_VERSION_MINOR(props.apiVersion) << "." << VK_API_VERSION_PATCH(props.apiVersion);
+    chosen << props.deviceName.data() << ", " << device_type_name(props.deviceType) << ", Vulkan "
+           << VK_API_VERSION_MAJOR(props.apiVersion) << "."
+           << VK_API_VERSION_MINOR(props.apiVersion) << "."
+           << VK_API_VERSION_PATCH(props.apiVersion);
     impl->report.chosen = chosen.str();
-    impl->report.why = options.prefer_cpu ? "CPU device requested"
+    impl->report.why = options.prefer_cpu    ? "CPU device requested"
                        : devices.size() == 1 ? "the only device"
                                              : "highest-ranked suitable device (discrete > "
                                                "integrated > virtual > cpu)";
     impl->report.validation = validation;
 
     float priority = 1.0f;
-    vk::DeviceQueueCreateInfo queue_info{.queueFamilyIndex = best_family, .queueCount = 1,
-                                         .pQueuePriorities = &priority};
+    vk::DeviceQueueCreateInfo queue_info{
+        .queueFamilyIndex = best_family, .queueCount = 1, .pQueuePriorities = &priority};
     vk::PhysicalDeviceFeatures features{.shaderStorageImageWriteWithoutFormat = VK_TRUE};
-    impl->device = vk::raii::Device(
-        impl->physical, vk::DeviceCreateInfo{.queueCreateInfoCount = 1,
-                                             .pQueueCreateInfos = &queue_info,
-                                             .pEnabledFeatures = &features});
+    impl->device =
+        vk::raii::Device(impl->physical, vk::DeviceCreateInfo{.queueCreateInfoCount = 1,
+                                                              .pQueueCreateInfos = &queue_info,
+                                                              .pEnabledFeatures = &features});
     impl->queue = impl->device.getQueue(best_family, 0);
     impl->command_pool = vk::raii::CommandPool(
-        impl->device, vk::CommandPoolCreateInfo{
-                          .flags = vk::CommandPoolCreateFlagBits::eResetCommandBuffer,
-                          .queueFamilyIndex = best_family});
+        impl->device,
+        vk::CommandPoolCreateInfo{.flags = vk::CommandPoolCreateFlagBits::eResetCommandBuffer,
+                                  .queueFamilyIndex = best_family});
   } catch (const std::exception& e) {
     return vulkan_error("creating the Vulkan context failed", e);
   }

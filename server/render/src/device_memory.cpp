@@ -44,9 +44,10 @@ Result<Buffer> DeviceMemory::create_buffer(std::uint64_t size, vk::BufferUsageFl
   try {
     Buffer out;
     out.size = size;
-    out.buffer = vk::raii::Buffer(context_.device,
-                                  vk::BufferCreateInfo{.size = size, .usage = usage,
-                                                       .sharingMode = vk::SharingMode::eExclusive});
+    out.buffer = vk::raii::Buffer(
+        context_.device,
+        vk::BufferCreateInfo{
+            .size = size, .usage = usage, .sharingMode = vk::SharingMode::eExclusive});
     auto req = out.buffer.getMemoryRequirements();
     auto reservation = reserve(req.size, label);
     if (!reservation) return reservation.error();
@@ -60,7 +61,8 @@ Result<Buffer> DeviceMemory::create_buffer(std::uint64_t size, vk::BufferUsageFl
     auto type = memory_type(req.memoryTypeBits, want, fallback);
     if (!type) return type.error();
     out.memory = vk::raii::DeviceMemory(
-        context_.device, vk::MemoryAllocateInfo{.allocationSize = req.size, .memoryTypeIndex = *type});
+        context_.device,
+        vk::MemoryAllocateInfo{.allocationSize = req.size, .memoryTypeIndex = *type});
     out.buffer.bindMemory(*out.memory, 0);
     if (domain != MemoryDomain::device) out.mapped = out.memory.mapMemory(0, req.size);
     out.reservation = std::move(*reservation);
@@ -74,14 +76,17 @@ Result<Image> DeviceMemory::create_image(const ImageDesc& desc, const char* labe
   try {
     Image out;
     out.desc = desc;
-    out.image = vk::raii::Image(
-        context_.device,
-        vk::ImageCreateInfo{.imageType = desc.type, .format = desc.format, .extent = desc.extent,
-                            .mipLevels = 1, .arrayLayers = desc.layers,
-                            .samples = vk::SampleCountFlagBits::e1,
-                            .tiling = vk::ImageTiling::eOptimal, .usage = desc.usage,
-                            .sharingMode = vk::SharingMode::eExclusive,
-                            .initialLayout = vk::ImageLayout::eUndefined});
+    out.image = vk::raii::Image(context_.device,
+                                vk::ImageCreateInfo{.imageType = desc.type,
+                                                    .format = desc.format,
+                                                    .extent = desc.extent,
+                                                    .mipLevels = 1,
+                                                    .arrayLayers = desc.layers,
+                                                    .samples = vk::SampleCountFlagBits::e1,
+                                                    .tiling = vk::ImageTiling::eOptimal,
+                                                    .usage = desc.usage,
+                                                    .sharingMode = vk::SharingMode::eExclusive,
+                                                    .initialLayout = vk::ImageLayout::eUndefined});
     auto req = out.image.getMemoryRequirements();
     auto reservation = reserve(req.size, label);
     if (!reservation) return reservation.error();
@@ -89,13 +94,16 @@ Result<Image> DeviceMemory::create_image(const ImageDesc& desc, const char* labe
                             vk::MemoryPropertyFlags{});
     if (!type) return type.error();
     out.memory = vk::raii::DeviceMemory(
-        context_.device, vk::MemoryAllocateInfo{.allocationSize = req.size, .memoryTypeIndex = *type});
+        context_.device,
+        vk::MemoryAllocateInfo{.allocationSize = req.size, .memoryTypeIndex = *type});
     out.image.bindMemory(*out.memory, 0);
     out.view = vk::raii::ImageView(
         context_.device,
-        vk::ImageViewCreateInfo{.image = *out.image, .viewType = desc.view_type, .format = desc.format,
-                                .subresourceRange = {vk::ImageAspectFlagBits::eColor, 0, 1, 0,
-                                                     desc.layers}});
+        vk::ImageViewCreateInfo{
+            .image = *out.image,
+            .viewType = desc.view_type,
+            .format = desc.format,
+            .subresourceRange = {vk::ImageAspectFlagBits::eColor, 0, 1, 0, desc.layers}});
     out.reservation = std::move(*reservation);
     return out;
   } catch (const std::exception& e) {

@@ -28,7 +28,9 @@ class Reservation {
   Reservation() = default;
   Reservation(std::shared_ptr<MemoryLedger> ledger, std::uint64_t bytes)
       : ledger_(std::move(ledger)), bytes_(bytes) {}
-  Reservation(Reservation&& o) noexcept : ledger_(std::move(o.ledger_)), bytes_(o.bytes_) { o.bytes_ = 0; }
+  Reservation(Reservation&& o) noexcept : ledger_(std::move(o.ledger_)), bytes_(o.bytes_) {
+    o.bytes_ = 0;
+  }
   Reservation& operator=(Reservation&& o) noexcept {
     release();
     ledger_ = std::move(o.ledger_);

@@ -4,11 +4,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <glm/gtc/packing.hpp>
 #include <map>
 #include <optional>
 #include <tuple>
-
-#include <glm/gtc/packing.hpp>
 
 #include "bricks.h"
 #include "device_memory.h"
@@ -41,8 +40,12 @@ void image_barrier(vk::raii::CommandBuffer& cmd, vk::Image image, vk::ImageLayou
                    vk::ImageLayout to, vk::PipelineStageFlags src_stage, vk::AccessFlags src,
                    vk::PipelineStageFlags dst_stage, vk::AccessFlags dst) {
   vk::ImageMemoryBarrier barrier{
-      .srcAccessMask = src, .dstAccessMask = dst, .oldLayout = from, .newLayout = to,
-      .srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED, .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .srcAccessMask = src,
+      .dstAccessMask = dst,
+      .oldLayout = from,
+      .newLayout = to,
+      .srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
       .image = image,
       .subresourceRange = {vk::ImageAspectFlagBits::eColor, 0, 1, 0, VK_REMAINING_ARRAY_LAYERS}};
   cmd.pipelineBarrier(src_stage, dst_stage, {}, {}, {}, barrier);
@@ -58,11 +61,13 @@ void memory_barrier(vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags src_sta
 void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Image& image) {
   using S = vk::PipelineStageFlagBits;
   using A = vk::AccessFlagBits;
-  image_barrier(cmd, *image.image, vk::ImageLayout::eUndefined, vk::ImageLayout::eTransferDstOptimal,
-                S::eTopOfPipe, {}, S::eTransfer, A::eTransferWrite);
+  image_barrier(cmd, *image.image, vk::ImageLayout::eUndefined,
+                vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                A::eTransferWrite);
   vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
                              .imageExtent = image.desc.extent};
-  cmd.copyBufferToImage(*staging.buffer, *image.image, vk::ImageLayout::eTransferDstOptimal, region);
+  cmd.copyBufferToImage(*staging.buffer, *image.image, vk::ImageLayout::eTransferDstOptimal,
+                        region);
   image_barrier(cmd, *image.image, vk::ImageLayout::eTransferDstOptimal,
                 vk::ImageLayout::eShaderReadOnlyOptimal, S::eTransfer, A::eTransferWrite,
                 S::eComputeShader, A::eShaderRead);
@@ -121,7 +126,8 @@ Status RendererImpl::init() {
   try {
     auto& device = ctx.device;
     sampler = vk::raii::Sampler(
-        device, vk::SamplerCreateInfo{.magFilter = vk::Filter::eLinear, .minFilter = vk::Filter::eLinear,
+        device, vk::SamplerCreateInfo{.magFilter = vk::Filter::eLinear,
+                                      .minFilter = vk::Filter::eLinear,
                                       .mipmapMode = vk::SamplerMipmapMode::eNearest,
                                       .addressModeU = vk::SamplerAddressMode::eClampToEdge,
                                       .addressModeV = vk::SamplerAddressMode::eClampToEdge,
@@ -132,25 +138,31 @@ Status RendererImpl::init() {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
       for (T t : types)
-        bindings.push_back({.binding = i++, .descriptorType = t, .descriptorCount = 1,
+        bindings.push_back({.binding = i++,
+                            .descriptorType = t,
+                            .descriptorCount = 1,
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
       return vk::raii::DescriptorSetLayout(
           device, vk::DescriptorSetLayoutCreateInfo{.bindingCount = std::uint32_t(bindings.size()),
                                                     .pBindings = bindings.data()});
     };
-    light_set_layout = layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
-                                  T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage});
-    eye_set_layout = layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
-                                T::eCombinedImageSampler, T::eCombinedImageSampler,
-                                T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage});
-    vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute, .offset = 0,
+    light_set_layout =
+        layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
+                   T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage});
+    eye_set_layout =
+        layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
+                   T::eCombinedImageSampler, T::eCombinedImageSampler, T::eCombinedImageSampler,
+                   T::eStorageImage, T::eStorageImage});
+    vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute,
+                               .offset = 0,
                                .size = sizeof(gpu::PenChunk)};
     auto pipeline_layout = [&](const vk::raii::DescriptorSetLayout& set) {
       vk::DescriptorSetLayout raw = *set;
-      return vk::raii::PipelineLayout(
-          device, vk::PipelineLayoutCreateInfo{.setLayoutCount = 1, .pSetLayouts = &raw,
-                                               .pushConstantRangeCount = 1,
-                                               .pPushConstantRanges = &push});
+      return vk::raii::PipelineLayout(device,
+                                      vk::PipelineLayoutCreateInfo{.setLayoutCount = 1,
+                                                                   .pSetLayouts = &raw,
+                                                                   .pushConstantRangeCount = 1,
+                                                                   .pPushConstantRanges = &push});
     };
     light_layout = pipeline_layout(light_set_layout);
     eye_layout = pipeline_layout(eye_set_layout);
@@ -160,13 +172,17 @@ Status RendererImpl::init() {
     eye_module = vk::raii::ShaderModule(
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::eye_pass_spv_words * 4,
                                            .pCode = shaders::eye_pass_spv});
-    vk::DescriptorPoolSize sizes[] = {{T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 8},
-                                      {T::eStorageImage, 4}};
+    vk::DescriptorPoolSize sizes[] = {
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 8}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
-        device, vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
-                                             .maxSets = 2, .poolSizeCount = 3, .pPoolSizes = sizes});
-    timestamps = vk::raii::QueryPool(
-        device, vk::QueryPoolCreateInfo{.queryType = vk::QueryType::eTimestamp, .queryCount = kMaxTimestamps});
+        device,
+        vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
+                                     .maxSets = 2,
+                                     .poolSizeCount = 3,
+                                     .pPoolSizes = sizes});
+    timestamps =
+        vk::raii::QueryPool(device, vk::QueryPoolCreateInfo{.queryType = vk::QueryType::eTimestamp,
+                                                            .queryCount = kMaxTimestamps});
   } catch (const std::exception& e) {
     return vulkan_error("creating the slicer pipelines", e);
   }
@@ -179,26 +195,48 @@ Status RendererImpl::init() {
     return Ok{};
   };
   const int nu = options.phase_table_theta, nv = options.phase_table_g;
-  Status st = make(tf_color, {vk::ImageType::e1D, vk::Format::eR32G32B32A32Sfloat, {kTfEntries, 1, 1}, 1,
-                              U::eSampled | U::eTransferDst, vk::ImageViewType::e1D}, "transfer-function table");
-  if (st) st = make(tf_anisotropy, {vk::ImageType::e1D, vk::Format::eR32Sfloat, {kTfEntries, 1, 1}, 1,
-                                    U::eSampled | U::eTransferDst, vk::ImageViewType::e1D}, "anisotropy table");
-  if (st) st = make(phase_table, {vk::ImageType::e2D, vk::Format::eR32Sfloat,
-                                  {std::uint32_t(nu), std::uint32_t(nv), 1}, 1,
-                                  U::eSampled | U::eTransferDst, vk::ImageViewType::e2D}, "phase table");
+  Status st = make(tf_color,
+                   {vk::ImageType::e1D,
+                    vk::Format::eR32G32B32A32Sfloat,
+                    {kTfEntries, 1, 1},
+                    1,
+                    U::eSampled | U::eTransferDst,
+                    vk::ImageViewType::e1D},
+                   "transfer-function table");
+  if (st)
+    st = make(tf_anisotropy,
+              {vk::ImageType::e1D,
+               vk::Format::eR32Sfloat,
+               {kTfEntries, 1, 1},
+               1,
+               U::eSampled | U::eTransferDst,
+               vk::ImageViewType::e1D},
+              "anisotropy table");
+  if (st)
+    st = make(phase_table,
+              {vk::ImageType::e2D,
+               vk::Format::eR32Sfloat,
+               {std::uint32_t(nu), std::uint32_t(nv), 1},
+               1,
+               U::eSampled | U::eTransferDst,
+               vk::ImageViewType::e2D},
+              "phase table");
   if (!st) return st.error();
-  auto ubo = memory.create_buffer(sizeof(gpu::PenFrameParams), vk::BufferUsageFlagBits::eUniformBuffer,
-                                  MemoryDomain::upload, "frame parameters");
+  auto ubo =
+      memory.create_buffer(sizeof(gpu::PenFrameParams), vk::BufferUsageFlagBits::eUniformBuffer,
+                           MemoryDomain::upload, "frame parameters");
   if (!ubo) return ubo.error();
   params_buffer = std::move(*ubo);
-  auto staging = memory.create_buffer(kTfEntries * 5 * sizeof(float), vk::BufferUsageFlagBits::eTransferSrc,
-                                      MemoryDomain::upload, "transfer-function staging");
+  auto staging =
+      memory.create_buffer(kTfEntries * 5 * sizeof(float), vk::BufferUsageFlagBits::eTransferSrc,
+                           MemoryDomain::upload, "transfer-function staging");
   if (!staging) return staging.error();
   tf_staging = std::move(*staging);
 
   // The (theta, g) table of renormalized HG, filled in double from the shared math.
-  auto table_staging = memory.create_buffer(std::uint64_t(nu) * nv * 4, vk::BufferUsageFlagBits::eTransferSrc,
-                                            MemoryDomain::upload, "phase-table staging");
+  auto table_staging =
+      memory.create_buffer(std::uint64_t(nu) * nv * 4, vk::BufferUsageFlagBits::eTransferSrc,
+                           MemoryDomain::upload, "phase-table staging");
   if (!table_staging) return table_staging.error();
   auto* table = static_cast<float*>(table_staging->mapped);
   for (int j = 0; j < nv; ++j) {
@@ -208,10 +246,12 @@ Status RendererImpl::init() {
       table[std::size_t(j) * nu + i] = float(shared::f64::pen_hg_renormalized(1.0 - c, 1.0 + c, g));
     }
   }
-  return ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *table_staging, phase_table); });
+  return ctx.submit_and_wait(
+      [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *table_staging, phase_table); });
 }
 
-vk::Pipeline RendererImpl::pipeline(int pass, int light, int phase_path, int normalization, int g_source) {
+vk::Pipeline RendererImpl::pipeline(int pass, int light, int phase_path, int normalization,
+                                    int g_source) {
   auto key = std::make_tuple(pass, light, phase_path, normalization, g_source);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
@@ -219,13 +259,13 @@ vk::Pipeline RendererImpl::pipeline(int pass, int light, int phase_path, int nor
   vk::SpecializationMapEntry entries[4];
   for (std::uint32_t i = 0; i < 4; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
-  vk::SpecializationInfo spec{.mapEntryCount = 4, .pMapEntries = entries, .dataSize = sizeof(values),
-                              .pData = values};
-  vk::ComputePipelineCreateInfo info{
-      .stage = {.stage = vk::ShaderStageFlagBits::eCompute,
-                .module = pass == 0 ? *light_module : *eye_module, .pName = "main",
-                .pSpecializationInfo = &spec},
-      .layout = pass == 0 ? *light_layout : *eye_layout};
+  vk::SpecializationInfo spec{
+      .mapEntryCount = 4, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
+  vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
+                                               .module = pass == 0 ? *light_module : *eye_module,
+                                               .pName = "main",
+                                               .pSpecializationInfo = &spec},
+                                     .layout = pass == 0 ? *light_layout : *eye_layout};
   auto [pos, _] = pipelines.emplace(key, vk::raii::Pipeline(ctx.device, nullptr, info));
   return *pos->second;
 }
@@ -243,16 +283,20 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
   const bool integer = volume.dtype != scene::Dtype::float32;
   const std::uint64_t texel_bytes = integer ? 2 : 4;
   const std::uint64_t bytes = volume.voxel_count() * texel_bytes;
-  ImageDesc desc{vk::ImageType::e3D, integer ? vk::Format::eR16Unorm : vk::Format::eR32Sfloat,
-                 {std::uint32_t(volume.dims[0]), std::uint32_t(volume.dims[1]), std::uint32_t(volume.dims[2])},
-                 1, vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
-                 vk::ImageViewType::e3D};
+  ImageDesc desc{
+      vk::ImageType::e3D,
+      integer ? vk::Format::eR16Unorm : vk::Format::eR32Sfloat,
+      {std::uint32_t(volume.dims[0]), std::uint32_t(volume.dims[1]), std::uint32_t(volume.dims[2])},
+      1,
+      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
+      vk::ImageViewType::e3D};
   const auto& lim = ctx.limits;
   for (int a = 0; a < 3; ++a)
     if (std::uint32_t(volume.dims[a]) > lim.maxImageDimension3D)
       return Error{"volume_too_large",
                    "volume dims exceed the device's largest 3D image (" +
-                       std::to_string(lim.maxImageDimension3D) + " voxels per axis)", "volume"};
+                       std::to_string(lim.maxImageDimension3D) + " voxels per axis)",
+                   "volume"};
   // Least recently used volumes make room; a volume that cannot fit at all fails with sizes.
   for (;;) {
     auto image = memory.create_image(desc, "volume texture");
@@ -268,7 +312,8 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
       } else {
         std::memcpy(staging->mapped, volume.values.data(), bytes);
       }
-      Status st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
+      Status st = ctx.submit_and_wait(
+          [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
       if (!st) return st.error();
       const double value_scale = volume.dtype == scene::Dtype::uint8    ? 255.0
                                  : volume.dtype == scene::Dtype::uint16 ? 65535.0
@@ -289,26 +334,50 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
 
 Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16) {
   const bool chunked = plan.chunks > 1;
-  auto key = std::make_tuple(width, height, plan.light_resolution, plan.chunk_slices, fp16, chunked);
+  auto key =
+      std::make_tuple(width, height, plan.light_resolution, plan.chunk_slices, fp16, chunked);
   if (frame && frame->key == key) return Ok{};
   frame.reset();  // give the old frame's memory back before asking for the new one
   FrameResources f;
   f.key = key;
   using U = vk::ImageUsageFlagBits;
   const std::uint32_t side = plan.light_resolution;
-  struct Want { Image* out; ImageDesc desc; const char* label; };
+  struct Want {
+    Image* out;
+    ImageDesc desc;
+    const char* label;
+  };
   const Want wants[] = {
-      {&f.light_buffers, {vk::ImageType::e2D, fp16 ? vk::Format::eR16Sfloat : vk::Format::eR32Sfloat,
-                          {side, side, 1}, std::uint32_t(plan.chunk_slices), U::eStorage | U::eSampled,
-                          vk::ImageViewType::e2DArray}, "light buffers"},
-      {&f.light_carry, {vk::ImageType::e2D, vk::Format::eR32Sfloat, {side, side, 1}, 1, U::eStorage,
-                        vk::ImageViewType::e2D}, "light carry"},
-      {&f.eye_state, {vk::ImageType::e2D, vk::Format::eR32G32B32A32Sfloat,
-                      chunked ? vk::Extent3D{std::uint32_t(width), std::uint32_t(height), 1} : vk::Extent3D{1, 1, 1},
-                      1, U::eStorage, vk::ImageViewType::e2D}, "eye state"},
-      {&f.frame_out, {vk::ImageType::e2D, fp16 ? vk::Format::eR16G16B16A16Sfloat : vk::Format::eR32G32B32A32Sfloat,
-                      {std::uint32_t(width), std::uint32_t(height), 1}, 1, U::eStorage | U::eTransferSrc,
-                      vk::ImageViewType::e2D}, "eye buffer"},
+      {&f.light_buffers,
+       {vk::ImageType::e2D,
+        fp16 ? vk::Format::eR16Sfloat : vk::Format::eR32Sfloat,
+        {side, side, 1},
+        std::uint32_t(plan.chunk_slices),
+        U::eStorage | U::eSampled,
+        vk::ImageViewType::e2DArray},
+       "light buffers"},
+      {&f.light_carry,
+       {vk::ImageType::e2D,
+        vk::Format::eR32Sfloat,
+        {side, side, 1},
+        1,
+        U::eStorage,
+        vk::ImageViewType::e2D},
+       "light carry"},
+      {&f.eye_state,
+       {vk::ImageType::e2D, vk::Format::eR32G32B32A32Sfloat,
+        chunked ? vk::Extent3D{std::uint32_t(width), std::uint32_t(height), 1}
+                : vk::Extent3D{1, 1, 1},
+        1, U::eStorage, vk::ImageViewType::e2D},
+       "eye state"},
+      {&f.frame_out,
+       {vk::ImageType::e2D,
+        fp16 ? vk::Format::eR16G16B16A16Sfloat : vk::Format::eR32G32B32A32Sfloat,
+        {std::uint32_t(width), std::uint32_t(height), 1},
+        1,
+        U::eStorage | U::eTransferSrc,
+        vk::ImageViewType::e2D},
+       "eye buffer"},
   };
   for (const auto& want : wants) {
     auto image = memory.create_image(want.desc, want.label);
@@ -316,14 +385,16 @@ Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan
     *want.out = std::move(*image);
   }
   auto readback = memory.create_buffer(std::uint64_t(width) * height * (fp16 ? 8 : 16),
-                                       vk::BufferUsageFlagBits::eTransferDst, MemoryDomain::readback, "frame readback");
+                                       vk::BufferUsageFlagBits::eTransferDst,
+                                       MemoryDomain::readback, "frame readback");
   if (!readback) return readback.error();
   f.readback = std::move(*readback);
   frame = std::move(f);
   return Ok{};
 }
 
-Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const scene::Volume& volume) {
+Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
+                                          const scene::Volume& volume) {
   RenderOutput out;
   FrameStats& stats = out.stats;
   auto resident_volume = resident(volume, stats.upload_ms);
@@ -342,8 +413,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   SlicingLimits limits;
   limits.light_buffer_bytes = options.light_buffer_bytes;
   limits.light_texel_bytes = fp16 ? 2 : 4;
-  stats.plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]), clip_lo, clip_hi,
-                            limits);
+  stats.plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]), clip_lo,
+                            clip_hi, limits);
   if (!light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
     stats.plan.light_resolution = 8;
     stats.plan.chunk_slices = stats.plan.slices;
@@ -360,9 +431,11 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
   int phase_path = gpu::PEN_PHASE_PER_PIXEL;
   const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
-  if (setup.phase.model == protocol::PhaseModel::isotropic) phase_path = gpu::PEN_PHASE_ISOTROPIC;
+  if (setup.phase.model == protocol::PhaseModel::isotropic)
+    phase_path = gpu::PEN_PHASE_ISOTROPIC;
   else if (varying_g)
-    phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE : gpu::PEN_PHASE_ANALYTIC;
+    phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE
+                                                             : gpu::PEN_PHASE_ANALYTIC;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table"};
   stats.phase_path = light_on ? path_names[phase_path] : "none";
   const int normalization = int(setup.phase.normalization);
@@ -376,14 +449,16 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   gpu::PenFrameParams p{};
   p.box_half = v4(setup.box_half, 1.0 / setup.tf.opacity_unit_distance);
   p.slice_axis = v4(plan.axis, plan.first_plane);
-  p.slice_step = glm::vec4(float(plan.spacing), float(plan.light_step), float(plan.early_termination), 0.0f);
+  p.slice_step =
+      glm::vec4(float(plan.spacing), float(plan.light_step), float(plan.early_termination), 0.0f);
   p.slice_count = glm::ivec4(plan.slices, 0, 0, 0);
   p.light_dir = v4(setup.light.direction, setup.light.ambient);
   p.light_radiance = v4(setup.light.radiance, 0.0);
   p.light_u = v4(plan.light_u, plan.u_min);
   p.light_v = v4(plan.light_v, plan.v_min);
-  p.light_extent = glm::vec4(float(1.0 / (plan.u_max - plan.u_min)), float(1.0 / (plan.v_max - plan.v_min)),
-                             float(plan.light_resolution), 0.0f);
+  p.light_extent =
+      glm::vec4(float(1.0 / (plan.u_max - plan.u_min)), float(1.0 / (plan.v_max - plan.v_min)),
+                float(plan.light_resolution), 0.0f);
   const auto& cam = setup.camera;
   p.camera_position = v4(cam.position, cam.scale);
   p.camera_forward = v4(cam.forward, cam.aspect);
@@ -397,9 +472,12 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
   // Transfer-function tables over [first point, last point] (constant beyond, clamp-to-edge).
   const auto& points = setup.tf.points;
   double v0 = points.front().value, v1 = points.back().value;
-  if (v1 <= v0) { v0 -= 0.5; v1 += 0.5; }
-  p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)), 0.5f / kTfEntries,
-                          float(vol.value_scale));
+  if (v1 <= v0) {
+    v0 -= 0.5;
+    v1 += 0.5;
+  }
+  p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)),
+                          0.5f / kTfEntries, float(vol.value_scale));
   auto* tf = static_cast<float*>(tf_staging.mapped);
   for (int i = 0; i < kTfEntries; ++i) {
     scene::TfSample s = setup.tf.evaluate(v0 + (v1 - v0) * i / (kTfEntries - 1));
@@ -417,34 +495,45 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
     auto& device = ctx.device;
     pool.reset();
     vk::DescriptorSetLayout set_layouts[] = {*light_set_layout, *eye_set_layout};
-    vk::raii::DescriptorSets sets(device, vk::DescriptorSetAllocateInfo{.descriptorPool = *pool,
-                                                                        .descriptorSetCount = 2,
-                                                                        .pSetLayouts = set_layouts});
+    vk::raii::DescriptorSets sets(
+        device, vk::DescriptorSetAllocateInfo{
+                    .descriptorPool = *pool, .descriptorSetCount = 2, .pSetLayouts = set_layouts});
     vk::DescriptorBufferInfo ubo{*params_buffer.buffer, 0, sizeof(gpu::PenFrameParams)};
     auto sampled = [&](const Image& image, vk::ImageLayout layout) {
       return vk::DescriptorImageInfo{*sampler, *image.view, layout};
     };
     const auto ro = vk::ImageLayout::eShaderReadOnlyOptimal, general = vk::ImageLayout::eGeneral;
-    vk::DescriptorImageInfo light_infos[] = {
-        sampled(vol.image, ro), sampled(tf_color, ro), sampled(tf_anisotropy, ro),
-        {nullptr, *fr.light_buffers.view, general}, {nullptr, *fr.light_carry.view, general}};
-    vk::DescriptorImageInfo eye_infos[] = {
-        sampled(vol.image, ro), sampled(tf_color, ro), sampled(tf_anisotropy, ro),
-        sampled(fr.light_buffers, general), sampled(phase_table, ro),
-        {nullptr, *fr.eye_state.view, general}, {nullptr, *fr.frame_out.view, general}};
+    vk::DescriptorImageInfo light_infos[] = {sampled(vol.image, ro),
+                                             sampled(tf_color, ro),
+                                             sampled(tf_anisotropy, ro),
+                                             {nullptr, *fr.light_buffers.view, general},
+                                             {nullptr, *fr.light_carry.view, general}};
+    vk::DescriptorImageInfo eye_infos[] = {sampled(vol.image, ro),
+                                           sampled(tf_color, ro),
+                                           sampled(tf_anisotropy, ro),
+                                           sampled(fr.light_buffers, general),
+                                           sampled(phase_table, ro),
+                                           {nullptr, *fr.eye_state.view, general},
+                                           {nullptr, *fr.frame_out.view, general}};
     std::vector<vk::WriteDescriptorSet> writes;
     auto add = [&](vk::DescriptorSet set, std::uint32_t binding, vk::DescriptorType type,
                    const vk::DescriptorImageInfo* image, const vk::DescriptorBufferInfo* buffer) {
-      writes.push_back({.dstSet = set, .dstBinding = binding, .descriptorCount = 1, .descriptorType = type,
-                        .pImageInfo = image, .pBufferInfo = buffer});
+      writes.push_back({.dstSet = set,
+                        .dstBinding = binding,
+                        .descriptorCount = 1,
+                        .descriptorType = type,
+                        .pImageInfo = image,
+                        .pBufferInfo = buffer});
     };
     using T = vk::DescriptorType;
     add(*sets[0], 0, T::eUniformBuffer, nullptr, &ubo);
     add(*sets[1], 0, T::eUniformBuffer, nullptr, &ubo);
     for (std::uint32_t b = 1; b <= 5; ++b)
-      add(*sets[0], b, b <= 3 ? T::eCombinedImageSampler : T::eStorageImage, &light_infos[b - 1], nullptr);
+      add(*sets[0], b, b <= 3 ? T::eCombinedImageSampler : T::eStorageImage, &light_infos[b - 1],
+          nullptr);
     for (std::uint32_t b = 1; b <= 7; ++b)
-      add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1], nullptr);
+      add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1],
+          nullptr);
     device.updateDescriptorSets(writes, {});
 
     vk::Pipeline light_pipeline = light_on ? pipeline(0, 1, 0, 0, 0) : vk::Pipeline{};
@@ -456,10 +545,12 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
       vk::BufferImageCopy tf_region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
                                     .imageExtent = {kTfEntries, 1, 1}};
       for (Image* image : {&tf_color, &tf_anisotropy}) {
-        image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, vk::ImageLayout::eTransferDstOptimal,
-                      S::eTopOfPipe, {}, S::eTransfer, A::eTransferWrite);
+        image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined,
+                      vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                      A::eTransferWrite);
         tf_region.bufferOffset = image == &tf_color ? 0 : kTfEntries * 16;
-        cmd.copyBufferToImage(*tf_staging.buffer, *image->image, vk::ImageLayout::eTransferDstOptimal, tf_region);
+        cmd.copyBufferToImage(*tf_staging.buffer, *image->image,
+                              vk::ImageLayout::eTransferDstOptimal, tf_region);
         image_barrier(cmd, *image->image, vk::ImageLayout::eTransferDstOptimal, ro, S::eTransfer,
                       A::eTransferWrite, S::eComputeShader, A::eShaderRead);
       }
@@ -482,7 +573,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
         if (light_on) {
           cmd.bindPipeline(vk::PipelineBindPoint::eCompute, light_pipeline);
           cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
-          cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0, chunk);
+          cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                           chunk);
           cmd.dispatch(light_groups, light_groups, 1);
           memory_barrier(cmd, S::eComputeShader, A::eShaderWrite, S::eComputeShader,
                          A::eShaderRead | A::eShaderWrite);
@@ -502,7 +594,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
                     S::eComputeShader, A::eShaderWrite, S::eTransfer, A::eTransferRead);
       vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
                                  .imageExtent = {std::uint32_t(width), std::uint32_t(height), 1}};
-      cmd.copyImageToBuffer(*fr.frame_out.image, vk::ImageLayout::eTransferSrcOptimal, *fr.readback.buffer, region);
+      cmd.copyImageToBuffer(*fr.frame_out.image, vk::ImageLayout::eTransferSrcOptimal,
+                            *fr.readback.buffer, region);
       memory_barrier(cmd, S::eTransfer, A::eTransferWrite, S::eHost, A::eHostRead);
     });
     if (!st) return st.error();
@@ -539,7 +632,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup, const 
 Renderer::Renderer(std::unique_ptr<RendererImpl> impl) : impl_(std::move(impl)) {}
 Renderer::~Renderer() = default;
 
-Result<std::unique_ptr<Renderer>> Renderer::create(Context& context, const RendererOptions& options) {
+Result<std::unique_ptr<Renderer>> Renderer::create(Context& context,
+                                                   const RendererOptions& options) {
   auto impl = std::make_unique<RendererImpl>(context, options);
   Status st = impl->init();
   if (!st) return st.error();
@@ -548,14 +642,6 @@ Result<std::unique_ptr<Renderer>> Renderer::create(Context& context, const Rende
 
 Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scene::Volume& volume) {
   return impl_->render(setup, volume);
-}
-
-void Renderer::occupied_box(const scene::FrameSetup& setup, const scene::Volume& volume, glm::dvec3& lo,
-                            glm::dvec3& hi) {
-  if (!render::occupied_box(compute_bricks(volume), volume, setup, lo, hi)) {
-    lo = glm::dvec3(1.0);
-    hi = glm::dvec3(-1.0);
-  }
 }
 
 std::uint64_t Renderer::device_bytes() const { return impl_->memory.used(); }

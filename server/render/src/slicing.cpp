@@ -100,12 +100,15 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   }
   plan.light_resolution = std::min(plan.light_resolution, limits.max_light_resolution);
   const double pad = 0.5 * light_extent / plan.light_resolution;
-  plan.u_min -= pad; plan.u_max += pad; plan.v_min -= pad; plan.v_max += pad;
+  plan.u_min -= pad;
+  plan.u_max += pad;
+  plan.v_min -= pad;
+  plan.v_max += pad;
 
   const std::uint64_t layer_bytes =
       std::uint64_t(plan.light_resolution) * plan.light_resolution * limits.light_texel_bytes;
   plan.chunk_slices = int(std::clamp<std::uint64_t>(limits.light_buffer_bytes / layer_bytes, 1,
-                                                   std::uint64_t(plan.slices)));
+                                                    std::uint64_t(plan.slices)));
   plan.chunks = (plan.slices + plan.chunk_slices - 1) / plan.chunk_slices;
   // The light left behind a ray below this transmittance changes it by less than a tenth of
   // the error target.

@@ -5,7 +5,6 @@
 #include <mutex>
 #include <string>
 #include <vector>
-
 #include <vulkan/vulkan_raii.hpp>
 
 #include "penumbra/render/context.h"

@@ -4,11 +4,10 @@
 
 #include <array>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "penumbra/protocol/result.h"
 
@@ -16,10 +15,10 @@ namespace penumbra::protocol {
 
 // GET /v1/volumes (array), GET /v1/volumes/{id} (with histogram), POST /v1/volumes (201/200).
 struct VolumeDescription {
-  std::string id;                      // content hash, 64 lowercase hex
+  std::string id;  // content hash, 64 lowercase hex
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1};
-  std::string dtype;                   // uint8 | uint16 | float32
+  std::string dtype;  // uint8 | uint16 | float32
   std::array<double, 2> range{0, 0};
   std::uint64_t voxels = 0;
   std::uint64_t file_bytes = 0;

@@ -56,9 +56,9 @@ struct Camera {
 struct Light {
   std::string type = "directional";
   Vec3 direction{0.48, 0.8, 0.36};  // toward the light, unit (the parser normalizes input)
-  Vec3 color{1.0, 1.0, 1.0};      // each >= 0
-  double intensity = 1.0;         // >= 0
-  double ambient = 0.0;           // >= 0
+  Vec3 color{1.0, 1.0, 1.0};        // each >= 0
+  double intensity = 1.0;           // >= 0
+  double ambient = 0.0;             // >= 0
 
   friend bool operator==(const Light&, const Light&) = default;
 };

@@ -29,8 +29,8 @@ double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordina
 // trace_pixel and render throw std::invalid_argument for phase model mie (protocol::Phase has
 // no particle parameters to build a table from) and for a volume whose values do not match
 // its dims; every other FrameSetup is rendered without NaN or Inf.
-glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume,
-                       int px, int py, const Options& options);
+glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
+                       const Options& options);
 
 image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
                     const Options& options = {});

@@ -49,17 +49,13 @@ class RendererImpl;
 
 class Renderer {
  public:
-  static Result<std::unique_ptr<Renderer>> create(Context& context, const RendererOptions& options = {});
+  static Result<std::unique_ptr<Renderer>> create(Context& context,
+                                                  const RendererOptions& options = {});
   ~Renderer();
 
   // Renders one frame. The volume is uploaded on first use and stays resident (by id).
   // Not thread-safe: one frame at a time per Renderer.
   Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
-
-  // Empty-space bounds of a volume under a transfer function (world units), from the
-  // volume's min/max bricks. Empty box (min > max) when nothing is visible.
-  static void occupied_box(const scene::FrameSetup& setup, const scene::Volume& volume,
-                           glm::dvec3& lo, glm::dvec3& hi);
 
   std::uint64_t device_bytes() const;
   void set_varying_g(PhaseEvaluation evaluation);

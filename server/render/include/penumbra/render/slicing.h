@@ -19,14 +19,14 @@ struct SlicingPlan {
   // run front to back. False when the light is behind the volume: s is the half-angle of the
   // inverted view and the light's travel, and the eye composites back to front.
   bool light_on_viewer_side = true;
-  double first_plane = 0.0;    // s of slice 0's plane
-  double spacing = 0.0;        // ds, world units along s
-  int slices = 0;              // slice planes across the non-empty part of the box
-  double light_step = 0.0;     // distance along the light ray between planes: ds / dot(s, -l)
-  glm::dvec3 light_u{1, 0, 0}, light_v{0, 1, 0};  // light-plane axes, perpendicular to l
+  double first_plane = 0.0;  // s of slice 0's plane
+  double spacing = 0.0;      // ds, world units along s
+  int slices = 0;            // slice planes across the non-empty part of the box
+  double light_step = 0.0;   // distance along the light ray between planes: ds / dot(s, -l)
+  glm::dvec3 light_u{1, 0, 0}, light_v{0, 1, 0};      // light-plane axes, perpendicular to l
   double u_min = 0, u_max = 1, v_min = 0, v_max = 1;  // light buffer extent on that plane
-  int light_resolution = 0;    // light buffer side, texels
-  int chunk_slices = 0;        // slices per light-buffer array (<= slices)
+  int light_resolution = 0;                           // light buffer side, texels
+  int chunk_slices = 0;                               // slices per light-buffer array (<= slices)
   int chunks = 0;
   double slices_per_voxel = 1.0;   // the density chosen
   double early_termination = 0.0;  // eye transmittance below which a ray stops

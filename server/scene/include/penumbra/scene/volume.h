@@ -15,20 +15,21 @@ enum class Dtype { uint8, uint16, float32 };
 std::string_view to_string(Dtype dtype);
 
 struct Volume {
-  std::array<int, 3> dims{0, 0, 0};                // voxels along x, y, z; each >= 1
-  std::array<double, 3> spacing{1.0, 1.0, 1.0};    // physical size of a voxel, each > 0
-  Dtype dtype = Dtype::float32;                    // type the data arrived in
+  std::array<int, 3> dims{0, 0, 0};              // voxels along x, y, z; each >= 1
+  std::array<double, 3> spacing{1.0, 1.0, 1.0};  // physical size of a voxel, each > 0
+  Dtype dtype = Dtype::float32;                  // type the data arrived in
   // Values in the volume's own units, x fastest: index = x + nx * (y + ny * z). Stored as
   // float32 whatever the source dtype (exact for uint8/uint16), finite.
   std::vector<float> values;
-  std::array<float, 2> range{0.0f, 0.0f};          // min, max of values
-  std::string id;                                  // content hash, or "builtin:<name>:<size>"
+  std::array<float, 2> range{0.0f, 0.0f};  // min, max of values
+  std::string id;                          // content hash, or "builtin:<name>:<size>"
 
   std::size_t voxel_count() const {
     return std::size_t(dims[0]) * std::size_t(dims[1]) * std::size_t(dims[2]);
   }
   float at(int x, int y, int z) const {
-    return values[std::size_t(x) + std::size_t(dims[0]) * (std::size_t(y) + std::size_t(dims[1]) * std::size_t(z))];
+    return values[std::size_t(x) +
+                  std::size_t(dims[0]) * (std::size_t(y) + std::size_t(dims[1]) * std::size_t(z))];
   }
 };
 

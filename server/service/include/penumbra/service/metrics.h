@@ -14,7 +14,8 @@ namespace penumbra::service {
 class Histogram {
  public:
   // Upper bounds in milliseconds: previews are ~10-50 ms, full frames 50-500 ms on lavapipe.
-  static constexpr std::array<double, 12> kBounds = {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000};
+  static constexpr std::array<double, 12> kBounds = {1,   2,   5,   10,   20,   50,
+                                                     100, 200, 500, 1000, 2000, 5000};
   void observe(double ms);
   std::string text(const std::string& name, const std::string& help) const;
 

@@ -22,11 +22,11 @@ namespace penumbra::service {
 
 struct ServiceOptions {
   std::filesystem::path data_dir = "penumbra-data";
-  std::uint64_t device_budget = 4ull << 30;      // device memory for volumes and frames
-  std::uint64_t host_cache_bytes = 2ull << 30;   // volumes kept in host memory
+  std::uint64_t device_budget = 4ull << 30;        // device memory for volumes and frames
+  std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory
   std::uint64_t frame_cache_bytes = 256ull << 20;  // encoded frames kept by ETag
-  int queue_length = 32;                         // frames waiting for the device
-  std::chrono::milliseconds deadline{30000};     // per request, queueing included
+  int queue_length = 32;                           // frames waiting for the device
+  std::chrono::milliseconds deadline{30000};       // per request, queueing included
   protocol::Limits limits;
   scene::LoadLimits load_limits;
   std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
@@ -36,12 +36,12 @@ struct ServiceOptions {
 struct EncodedFrame {
   std::vector<std::uint8_t> bytes;
   protocol::ImageFormat format = protocol::ImageFormat::png;
-  std::string etag;            // quoted strong ETag of the canonical scene (volume id inside)
+  std::string etag;  // quoted strong ETag of the canonical scene (volume id inside)
   render::FrameStats stats;
-  double load_ms = 0.0;        // resolving the volume (host cache or disk)
-  double queue_ms = 0.0;       // waiting for the device
+  double load_ms = 0.0;   // resolving the volume (host cache or disk)
+  double queue_ms = 0.0;  // waiting for the device
   double encode_ms = 0.0;
-  bool cached = false;         // served from the frame cache
+  bool cached = false;  // served from the frame cache
 };
 
 class RenderServiceImpl;
