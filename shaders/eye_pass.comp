@@ -73,10 +73,17 @@ void main() {
     int k_step = sd > 0.0 ? 1 : -1;
     int k = sd > 0.0 ? k_lo : k_hi;
     int count = k_hi - k_lo + 1;
-
-    float d_eye_over_u = ds / abs(sd) * params.box_half.w;
     float t = (s0 + float(k) * ds - so) / sd;
-    float dt = float(k_step) * ds / sd;
+    float dt = float(k_step) * ds / sd;  // > 0
+    // A chord shorter than the plane spacing (grazing a face or an edge) meets no plane: it
+    // still has its optical depth, sampled once at its middle with the nearest plane's light.
+    bool lone = ceil(min(ka, kb)) > floor(max(ka, kb));
+    if (lone) {
+      k = clamp(int(round(0.5 * (ka + kb))), 0, params.slice_count.x - 1);
+      count = k >= chunk.range.x && k < chunk.range.y ? 1 : 0;
+      t = 0.5 * (span.x + span.y);
+    }
+    float inv_u = params.box_half.w;
     vec3 light_dir = params.light_dir.xyz;
     vec3 light_radiance = params.light_radiance.rgb;
     float ambient = params.light_dir.w;
@@ -98,7 +105,11 @@ void main() {
       float tc = tf_coordinate(volume_value(x));
       vec4 tf = texture(tf_color_opacity, tc);
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
-        float alpha = 1.0 - pen_od_transmittance(tf.a, d_eye_over_u);
+        // The slabs of the planes partition the chord exactly: the first starts where the ray
+        // enters, the last ends where it leaves (no error of order ds at hard faces).
+        float lo = lone || t - dt < span.x ? span.x : t - 0.5 * dt;
+        float hi = lone || t + dt > span.y ? span.y : t + 0.5 * dt;
+        float alpha = pen_od_opacity(tf.a, (hi - lo) * inv_u);
         vec3 in_scatter = vec3(0.0);
         if (SPEC_LIGHT != 0) {
           vec2 luv = vec2((dot(x, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,

@@ -9,6 +9,7 @@
 #include "glsl_prelude.glsl"
 #include "frame_params.glsl"
 #include "optics.glsl"
+#include "camera.glsl"
 #include "pass_common.glsl"
 
 // Light buffers of every slice in the chunk; R32F or R16F (written once per texel and layer:
@@ -36,19 +37,30 @@ void main() {
   float s_k = params.slice_axis.w + float(k0) * params.slice_step.x;
   float w = (s_k - dot(s, on_plane)) / dot(s, travel);
   vec3 x = on_plane + w * travel;
-  vec3 step_vec = params.slice_step.y * travel;
-  float d_over_u = params.slice_step.y * params.box_half.w;
+  float dl = params.slice_step.y;
+  vec3 step_vec = dl * travel;
+  float inv_u = params.box_half.w;
+
+  // The light ray's chord through the clip box, [wa, wb] in the same w. The slabs of the planes
+  // inside partition it exactly: the first slab starts at wa, the last ends at wb, so a face
+  // between two planes costs no error of order ds (hard-edged media).
+  vec3 clip_centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
+  vec3 clip_half = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
+  const float back = 4.0;  // start outside the box (its half-diagonal is at most 0.87)
+  vec2 chord = pen_ray_box(on_plane - back * travel - clip_centre, travel, clip_half) - back;
 
   float transmittance = first ? 1.0 : imageLoad(light_carry, texel).r;
-  for (int k = k0; k < k1; ++k) {
-    float slab = 1.0;
-    if (transmittance > 0.0 && inside_clip(x)) {
+  for (int k = k0; k < k1; ++k, w += dl, x += step_vec) {
+    float to_plane = 1.0, slab = 1.0;
+    if (transmittance > 0.0 && w >= chord.x && w <= chord.y) {
       float od = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
-      slab = pen_od_transmittance(od, d_over_u);
+      float lo = w - dl < chord.x ? chord.x : w - 0.5 * dl;
+      float hi = w + dl > chord.y ? chord.y : w + 0.5 * dl;
+      to_plane = pen_od_transmittance(od, (w - lo) * inv_u);
+      slab = pen_od_transmittance(od, (hi - lo) * inv_u);
     }
-    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance * sqrt(slab)));
+    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance * to_plane));
     transmittance *= slab;
-    x += step_vec;
   }
   imageStore(light_carry, texel, vec4(transmittance));
 }

@@ -24,6 +24,7 @@ penumbra_test(test_loaders LABEL unit SOURCES unit/test_loaders.cpp LIBS penumbr
 penumbra_test(test_volume_store LABEL unit SOURCES unit/test_volume_store.cpp LIBS penumbra::scene)
 penumbra_test(test_slicer LABEL gpu SOURCES gpu/test_slicer.cpp
   LIBS penumbra::render penumbra::reference)
+penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
   LIBS penumbra::render penumbra::image penumbra::protocol)
 target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")

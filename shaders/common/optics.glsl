@@ -18,6 +18,13 @@ REAL pen_step_transmittance(REAL a, REAL d_over_u) {
 // the GPU tables hold so a sample costs one exp2 (a = 1 is stored as the largest float: any
 // step is then opaque, exp2(-inf) = 0).
 REAL pen_od_transmittance(REAL od, REAL d_over_u) { return exp2(-od * d_over_u); }
+// 1 - exp2(-od * d_over_u) without cancellation: for small optical depths float32 would keep
+// only a few digits of the difference (od * d / u = 1e-6 leaves ~6%), so use the series there.
+REAL pen_od_opacity(REAL od, REAL d_over_u) {
+  REAL x = od * d_over_u * REAL(0.69314718055994531);  // natural-log optical depth
+  if (x < REAL(1e-3)) return x * (REAL(1) - x * (REAL(0.5) - x / REAL(6)));
+  return REAL(1) - exp2(-od * d_over_u);
+}
 REAL pen_optical_depth_bits(REAL a) {
   return a >= REAL(1) ? REAL(3.0e38) : -log2(REAL(1) - max(a, REAL(0)));
 }

@@ -413,6 +413,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   SlicingLimits limits;
   limits.light_buffer_bytes = options.light_buffer_bytes;
   limits.light_texel_bytes = fp16 ? 2 : 4;
+  limits.max_array_layers = int(std::min<std::uint32_t>(ctx.limits.maxImageArrayLayers, 1u << 16));
   stats.plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]), clip_lo,
                             clip_hi, limits);
   if (!light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid

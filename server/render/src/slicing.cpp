@@ -109,6 +109,7 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
       std::uint64_t(plan.light_resolution) * plan.light_resolution * limits.light_texel_bytes;
   plan.chunk_slices = int(std::clamp<std::uint64_t>(limits.light_buffer_bytes / layer_bytes, 1,
                                                     std::uint64_t(plan.slices)));
+  plan.chunk_slices = std::min(plan.chunk_slices, limits.max_array_layers);
   plan.chunks = (plan.slices + plan.chunk_slices - 1) / plan.chunk_slices;
   // The light left behind a ray below this transmittance changes it by less than a tenth of
   // the error target.

@@ -38,6 +38,7 @@ struct SlicingLimits {
   int max_light_resolution = 2048;
   std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
   int light_texel_bytes = 4;                        // 4 (float32) or 2 (float16)
+  int max_array_layers = 2048;                      // the device's maxImageArrayLayers
 };
 
 // dims: the volume's voxel counts; value_range: its min and max value; clip_min/clip_max: the
