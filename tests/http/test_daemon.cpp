@@ -892,5 +892,45 @@ TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
   EXPECT_TRUE(fs::is_empty(tmp)) << "leftovers in " << tmp;
 }
 
+// Scenes may name files only under --import-allowlist; a file edited in place is read again
+// and its frames get a new ETag.
+TEST_F(Daemon, PathVolumesOnlyFromTheAllowlist) {
+  const fs::path allowed = path("imports");
+  fs::create_directories(allowed);
+  auto write_nrrd = [&](std::uint8_t fill) {
+    std::string nrrd = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 8 8 8\nencoding: raw\n\n";
+    for (int i = 0; i < 512; ++i) nrrd.push_back(char(i % 7 == 0 ? fill : 0));
+    std::ofstream(allowed / "v.nrrd", std::ios::binary) << nrrd;
+  };
+  write_nrrd(200);
+  std::ofstream(path("outside.nrrd")) << "NRRD0004\n";
+  start({"--import-allowlist", allowed.string()});
+  auto scene_for = [&](const fs::path& file) {
+    json s = small_scene();
+    s["volume"] = {{"path", file.string()}};
+    s["transfer_function"]["points"][1]["value"] = 255;
+    return s;
+  };
+  auto first = render(scene_for(allowed / "v.nrrd"));
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 200) << first->body;
+
+  auto outside = render(scene_for(path("outside.nrrd")));
+  ASSERT_TRUE(outside);
+  EXPECT_EQ(outside->status, 403) << outside->body;
+  EXPECT_EQ(json::parse(outside->body)["error"]["field"], "volume.path");
+  auto traversal = render(scene_for(allowed / ".." / "outside.nrrd"));
+  ASSERT_TRUE(traversal);
+  EXPECT_EQ(traversal->status, 403) << traversal->body;
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // a distinct modification time
+  write_nrrd(90);
+  auto second = render(scene_for(allowed / "v.nrrd"));
+  ASSERT_TRUE(second);
+  ASSERT_EQ(second->status, 200) << second->body;
+  EXPECT_NE(second->get_header_value("ETag"), first->get_header_value("ETag"));
+  EXPECT_NE(second->body, first->body);
+}
+
 }  // namespace
 }  // namespace penumbra

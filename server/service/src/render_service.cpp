@@ -25,6 +25,15 @@ double ms_between(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
+// Modification time and size of a file: a path volume edited in place is loaded again, and
+// its frames get new ETags.
+std::string path_stamp(const std::filesystem::path& file) {
+  std::error_code ec;
+  auto time = std::filesystem::last_write_time(file, ec).time_since_epoch().count();
+  auto size = std::filesystem::file_size(file, ec);
+  return ":" + std::to_string(time) + ":" + std::to_string(ec ? 0 : size);
+}
+
 // Bumped whenever the renderer's output for the same scene changes, so old ETags expire.
 constexpr const char* kRendererVersion = "penumbra-render-1";
 
@@ -130,7 +139,7 @@ class RenderServiceImpl {
                      "volume.path is outside the daemon's import allowlist; upload the file to "
                      "/v1/volumes instead",
                      "volume.path"};
-      key = "path:" + file.string();
+      key = "path:" + file.string() + path_stamp(file);
     }
     std::lock_guard lock(volumes_mutex);
     auto it = loaded.find(key);
@@ -212,7 +221,12 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                                            const std::string& supersede_key) {
   RenderServiceImpl& s = *impl_;
   const auto start = Clock::now();
-  const std::string etag = etag_of(scene);
+  std::string etag = etag_of(scene);
+  if (scene.volume.kind == protocol::VolumeRef::Kind::path) {  // a file, not a content id
+    std::error_code ec;
+    auto stamp = path_stamp(std::filesystem::weakly_canonical(scene.volume.path, ec));
+    etag.insert(etag.size() - 1, "-" + std::to_string(std::hash<std::string>{}(stamp)));
+  }
   if (auto hit = s.cache_get(etag)) {
     ++s.metrics.frame_cache_hits;
     hit->cached = true;
