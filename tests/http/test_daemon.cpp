@@ -932,5 +932,26 @@ TEST_F(Daemon, PathVolumesOnlyFromTheAllowlist) {
   EXPECT_NE(second->body, first->body);
 }
 
+// A client's own deadline (X-Penumbra-Deadline-Ms) shorter than a render: 503
+// deadline_exceeded with Retry-After, and the daemon serves the next request normally.
+TEST_F(Daemon, HonoursAPerRequestDeadline) {
+  start();
+  json slow = small_scene("cloud", 64);
+  slow["image"]["width"] = slow["image"]["height"] = 256;
+  slow["quality"] = {{"slices", 600}};
+  auto late = render(slow, {{"X-Penumbra-Deadline-Ms", "1"}});
+  ASSERT_TRUE(late);
+  EXPECT_EQ(late->status, 503) << late->body;
+  EXPECT_EQ(json::parse(late->body)["error"]["code"], "deadline_exceeded");
+  EXPECT_TRUE(late->has_header("Retry-After"));
+  auto bad = render(small_scene(), {{"X-Penumbra-Deadline-Ms", "soon"}});
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 422) << bad->body;
+  EXPECT_EQ(json::parse(bad->body)["error"]["field"], "X-Penumbra-Deadline-Ms");
+  auto ok = render(small_scene(), {{"X-Penumbra-Deadline-Ms", "60000"}});
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200) << ok->body;
+}
+
 }  // namespace
 }  // namespace penumbra

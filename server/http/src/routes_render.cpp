@@ -63,7 +63,22 @@ void render_and_send(Api& api, const httplib::Request& req, httplib::Response& r
     res.status = 304;
     return;
   }
-  auto frame = api.service.render(scene, supersede_key);
+  // A client may ask for a shorter deadline than the daemon's (e.g. a preview that is useless
+  // after 200 ms): X-Penumbra-Deadline-Ms, a positive integer.
+  std::chrono::milliseconds deadline{0};
+  if (req.has_header("X-Penumbra-Deadline-Ms")) {
+    const std::string text = req.get_header_value("X-Penumbra-Deadline-Ms");
+    char* end = nullptr;
+    const long ms = std::strtol(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || ms < 1 || ms > 3600000)
+      return send_error(res, {"invalid_value",
+                              "X-Penumbra-Deadline-Ms must be an integer number of milliseconds in "
+                              "[1, 3600000], got '" +
+                                  text + "'",
+                              "X-Penumbra-Deadline-Ms"});
+    deadline = std::chrono::milliseconds(ms);
+  }
+  auto frame = api.service.render(scene, supersede_key, deadline);
   if (!frame) return send_error(res, frame.error());
   send_frame(req, res, *frame);
 }

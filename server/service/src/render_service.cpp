@@ -218,7 +218,8 @@ std::string RenderService::etag_of(const protocol::Scene& scene) {
 }
 
 Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
-                                           const std::string& supersede_key) {
+                                           const std::string& supersede_key,
+                                           std::chrono::milliseconds deadline) {
   RenderServiceImpl& s = *impl_;
   const auto start = Clock::now();
   std::string etag = etag_of(scene);
@@ -245,7 +246,9 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   job->volume = *volume;
   job->supersede_key = supersede_key;
   job->enqueued = Clock::now();
-  job->deadline = start + s.options.deadline;
+  const auto budget =
+      deadline.count() > 0 ? std::min(deadline, s.options.deadline) : s.options.deadline;
+  job->deadline = start + budget;
   auto future = job->promise.get_future();
   {
     std::lock_guard lock(s.queue_mutex);
@@ -274,10 +277,10 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   s.queue_cv.notify_one();
   if (future.wait_until(job->deadline) != std::future_status::ready) {
     ++s.metrics.deadline_exceeded;
-    return Error{"deadline_exceeded",
-                 "the frame was not ready within the " +
-                     std::to_string(s.options.deadline.count()) + " ms deadline",
-                 ""};
+    return Error{
+        "deadline_exceeded",
+        "the frame was not ready within the " + std::to_string(budget.count()) + " ms deadline",
+        ""};
   }
   auto rendered = future.get();
   if (!rendered) return rendered.error();

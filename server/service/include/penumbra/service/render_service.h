@@ -57,7 +57,10 @@ class RenderService {
   // Renders a scene, or returns the cached frame with the same ETag. Errors: "not_found"
   // (volume id), "queue_full", "deadline_exceeded", "superseded", "shutting_down",
   // "out_of_device_memory"/"volume_too_large", "forbidden" (path outside the allowlist), ...
-  Result<EncodedFrame> render(const protocol::Scene& scene, const std::string& supersede_key = {});
+  // `deadline`: this request's own, at most the daemon's (longer ones are capped); zero means
+  // the daemon's.
+  Result<EncodedFrame> render(const protocol::Scene& scene, const std::string& supersede_key = {},
+                              std::chrono::milliseconds deadline = {});
 
   // Scene state for interactive clients: whole scene documents by id (random, 32 hex).
   // At most kMaxScenes; beyond, "too_many_scenes". Unknown ids: "not_found" (field "id").
