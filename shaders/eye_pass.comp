@@ -54,9 +54,7 @@ void main() {
   vec3 radiance = back_to_front ? vec3(0.0) : prev.rgb;
   float transmittance = back_to_front ? 1.0 : prev.a;
 
-  vec3 clip_centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
-  vec3 clip_half = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
-  vec2 span = pen_ray_box(origin - clip_centre, dir, clip_half);
+  vec2 span = clip_chord(origin, dir);
 
   // Slice planes are perpendicular to s; s is chosen so that |sd| is bounded away from 0
   // inside the view frustum. Guard the degenerate case rather than divide by zero.

@@ -44,10 +44,8 @@ void main() {
   // The light ray's chord through the clip box, [wa, wb] in the same w. The slabs of the planes
   // inside partition it exactly: the first slab starts at wa, the last ends at wb, so a face
   // between two planes costs no error of order ds (hard-edged media).
-  vec3 clip_centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
-  vec3 clip_half = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
   const float back = 4.0;  // start outside the box (its half-diagonal is at most 0.87)
-  vec2 chord = pen_ray_box(on_plane - back * travel - clip_centre, travel, clip_half) - back;
+  vec2 chord = clip_chord(on_plane - back * travel, travel) - back;
 
   float transmittance = first ? 1.0 : imageLoad(light_carry, texel).r;
   for (int k = k0; k < k1; ++k, w += dl, x += step_vec) {

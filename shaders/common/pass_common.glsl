@@ -21,6 +21,10 @@ float volume_value(vec3 x) {
   return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r * params.tf_domain.w;
 }
 
-bool inside_clip(vec3 x) {
-  return all(greaterThanEqual(x, params.clip_min.xyz)) && all(lessThanEqual(x, params.clip_max.xyz));
+// (t_near, t_far) of a ray through the clip box: the part of the box that is not empty under
+// the transfer function. Needs camera.glsl (pen_ray_box).
+vec2 clip_chord(vec3 origin, vec3 dir) {
+  vec3 centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
+  vec3 half_extent = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
+  return pen_ray_box(origin - centre, dir, half_extent);
 }
