@@ -9,6 +9,10 @@ packages=(
   libopenimageio-dev openimageio-tools
   nlohmann-json3-dev libcpp-httplib-dev libglm-dev libssl-dev zlib1g-dev
   libgtest-dev googletest
+  # volume formats: DICOM through GDCM, the real MRI/DICOM test files and the tools that read them
+  libgdcm-dev python3-nibabel python3-pydicom python3-numpy
+  # the speed-against-error report's plot
+  python3-matplotlib
 )
 
 missing=()
