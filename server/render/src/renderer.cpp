@@ -647,5 +647,7 @@ Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scen
 
 std::uint64_t Renderer::device_bytes() const { return impl_->memory.used(); }
 void Renderer::set_varying_g(PhaseEvaluation evaluation) { impl_->options.varying_g = evaluation; }
+void Renderer::set_preintegration(Preintegration mode) { impl_->options.preintegration = mode; }
+void Renderer::set_space_skipping(SpaceSkipping mode) { impl_->options.space_skipping = mode; }
 
 }  // namespace penumbra::render

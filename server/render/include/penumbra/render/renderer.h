@@ -18,12 +18,22 @@ namespace penumbra::render {
 // How a per-sample varying g is evaluated (constant g is always one evaluation per ray).
 enum class PhaseEvaluation { analytic, table };
 
+// Transfer-function pre-integration (slab optical depth and colour from cumulative tables over
+// the values at the slab's two ends, instead of the value at its middle). automatic: on where
+// the transfer function has features finer than the values one slab spans (chosen per frame).
+enum class Preintegration { automatic, off, on };
+
+// Empty-space skipping inside the clip box (bricks transparent under the transfer function).
+enum class SpaceSkipping { automatic, off, on };
+
 struct RendererOptions {
   std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
   std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
   PhaseEvaluation varying_g = PhaseEvaluation::analytic;
   int phase_table_theta = 1024;  // rows of the (theta, g) table
   int phase_table_g = 1024;      // columns (4 MiB of float32 with 1024 rows)
+  Preintegration preintegration = Preintegration::automatic;
+  SpaceSkipping space_skipping = SpaceSkipping::automatic;
 };
 
 // What a frame modelled and what it cost; reported with every frame.
@@ -32,6 +42,9 @@ struct FrameStats {
   bool light_pass = false;
   std::string phase_path;  // "isotropic", "per_ray", "per_sample_analytic", "per_sample_table"
   std::string precision;   // "float32" or "float16" light/eye buffers
+  bool preintegrated = false;      // slabs integrated from cumulative transfer-function tables
+  bool space_skipping = false;     // empty bricks inside the clip box skipped per ray
+  double predicted_error = 0.0;    // the error model's relative RMSE for the chosen settings
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
   double upload_ms = 0.0;          // volume upload, 0 when resident
   double render_ms = 0.0;          // command recording + GPU work + readback
@@ -59,6 +72,8 @@ class Renderer {
 
   std::uint64_t device_bytes() const;
   void set_varying_g(PhaseEvaluation evaluation);
+  void set_preintegration(Preintegration mode);
+  void set_space_skipping(SpaceSkipping mode);
 
  private:
   explicit Renderer(std::unique_ptr<RendererImpl> impl);
