@@ -98,15 +98,54 @@ void main() {
     if (SPEC_PHASE_PATH == PEN_PHASE_PER_PIXEL)
       lit *= pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
 
-    for (int i = 0; i < count; ++i, k += k_step, t += dt) {
+    // Pre-integration: the cumulative integrals at the current slab's front end, carried from
+    // one slab to the next (its back is the next one's front) and resampled after a skip.
+    PenIntegral front;
+    bool have_front = false;
+    // The brick the ray is in, looked up once per brick: [brick_enter, brick_exit) in t.
+    float brick_enter = 0.0, brick_exit = -1e30;
+    bool brick_empty = false;
+    for (int i = 0; i < count;) {
+      // The slabs of the planes partition the chord exactly: the first starts where the ray
+      // enters, the last ends where it leaves (no error of order ds at hard faces).
+      float lo = lone || t - dt < span.x ? span.x : t - 0.5 * dt;
+      float hi = lone || t + dt > span.y ? span.y : t + 0.5 * dt;
       vec3 x = origin + t * dir;
-      float tc = tf_coordinate(volume_value(x));
-      vec4 tf = texture(tf_color_opacity, tc);
+      if (SPEC_SKIPPING != 0) {
+        if (t >= brick_exit) brick_empty = !brick_occupied(x, origin, dir, brick_enter, brick_exit);
+        if (brick_empty) {
+          // Midpoint samples: every plane inside the brick samples a transparent value.
+          // Pre-integrated: only slabs lying wholly inside it (their values between the ends
+          // stay within the brick's range); the straddling one is integrated normally.
+          int skip = SPEC_PREINTEGRATION != 0
+                         ? (lo >= brick_enter && hi <= brick_exit
+                                ? 1 + int(max(floor((brick_exit - hi) / dt), 0.0))
+                                : 0)
+                         : max(int(ceil((brick_exit - t) / dt)), 1);
+          if (skip > 0) {
+            skip = min(skip, count - i);
+            i += skip;
+            k += skip * k_step;
+            t += float(skip) * dt;
+            have_front = false;
+            continue;
+          }
+        }
+      }
+      vec4 tf;
+      float tc;
+      if (SPEC_PREINTEGRATION != 0) {
+        if (!have_front) front = tf_integral(volume_value(origin + lo * dir), true);
+        PenIntegral back = tf_integral(volume_value(origin + hi * dir), true);
+        tf = tf_slab(front, back, true);
+        tc = (0.5 * (front.x + back.x) + 0.5) / float(textureSize(tf_integral_a, 0));
+        front = back;
+        have_front = true;
+      } else {
+        tc = tf_coordinate(volume_value(x));
+        tf = texture(tf_color_opacity, tc);
+      }
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
-        // The slabs of the planes partition the chord exactly: the first starts where the ray
-        // enters, the last ends where it leaves (no error of order ds at hard faces).
-        float lo = lone || t - dt < span.x ? span.x : t - 0.5 * dt;
-        float hi = lone || t + dt > span.y ? span.y : t + 0.5 * dt;
         float alpha = pen_od_opacity(tf.a, (hi - lo) * inv_u);
         vec3 in_scatter = vec3(0.0);
         if (SPEC_LIGHT != 0) {
@@ -129,6 +168,9 @@ void main() {
         transmittance *= 1.0 - alpha;
         if (transmittance < threshold) break;
       }
+      ++i;
+      k += k_step;
+      t += dt;
     }
   }
 

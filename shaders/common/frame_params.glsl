@@ -24,6 +24,9 @@ struct PenFrameParams {
                           // scale and offset; w: volume value per sampled texel value
   vec4 clip_min;          // xyz: the part of the box that is not empty under the current
   vec4 clip_max;          //      transfer function (world); rays and slices are clipped to it
+  ivec4 volume_dims;      // xyz: voxels per axis; w: voxels per brick side (occupancy grid)
+  vec4 skipping;          // x: light transmittance below which the light pass stops (shadow);
+                          // y, z, w: -
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame
@@ -41,6 +44,8 @@ const int PEN_SPEC_LIGHT = 0;       // 0: light off (ambient only), 1: light pas
 const int PEN_SPEC_PHASE_PATH = 1;  // PEN_PHASE_* below
 const int PEN_SPEC_NORMALIZATION = 2;
 const int PEN_SPEC_G_SOURCE = 3;
+const int PEN_SPEC_PREINTEGRATION = 4;  // 0: midpoint samples, 1: pre-integrated slabs
+const int PEN_SPEC_SKIPPING = 5;        // 0: clip box only, 1: empty bricks skipped per ray
 
 // How the phase function is modelled for a frame: the cheapest path that is exact for it.
 const int PEN_PHASE_ISOTROPIC = 0;   // constant, folded into the light radiance

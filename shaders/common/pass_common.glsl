@@ -28,3 +28,90 @@ vec2 clip_chord(vec3 origin, vec3 dir) {
   vec3 half_extent = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
   return pen_ray_box(origin - centre, dir, half_extent);
 }
+
+// --- Pre-integration (SPEC_PREINTEGRATION) -------------------------------------------------
+// A slab's optical depth and colour from the values at its two ends: the mean of od (and of
+// od * c) over the values between them, from cumulative integrals of the sampled table (see
+// server/render/src/tf_tables.h), so transfer-function features narrower than the value change
+// across a slab are integrated instead of missed by the midpoint sample. The colour is the
+// extinction-weighted mean over the slab (self-attenuation inside one slab is neglected).
+layout(binding = 8) uniform sampler1D tf_integral_a;  // (F_hi, F_lo, Gr_hi, Gr_lo), texelFetch
+layout(binding = 9) uniform sampler1D tf_integral_b;  // (Gg_hi, Gg_lo, Gb_hi, Gb_lo)
+layout(binding = 10) uniform usampler3D occupancy;    // 1: the brick may be visible
+
+layout(constant_id = 4) const int SPEC_PREINTEGRATION = 0;
+layout(constant_id = 5) const int SPEC_SKIPPING = 0;
+
+const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
+
+// The cumulative integrals at one value, split so that differences keep their precision:
+// f = (F_hi, F_lo, partial), g_hi / g_lo / g_part the same for the three colour channels.
+// x is the entry coordinate (0 .. entries - 1, beyond: the end entries extend linearly).
+struct PenIntegral {
+  float x;
+  vec3 f;
+  vec3 g_hi, g_lo, g_part;
+};
+
+PenIntegral tf_integral(float value, bool with_colour) {
+  PenIntegral r;
+  int n = textureSize(tf_integral_a, 0);
+  r.x = tf_coordinate(value) * float(n) - 0.5;
+  float xc = clamp(r.x, 0.0, float(n - 1));
+  int i = min(int(xc), n - 2);
+  float f = xc - float(i);
+  float beyond = r.x - xc;  // values outside the table: the end entry's od, constant
+  vec4 e0 = texelFetch(tf_color_opacity, i, 0);
+  vec4 e1 = texelFetch(tf_color_opacity, i + 1, 0);
+  float od0 = min(e0.a, PEN_OD_CAP), od1 = min(e1.a, PEN_OD_CAP);
+  float od_end = beyond < 0.0 ? od0 : od1;
+  vec4 a = texelFetch(tf_integral_a, i, 0);
+  r.f = vec3(a.x, a.y, od0 * f + 0.5 * (od1 - od0) * f * f + beyond * od_end);
+  if (with_colour) {
+    vec4 b = texelFetch(tf_integral_b, i, 0);
+    vec3 q0 = od0 * e0.rgb, q1 = od1 * e1.rgb;
+    r.g_hi = vec3(a.z, b.x, b.z);
+    r.g_lo = vec3(a.w, b.y, b.w);
+    r.g_part = q0 * f + 0.5 * (q1 - q0) * f * f + beyond * (beyond < 0.0 ? q0 : q1);
+  }
+  return r;
+}
+
+// Mean optical depth (bits per opacity_unit_distance) over the values between two slab ends,
+// and (with_colour) the extinction-weighted mean colour. Ends closer than a thousandth of an
+// entry: the sampled table at the middle.
+vec4 tf_slab(PenIntegral a, PenIntegral b, bool with_colour) {
+  float dx = b.x - a.x;
+  if (abs(dx) < 1e-3) {
+    float n = float(textureSize(tf_integral_a, 0));
+    vec4 mid = texture(tf_color_opacity, (0.5 * (a.x + b.x) + 0.5) / n);
+    return vec4(mid.rgb, min(mid.a, PEN_OD_CAP));
+  }
+  float df = (b.f.x - a.f.x) + (b.f.y - a.f.y) + (b.f.z - a.f.z);
+  float od = max(df / dx, 0.0);
+  vec3 colour = vec3(0.0);
+  if (with_colour && abs(df) > 0.0) {
+    vec3 dg = (b.g_hi - a.g_hi) + (b.g_lo - a.g_lo) + (b.g_part - a.g_part);
+    colour = clamp(dg / df, 0.0, 1.0);
+  }
+  return vec4(colour, od);
+}
+
+// --- Empty-space skipping (SPEC_SKIPPING) ---------------------------------------------------
+// The brick of the occupancy grid containing world point x: whether it may be visible, and
+// where the ray origin + t * dir enters and leaves it (so a march looks each brick up once).
+bool brick_occupied(vec3 x, vec3 origin, vec3 dir, out float t_enter, out float t_exit) {
+  vec3 dims = vec3(params.volume_dims.xyz);
+  float side = float(params.volume_dims.w);
+  vec3 voxel = (x / (2.0 * params.box_half.xyz) + 0.5) * dims;
+  ivec3 count = textureSize(occupancy, 0);
+  ivec3 b = clamp(ivec3(floor(voxel / side)), ivec3(0), count - 1);
+  vec3 lo = (vec3(b) * side / dims - 0.5) * 2.0 * params.box_half.xyz;
+  vec3 hi = (min(vec3(b + 1) * side, dims) / dims - 0.5) * 2.0 * params.box_half.xyz;
+  vec3 inv = 1.0 / mix(vec3(1e-30), dir, greaterThan(abs(dir), vec3(1e-30)));
+  vec3 t0 = (lo - origin) * inv, t1 = (hi - origin) * inv;
+  vec3 tmin = min(t0, t1), tmax = max(t0, t1);
+  t_enter = max(max(tmin.x, tmin.y), tmin.z);
+  t_exit = min(min(tmax.x, tmax.y), tmax.z);
+  return texelFetch(occupancy, b, 0).r != 0u;
+}

@@ -2,6 +2,7 @@
 // transfer function can give a non-zero opacity.
 #pragma once
 
+#include <cstdint>
 #include <glm/glm.hpp>
 #include <vector>
 
@@ -15,13 +16,22 @@ struct BrickGrid {
   // Value range of each brick including a one-voxel apron, since trilinear samples inside a
   // brick read the neighbouring voxels.
   std::vector<float> lo, hi;
+  // The 90th percentile, over voxels whose value differs from a neighbour, of the largest
+  // value change to a neighbour along an axis: how far the value moves in one voxel step
+  // where the volume has structure (0 for a constant volume).
+  double value_step = 0.0;
 };
 
 BrickGrid compute_bricks(const scene::Volume& volume);
 
-// World-space bounds of the bricks whose value range maps to a non-zero opacity.
-// Returns false when nothing is visible.
-bool occupied_box(const BrickGrid& grid, const scene::Volume& volume,
-                  const scene::FrameSetup& setup, glm::dvec3& lo, glm::dvec3& hi);
+struct OccupiedBox {
+  bool visible = false;         // some brick can give a non-zero opacity
+  glm::dvec3 lo{0.0}, hi{0.0};  // world-space bounds of the occupied bricks
+  double empty_fraction = 0.0;  // of the bricks inside those bounds, the share that is empty
+};
+
+// occupied: one byte per brick (tf_tables.h brick_occupancy), x fastest.
+OccupiedBox occupied_box(const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
+                         const scene::Volume& volume, const scene::FrameSetup& setup);
 
 }  // namespace penumbra::render

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <glm/gtc/packing.hpp>
 #include <map>
 #include <optional>
@@ -13,6 +14,7 @@
 #include "device_memory.h"
 #include "gpu_structs.h"
 #include "shared_math.h"
+#include "tf_tables.h"
 #include "vk.h"
 
 namespace penumbra::shaders {
@@ -25,9 +27,11 @@ extern const std::size_t eye_pass_spv_words;
 namespace penumbra::render {
 namespace {
 
-// Transfer-function tables: entries at evenly spaced values between the first and last control
-// point; 4096 keeps the linear-interpolation error of a kink below 1/4096 of the value span.
-constexpr int kTfEntries = 4096;
+// Empty-space skipping pays once this share of the clip box's bricks is empty.
+constexpr double kSkippingMinEmptyFraction = 0.2;
+
+// Transfer-function staging per entry: colour + od (4), g (1), two pre-integration texels (8).
+constexpr int kTfStagingFloats = 13;
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) {
@@ -74,8 +78,11 @@ void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Ima
 }
 
 struct ResidentVolume {
+  std::string id;
   Image image;
   BrickGrid bricks;
+  Image occupancy;  // one byte per brick, rewritten each frame for its transfer function
+  Buffer occupancy_staging;
   double value_scale = 1.0;  // volume value = sampled texel * value_scale
   std::uint64_t last_used = 0;
 };
@@ -101,6 +108,7 @@ class RendererImpl {
   RendererOptions options;
   DeviceMemory memory;
   vk::raii::Sampler sampler{nullptr};
+  vk::raii::Sampler nearest{nullptr};  // integer textures (occupancy) cannot be filtered
   vk::raii::DescriptorSetLayout light_set_layout{nullptr}, eye_set_layout{nullptr};
   vk::raii::PipelineLayout light_layout{nullptr}, eye_layout{nullptr};
   vk::raii::ShaderModule light_module{nullptr}, eye_module{nullptr};
@@ -109,8 +117,8 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int>, vk::raii::Pipeline> pipelines;
-  Image tf_color, tf_anisotropy, phase_table;
+  std::map<std::tuple<int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
+  Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   Buffer params_buffer, tf_staging;
   std::map<std::string, ResidentVolume> volumes;
   std::uint64_t use_counter = 0;
@@ -119,7 +127,37 @@ class RendererImpl {
  private:
   Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
-  vk::Pipeline pipeline(int pass, int light, int phase_path, int normalization, int g_source);
+  struct PipelineKey {
+    int light, phase_path, normalization, g_source, preintegration, skipping;
+  };
+  vk::Pipeline pipeline(int pass, const PipelineKey& key);
+  bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
+                             const SlicingPlan& plan) const;
+
+  // What one frame needs besides its plan, shared by the frame and its error estimate.
+  struct FrameInputs {
+    const scene::FrameSetup& setup;
+    ResidentVolume& vol;
+    TfTables tables;
+    std::vector<std::uint8_t> occupancy;
+    glm::dvec3 clip_lo{0.0}, clip_hi{0.0};
+  };
+  struct FrameChoice {
+    bool fp16 = false, light_on = false, preint = false, skipping = false;
+    int phase_path = 0;
+  };
+  struct Estimate {
+    double error = 0.0;          // predicted relative RMSE of the frame
+    double spacing_scale = 1.0;  // applied to the model's slice spacing to meet the target
+    double order = 2.0;          // measured order of the error in the slice spacing
+    double ms = 0.0;             // time spent estimating (0 when cached)
+  };
+  Result<image::Frame> dispatch(const FrameInputs& in, const FrameChoice& choice,
+                                const SlicingPlan& plan, int width, int height, FrameStats& stats);
+  Result<Estimate> error_estimate(const FrameInputs& in, const FrameChoice& choice,
+                                  const SlicingPlan& plan,
+                                  const std::function<SlicingPlan(double)>& plan_for);
+  std::map<std::string, Estimate> estimates;  // by scene_key, see error_estimate
 };
 
 Status RendererImpl::init() {
@@ -133,13 +171,28 @@ Status RendererImpl::init() {
                                       .addressModeV = vk::SamplerAddressMode::eClampToEdge,
                                       .addressModeW = vk::SamplerAddressMode::eClampToEdge,
                                       .maxLod = 0.0f});
+    nearest = vk::raii::Sampler(
+        device, vk::SamplerCreateInfo{.magFilter = vk::Filter::eNearest,
+                                      .minFilter = vk::Filter::eNearest,
+                                      .mipmapMode = vk::SamplerMipmapMode::eNearest,
+                                      .addressModeU = vk::SamplerAddressMode::eClampToEdge,
+                                      .addressModeV = vk::SamplerAddressMode::eClampToEdge,
+                                      .addressModeW = vk::SamplerAddressMode::eClampToEdge,
+                                      .maxLod = 0.0f});
     using T = vk::DescriptorType;
+    // Bindings 0..n-1 as listed, then 8, 9, 10: the pre-integration tables and the brick
+    // occupancy both passes read (pass_common.glsl).
     auto layout_of = [&](std::initializer_list<T> types) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
       for (T t : types)
         bindings.push_back({.binding = i++,
                             .descriptorType = t,
+                            .descriptorCount = 1,
+                            .stageFlags = vk::ShaderStageFlagBits::eCompute});
+      for (std::uint32_t b = 8; b <= 10; ++b)
+        bindings.push_back({.binding = b,
+                            .descriptorType = T::eCombinedImageSampler,
                             .descriptorCount = 1,
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
       return vk::raii::DescriptorSetLayout(
@@ -173,7 +226,7 @@ Status RendererImpl::init() {
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::eye_pass_spv_words * 4,
                                            .pCode = shaders::eye_pass_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 8}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 14}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -212,6 +265,16 @@ Status RendererImpl::init() {
                U::eSampled | U::eTransferDst,
                vk::ImageViewType::e1D},
               "anisotropy table");
+  for (Image* integral : {&tf_integral_a, &tf_integral_b})
+    if (st)
+      st = make(*integral,
+                {vk::ImageType::e1D,
+                 vk::Format::eR32G32B32A32Sfloat,
+                 {kTfEntries, 1, 1},
+                 1,
+                 U::eSampled | U::eTransferDst,
+                 vk::ImageViewType::e1D},
+                "pre-integration table");
   if (st)
     st = make(phase_table,
               {vk::ImageType::e2D,
@@ -227,9 +290,9 @@ Status RendererImpl::init() {
                            MemoryDomain::upload, "frame parameters");
   if (!ubo) return ubo.error();
   params_buffer = std::move(*ubo);
-  auto staging =
-      memory.create_buffer(kTfEntries * 5 * sizeof(float), vk::BufferUsageFlagBits::eTransferSrc,
-                           MemoryDomain::upload, "transfer-function staging");
+  auto staging = memory.create_buffer(kTfEntries * kTfStagingFloats * sizeof(float),
+                                      vk::BufferUsageFlagBits::eTransferSrc, MemoryDomain::upload,
+                                      "transfer-function staging");
   if (!staging) return staging.error();
   tf_staging = std::move(*staging);
 
@@ -250,17 +313,18 @@ Status RendererImpl::init() {
       [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *table_staging, phase_table); });
 }
 
-vk::Pipeline RendererImpl::pipeline(int pass, int light, int phase_path, int normalization,
-                                    int g_source) {
-  auto key = std::make_tuple(pass, light, phase_path, normalization, g_source);
+vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
+  auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
+                             k.preintegration, k.skipping);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  const std::int32_t values[4] = {light, phase_path, normalization, g_source};
-  vk::SpecializationMapEntry entries[4];
-  for (std::uint32_t i = 0; i < 4; ++i)
+  const std::int32_t values[6] = {k.light,    k.phase_path,     k.normalization,
+                                  k.g_source, k.preintegration, k.skipping};
+  vk::SpecializationMapEntry entries[6];
+  for (std::uint32_t i = 0; i < 6; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
   vk::SpecializationInfo spec{
-      .mapEntryCount = 4, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
+      .mapEntryCount = 6, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
   vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
                                                .module = pass == 0 ? *light_module : *eye_module,
                                                .pName = "main",
@@ -318,7 +382,28 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
       const double value_scale = volume.dtype == scene::Dtype::uint8    ? 255.0
                                  : volume.dtype == scene::Dtype::uint16 ? 65535.0
                                                                         : 1.0;
-      ResidentVolume entry{std::move(*image), compute_bricks(volume), value_scale, ++use_counter};
+      BrickGrid bricks = compute_bricks(volume);
+      const glm::uvec3 count(bricks.count);
+      auto occupancy = memory.create_image(
+          {vk::ImageType::e3D,
+           vk::Format::eR8Uint,
+           {count.x, count.y, count.z},
+           1,
+           vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
+           vk::ImageViewType::e3D},
+          "brick occupancy");
+      if (!occupancy) return occupancy.error();
+      auto occupancy_staging =
+          memory.create_buffer(bricks.lo.size(), vk::BufferUsageFlagBits::eTransferSrc,
+                               MemoryDomain::upload, "brick occupancy staging");
+      if (!occupancy_staging) return occupancy_staging.error();
+      ResidentVolume entry{volume.id,
+                           std::move(*image),
+                           std::move(bricks),
+                           std::move(*occupancy),
+                           std::move(*occupancy_staging),
+                           value_scale,
+                           ++use_counter};
       auto [pos, _] = volumes.emplace(volume.id, std::move(entry));
       upload_ms = ms_since(t0);
       return &pos->second;
@@ -393,6 +478,17 @@ Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan
   return Ok{};
 }
 
+bool RendererImpl::choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
+                                         const SlicingPlan& plan) const {
+  if (options.preintegration != Preintegration::automatic)
+    return options.preintegration == Preintegration::on;
+  // The midpoint sample misses a transfer-function feature narrower than the value change
+  // between two samples; pre-integration integrates it. Where every feature is wider, the
+  // midpoint rule is as accurate and cheaper (one table fetch per sample instead of four).
+  const double value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
+  return narrowest_opacity_feature(setup.tf) < value_per_slab;
+}
+
 Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
                                           const scene::Volume& volume) {
   RenderOutput out;
@@ -402,45 +498,212 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   ResidentVolume& vol = **resident_volume;
   auto t0 = Clock::now();
 
-  const int width = setup.image.width, height = setup.image.height;
   const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
-  const bool fp16 = setup.quality.precision == protocol::Precision::float16;
-  glm::dvec3 clip_lo, clip_hi;
-  const bool visible = occupied_box(vol.bricks, volume, setup, clip_lo, clip_hi);
-  if (!visible) clip_lo = clip_hi = glm::dvec3(0.0);
-  const bool light_on = setup.light.enabled() && visible;
+  FrameInputs in{setup, vol, build_tf_tables(setup.tf), {}, {}};
+  in.occupancy = brick_occupancy(vol.bricks, in.tables);
+  const OccupiedBox occupied = occupied_box(vol.bricks, in.occupancy, volume, setup);
+  in.clip_lo = occupied.lo;
+  in.clip_hi = occupied.hi;
+
+  FrameChoice choice;
+  choice.fp16 = setup.quality.precision == protocol::Precision::float16;
+  choice.light_on = setup.light.enabled() && occupied.visible;
+  // Skipping costs an occupancy lookup per brick crossed and pays where the clip box holds
+  // empty bricks (hollow shells, the air around a head); a solid block keeps the plain march.
+  choice.skipping = options.space_skipping == SpaceSkipping::on ||
+                    (options.space_skipping == SpaceSkipping::automatic &&
+                     occupied.empty_fraction >= kSkippingMinEmptyFraction);
+  // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
+  choice.phase_path = gpu::PEN_PHASE_PER_PIXEL;
+  const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
+  if (setup.phase.model == protocol::PhaseModel::isotropic)
+    choice.phase_path = gpu::PEN_PHASE_ISOTROPIC;
+  else if (varying_g)
+    choice.phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE
+                                                                    : gpu::PEN_PHASE_ANALYTIC;
 
   SlicingLimits limits;
   limits.light_buffer_bytes = options.light_buffer_bytes;
-  limits.light_texel_bytes = fp16 ? 2 : 4;
+  limits.light_texel_bytes = choice.fp16 ? 2 : 4;
   limits.max_array_layers = int(std::min<std::uint32_t>(ctx.limits.maxImageArrayLayers, 1u << 16));
-  stats.plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]), clip_lo,
-                            clip_hi, limits);
-  if (!light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
-    stats.plan.light_resolution = 8;
-    stats.plan.chunk_slices = stats.plan.slices;
-    stats.plan.chunks = 1;
+  auto plan_for = [&](double spacing_scale) {
+    SlicingLimits l = limits;
+    l.spacing_scale = spacing_scale;
+    SlicingPlan plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]),
+                                    in.clip_lo, in.clip_hi, l);
+    if (!choice.light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
+      plan.light_resolution = 8;
+      plan.chunk_slices = plan.slices;
+      plan.chunks = 1;
+    }
+    return plan;
+  };
+  SlicingPlan plan = plan_for(1.0);
+  choice.preint = choose_preintegration(setup, vol, plan);
+  stats.value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
+  stats.tf_feature = narrowest_opacity_feature(setup.tf);
+  if (occupied.visible) {
+    auto estimate = error_estimate(in, choice, plan, plan_for);
+    if (!estimate) return estimate.error();
+    stats.predicted_error = estimate->error;
+    stats.estimate_ms = estimate->ms;
+    stats.error_order = estimate->order;
+    if (estimate->spacing_scale != 1.0) plan = plan_for(estimate->spacing_scale);
   }
-  const SlicingPlan& plan = stats.plan;
-  const glm::dvec3 extent = 2.0 * setup.box_half;
-  stats.occupied_fraction = visible ? (clip_hi.x - clip_lo.x) * (clip_hi.y - clip_lo.y) *
-                                          (clip_hi.z - clip_lo.z) / (extent.x * extent.y * extent.z)
-                                    : 0.0;
-  stats.light_pass = light_on;
-  stats.precision = fp16 ? "float16" : "float32";
 
-  // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
-  int phase_path = gpu::PEN_PHASE_PER_PIXEL;
-  const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
-  if (setup.phase.model == protocol::PhaseModel::isotropic)
-    phase_path = gpu::PEN_PHASE_ISOTROPIC;
-  else if (varying_g)
-    phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE
-                                                             : gpu::PEN_PHASE_ANALYTIC;
+  stats.plan = plan;
+  const glm::dvec3 extent = 2.0 * setup.box_half;
+  const glm::dvec3 clip = in.clip_hi - in.clip_lo;
+  stats.occupied_fraction =
+      occupied.visible ? clip.x * clip.y * clip.z / (extent.x * extent.y * extent.z) : 0.0;
+  stats.light_pass = choice.light_on;
+  stats.precision = choice.fp16 ? "float16" : "float32";
+  stats.preintegrated = choice.preint;
+  stats.space_skipping = choice.skipping;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table"};
-  stats.phase_path = light_on ? path_names[phase_path] : "none";
+  stats.phase_path = choice.light_on ? path_names[choice.phase_path] : "none";
+
+  auto frame_out = dispatch(in, choice, plan, setup.image.width, setup.image.height, stats);
+  if (!frame_out) return frame_out.error();
+  out.frame = std::move(*frame_out);
+  stats.render_ms = ms_since(t0);
+  stats.device_bytes = memory.used();
+  return out;
+}
+
+namespace {
+
+// The estimate's preview: about this many pixels with the frame's aspect; enough rays for a
+// relative RMSE within ~10% (the error varies smoothly across the image), and an eye pass 1/64
+// of a 512^2 frame's.
+constexpr double kPreviewPixels = 4096.0;
+// The scheme's order p is measured per scene from three previews (spacings 1, 2 and 4 times
+// the model's): the differences fall as 2^p. Clamped to what the slab scheme shows between
+// hard-edged (1.5) and smooth (2.2) media, with room for noise.
+constexpr double kOrderMin = 1.2, kOrderMax = 2.5;
+// The target the correction aims at, as a share of quality.max_error: the estimate's own
+// scatter (preview pixels, order) stays inside the target.
+constexpr double kTargetShare = 0.8;
+// The most slices an error target may ask for (explicit quality.slices may ask for more):
+// beyond it the cost of a frame on a CPU device runs to seconds for little gain.
+constexpr int kMaxAutoSlices = 640;
+
+// Relative RMSE of `test` against `ref` over RGB.
+double relative_difference(const image::Frame& test, const image::Frame& ref) {
+  double diff = 0.0, sum = 0.0;
+  for (std::size_t i = 0; i < ref.rgba.size(); ++i) {
+    if (i % 4 == 3) continue;
+    const double d = double(test.rgba[i]) - ref.rgba[i];
+    diff += d * d;
+    sum += double(ref.rgba[i]) * ref.rgba[i];
+  }
+  return sum > 0.0 ? std::sqrt(diff / sum) : 0.0;
+}
+
+void key_number(std::string& key, double v) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.6g,", v);
+  key += text;
+}
+
+// Everything the error of a frame depends on, except the view's exact position: the view
+// direction and field of view are rounded (a few degrees), so an orbit reuses estimates.
+std::string scene_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,
+                      bool preint, bool skipping) {
+  std::string key = volume_id + "|";
+  for (const auto& p : s.tf.points) {
+    for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g})
+      key_number(key, v);
+  }
+  key_number(key, s.tf.opacity_unit_distance);
+  for (double v : {s.light.direction.x, s.light.direction.y, s.light.direction.z,
+                   s.light.radiance.x, s.light.radiance.y, s.light.radiance.z, s.light.ambient,
+                   s.phase.g, double(s.phase.normalization), double(s.phase.g_source),
+                   s.image.background[0], s.image.background[1], s.image.background[2],
+                   s.image.background[3], s.camera.aspect, double(s.camera.projection)})
+    key_number(key, v);
+  for (double v : {s.camera.forward.x, s.camera.forward.y, s.camera.forward.z})
+    key_number(key, std::round(v * 8.0));
+  key_number(key, std::round(s.camera.scale * 16.0));
+  key_number(key, s.quality.max_error);
+  key_number(key, s.quality.slices.value_or(0));
+  key_number(key, s.quality.light_resolution.value_or(0));
+  for (int v : {int(fp16), int(preint), int(skipping)}) key_number(key, v);
+  return key;
+}
+
+}  // namespace
+
+Result<RendererImpl::Estimate> RendererImpl::error_estimate(
+    const FrameInputs& in, const FrameChoice& choice, const SlicingPlan& plan,
+    const std::function<SlicingPlan(double)>& plan_for) {
+  const scene::FrameSetup& setup = in.setup;
+  // The phase path is not part of the key: a table and the analytic function it samples
+  // give the same plan.
+  const std::string key = scene_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping);
+  if (auto it = estimates.find(key); it != estimates.end()) {
+    Estimate cached = it->second;
+    cached.ms = 0.0;
+    return cached;
+  }
+  auto t0 = Clock::now();
+  const double aspect = double(setup.image.width) / setup.image.height;
+  const int width =
+      std::clamp(int(std::lround(std::sqrt(kPreviewPixels * aspect))), 8, setup.image.width);
+  const int height = std::clamp(int(std::lround(width / aspect)), 8, setup.image.height);
+  // Richardson: with error C ds^p, d1 = |F(2ds) - F(ds)| = C ds^p (2^p - 1) and
+  // d2 = |F(4ds) - F(2ds)| = 2^p d1, so the fine frame's error is d1 / (2^p - 1). Where the
+  // correction would shrink the spacing by more than 3x the extrapolation is not trusted: the
+  // estimate is repeated at the shrunk spacing (at most two rounds, 9x).
+  FrameStats scratch;
+  Estimate e;
+  double scale = 1.0;
+  for (int round = 0; round < 2; ++round) {
+    auto fine = dispatch(in, choice, round == 0 ? plan : plan_for(scale), width, height, scratch);
+    if (!fine) return fine.error();
+    auto coarse = dispatch(in, choice, plan_for(2.0 * scale), width, height, scratch);
+    if (!coarse) return coarse.error();
+    auto coarser = dispatch(in, choice, plan_for(4.0 * scale), width, height, scratch);
+    if (!coarser) return coarser.error();
+    const double d1 = relative_difference(*coarse, *fine);
+    const double d2 = relative_difference(*coarser, *coarse);
+    e.order =
+        d1 > 0.0 && d2 > 0.0 ? std::clamp(std::log2(d2 / d1), kOrderMin, kOrderMax) : kOrderMin;
+    e.error = d1 / (std::pow(2.0, e.order) - 1.0);
+    e.spacing_scale = scale;
+    if (setup.quality.slices) break;  // explicit: the error of the given plan
+    const double target = kTargetShare * setup.quality.max_error;
+    const double factor =
+        e.error > 0.0 ? std::clamp(std::pow(target / e.error, 1.0 / e.order), 1.0 / 3.0, 3.0) : 3.0;
+    // Never beyond kMaxAutoSlices: the frame then reports the error it will have.
+    const int slices = plan_for(scale * factor).slices;
+    const double step = slices > kMaxAutoSlices ? factor * slices / kMaxAutoSlices : factor;
+    e.spacing_scale = scale * step;
+    e.error *= std::pow(step, e.order);
+    if (factor > 1.0 / 3.0 || slices >= kMaxAutoSlices) break;
+    scale *= step;
+  }
+  e.ms = ms_since(t0);
+  if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
+  estimates.emplace(key, e);
+  return e;
+}
+
+Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameChoice& choice,
+                                            const SlicingPlan& plan, int width, int height,
+                                            FrameStats& stats) {
+  const scene::FrameSetup& setup = in.setup;
+  ResidentVolume& vol = in.vol;
+  const TfTables& tables = in.tables;
+  const std::vector<std::uint8_t>& occupancy = in.occupancy;
+  const glm::dvec3 clip_lo = in.clip_lo, clip_hi = in.clip_hi;
+  const glm::ivec3 dims(vol.image.desc.extent.width, vol.image.desc.extent.height,
+                        vol.image.desc.extent.depth);
+  const bool fp16 = choice.fp16, light_on = choice.light_on;
+  const int phase_path = choice.phase_path;
   const int normalization = int(setup.phase.normalization);
   const int g_source = int(setup.phase.g_source);
+  stats.light_ms = stats.eye_ms = 0.0;
 
   Status st = ensure_frame(width, height, plan, fp16);
   if (!st) return st.error();
@@ -471,25 +734,25 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   p.phase = glm::vec4(float(setup.phase.g), 0.0f, 0.0f, 0.0f);
 
   // Transfer-function tables over [first point, last point] (constant beyond, clamp-to-edge).
-  const auto& points = setup.tf.points;
-  double v0 = points.front().value, v1 = points.back().value;
-  if (v1 <= v0) {
-    v0 -= 0.5;
-    v1 += 0.5;
-  }
+  const double v0 = tables.first_value, v1 = tables.last_value;
   p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)),
                           0.5f / kTfEntries, float(vol.value_scale));
-  auto* tf = static_cast<float*>(tf_staging.mapped);
-  for (int i = 0; i < kTfEntries; ++i) {
-    scene::TfSample s = setup.tf.evaluate(v0 + (v1 - v0) * i / (kTfEntries - 1));
-    tf[i * 4 + 0] = float(s.color.r);
-    tf[i * 4 + 1] = float(s.color.g);
-    tf[i * 4 + 2] = float(s.color.b);
-    tf[i * 4 + 3] = float(shared::f64::pen_optical_depth_bits(s.opacity));
-    tf[kTfEntries * 4 + i] = float(s.g);
+  {
+    auto* staging = static_cast<float*>(tf_staging.mapped);
+    std::memcpy(staging, tables.color_opacity.data(), kTfEntries * sizeof(glm::vec4));
+    staging += kTfEntries * 4;
+    std::memcpy(staging, tables.anisotropy.data(), kTfEntries * sizeof(float));
+    staging += kTfEntries;
+    std::memcpy(staging, tables.integral_a.data(), kTfEntries * sizeof(glm::vec4));
+    staging += kTfEntries * 4;
+    std::memcpy(staging, tables.integral_b.data(), kTfEntries * sizeof(glm::vec4));
+    std::memcpy(vol.occupancy_staging.mapped, occupancy.data(), occupancy.size());
   }
   p.clip_min = v4(clip_lo, 0.0);
   p.clip_max = v4(clip_hi, 0.0);
+  p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
+  // Light below this transmittance changes a pixel by less than a hundredth of the target.
+  p.skipping = glm::vec4(float(0.01 * setup.quality.max_error), 0.0f, 0.0f, 0.0f);
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
   try {
@@ -504,6 +767,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
       return vk::DescriptorImageInfo{*sampler, *image.view, layout};
     };
     const auto ro = vk::ImageLayout::eShaderReadOnlyOptimal, general = vk::ImageLayout::eGeneral;
+    // Bindings 8, 9, 10 of both sets.
+    vk::DescriptorImageInfo shared_infos[] = {sampled(tf_integral_a, ro),
+                                              sampled(tf_integral_b, ro),
+                                              {*nearest, *vol.occupancy.view, ro}};
     vk::DescriptorImageInfo light_infos[] = {sampled(vol.image, ro),
                                              sampled(tf_color, ro),
                                              sampled(tf_anisotropy, ro),
@@ -535,26 +802,38 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     for (std::uint32_t b = 1; b <= 7; ++b)
       add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1],
           nullptr);
+    for (std::uint32_t b = 8; b <= 10; ++b)
+      for (int set = 0; set < 2; ++set)
+        add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
     device.updateDescriptorSets(writes, {});
 
-    vk::Pipeline light_pipeline = light_on ? pipeline(0, 1, 0, 0, 0) : vk::Pipeline{};
-    vk::Pipeline eye_pipeline = pipeline(1, light_on ? 1 : 0, phase_path, normalization, g_source);
+    const int preintegration = choice.preint ? 1 : 0;
+    const int skipping = choice.skipping ? 1 : 0;
+    vk::Pipeline light_pipeline =
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, skipping}) : vk::Pipeline{};
+    vk::Pipeline eye_pipeline = pipeline(
+        1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping});
 
     st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) {
       using S = vk::PipelineStageFlagBits;
       using A = vk::AccessFlagBits;
       vk::BufferImageCopy tf_region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
                                     .imageExtent = {kTfEntries, 1, 1}};
-      for (Image* image : {&tf_color, &tf_anisotropy}) {
+      const std::pair<Image*, std::uint64_t> tf_images[] = {{&tf_color, 0},
+                                                            {&tf_anisotropy, kTfEntries * 16},
+                                                            {&tf_integral_a, kTfEntries * 20},
+                                                            {&tf_integral_b, kTfEntries * 36}};
+      for (auto [image, offset] : tf_images) {
         image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined,
                       vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
                       A::eTransferWrite);
-        tf_region.bufferOffset = image == &tf_color ? 0 : kTfEntries * 16;
+        tf_region.bufferOffset = offset;
         cmd.copyBufferToImage(*tf_staging.buffer, *image->image,
                               vk::ImageLayout::eTransferDstOptimal, tf_region);
         image_barrier(cmd, *image->image, vk::ImageLayout::eTransferDstOptimal, ro, S::eTransfer,
                       A::eTransferWrite, S::eComputeShader, A::eShaderRead);
       }
+      upload_image(cmd, vol.occupancy_staging, vol.occupancy);
       for (Image* image : {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out})
         image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe, {},
                       S::eComputeShader, A::eShaderRead | A::eShaderWrite);
@@ -615,19 +894,18 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     return vulkan_error("rendering a frame", e);
   }
 
-  out.frame.width = width;
-  out.frame.height = height;
-  out.frame.rgba.resize(std::size_t(width) * height * 4);
+  image::Frame frame_out;
+  frame_out.width = width;
+  frame_out.height = height;
+  frame_out.rgba.resize(std::size_t(width) * height * 4);
   if (fp16) {
     const auto* half = static_cast<const std::uint16_t*>(fr.readback.mapped);
-    for (std::size_t i = 0; i < out.frame.rgba.size(); ++i)
-      out.frame.rgba[i] = glm::unpackHalf1x16(half[i]);
+    for (std::size_t i = 0; i < frame_out.rgba.size(); ++i)
+      frame_out.rgba[i] = glm::unpackHalf1x16(half[i]);
   } else {
-    std::memcpy(out.frame.rgba.data(), fr.readback.mapped, out.frame.rgba.size() * sizeof(float));
+    std::memcpy(frame_out.rgba.data(), fr.readback.mapped, frame_out.rgba.size() * sizeof(float));
   }
-  stats.render_ms = ms_since(t0);
-  stats.device_bytes = memory.used();
-  return out;
+  return frame_out;
 }
 
 Renderer::Renderer(std::unique_ptr<RendererImpl> impl) : impl_(std::move(impl)) {}

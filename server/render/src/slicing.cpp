@@ -70,6 +70,7 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
                      ? (box_hi - box_lo) / *setup.quality.slices
                      : std::min(voxel_size / plan.slices_per_voxel,
                                 (box_hi - box_lo) / min_slices_for(setup.quality.max_error));
+  plan.spacing *= limits.spacing_scale;
   plan.slices_per_voxel = voxel_size / plan.spacing;
   plan.slices = std::max(1, int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)));
   if (plan.slices > limits.max_slices) {  // fewer, wider slices still cover the whole extent
@@ -91,7 +92,8 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   // Half a texel of margin so bilinear lookups at the edge see the edge texel.
   const double light_extent = std::max(plan.u_max - plan.u_min, plan.v_max - plan.v_min);
   if (setup.quality.light_resolution) {
-    plan.light_resolution = *setup.quality.light_resolution;
+    plan.light_resolution =
+        std::max(1, int(std::lround(*setup.quality.light_resolution / limits.spacing_scale)));
   } else {
     // The light buffer needs about as many texels across as there are slices (the sweep in
     // bench_slicer: below that the error rises, above it only the cost does).

@@ -40,13 +40,19 @@ struct RendererOptions {
 struct FrameStats {
   SlicingPlan plan;
   bool light_pass = false;
-  std::string phase_path;  // "isotropic", "per_ray", "per_sample_analytic", "per_sample_table"
-  std::string precision;   // "float32" or "float16" light/eye buffers
-  bool preintegrated = false;      // slabs integrated from cumulative transfer-function tables
-  bool space_skipping = false;     // empty bricks inside the clip box skipped per ray
-  double predicted_error = 0.0;    // the error model's relative RMSE for the chosen settings
+  std::string phase_path;       // "isotropic", "per_ray", "per_sample_analytic", "per_sample_table"
+  std::string precision;        // "float32" or "float16" light/eye buffers
+  bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
+  bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
+  // Relative RMSE of the frame against the converged integral, estimated from previews at
+  // 1, 2 and 4 times the slice spacing (see Renderer::render).
+  double predicted_error = 0.0;
+  double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
+  double tf_feature = 0.0;         // narrowest transfer-function opacity segment (value units)
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
   double upload_ms = 0.0;          // volume upload, 0 when resident
+  double estimate_ms = 0.0;        // the error estimate (three small previews), 0 when cached
+  double error_order = 0.0;        // the measured order of the error in the slice spacing
   double render_ms = 0.0;          // command recording + GPU work + readback
   double light_ms = 0.0;           // GPU time of the light passes (device timestamps)
   double eye_ms = 0.0;             // GPU time of the eye passes
@@ -67,7 +73,13 @@ class Renderer {
   ~Renderer();
 
   // Renders one frame. The volume is uploaded on first use and stays resident (by id).
-  // Not thread-safe: one frame at a time per Renderer.
+  // The slice spacing comes from quality.max_error (unless quality.slices is explicit): a
+  // model gives a first spacing, and an estimate of its error (previews of about 4096 pixels
+  // at 1, 2 and 4 times that spacing: the differences give the scheme's order and, by
+  // Richardson extrapolation, the error) rescales it to meet the target. Estimates are cached per
+  // scene (volume, transfer function, phase, light, quality, view direction to ~7 degrees), so an
+  // interactive session pays it once per edit, not per frame. Not thread-safe: one frame at a time
+  // per Renderer.
   Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
 
   std::uint64_t device_bytes() const;

@@ -1,0 +1,96 @@
+#include "tf_tables.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+
+#include "shared_math.h"
+
+namespace penumbra::render {
+namespace {
+
+glm::vec2 split(double x) {
+  const float hi = float(x);
+  return {hi, float(x - double(hi))};
+}
+
+}  // namespace
+
+TfTables build_tf_tables(const scene::TransferFunctionSetup& tf) {
+  TfTables t;
+  double v0 = tf.points.front().value, v1 = tf.points.back().value;
+  if (v1 <= v0) {  // one point (or all at one value): a constant table around it
+    v0 -= 0.5;
+    v1 += 0.5;
+  }
+  t.first_value = v0;
+  t.last_value = v1;
+  t.color_opacity.resize(kTfEntries);
+  t.anisotropy.resize(kTfEntries);
+  t.integral_a.resize(kTfEntries);
+  t.integral_b.resize(kTfEntries);
+  std::vector<double> od(kTfEntries);
+  std::vector<glm::dvec3> color(kTfEntries);
+  for (int i = 0; i < kTfEntries; ++i) {
+    scene::TfSample s = tf.evaluate(v0 + (v1 - v0) * i / (kTfEntries - 1));
+    const double bits = shared::f64::pen_optical_depth_bits(s.opacity);
+    t.color_opacity[i] = glm::vec4(glm::vec3(s.color), float(bits));
+    t.anisotropy[i] = float(s.g);
+    od[i] = std::min(bits, kPreintegrationOdCap);
+    // The colour the GPU filters is float32; integrate that one so both paths see one table.
+    color[i] = glm::dvec3(glm::vec3(s.color));
+  }
+  // Trapezoids of the piecewise-linear od and od * c, summed in double.
+  double f = 0.0;
+  glm::dvec3 g(0.0);
+  for (int i = 0; i < kTfEntries; ++i) {
+    if (i > 0) {
+      f += 0.5 * (od[i - 1] + od[i]);
+      g += 0.5 * (od[i - 1] * color[i - 1] + od[i] * color[i]);
+    }
+    const glm::vec2 fs = split(f), gr = split(g.r), gg = split(g.g), gb = split(g.b);
+    t.integral_a[i] = glm::vec4(fs.x, fs.y, gr.x, gr.y);
+    t.integral_b[i] = glm::vec4(gg.x, gg.y, gb.x, gb.y);
+  }
+  return t;
+}
+
+std::vector<std::uint8_t> brick_occupancy(const BrickGrid& grid, const TfTables& tables) {
+  // The GPU filters the sampled table linearly, so a brick is empty when every entry its value
+  // range touches (floor of its low end to ceil of its high end) is transparent: exact for the
+  // function the passes evaluate. Range maxima from a sparse table: O(1) per brick.
+  std::vector<std::vector<float>> levels{std::vector<float>(kTfEntries)};
+  for (int i = 0; i < kTfEntries; ++i) levels[0][i] = tables.color_opacity[i].a;
+  for (int w = 1; 2 * w <= kTfEntries; w *= 2) {
+    const auto& prev = levels.back();
+    std::vector<float> next(kTfEntries - 2 * w + 1);
+    for (std::size_t i = 0; i < next.size(); ++i) next[i] = std::max(prev[i], prev[i + w]);
+    levels.push_back(std::move(next));
+  }
+  const double scale = (kTfEntries - 1) / (tables.last_value - tables.first_value);
+  auto entry = [&](double value, bool up) {
+    const double x = std::clamp((value - tables.first_value) * scale, 0.0, kTfEntries - 1.0);
+    return int(up ? std::ceil(x) : std::floor(x));
+  };
+  std::vector<std::uint8_t> occupied(grid.lo.size());
+  for (std::size_t b = 0; b < grid.lo.size(); ++b) {
+    const int i = entry(grid.lo[b], false), j = entry(grid.hi[b], true);
+    const int level = std::bit_width(unsigned(j - i + 1)) - 1;
+    const float od = std::max(levels[level][i], levels[level][j - (1 << level) + 1]);
+    occupied[b] = od > 0.0f ? 1 : 0;
+  }
+  return occupied;
+}
+
+double narrowest_opacity_feature(const scene::TransferFunctionSetup& tf) {
+  double narrowest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 1; i < tf.points.size(); ++i) {
+    const auto& a = tf.points[i - 1];
+    const auto& b = tf.points[i];
+    if (a.opacity != b.opacity) narrowest = std::min(narrowest, b.value - a.value);
+  }
+  return narrowest;
+}
+
+}  // namespace penumbra::render
