@@ -1,3 +1,4 @@
+add_subdirectory(mie)
 add_subdirectory(scene)
 add_subdirectory(image)
 add_subdirectory(reference)

@@ -20,6 +20,7 @@ using REAL = float;
 using REAL2 = glm::vec2;
 using REAL3 = glm::vec3;
 #include "phase.glsl"
+#include "phase_table.glsl"
 #include "optics.glsl"
 #include "camera.glsl"
 }  // namespace
@@ -32,6 +33,7 @@ using REAL = double;
 using REAL2 = glm::dvec2;
 using REAL3 = glm::dvec3;
 #include "phase.glsl"
+#include "phase_table.glsl"
 #include "optics.glsl"
 #include "camera.glsl"
 }  // namespace
