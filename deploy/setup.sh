@@ -13,6 +13,7 @@ packages=(
   libgdcm-dev python3-nibabel python3-pydicom python3-numpy
   # the speed-against-error report's plot
   python3-matplotlib
+  libzip-dev python3-openvdb  # zipped DICOM series (libzip); writing test .vdb files (pyopenvdb)
 )
 
 missing=()

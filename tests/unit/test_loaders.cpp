@@ -119,6 +119,8 @@ LoadLimits relaxed() {
   limits.max_dim = std::numeric_limits<int>::max();
   limits.max_voxels = std::numeric_limits<std::uint64_t>::max();
   limits.max_decoded_bytes = std::numeric_limits<std::uint64_t>::max();
+  limits.max_source_dim = std::numeric_limits<int>::max();
+  limits.max_source_voxels = std::numeric_limits<std::uint64_t>::max();
   return limits;
 }
 
@@ -156,10 +158,19 @@ TEST(RawParams, BadValuesNameTheParameter) {
     SCOPED_TRACE(text);
     EXPECT_ERROR(dims(text), "invalid_value", "dims");
   }
-  for (const char* text : {"0,4,4", "-1,4,4", "4,4,-7", "9000,1,1", "65536,65536,65536",
-                           "99999999999999999999,1,1", "1024,1024,1024"}) {
+  for (const char* text : {"0,4,4", "-1,4,4", "4,4,-7", "70000,1,1", "65536,65536,65536",
+                           "99999999999999999999,1,1"}) {
     SCOPED_TRACE(text);
     EXPECT_ERROR(dims(text), "out_of_range", "dims");
+  }
+  // Beyond the loaded-volume limits but within the source limits: downsampled, so accepted;
+  // with downsampling off, refused.
+  LoadLimits strict;
+  strict.downsample = false;
+  for (const char* text : {"9000,1,1", "1024,1024,1024"}) {
+    SCOPED_TRACE(text);
+    EXPECT_TRUE(dims(text).ok());
+    EXPECT_ERROR(dims(text, strict), "out_of_range", "dims");
   }
   // Beyond 64 bits: (2^31 - 1)^3 must be rejected, not wrap to something small.
   EXPECT_ERROR(dims("2147483647,2147483647,2147483647", relaxed()), "out_of_range", "dims");
@@ -516,8 +527,9 @@ TEST(LoadVolumeBytes, DetectsTheFormat) {
   ASSERT_TRUE(c.ok()) << c.error().message;
   auto d = load_volume_bytes(Bytes(24, 9), std::nullopt);
   EXPECT_ERROR(d, "unsupported_media_type", "body");
-  EXPECT_EQ(d.error().message,
-            "the body is not NRRD, and raw volumes need the dims and dtype query parameters");
+  EXPECT_NE(d.error().message.find("raw volumes need the dims and dtype query parameters"),
+            std::string::npos)
+      << d.error().message;
 }
 
 TEST(ContentHash, PinnedSerialization) {

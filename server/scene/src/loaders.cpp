@@ -1,5 +1,6 @@
-// Raw uploads, format detection, sample decoding, the content hash and the finiteness check.
-// NRRD parsing lives in nrrd.cpp; both end in volume_from_samples.
+// Raw uploads, sample decoding, the content hash and the finiteness check. Each format has
+// its own file (nrrd.cpp, nifti.cpp, dicom.cpp, vdb.cpp); format detection is detect.cpp,
+// and every loader ends in volume_from_rows (downsample.cpp).
 #include "penumbra/scene/loaders.h"
 
 #include <openssl/evp.h>
@@ -54,7 +55,7 @@ float read_sample(const std::uint8_t* bytes, bool swap) {
 }
 
 template <class T>
-void decode_all(std::span<const std::uint8_t> samples, bool big_endian, std::vector<float>& out) {
+void decode_all(std::span<const std::uint8_t> samples, bool big_endian, std::span<float> out) {
   const bool swap = big_endian != (std::endian::native == std::endian::big);
   for (std::size_t i = 0; i < out.size(); ++i) {
     out[i] = read_sample<T>(samples.data() + i * sizeof(T), swap);
@@ -150,6 +151,63 @@ Result<std::uint64_t> checked_voxel_count(const std::array<std::int64_t, 3>& dim
   return count;
 }
 
+void decode_samples(std::span<const std::uint8_t> samples, SampleType type, bool big_endian,
+                    std::span<float> out) {
+  switch (type) {
+    case SampleType::int8:
+      return decode_all<std::int8_t>(samples, big_endian, out);
+    case SampleType::uint8:
+      return decode_all<std::uint8_t>(samples, big_endian, out);
+    case SampleType::int16:
+      return decode_all<std::int16_t>(samples, big_endian, out);
+    case SampleType::uint16:
+      return decode_all<std::uint16_t>(samples, big_endian, out);
+    case SampleType::int32:
+      return decode_all<std::int32_t>(samples, big_endian, out);
+    case SampleType::uint32:
+      return decode_all<std::uint32_t>(samples, big_endian, out);
+    case SampleType::int64:
+      return decode_all<std::int64_t>(samples, big_endian, out);
+    case SampleType::uint64:
+      return decode_all<std::uint64_t>(samples, big_endian, out);
+    case SampleType::float32:
+      return decode_all<float>(samples, big_endian, out);
+    case SampleType::float64:
+      return decode_all<double>(samples, big_endian, out);
+  }
+}
+
+Dtype dtype_of(const SampleEncoding& encoding) {
+  if (encoding.slope != 1.0 || encoding.intercept != 0.0) return Dtype::float32;
+  return encoding.type == SampleType::uint8    ? Dtype::uint8
+         : encoding.type == SampleType::uint16 ? Dtype::uint16
+                                               : Dtype::float32;
+}
+
+Result<Volume> volume_from_encoded(std::span<const std::uint8_t> samples,
+                                   const SampleEncoding& encoding, const std::array<int, 3>& dims,
+                                   const std::array<double, 3>& spacing, const LoadLimits& limits) {
+  const std::size_t size = sample_bytes(encoding.type);
+  const std::size_t row_bytes = std::size_t(std::max(dims[0], 0)) * size;
+  if (samples.size() !=
+      std::size_t(std::max(dims[1], 0)) * std::size_t(std::max(dims[2], 0)) * row_bytes) {
+    return Error{"internal", "volume_from_encoded called with the wrong number of bytes", ""};
+  }
+  const bool scaled = encoding.slope != 1.0 || encoding.intercept != 0.0;
+  const auto read_row = [&](int y, int z, std::span<float> row) -> Status {
+    const auto bytes = samples.subspan(
+        (std::size_t(y) + std::size_t(dims[1]) * std::size_t(z)) * row_bytes, row_bytes);
+    decode_samples(bytes, encoding.type, encoding.big_endian, row);
+    if (scaled) {
+      for (float& v : row) v = float(double(v) * encoding.slope + encoding.intercept);
+    }
+    return Ok{};
+  };
+  auto volume = volume_from_rows(dims, spacing, dtype_of(encoding), read_row, limits);
+  if (volume) volume->source_dtype = to_string(encoding.type);
+  return volume;
+}
+
 Result<Volume> volume_from_samples(std::span<const std::uint8_t> samples, SampleType type,
                                    bool big_endian, const std::array<int, 3>& dims,
                                    const std::array<double, 3>& spacing) {
@@ -226,7 +284,9 @@ Result<RawParams> parse_raw_params(std::optional<std::string> dims,
       return invalid("dims", "dims \"" + *dims + "\" is not three integers X,Y,Z");
     }
   }
-  if (auto count = checked_voxel_count(extent, limits, "dims"); !count) return count.error();
+  if (auto count = checked_source_voxel_count(extent, limits, "dims"); !count) {
+    return count.error();
+  }
   params.dims = {int(extent[0]), int(extent[1]), int(extent[2])};
 
   if (!raw_sample_type(*dtype)) {
@@ -269,7 +329,7 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
                    "dtype \"" + params.dtype + "\" is not one of uint8, uint16, int16, float32");
   }
   const std::array<std::int64_t, 3> extent{params.dims[0], params.dims[1], params.dims[2]};
-  const auto count = checked_voxel_count(extent, limits, "dims");
+  const auto count = checked_source_voxel_count(extent, limits, "dims");
   if (!count) return count.error();
   for (double s : params.spacing) {
     if (!std::isfinite(s) || s <= 0.0) {
@@ -293,19 +353,10 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
                      " need " + std::to_string(needed),
                  "body"};
   }
-  return volume_from_samples(bytes, *type, params.big_endian, params.dims, params.spacing);
-}
-
-Result<Volume> load_volume_bytes(std::span<const std::uint8_t> bytes,
-                                 const std::optional<RawParams>& raw, const LoadLimits& limits) {
-  constexpr std::string_view magic = "NRRD000";
-  if (bytes.size() >= magic.size() && std::memcmp(bytes.data(), magic.data(), magic.size()) == 0) {
-    return load_nrrd(bytes, limits);
-  }
-  if (raw) return load_raw(bytes, *raw, limits);
-  return Error{"unsupported_media_type",
-               "the body is not NRRD, and raw volumes need the dims and dtype query parameters",
-               "body"};
+  auto volume =
+      volume_from_encoded(bytes, {*type, params.big_endian}, params.dims, params.spacing, limits);
+  if (volume) volume->format = "raw";
+  return volume;
 }
 
 std::string content_hash(const Volume& volume) {

@@ -1,12 +1,14 @@
-// NRRD with an attached header (http://teem.sourceforge.net/nrrd/format.html): the header's
-// field lines, then raw or gzip-compressed samples. Everything read from the header is checked
-// against LoadLimits before anything is allocated; gzip inflates into a buffer of exactly the
-// declared size, so a gzip bomb costs no more memory than an honest file of the same sizes.
+// NRRD (http://teem.sourceforge.net/nrrd/format.html): the header's field lines, then raw or
+// gzip-compressed samples, attached or in a detached data file beside the header. Everything read
+// from the header is checked against LoadLimits before anything is allocated; gzip inflates into a
+// buffer of exactly the declared size, so a gzip bomb costs no more memory than an honest file of
+// the same sizes.
 #include <zlib.h>
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <fstream>
 #include <map>
 #include <utility>
 #include <vector>
@@ -86,6 +88,10 @@ Result<Fields> read_header(std::span<const std::uint8_t> bytes, std::size_t& dat
   Fields fields;
   std::size_t pos = 0;
   for (int line_number = 1;; ++line_number) {
+    if (pos >= text.size() && (fields.count("data file") || fields.count("datafile"))) {
+      data_offset = bytes.size();  // a detached header may end with the file
+      break;
+    }
     if (pos >= text.size()) {
       return nrrd_error("invalid_value", "body",
                         bytes.size() > kMaxHeaderBytes
@@ -125,13 +131,13 @@ Result<Fields> read_header(std::span<const std::uint8_t> bytes, std::size_t& dat
                             std::string(line.substr(0, 60)) + "\") is not \"field: value\"");
     }
     std::string key = lower(trim(line.substr(0, colon)));
-    if (key == "data file" || key == "datafile") {
-      return Error{"unsupported",
-                   "detached NRRD headers are not accepted over an upload; send the data inline",
-                   "body"};
-    }
     if (!fields.emplace(key, std::string(trim(line.substr(colon + 2)))).second) {
       return nrrd_error("invalid_value", key, "field \"" + key + "\" appears twice");
+    }
+    if ((key == "data file" || key == "datafile") &&
+        lower(trim(line.substr(colon + 2))).rfind("list", 0) == 0) {
+      data_offset = pos;  // "data file: LIST": file names follow, one a line, not fields
+      break;
     }
   }
   return fields;
@@ -234,9 +240,73 @@ Result<std::vector<std::uint8_t>> inflate_exactly(std::span<const std::uint8_t> 
   return out;
 }
 
+// The detached data file NAME, which must lie inside `data_dir` (no absolute path, no ".."),
+// read from `skip` bytes in (-1: the last `needed` bytes, as the format allows for raw data).
+// At most `max_bytes` are read; a raw file must hold at least `needed` bytes after the skip.
+Result<std::vector<std::uint8_t>> read_data_file(const std::filesystem::path& data_dir,
+                                                 const std::string& name, std::int64_t skip,
+                                                 std::size_t needed, std::size_t max_bytes,
+                                                 bool raw) {
+  if (data_dir.empty()) {
+    return Error{"unsupported",
+                 "detached NRRD headers are not accepted over an upload; send the data inline",
+                 "body"};
+  }
+  const std::filesystem::path relative(name);
+  bool escapes = name.empty() || relative.is_absolute() || relative.has_root_name();
+  for (const auto& part : relative) escapes = escapes || part == "..";
+  if (name.find('%') != std::string::npos || lower(name).rfind("list", 0) == 0) {
+    return nrrd_error("unsupported", "data file",
+                      "data file \"" + name + "\": multi-file data (LIST, %d) is not supported");
+  }
+  if (escapes) {
+    return nrrd_error("forbidden", "data file",
+                      "data file \"" + name + "\" must name a file in the header's own folder");
+  }
+  const std::filesystem::path path = data_dir / relative;
+  std::error_code ec;
+  // A symbolic link inside the folder must not lead out of it either.
+  const auto real = std::filesystem::weakly_canonical(path, ec);
+  const auto base = std::filesystem::weakly_canonical(data_dir, ec);
+  const auto inside = real.lexically_relative(base);
+  if (ec || inside.empty() || *inside.begin() == "..") {
+    return nrrd_error("forbidden", "data file",
+                      "data file \"" + name + "\" leads outside the header's own folder");
+  }
+  const auto file_size = std::filesystem::file_size(path, ec);
+  if (ec) {
+    return nrrd_error("not_found", "data file",
+                      "data file \"" + name + "\" cannot be read: " + ec.message());
+  }
+  std::uint64_t offset = skip < 0 ? 0 : std::uint64_t(skip);
+  if (skip < 0) {
+    if (!raw) return nrrd_error("unsupported", "byte skip", "byte skip -1 needs raw encoding");
+    offset = file_size >= needed ? file_size - needed : 0;
+  }
+  const std::uint64_t available = file_size > offset ? file_size - offset : 0;
+  if (raw && available < needed) {
+    return nrrd_error("size_mismatch", "data file",
+                      "data file \"" + name + "\" has " + std::to_string(available) +
+                          " bytes after the skip but the sizes need " + std::to_string(needed));
+  }
+  const std::uint64_t to_read = raw ? needed : available;
+  if (to_read > max_bytes) {
+    return nrrd_error("too_large", "data file",
+                      "data file \"" + name + "\" is larger than the limit of " +
+                          std::to_string(max_bytes) + " bytes");
+  }
+  std::ifstream in(path, std::ios::binary);
+  std::vector<std::uint8_t> data(to_read);
+  in.seekg(std::streamoff(offset));
+  in.read(reinterpret_cast<char*>(data.data()), std::streamsize(to_read));
+  if (!in) return nrrd_error("io_error", "data file", "data file \"" + name + "\" is unreadable");
+  return data;
+}
+
 }  // namespace
 
-Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits) {
+Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits,
+                         const std::filesystem::path& data_dir) {
   std::size_t data_offset = 0;
   auto header = read_header(bytes, data_offset);
   if (!header) return header.error();
@@ -245,6 +315,11 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
     const auto found = fields.find(key);
     return found == fields.end() ? nullptr : &found->second;
   };
+  if ((field("data file") || field("datafile")) && data_dir.empty()) {
+    return Error{"unsupported",
+                 "detached NRRD headers are not accepted over an upload; send the data inline",
+                 "body"};
+  }
   for (const char* required : {"type", "dimension", "sizes", "encoding"}) {
     if (!field(required)) {
       return nrrd_error("missing_field", required,
@@ -302,7 +377,7 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
                           "(vector and multi-channel volumes are not supported)");
   }
   const std::array<std::int64_t, 3> extent{sizes[skip], sizes[skip + 1], sizes[skip + 2]};
-  const auto count = checked_voxel_count(extent, limits, "sizes");
+  const auto count = checked_source_voxel_count(extent, limits, "sizes");
   if (!count) return count.error();
   const std::array<int, 3> dims{int(extent[0]), int(extent[1]), int(extent[2])};
   const std::string shape = std::to_string(dims[0]) + "x" + std::to_string(dims[1]) + "x" +
@@ -325,10 +400,16 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
     }
     big_endian = lower(*endian) == "big";
   }
+  const std::string* data_file = field("data file") ? field("data file") : field("datafile");
+  std::int64_t byte_skip = 0;
   for (const char* skip_field : {"byte skip", "byteskip", "line skip", "lineskip"}) {
-    if (const auto* value = field(skip_field); value && trim(*value) != "0") {
+    const auto* value = field(skip_field);
+    if (!value || trim(*value) == "0") continue;
+    const bool bytes_field = skip_field[0] == 'b';
+    if (!data_file || !bytes_field || !parse_number(trim(*value), byte_skip) || byte_skip < -1) {
       return nrrd_error("unsupported", skip_field,
-                        std::string(skip_field) + " is not supported for attached data");
+                        std::string(skip_field) + " \"" + *value +
+                            "\" is not supported (detached data files take a byte skip >= -1)");
     }
   }
 
@@ -377,18 +458,35 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
                           std::to_string(limits.max_decoded_bytes) + " decoded bytes");
   }
   const std::size_t expected = std::size_t(*count) * size;
-  const auto data = bytes.subspan(data_offset);
+  std::vector<std::uint8_t> detached;
+  auto data = bytes.subspan(data_offset);
+  if (data_file) {
+    // Compressed data may be a little larger than its output (stored blocks); 1 MiB of slack.
+    auto read = read_data_file(
+        data_dir, *data_file, byte_skip, expected,
+        std::size_t(std::min<std::uint64_t>(limits.max_decoded_bytes, SIZE_MAX - (1u << 20))) +
+            (1u << 20),
+        !gzip);
+    if (!read) return read.error();
+    detached = std::move(*read);
+    data = detached;
+  }
+  const auto finish = [&](std::span<const std::uint8_t> samples) {
+    auto volume = volume_from_encoded(samples, {*type, big_endian}, dims, spacing, limits);
+    if (volume) volume->format = "nrrd";
+    return volume;
+  };
   if (!gzip) {
     if (data.size() != expected) {
       return nrrd_error("size_mismatch", "body",
                         "data has " + std::to_string(data.size()) + " bytes but sizes " + shape +
                             " need " + std::to_string(expected));
     }
-    return volume_from_samples(data, *type, big_endian, dims, spacing);
+    return finish(data);
   }
   auto decoded = inflate_exactly(data, expected, shape);
   if (!decoded) return decoded.error();
-  return volume_from_samples(*decoded, *type, big_endian, dims, spacing);
+  return finish(*decoded);
 }
 
 }  // namespace penumbra::scene

@@ -1,24 +1,40 @@
-// Volume files into Volumes: NRRD (attached header; raw and gzip encodings) detected from
-// content, or raw bytes described alongside. Hostile input gets a clear error, never a crash
-// or an allocation beyond the limits.
+// Volume files into Volumes: NRRD (attached or detached header; raw and gzip encodings),
+// NIfTI-1/2 (.nii, .nii.gz), DICOM (one file, a folder or a zip of slices), OpenVDB, all
+// detected from content, or raw bytes described alongside. Hostile input gets a clear error,
+// never a crash or an allocation beyond the limits.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
+#include <functional>
 #include <optional>
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "penumbra/scene/volume.h"
 
 namespace penumbra::scene {
 
+// Two sizes matter: what a file may declare (the source: its samples must fit in host memory
+// while they are read) and what a loaded Volume may hold (host cache, device memory and the
+// device's largest 3D image). A source within the first but beyond the second is box-averaged
+// by the smallest integer factor per axis that fits (`downsample`), and the factor and source
+// dims are reported in the Volume; with `downsample` off it is refused. Bricking is not
+// offered: one 3D image per volume keeps the slicer simple, and 512^3 is the budget anyway.
 struct LoadLimits {
-  std::uint64_t max_voxels = 512ull * 512 * 512;  // per volume
-  std::uint64_t max_decoded_bytes = 1ull << 31;   // after decompression (gzip bombs)
-  int max_dim = 8192;                             // per axis
+  std::uint64_t max_voxels = 512ull * 512 * 512;  // per loaded volume (512 MiB as float32)
+  std::uint64_t max_decoded_bytes = 1ull << 31;   // source samples after decompression (bombs)
+  // Per axis of a loaded volume: 2048 is lavapipe's maxImageDimension3D and the smallest
+  // that desktop Vulkan drivers report; the renderer still checks its own device's limit.
+  int max_dim = 2048;
+  bool downsample = true;                        // false: beyond max_voxels/max_dim is an error
+  std::uint64_t max_source_voxels = 1ull << 34;  // what a file may declare when downsampling
+  int max_source_dim = 65536;                    // per axis of a source when downsampling
+  std::uint64_t max_files = 4096;                // slices in a DICOM folder or zip
 };
 
 // Raw samples described by the caller (the daemon's query parameters dims, dtype, spacing,
@@ -53,6 +69,49 @@ std::string_view to_string(SampleType type);
 Result<std::uint64_t> checked_voxel_count(const std::array<std::int64_t, 3>& dims,
                                           const LoadLimits& limits, std::string_view field);
 
+// checked_voxel_count for a source: the source limits when limits.downsample is on (a source
+// beyond max_voxels/max_dim is then downsampled, not refused), else the same as above.
+Result<std::uint64_t> checked_source_voxel_count(const std::array<std::int64_t, 3>& dims,
+                                                 const LoadLimits& limits, std::string_view field);
+
+// The box-averaging factor per axis for a source of `dims` voxels: {1,1,1} when it fits
+// max_voxels and max_dim, else the smallest factors (grown on the axis with the most output
+// voxels first, so the result stays close to isotropic in voxels) that fit.
+std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const LoadLimits& limits);
+
+// One row of source samples as values: fills `row` (source dims[0] floats) for row y of
+// slice z. Returning an error stops the load.
+using RowReader = std::function<Status(int y, int z, std::span<float> row)>;
+
+// Rows into a finished Volume, downsampled by downsample_factors if the source exceeds the
+// limits (memory: one output slab of doubles besides the Volume). dtype uint8/uint16 keeps
+// integer values (averages are rounded to the nearest integer, within half a quantum).
+// Errors: NaN or infinite values, naming the source voxel; whatever `read_row` returns.
+Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
+                                const std::array<double, 3>& spacing, Dtype dtype,
+                                const RowReader& read_row, const LoadLimits& limits);
+
+// How stored samples become values: decode `type` in byte order, then
+// value = sample * slope + intercept (NIfTI scl_*, DICOM rescale). With slope 1 and intercept
+// 0, uint8 and uint16 keep their Dtype; everything else is float32.
+struct SampleEncoding {
+  SampleType type = SampleType::uint8;
+  bool big_endian = false;
+  double slope = 1.0;
+  double intercept = 0.0;
+};
+Dtype dtype_of(const SampleEncoding& encoding);
+
+// Decodes out.size() samples of `type` stored in `big_endian` order (samples holds exactly
+// out.size() * sample_bytes(type) bytes) into float values.
+void decode_samples(std::span<const std::uint8_t> samples, SampleType type, bool big_endian,
+                    std::span<float> out);
+
+// Tightly packed samples into a Volume through volume_from_rows (downsampling, limits).
+Result<Volume> volume_from_encoded(std::span<const std::uint8_t> samples,
+                                   const SampleEncoding& encoding, const std::array<int, 3>& dims,
+                                   const std::array<double, 3>& spacing, const LoadLimits& limits);
+
 // Tightly packed samples (x fastest) into a finished Volume: values, dtype, range and id.
 // `samples` holds exactly voxel_count * sample_bytes(type) bytes; callers check that and report
 // a mismatch in their own terms (a broken precondition returns "internal"). Errors: NaN or
@@ -76,13 +135,64 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
 // raw and gzip; endian; sizes (3 axes, or 4 with a leading axis of size 1); spacings or
 // space directions (the length of each direction is the spacing). Values that do not fit the
 // Volume's dtypes become float32 (int32 beyond 2^24 loses precision; documented).
-Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
+// A detached header ("data file: NAME") is read only with a `data_dir`, and NAME must be a
+// file inside it (no absolute paths, no ".."), so an allowlisted header cannot reach beyond
+// its own folder.
+Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {},
+                         const std::filesystem::path& data_dir = {});
 
-// Detects the format from content: "NRRD000" magic -> NRRD; otherwise raw, which needs
-// params (else an "unsupported_media_type" error that names the formats understood).
+// NIfTI-1 (348-byte header, "n+1") and NIfTI-2 (540 bytes, "n+2"), single file, either byte
+// order, possibly gzip-compressed (.nii.gz: inflated no further than the header says it
+// needs). Types: (u)int8/16/32/64, float32/64; scl_slope/scl_inter applied (slope 0 means
+// none, as the standard says); spacing from pixdim[1..3]; a 4-D file gives volume
+// `volume_index` (0-based) of its 4th axis. Axes are taken as stored (qform/sform ignored).
+Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index = 0,
+                          const LoadLimits& limits = {});
+
+// DICOM through GDCM. One file: a single slice (nz = 1, z spacing from SliceThickness) or a
+// multi-frame image. A series: slices sorted by ImagePositionPatient along the slice normal,
+// z spacing from those positions (uneven or duplicate positions are errors), one series,
+// equal rows, columns, pixel format, spacing and orientation. Rescale slope and intercept per
+// slice. x spacing is PixelSpacing[1] (between columns), y is PixelSpacing[0].
+Result<Volume> load_dicom(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
+Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& slices,
+                                 const LoadLimits& limits = {});
+// A zip of slices (entries without the DICOM preamble, and DICOMDIR, are skipped); sizes are
+// checked against max_decoded_bytes before and while inflating.
+Result<Volume> load_dicom_zip(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
+// Every regular file in `folder` (not recursive) that has the DICOM preamble.
+Result<Volume> load_dicom_folder(const std::filesystem::path& folder,
+                                 const LoadLimits& limits = {});
+
+// OpenVDB through OpenImageIO's reader: the first scalar grid, over its active bounding box
+// (voxels outside it are the background), spacing from the index-to-world transform's
+// column lengths. Bytes are written to a private temporary file (OpenVDB reads files only).
+Result<Volume> load_vdb(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
+Result<Volume> load_vdb_file(const std::filesystem::path& path, const LoadLimits& limits = {});
+
+// The formats detect_format tells apart from their first bytes.
+enum class VolumeFormat { unknown, nrrd, nifti1, nifti2, nifti_gzip, dicom, zip, vdb };
+VolumeFormat detect_format(std::span<const std::uint8_t> bytes);
+std::string_view to_string(VolumeFormat format);
+
+// What a caller may say alongside the bytes.
+struct LoadOptions {
+  std::optional<RawParams> raw;    // for bodies no format claims
+  int volume_index = 0;            // NIfTI 4-D: which volume
+  std::filesystem::path data_dir;  // detached NRRD data files (empty: refused)
+  LoadLimits limits;
+};
+
+// Detects the format from content (detect_format) and loads it; bytes no format claims are
+// raw, which needs options.raw (else "unsupported_media_type" naming the formats understood).
+Result<Volume> load_volume_bytes(std::span<const std::uint8_t> bytes, const LoadOptions& options);
 Result<Volume> load_volume_bytes(std::span<const std::uint8_t> bytes,
                                  const std::optional<RawParams>& raw,
                                  const LoadLimits& limits = {});
+
+// A path: a folder is a DICOM series; a file is read (at most max_decoded_bytes + 64 MiB) and
+// detected as above, with detached NRRD data files looked up beside it. Errors name "path".
+Result<Volume> load_volume_file(const std::filesystem::path& path, LoadOptions options = {});
 
 // Content hash of a volume (SHA-256 hex of dims, spacing, dtype and values): the same data
 // uploaded twice, in any file format, has one id. Sets nothing; see Volume::id.

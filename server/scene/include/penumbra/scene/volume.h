@@ -23,6 +23,14 @@ struct Volume {
   std::vector<float> values;
   std::array<float, 2> range{0.0f, 0.0f};  // min, max of values
   std::string id;                          // content hash, or "builtin:<name>:<size>"
+  // Where the values came from (loaders set these; builtins leave them empty/unit). A source
+  // larger than LoadLimits is box-averaged by `downsample` voxels per axis: then dims =
+  // ceil(source_dims / downsample) and spacing grows so that dims * spacing, the physical
+  // extent, is the source's exactly (loaders.h, LoadLimits).
+  std::string format;                       // "nrrd", "nifti-1", "nifti-2", "dicom", "vdb", "raw"
+  std::array<int, 3> source_dims{0, 0, 0};  // voxels in the file; 0: same as dims
+  std::array<int, 3> downsample{1, 1, 1};   // source voxels averaged per voxel, per axis
+  std::string source_dtype;                 // sample type in the file ("int16", ...); "": dtype
 
   std::size_t voxel_count() const {
     return std::size_t(dims[0]) * std::size_t(dims[1]) * std::size_t(dims[2]);

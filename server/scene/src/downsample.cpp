@@ -1,0 +1,134 @@
+// Rows of source samples into a Volume, box-averaged when the source is larger than the
+// limits (LoadLimits in loaders.h says why downsampling and not bricking). Every loader ends
+// here, so the limits, the finiteness check, the range and the id are computed in one place.
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "penumbra/scene/loaders.h"
+
+namespace penumbra::scene {
+namespace {
+
+Error not_finite(float value, int x, int y, int z) {
+  const char* what = std::isnan(value) ? "NaN" : "infinite";
+  return Error{"invalid_value",
+               "the value at voxel (" + std::to_string(x) + "," + std::to_string(y) + "," +
+                   std::to_string(z) + ") is " + what + "; volumes must hold finite values",
+               "body"};
+}
+
+Status check_row(std::span<const float> row, int y, int z) {
+  for (std::size_t x = 0; x < row.size(); ++x) {
+    if (!std::isfinite(row[x])) return not_finite(row[x], int(x), y, z);
+  }
+  return Ok{};
+}
+
+int ceil_div(int n, int f) { return int((std::int64_t(n) + f - 1) / f); }
+
+std::uint64_t product(const std::array<int, 3>& dims) {
+  return std::uint64_t(dims[0]) * std::uint64_t(dims[1]) * std::uint64_t(dims[2]);
+}
+
+}  // namespace
+
+Result<std::uint64_t> checked_source_voxel_count(const std::array<std::int64_t, 3>& dims,
+                                                 const LoadLimits& limits, std::string_view field) {
+  if (!limits.downsample) return checked_voxel_count(dims, limits, field);
+  LoadLimits source = limits;
+  source.max_voxels = std::max(limits.max_voxels, limits.max_source_voxels);
+  source.max_dim = std::max(limits.max_dim, limits.max_source_dim);
+  return checked_voxel_count(dims, source, field);
+}
+
+std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const LoadLimits& limits) {
+  const int max_dim = std::max(limits.max_dim, 1);
+  const std::uint64_t max_voxels = std::max<std::uint64_t>(limits.max_voxels, 1);
+  std::array<int, 3> factor{1, 1, 1}, out = dims;
+  for (int a = 0; a < 3; ++a) {
+    factor[a] = std::max(1, ceil_div(dims[a], max_dim));
+    out[a] = ceil_div(dims[a], factor[a]);
+  }
+  // Each step shrinks the longest output axis; at most sum(dims) steps, and one voxel always
+  // fits, so this ends.
+  while (product(out) > max_voxels) {
+    const int a = int(std::max_element(out.begin(), out.end()) - out.begin());
+    ++factor[a];
+    out[a] = ceil_div(dims[a], factor[a]);
+  }
+  return factor;
+}
+
+Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
+                                const std::array<double, 3>& spacing, Dtype dtype,
+                                const RowReader& read_row, const LoadLimits& limits) {
+  const std::array<std::int64_t, 3> extent{source_dims[0], source_dims[1], source_dims[2]};
+  if (auto count = checked_source_voxel_count(extent, limits, "dims"); !count) {
+    return count.error();
+  }
+  const std::array<int, 3> factor = downsample_factors(source_dims, limits);
+  const bool whole = factor == std::array<int, 3>{1, 1, 1};
+  if (!whole && !limits.downsample) {  // checked_source_voxel_count already refused it
+    return Error{"internal", "a source beyond the limits reached volume_from_rows", ""};
+  }
+
+  Volume volume;
+  volume.dtype = dtype;
+  volume.source_dims = source_dims;
+  volume.downsample = factor;
+  for (int a = 0; a < 3; ++a) {
+    volume.dims[a] = ceil_div(source_dims[a], factor[a]);
+    // The extent dims * spacing stays the source's exactly, whatever the remainder.
+    volume.spacing[a] = spacing[a] * double(source_dims[a]) / double(volume.dims[a]);
+  }
+  volume.values.resize(volume.voxel_count());
+  const auto [nx, ny, nz] = source_dims;
+  const auto [mx, my, mz] = volume.dims;
+
+  if (whole) {
+    for (int z = 0; z < nz; ++z) {
+      for (int y = 0; y < ny; ++y) {
+        std::span<float> row(
+            volume.values.data() + std::size_t(nx) * (std::size_t(y) + std::size_t(ny) * z),
+            std::size_t(nx));
+        if (auto st = read_row(y, z, row); !st) return st.error();
+        if (auto st = check_row(row, y, z); !st) return st.error();
+      }
+    }
+  } else {
+    // One output slab of sums at a time: mx * my doubles (at most max_voxels / mz).
+    std::vector<float> row(static_cast<std::size_t>(nx));
+    std::vector<double> slab(std::size_t(mx) * std::size_t(my));
+    const bool integer = dtype != Dtype::float32;
+    for (int oz = 0; oz < mz; ++oz) {
+      std::fill(slab.begin(), slab.end(), 0.0);
+      const int z_end = std::min(nz, (oz + 1) * factor[2]);
+      for (int z = oz * factor[2]; z < z_end; ++z) {
+        for (int y = 0; y < ny; ++y) {
+          if (auto st = read_row(y, z, row); !st) return st.error();
+          if (auto st = check_row(row, y, z); !st) return st.error();
+          double* sums = slab.data() + std::size_t(y / factor[1]) * std::size_t(mx);
+          for (int x = 0; x < nx; ++x) sums[x / factor[0]] += row[std::size_t(x)];
+        }
+      }
+      const int bz = z_end - oz * factor[2];
+      for (int oy = 0; oy < my; ++oy) {
+        const int by = std::min(ny, (oy + 1) * factor[1]) - oy * factor[1];
+        for (int ox = 0; ox < mx; ++ox) {
+          const int bx = std::min(nx, (ox + 1) * factor[0]) - ox * factor[0];
+          double mean = slab[std::size_t(oy) * std::size_t(mx) + std::size_t(ox)] /
+                        (double(bx) * double(by) * double(bz));
+          if (integer) mean = std::round(mean);
+          volume.values[std::size_t(ox) +
+                        std::size_t(mx) * (std::size_t(oy) + std::size_t(my) * oz)] = float(mean);
+        }
+      }
+    }
+  }
+  update_range(volume);
+  volume.id = content_hash(volume);
+  return volume;
+}
+
+}  // namespace penumbra::scene

@@ -1,0 +1,219 @@
+// The volume formats on real files no one here wrote (nibabel's MRI volumes, pydicom's DICOM
+// files) and on files the fixture script writes (a DICOM series built from a real slice, NRRD,
+// OpenVDB), each against what the file's own tool reports: tests/data/make_format_fixtures.py
+// runs Debian's /usr/bin/python3 with nibabel, pydicom and pyopenvdb and writes expected.json.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "penumbra/scene/loaders.h"
+
+namespace penumbra::scene {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Bytes = std::vector<std::uint8_t>;
+
+Bytes read_bytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return Bytes((std::istreambuf_iterator<char>(in)), {});
+}
+
+class Formats : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(fs::path(::testing::TempDir()) /
+                        ("penumbra_formats_" + std::to_string(::getpid())));
+    fs::remove_all(*dir_);
+    const std::string command = "/usr/bin/python3 " PENUMBRA_SOURCE_DIR
+                                "/tests/data/make_format_fixtures.py " +
+                                dir_->string();
+    ASSERT_EQ(std::system(command.c_str()), 0) << command;
+    std::ifstream in(*dir_ / "expected.json");
+    expected_ = new json(json::parse(in));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+    delete expected_;
+  }
+
+  // dims exactly; spacing and values to float32 precision of the value's magnitude.
+  static void expect_matches(const Volume& volume, const json& want) {
+    EXPECT_EQ(volume.dims, (want["dims"].get<std::array<int, 3>>()));
+    const auto spacing = want["spacing"].get<std::array<double, 3>>();
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(volume.spacing[a], spacing[a], 1e-6 * spacing[a]);
+    const auto range = want["range"].get<std::array<double, 2>>();
+    const double scale = std::max({std::abs(range[0]), std::abs(range[1]), 1.0});
+    EXPECT_NEAR(volume.range[0], range[0], 1e-6 * scale);
+    EXPECT_NEAR(volume.range[1], range[1], 1e-6 * scale);
+    for (const auto& s : want["samples"]) {
+      const int x = s[0], y = s[1], z = s[2];
+      EXPECT_NEAR(volume.at(x, y, z), s[3].get<double>(), 1e-6 * scale)
+          << "voxel (" << x << "," << y << "," << z << ")";
+    }
+    EXPECT_EQ(volume.format, want["format"].get<std::string>());
+    EXPECT_EQ(volume.downsample, (std::array<int, 3>{1, 1, 1}));
+    EXPECT_EQ(volume.id, content_hash(volume));
+  }
+
+  static const json& want(const std::string& key) {
+    EXPECT_TRUE(expected_->contains(key)) << key;
+    return (*expected_)[key];
+  }
+
+  static fs::path* dir_;
+  static json* expected_;
+};
+
+fs::path* Formats::dir_ = nullptr;
+json* Formats::expected_ = nullptr;
+
+void expect_error(const Result<Volume>& result, const std::string& code) {
+  ASSERT_FALSE(result.ok()) << "expected " << code;
+  EXPECT_EQ(result.error().code, code) << result.error().message;
+  EXPECT_FALSE(result.error().message.empty());
+}
+
+TEST_F(Formats, NiftiMatchesNibabel) {
+  for (const auto& [key, entry] : expected_->items()) {
+    if (entry["format"].get<std::string>().rfind("nifti", 0) != 0) continue;
+    SCOPED_TRACE(key);
+    LoadOptions options;
+    options.volume_index = entry["volume"];
+    auto volume = load_volume_file(entry["path"].get<std::string>(), options);
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_matches(*volume, entry);
+    EXPECT_EQ(volume->source_dtype, "int16");  // all four files store int16
+  }
+}
+
+TEST_F(Formats, DicomFilesMatchPydicom) {
+  for (const char* name : {"CT_small.dcm", "MR_small.dcm", "MR_small_bigendian.dcm",
+                           "MR_small_RLE.dcm", "MR_small_implicit.dcm", "JPEG2000.dcm"}) {
+    SCOPED_TRACE(name);
+    const json& entry = want(name);
+    auto volume = load_volume_file(entry["path"].get<std::string>());
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_matches(*volume, entry);
+  }
+}
+
+TEST_F(Formats, DicomSeriesFolderAndZipMatchPydicom) {
+  for (const char* name : {"ct_series", "ct_series.zip"}) {
+    SCOPED_TRACE(name);
+    const json& entry = want(name);
+    auto volume = load_volume_file(entry["path"].get<std::string>());
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_matches(*volume, entry);
+    EXPECT_EQ(volume->dtype, Dtype::float32);  // rescale intercepts differ per slice
+  }
+  // The zip uploaded as bytes: detected from content.
+  auto uploaded = load_volume_bytes(read_bytes(*dir_ / "ct_series.zip"), LoadOptions{});
+  ASSERT_TRUE(uploaded.ok()) << uploaded.error().message;
+  expect_matches(*uploaded, want("ct_series.zip"));
+}
+
+TEST_F(Formats, InconsistentSeriesAreRefused) {
+  expect_error(load_volume_file(*dir_ / "bad_duplicate"), "invalid_value");
+  expect_error(load_volume_file(*dir_ / "bad_uneven"), "unsupported");
+  expect_error(load_volume_file(*dir_ / "bad_two_series"), "invalid_value");
+  // A real folder of localizer slices, each with its own orientation (pydicom's test data).
+  expect_error(load_volume_file("/usr/lib/python3/dist-packages/pydicom/data/test_files/"
+                                "dicomdirtests/98892003/MR700"),
+               "invalid_value");
+  LoadLimits few;
+  few.max_files = 3;
+  expect_error(load_dicom_folder(*dir_ / "ct_series", few), "too_large");
+  expect_error(load_dicom_zip(read_bytes(*dir_ / "ct_series.zip"), few), "too_large");
+  expect_error(load_volume_file(*dir_ / "no_such_folder"), "not_found");
+}
+
+TEST_F(Formats, NrrdAttachedAndDetached) {
+  for (const char* name : {"attached.nrrd", "detached.nhdr"}) {
+    SCOPED_TRACE(name);
+    const json& entry = want(name);
+    auto volume = load_volume_file(entry["path"].get<std::string>());
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_matches(*volume, entry);
+  }
+  // A detached header may not reach outside its own folder, nor be uploaded.
+  auto escape = load_volume_file(*dir_ / "escape.nhdr");
+  expect_error(escape, "forbidden");
+  expect_error(load_volume_bytes(read_bytes(*dir_ / "detached.nhdr"), LoadOptions{}),
+               "unsupported");
+}
+
+TEST_F(Formats, VdbMatchesPyopenvdb) {
+  const json& entry = want("density.vdb");
+  auto volume = load_volume_file(entry["path"].get<std::string>());
+  ASSERT_TRUE(volume.ok()) << volume.error().message;
+  expect_matches(*volume, entry);
+  auto uploaded = load_volume_bytes(read_bytes(entry["path"].get<std::string>()), LoadOptions{});
+  ASSERT_TRUE(uploaded.ok()) << uploaded.error().message;
+  EXPECT_EQ(uploaded->id, volume->id);
+}
+
+TEST_F(Formats, ContentNotNameDecides) {
+  // Every file copied under a name that says nothing loads the same, from a path and as bytes.
+  for (const auto& [key, entry] : expected_->items()) {
+    const fs::path path = entry["path"].get<std::string>();
+    if (fs::is_directory(path) || key == "detached.nhdr") continue;
+    SCOPED_TRACE(key);
+    const fs::path renamed = *dir_ / "renamed.bin";
+    fs::copy_file(path, renamed, fs::copy_options::overwrite_existing);
+    LoadOptions options;
+    if (entry.contains("volume")) options.volume_index = entry["volume"];
+    auto by_path = load_volume_file(renamed, options);
+    ASSERT_TRUE(by_path.ok()) << by_path.error().message;
+    expect_matches(*by_path, entry);
+    auto by_bytes = load_volume_bytes(read_bytes(renamed), options);
+    ASSERT_TRUE(by_bytes.ok()) << by_bytes.error().message;
+    EXPECT_EQ(by_bytes->id, by_path->id);
+  }
+}
+
+TEST_F(Formats, TruncatedRealFilesGiveErrors) {
+  // Every real file cut at many lengths: an error each time, never a crash or a volume.
+  for (const auto& [key, entry] : expected_->items()) {
+    const fs::path path = entry["path"].get<std::string>();
+    if (fs::is_directory(path) || key == "detached.nhdr") continue;
+    SCOPED_TRACE(key);
+    const Bytes whole = read_bytes(path);
+    LoadOptions options;
+    if (entry.contains("volume")) options.volume_index = entry["volume"];
+    for (double fraction : {0.0, 0.001, 0.01, 0.1, 0.3, 0.5, 0.9, 0.999}) {
+      const std::size_t cut = std::size_t(double(whole.size()) * fraction);
+      SCOPED_TRACE("cut at " + std::to_string(cut) + " of " + std::to_string(whole.size()));
+      const Bytes part(whole.begin(), whole.begin() + std::ptrdiff_t(cut));
+      auto volume = load_volume_bytes(part, options);
+      // The one volume a 4-D file is asked for may lie wholly before the cut; then it must
+      // be exactly right. Otherwise an error that says something.
+      if (volume.ok()) {
+        EXPECT_TRUE(entry.contains("volume")) << "a cut file loaded";
+        expect_matches(*volume, entry);
+      } else {
+        EXPECT_FALSE(volume.error().message.empty());
+      }
+    }
+  }
+  // pydicom's own truncated file: GDCM pads it silently; the loader does not.
+  auto truncated =
+      load_volume_file("/usr/lib/python3/dist-packages/pydicom/data/test_files/MR_truncated.dcm");
+  expect_error(truncated, "size_mismatch");
+}
+
+TEST_F(Formats, UnsupportedRealDicomFilesSayWhy) {
+  const std::string data = "/usr/lib/python3/dist-packages/pydicom/data/test_files/";
+  expect_error(load_volume_file(data + "SC_rgb_rle.dcm"), "unsupported");    // colour
+  expect_error(load_volume_file(data + "liver_1frame.dcm"), "unsupported");  // 1-bit
+}
+
+}  // namespace
+}  // namespace penumbra::scene
