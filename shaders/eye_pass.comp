@@ -9,6 +9,7 @@
 #include "frame_params.glsl"
 #include "optics.glsl"
 #include "phase.glsl"
+#include "phase_table.glsl"
 #include "camera.glsl"
 #include "pass_common.glsl"
 
@@ -16,6 +17,8 @@ layout(binding = 4) uniform sampler2DArray light_buffers;  // written by the lig
 layout(binding = 5) uniform sampler2D phase_table;         // renormalized HG over (theta, g)
 layout(binding = 6, rgba32f) uniform image2D eye_state;    // (C.rgb, T) between chunks
 layout(binding = 7) uniform writeonly image2D frame_out;   // final premultiplied RGBA
+layout(binding = 11) uniform sampler1D mie_table;  // linear RGB over phase_table.glsl's u,
+                                                   // renormalized (max 1 per channel)
 
 float phase_value(float one_minus_cos, float one_plus_cos, float table_u, float g) {
   if (SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
@@ -97,6 +100,19 @@ void main() {
     if (SPEC_PHASE_PATH == PEN_PHASE_ISOTROPIC) lit *= pen_isotropic(SPEC_NORMALIZATION);
     if (SPEC_PHASE_PATH == PEN_PHASE_PER_PIXEL)
       lit *= pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
+    // Tabulated (Mie) phase: one lookup per ray, per channel; HG's share of the blend per ray
+    // for constant g, per sample otherwise.
+    vec3 table_lit = vec3(0.0);
+    float hg_share = 1.0 - params.phase_table.w;
+    if (SPEC_PHASE_PATH == PEN_PHASE_MIE) {
+      float u = pen_phase1d_u(one_minus_cos, one_plus_cos);
+      vec3 p = texture(mie_table, pen_phase1d_texcoord(u, textureSize(mie_table, 0))).rgb;
+      table_lit = light_radiance * params.phase_table.w * p * params.phase_table.rgb;
+      lit = table_lit;
+      if (SPEC_G_SOURCE == PEN_G_CONSTANT && hg_share > 0.0)
+        lit += light_radiance * hg_share *
+               pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
+    }
 
     // Pre-integration: the cumulative integrals at the current slab's front end, carried from
     // one slab to the next (its back is the next one's front) and resampled after a skip.
@@ -156,7 +172,14 @@ void main() {
           // the sample's own slab).
           float light_t = texture(light_buffers, vec3(luv, layer)).r;
           vec3 scatter = lit;
-          if (SPEC_PHASE_PATH >= PEN_PHASE_ANALYTIC) {
+          if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
+            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
+            float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
+            float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
+            scatter = table_lit + light_radiance * hg_share *
+                      pen_hg(one_minus_cos, one_plus_cos, g, SPEC_NORMALIZATION);
+          }
+          if (SPEC_PHASE_PATH == PEN_PHASE_ANALYTIC || SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));

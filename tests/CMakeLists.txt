@@ -16,14 +16,31 @@ penumbra_test(test_api LABEL unit SOURCES unit/test_api.cpp LIBS penumbra::proto
 penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)
+penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::image)
 penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
 penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)
+# The renderer's private CPU-side tables (server/render/src): pure C++, tested without a device.
+penumbra_test(test_tf_tables LABEL unit SOURCES unit/test_tf_tables.cpp LIBS penumbra::render)
+target_include_directories(test_tf_tables PRIVATE ${PROJECT_SOURCE_DIR}/server/render/src)
 penumbra_test(test_loaders LABEL unit SOURCES unit/test_loaders.cpp LIBS penumbra::scene)
+penumbra_test(test_formats LABEL unit SOURCES unit/test_formats.cpp
+  LIBS penumbra::scene nlohmann_json::nlohmann_json)
+penumbra_test(test_formats_hostile LABEL unit SOURCES unit/test_formats_hostile.cpp
+  LIBS penumbra::scene)
+penumbra_test(test_formats_render LABEL gpu SOURCES gpu/test_formats_render.cpp
+  LIBS penumbra::render penumbra::reference penumbra::scene)
 penumbra_test(test_volume_store LABEL unit SOURCES unit/test_volume_store.cpp LIBS penumbra::scene)
+penumbra_test(test_mie LABEL unit SOURCES unit/test_mie.cpp LIBS penumbra::mie)
+penumbra_test(test_phase_table LABEL unit SOURCES unit/test_phase_table.cpp
+  LIBS penumbra::mie penumbra::protocol penumbra::shared_math)
 penumbra_test(test_slicer LABEL gpu SOURCES gpu/test_slicer.cpp
   LIBS penumbra::render penumbra::reference)
+penumbra_test(test_acceleration LABEL gpu SOURCES gpu/test_acceleration.cpp
+  LIBS penumbra::render penumbra::reference)
+penumbra_test(test_mie_render LABEL gpu SOURCES gpu/test_mie_render.cpp
+  LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
   LIBS penumbra::render penumbra::image penumbra::protocol)

@@ -1,6 +1,6 @@
 // penumbra: the command line.
 //   penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] [--validation] [--cpu]
-//   penumbra info FILE [--json]
+//   penumbra info FILE [--json] [--volume N]
 // With no scene, renders the demo cloud. The scene document is DESIGN.md section 2a's.
 #include <cstdio>
 #include <fstream>
@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "mie_command.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
@@ -30,7 +31,9 @@ int fail(const Error& e) {
 int usage() {
   std::cerr << "usage: penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] "
                "[--validation] [--cpu]\n"
-               "       penumbra info FILE [--json]   (NRRD files)\n";
+               "       penumbra info FILE [--json] [--volume N]   (NRRD, NIfTI, DICOM file or\n"
+               "         folder or zip, OpenVDB; --volume: which volume of a 4-D NIfTI file)\n"
+            << penumbra::cli::mie_usage();
   return 2;
 }
 
@@ -65,12 +68,10 @@ Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
                    "builtin volumes (\"builtin\") or files (\"path\")",
                    "volume.id"};
     case protocol::VolumeRef::Kind::path: {
-      auto bytes = read_file(ref.path);
-      if (!bytes) return Error{bytes.error().code, bytes.error().message, "volume.path"};
-      auto volume = scene::load_volume_bytes(
-          std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()),
-          std::nullopt);
-      if (volume) volume->id = scene::content_hash(*volume);
+      auto volume = scene::load_volume_file(ref.path);
+      if (!volume && volume.error().field == "path") {
+        return Error{volume.error().code, volume.error().message, "volume.path"};
+      }
       return volume;
     }
   }
@@ -95,36 +96,59 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"device_bytes", s.device_bytes}};
 }
 
-// penumbra info FILE --json: what a volume file holds (DESIGN.md 2a).
+// penumbra info FILE --json: what a volume file holds (DESIGN.md 2a), and, when it was larger
+// than the load limits, the source dims and the box-averaging factor that made it fit.
 int info_command(const std::vector<std::string>& args) {
   std::string path;
   bool json = false;
-  for (const auto& a : args) {
-    if (a == "--json")
+  scene::LoadOptions options;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--json") {
       json = true;
-    else if (path.empty() && !a.empty() && a[0] != '-')
+    } else if (a == "--volume" && i + 1 < args.size()) {
+      try {
+        std::size_t used = 0;
+        options.volume_index = std::stoi(args[++i], &used);
+        if (used != args[i].size()) return usage();
+      } catch (const std::exception&) {
+        return usage();
+      }
+    } else if (path.empty() && !a.empty() && a[0] != '-') {
       path = a;
-    else
+    } else {
       return usage();
+    }
   }
   if (path.empty()) return usage();
-  auto bytes = read_file(path);
-  if (!bytes) return fail(bytes.error());
-  auto volume = scene::load_volume_bytes(
-      std::span(reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()), std::nullopt);
+  auto volume = scene::load_volume_file(path, options);
   if (!volume) return fail(volume.error());
-  nlohmann::json out = {{"dims", volume->dims},
-                        {"spacing", volume->spacing},
-                        {"dtype", scene::to_string(volume->dtype)},
-                        {"range", volume->range},
-                        {"voxels", volume->voxel_count()},
-                        {"id", scene::content_hash(*volume)}};
+  const std::array<int, 3> source_dims =
+      volume->source_dims[0] > 0 ? volume->source_dims : volume->dims;
+  nlohmann::json out = {
+      {"dims", volume->dims},
+      {"spacing", volume->spacing},
+      {"dtype", scene::to_string(volume->dtype)},
+      {"range", volume->range},
+      {"voxels", volume->voxel_count()},
+      {"format", volume->format},
+      {"source_dtype", volume->source_dtype.empty() ? std::string(scene::to_string(volume->dtype))
+                                                    : volume->source_dtype},
+      {"source_dims", source_dims},
+      {"downsample", volume->downsample},
+      {"id", volume->id}};
+  const bool downsampled = volume->downsample != std::array<int, 3>{1, 1, 1};
   if (json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::cout << path << ": " << volume->dims[0] << "x" << volume->dims[1] << "x" << volume->dims[2]
-              << " " << scene::to_string(volume->dtype) << ", spacing " << out["spacing"].dump()
-              << ", range " << out["range"].dump() << "\n";
+    std::cout << path << ": " << volume->format << ", " << volume->dims[0] << "x" << volume->dims[1]
+              << "x" << volume->dims[2] << " " << scene::to_string(volume->dtype) << ", spacing "
+              << out["spacing"].dump() << ", range " << out["range"].dump();
+    if (downsampled) {
+      std::cout << ", downsampled " << out["downsample"].dump() << " from "
+                << out["source_dims"].dump();
+    }
+    std::cout << "\n";
   }
   return 0;
 }
@@ -198,6 +222,7 @@ int main(int argc, char** argv) {
   args.erase(args.begin());
   if (command == "render") return render_command(args);
   if (command == "info") return info_command(args);
+  if (command == "mie") return penumbra::cli::mie_command(args);
   std::cerr << "penumbra: unknown command '" << command << "'\n";
   return usage();
 }

@@ -53,7 +53,11 @@ constexpr std::string_view kCameraFields[] = {"projection", "position",  "target
 constexpr std::string_view kLightFields[] = {"type", "direction", "color", "intensity", "ambient"};
 constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance"};
 constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g"};
-constexpr std::string_view kPhaseFields[] = {"model", "g", "normalization", "g_source"};
+constexpr std::string_view kPhaseFields[] = {"model",    "g",   "normalization",
+                                             "g_source", "mie", "hg_weight"};
+constexpr std::string_view kMieFields[] = {
+    "preset", "table",       "radius_um",     "distribution", "sigma_ln",      "v_eff",
+    "nodes",  "wavelengths", "wavelength_nm", "index",        "temperature_c", "table_size"};
 constexpr std::string_view kImageFields[] = {"width", "height", "format", "background", "exposure"};
 constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "precision",
                                                "max_error"};
@@ -157,6 +161,13 @@ class SceneReader : detail::FieldReader {
                  describe(*path.value));
       }
     }
+  }
+
+  // Phase-table ids are SHA-256 content hashes chosen by the server.
+  static bool valid_table_id(std::string_view id) {
+    return id.size() == 64 && std::all_of(id.begin(), id.end(), [](char c) {
+             return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+           });
   }
 
   // Ids are content hashes or names chosen by the server; the alphabet keeps them from ever
@@ -298,6 +309,120 @@ class SceneReader : detail::FieldReader {
     number(at(field, "g"), kG, phase.g, kGNote);
     enumeration(at(field, "normalization"), kNormalizations, phase.normalization);
     enumeration(at(field, "g_source"), kGSources, phase.g_source);
+    if (error_) return;
+    if (phase.model != PhaseModel::mie) {
+      for (const char* key : {"mie", "hg_weight"}) {
+        if (const Field extra = at(field, key); extra.value) {
+          return fail("invalid_value", extra.name,
+                      extra.name + " is only used with phase.model \"mie\", got \"" +
+                          std::string(to_string(phase.model)) +
+                          "\"; remove it (in a merge patch: \"" + key + "\": null)");
+        }
+      }
+      return;
+    }
+    mie(at(field, "mie"), phase.mie);
+    number(at(field, "hg_weight"), kUnit, phase.hg_weight,
+           " (the phase function is (1 - hg_weight) * table + hg_weight * HG(g))");
+  }
+
+  // phase.mie: exactly one source; each parameter only where the chosen source and
+  // distribution use it, so a document never carries a value that changes nothing.
+  void mie(const Field& field, MieSpec& mie) {
+    if (!object(field, kMieFields)) return;
+    const json& object = *field.value;
+    const int sources = int(object.contains("preset")) + int(object.contains("table")) +
+                        int(object.contains("radius_um"));
+    if (sources != 1) {
+      return fail("invalid_value", field.name,
+                  "phase.mie must name exactly one of preset (" + join(kMiePresets, "\"") +
+                      "), table (an id from POST /v1/phase-tables) or radius_um (droplet "
+                      "parameters), got " +
+                      (sources == 0 ? std::string("none") : std::to_string(sources) + " of them"));
+    }
+    if (!object.contains("radius_um")) {
+      const std::string_view source = object.contains("preset") ? "preset" : "table";
+      for (const auto& [key, value] : object.items()) {
+        if (key != source) {
+          return fail("invalid_value", child(field.name, key),
+                      child(field.name, key) + " is only allowed with phase.mie.radius_um (a " +
+                          std::string(source) + " fixes its own parameters)");
+        }
+      }
+    }
+    if (const Field preset = at(field, "preset"); preset.value) {
+      mie.source = MieSource::preset;
+      if (string(preset, mie.preset) && std::find(std::begin(kMiePresets), std::end(kMiePresets),
+                                                  mie.preset) == std::end(kMiePresets)) {
+        fail("invalid_value", preset.name,
+             preset.name + " must be one of " + join(kMiePresets, "\"") + ", got " +
+                 describe(*preset.value));
+      }
+      return;
+    }
+    if (const Field table = at(field, "table"); table.value) {
+      mie.source = MieSource::table;
+      if (string(table, mie.table) && !valid_table_id(mie.table)) {
+        fail("invalid_value", table.name,
+             table.name +
+                 " must be a phase-table id from POST /v1/phase-tables (64 lowercase hex "
+                 "digits), got " +
+                 describe(*table.value));
+      }
+      return;
+    }
+    mie.source = MieSource::parameters;
+    mie_parameters(field, mie);
+  }
+
+  void mie_parameters(const Field& field, MieSpec& mie) {
+    const json& object = *field.value;
+    number(at(field, "radius_um"), open_closed(0.0, 5000.0), mie.radius_um);
+    enumeration(at(field, "distribution"), detail::kDistributions, mie.distribution);
+    if (error_) return;
+    const auto only_with = [&](const char* key, bool used, const char* where) {
+      if (!error_ && !used && object.contains(key)) {
+        fail("invalid_value", child(field.name, key),
+             child(field.name, key) + " is only used " + where);
+      }
+    };
+    using D = DropletDistribution;
+    only_with("sigma_ln", mie.distribution == D::lognormal, "with distribution \"lognormal\"");
+    only_with("v_eff", mie.distribution == D::gamma, "with distribution \"gamma\"");
+    only_with("nodes", mie.distribution != D::mono,
+              "with distribution \"lognormal\" or \"gamma\" (one radius needs no quadrature)");
+    only_with("temperature_c", !object.contains("index"),
+              "for water drops (without phase.mie.index)");
+    number(at(field, "sigma_ln"), open_closed(0.0, 1.5), mie.sigma_ln);
+    number(at(field, "v_eff"), open(0.0, 0.5), mie.v_eff);
+    integer(at(field, "nodes"), 1, 256, mie.nodes);
+    integer(at(field, "wavelengths"), 1, 2000, mie.wavelengths);
+    number(at(field, "temperature_c"), closed(0.0, 100.0), mie.temperature_c,
+           " (liquid water at 1 atm)");
+    integer(at(field, "table_size"), 16, 16384, mie.table_size);
+    if (const Field index = at(field, "index"); index.value) {
+      std::array<double, 2> nk{};
+      if (vector(index, std::array{open_closed(0.0, 10.0), closed(0.0, 10.0)}, nk)) mie.index = nk;
+    }
+    // Water's index (IAPWS R9-97) holds from 200 to 1100 nm; a fixed index anywhere.
+    const Field band = at(field, "wavelength_nm");
+    const Range allowed = mie.index ? closed(1.0, 1e6) : closed(200.0, 1100.0);
+    if (!vector(band, allowed, mie.wavelength_nm) || error_) return;
+    const double low = mie.wavelength_nm[0], high = mie.wavelength_nm[1];
+    const std::string shown = "[" + format_number(low) + ", " + format_number(high) + "]";
+    if (low > high) {
+      return fail("invalid_value", band.name,
+                  band.name + " must be [min, max] with min <= max, got " + shown);
+    }
+    // The CIE 1931 colour-matching functions are zero outside 380-780 nm: a band there gives
+    // no colour at all (one wavelength is grey and needs no colour).
+    if (mie.wavelengths > 1 && !(high > low && low < 780.0 && high > 380.0)) {
+      fail("invalid_value", band.name,
+           band.name +
+               " must overlap 380-780 nm with min < max when wavelengths > 1 (the "
+               "colour-matching functions are zero outside), got " +
+               shown);
+    }
   }
 
   void image(const Field& field, Image& image) {

@@ -9,8 +9,10 @@ namespace penumbra::protocol {
 namespace {
 
 using detail::EnumName;
+using detail::kDistributions;
 using detail::kGSources;
 using detail::kImageFormats;
+using detail::kMieSources;
 using detail::kNormalizations;
 using detail::kPhaseModels;
 using detail::kPrecisions;
@@ -23,6 +25,31 @@ std::string_view name_of(std::span<const EnumName<E>> names, E value) {
     if (entry.value == value && !entry.alias) return entry.name;
   }
   return "unknown";  // unreachable for a valid enum value
+}
+
+// Only the members the source (and the distribution) uses, as the reader accepts them.
+json mie_json(const MieSpec& mie) {
+  switch (mie.source) {
+    case MieSource::preset:
+      return {{"preset", mie.preset}};
+    case MieSource::table:
+      return {{"table", mie.table}};
+    case MieSource::parameters:
+      break;
+  }
+  json out = {{"radius_um", mie.radius_um},
+              {"distribution", to_string(mie.distribution)},
+              {"wavelengths", mie.wavelengths},
+              {"wavelength_nm", mie.wavelength_nm},
+              {"table_size", mie.table_size}};
+  if (mie.distribution == DropletDistribution::lognormal) out["sigma_ln"] = mie.sigma_ln;
+  if (mie.distribution == DropletDistribution::gamma) out["v_eff"] = mie.v_eff;
+  if (mie.distribution != DropletDistribution::mono) out["nodes"] = mie.nodes;
+  if (mie.index)
+    out["index"] = *mie.index;
+  else
+    out["temperature_c"] = mie.temperature_c;
+  return out;
 }
 
 }  // namespace
@@ -71,10 +98,14 @@ json to_json(const Scene& scene) {
   }
 
   const Phase& ph = scene.phase;
-  const json phase = {{"model", to_string(ph.model)},
-                      {"g", ph.g},
-                      {"normalization", to_string(ph.normalization)},
-                      {"g_source", to_string(ph.g_source)}};
+  json phase = {{"model", to_string(ph.model)},
+                {"g", ph.g},
+                {"normalization", to_string(ph.normalization)},
+                {"g_source", to_string(ph.g_source)}};
+  if (ph.model == PhaseModel::mie) {
+    phase["mie"] = mie_json(ph.mie);
+    phase["hg_weight"] = ph.hg_weight;
+  }
 
   const Image& im = scene.image;
   const json image = {{"width", im.width},
@@ -111,5 +142,9 @@ std::string_view to_string(Normalization normalization) {
   return name_of<Normalization>(kNormalizations, normalization);
 }
 std::string_view to_string(GSource g_source) { return name_of<GSource>(kGSources, g_source); }
+std::string_view to_string(MieSource source) { return name_of<MieSource>(kMieSources, source); }
+std::string_view to_string(DropletDistribution distribution) {
+  return name_of<DropletDistribution>(kDistributions, distribution);
+}
 
 }  // namespace penumbra::protocol

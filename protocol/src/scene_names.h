@@ -28,6 +28,16 @@ inline constexpr EnumName<ImageFormat> kImageFormats[] = {{"png", ImageFormat::p
                                                           {"exr", ImageFormat::exr},
                                                           {"jpeg", ImageFormat::jpeg},
                                                           {"jpg", ImageFormat::jpeg, true}};
+inline constexpr EnumName<DropletDistribution> kDistributions[] = {
+    {"mono", DropletDistribution::mono},
+    {"lognormal", DropletDistribution::lognormal},
+    {"gamma", DropletDistribution::gamma},
+    {"monodisperse", DropletDistribution::mono, true}};
+// Not spelled in documents (the source is the key present: preset, table or radius_um); for
+// reports and messages.
+inline constexpr EnumName<MieSource> kMieSources[] = {{"preset", MieSource::preset},
+                                                      {"table", MieSource::table},
+                                                      {"parameters", MieSource::parameters}};
 inline constexpr EnumName<Precision> kPrecisions[] = {{"float32", Precision::float32},
                                                       {"float16", Precision::float16}};
 

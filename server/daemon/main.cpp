@@ -43,7 +43,9 @@ int main(int argc, char** argv) {
   std::map<std::string, Flag> flags = {
       {"address", {"address", "listen address (loopback by default)", "127.0.0.1"}},
       {"port", {"port", "listen port (0: any free port)", "8080"}},
-      {"data-dir", {"data-dir", "where volumes are stored", "penumbra-data"}},
+      {"data-dir",
+       {"data-dir", "where volumes, phase tables and computed Mie tables are stored",
+        "penumbra-data"}},
       {"device-budget-mib", {"device-budget-mib", "device memory for volumes and frames", "4096"}},
       {"host-cache-mib", {"host-cache-mib", "volumes kept in host memory", "2048"}},
       {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
@@ -119,6 +121,8 @@ int main(int argc, char** argv) {
   }
   for (const auto& skipped : (*service)->volumes().skipped())
     std::cerr << "penumbrad: skipped damaged volume file " << skipped << "\n";
+  for (const auto& skipped : (*service)->phase_tables().skipped())
+    std::cerr << "penumbrad: set aside damaged phase table " << skipped << "\n";
 
   http::HttpOptions http_options;
   http_options.address = flags["address"].value;

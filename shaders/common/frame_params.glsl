@@ -27,6 +27,8 @@ struct PenFrameParams {
   ivec4 volume_dims;      // xyz: voxels per axis; w: voxels per brick side (occupancy grid)
   vec4 skipping;          // x: light transmittance below which the light pass stops (shadow);
                           // y, z, w: -
+  vec4 phase_table;       // rgb: factor from the RGB table (renormalized) to the scene's
+                          // normalization; w: the table's weight in the blend with HG
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame
@@ -52,3 +54,5 @@ const int PEN_PHASE_ISOTROPIC = 0;   // constant, folded into the light radiance
 const int PEN_PHASE_PER_PIXEL = 1;   // constant g: one evaluation per eye ray (theta is per ray)
 const int PEN_PHASE_ANALYTIC = 2;    // g varies per sample: analytic HG per sample
 const int PEN_PHASE_TABLE = 3;       // g varies per sample: 2D (theta, g) table lookup
+const int PEN_PHASE_MIE = 4;         // RGB table over theta (Mie, imported), per ray, blended
+                                     // with HG (per ray, or per sample when g varies)

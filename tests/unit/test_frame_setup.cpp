@@ -1,6 +1,8 @@
-// make_frame_setup: box, camera basis, light, transfer function and defaults (DESIGN.md 1).
+// make_frame_setup: box, camera basis, light, transfer function, defaults and the Mie phase
+// table (DESIGN.md 1).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "penumbra/scene/frame_setup.h"
@@ -163,14 +165,66 @@ TEST(FrameSetup, CopiesPhaseImageQualityAndTf) {
   EXPECT_EQ(setup->tf.points[1].value, 5.0);
 }
 
-TEST(FrameSetup, MieIsUnsupported) {
+// A cheap Mie phase (10 wavelengths, 64 entries): computed in milliseconds.
+protocol::Scene cheap_mie_scene(double hg_weight = 0.0) {
   protocol::Scene scene;
   scene.phase.model = protocol::PhaseModel::mie;
-  auto setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  scene.phase.mie.source = protocol::MieSource::parameters;
+  scene.phase.mie.radius_um = 1.0;
+  scene.phase.mie.wavelengths = 10;
+  scene.phase.mie.table_size = 64;
+  scene.phase.hg_weight = hg_weight;
+  return scene;
+}
+
+TEST(FrameSetup, MieResolvesARenormalizedRgbTable) {
+  auto setup = make_frame_setup(cheap_mie_scene(0.25), make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok()) << setup.error().message;
+  ASSERT_NE(setup->phase_table, nullptr);
+  const mie::GpuPhaseTable& table = *setup->phase_table;
+  EXPECT_EQ(table.size, 64);
+  ASSERT_EQ(table.rgb.size(), 3u * 64u);
+  for (int c = 0; c < 3; ++c) {
+    float peak = 0.0f;
+    for (int i = 0; i < table.size; ++i) peak = std::max(peak, table.rgb[3 * i + c]);
+    EXPECT_EQ(peak, 1.0f) << "channel " << c;  // renormalized
+    EXPECT_GT(table.to_normalized[c], 1.0 / (4.0 * M_PI)) << "forward-peaked: peak > 1/4pi";
+  }
+  EXPECT_EQ(table.key.rfind("mie-v1 ", 0), 0u) << table.key;
+  EXPECT_DOUBLE_EQ(setup->phase_table_weight, 0.75);
+}
+
+TEST(FrameSetup, OtherModelsHaveNoTable) {
+  for (auto model : {protocol::PhaseModel::hg, protocol::PhaseModel::isotropic}) {
+    protocol::Scene scene;
+    scene.phase.model = model;
+    auto setup = make_frame_setup(scene, make_volume({4, 4, 4}));
+    ASSERT_TRUE(setup.ok());
+    EXPECT_EQ(setup->phase_table, nullptr);
+  }
+}
+
+TEST(FrameSetup, MieTableIdWithoutAStoreIsAnError) {
+  protocol::Scene scene;
+  scene.phase.model = protocol::PhaseModel::mie;
+  scene.phase.mie.source = protocol::MieSource::table;
+  scene.phase.mie.table = std::string(64, 'a');
+  auto setup = make_frame_setup(scene, make_volume({4, 4, 4}));
   ASSERT_FALSE(setup.ok());
   EXPECT_EQ(setup.error().code, "unsupported");
-  EXPECT_EQ(setup.error().field, "phase.model");
-  EXPECT_NE(setup.error().message.find("mie"), std::string::npos);
+  EXPECT_EQ(setup.error().field, "phase.mie.table");
+  EXPECT_NE(setup.error().message.find("store"), std::string::npos);
+}
+
+TEST(FrameSetup, MieOverTheBudgetNamesTheSceneField) {
+  protocol::Scene scene = cheap_mie_scene();
+  scene.phase.mie.radius_um = 5000.0;  // x ~ 1.6e5 at 200 nm
+  scene.phase.mie.wavelengths = 2000;
+  scene.phase.mie.table_size = 16384;
+  auto setup = make_frame_setup(scene, make_volume({4, 4, 4}));
+  ASSERT_FALSE(setup.ok());
+  EXPECT_EQ(setup.error().code, "too_expensive");
+  EXPECT_EQ(setup.error().field, "phase.mie.wavelengths");
 }
 
 TEST(TransferFunction, ExactAtPoints) {

@@ -519,6 +519,87 @@ const ErrorCase kPhaseErrors[] = {
     {"GSourceType", R"("phase": {"g_source": null})", "invalid_type", "phase.g_source", ""},
 };
 
+// phase.mie and phase.hg_weight (model mie only). MIE(x): a mie phase whose "mie" is x.
+#define MIE(members) R"("phase": {"model": "mie", "mie": )" members "}"
+const ErrorCase kMieErrors[] = {
+    {"MieWithHg", R"("phase": {"model": "hg", "mie": {"preset": "glory"}})", "invalid_value",
+     "phase.mie", R"(only used with phase.model "mie", got "hg")"},
+    {"MieWithDefaultModel", R"("phase": {"mie": {"preset": "glory"}})", "invalid_value",
+     "phase.mie", R"("mie": null)"},
+    {"HgWeightWithIsotropic", R"("phase": {"model": "isotropic", "hg_weight": 0.5})",
+     "invalid_value", "phase.hg_weight", "only used with"},
+    {"HgWeightHigh", R"("phase": {"model": "mie", "hg_weight": 1.5})", "out_of_range",
+     "phase.hg_weight", "[0, 1], got 1.5"},
+    {"HgWeightNegative", R"("phase": {"model": "mie", "hg_weight": -0.1})", "out_of_range",
+     "phase.hg_weight", ""},
+    {"NotObject", MIE(R"("glory")"), "invalid_type", "phase.mie", "must be a JSON object"},
+    {"Unknown", MIE(R"({"preset": "glory", "albedo": 1})"), "unknown_field", "phase.mie.albedo",
+     "preset, table, radius_um"},
+    {"NoSource", MIE(R"({})"), "invalid_value", "phase.mie", "exactly one of preset"},
+    {"NoSourceButParameters", MIE(R"({"wavelengths": 10})"), "invalid_value", "phase.mie",
+     "got none"},
+    {"TwoSources", MIE(R"({"preset": "glory", "radius_um": 5})"), "invalid_value", "phase.mie",
+     "got 2 of them"},
+    {"PresetUnknown", MIE(R"({"preset": "cumulus"})"), "invalid_value", "phase.mie.preset",
+     R"(one of "glory", "fog", "rainbow", got "cumulus")"},
+    {"PresetType", MIE(R"({"preset": 1})"), "invalid_type", "phase.mie.preset", ""},
+    {"PresetWithParameter", MIE(R"({"preset": "glory", "wavelengths": 10})"), "invalid_value",
+     "phase.mie.wavelengths", "only allowed with phase.mie.radius_um"},
+    {"TableWithParameter",
+     MIE(R"({"table": ")"
+         "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef"
+         R"(", "table_size": 64})"),
+     "invalid_value", "phase.mie.table_size", "a table fixes its own parameters"},
+    {"TableIdShort", MIE(R"({"table": "abc"})"), "invalid_value", "phase.mie.table",
+     "64 lowercase hex digits"},
+    {"TableIdUpper",
+     MIE(R"({"table": ")"
+         "0123456789ABCDEF0123456789ABCDEF0123456789ABCDEF0123456789ABCDEF"
+         R"("})"),
+     "invalid_value", "phase.mie.table", ""},
+    {"RadiusZero", MIE(R"({"radius_um": 0})"), "out_of_range", "phase.mie.radius_um", "(0, 5000]"},
+    {"RadiusHuge", MIE(R"({"radius_um": 5001})"), "out_of_range", "phase.mie.radius_um", ""},
+    {"DistributionBad", MIE(R"({"radius_um": 5, "distribution": "weibull"})"), "invalid_value",
+     "phase.mie.distribution", R"("mono", "lognormal", "gamma")"},
+    {"SigmaWithMono", MIE(R"({"radius_um": 5, "sigma_ln": 0.2})"), "invalid_value",
+     "phase.mie.sigma_ln", R"(only used with distribution "lognormal")"},
+    {"VeffWithLognormal", MIE(R"({"radius_um": 5, "distribution": "lognormal", "v_eff": 0.1})"),
+     "invalid_value", "phase.mie.v_eff", R"(distribution "gamma")"},
+    {"NodesWithMono", MIE(R"({"radius_um": 5, "nodes": 8})"), "invalid_value", "phase.mie.nodes",
+     "one radius needs no quadrature"},
+    {"SigmaZero", MIE(R"({"radius_um": 5, "distribution": "lognormal", "sigma_ln": 0})"),
+     "out_of_range", "phase.mie.sigma_ln", "(0, 1.5]"},
+    {"VeffHalf", MIE(R"({"radius_um": 5, "distribution": "gamma", "v_eff": 0.5})"), "out_of_range",
+     "phase.mie.v_eff", "(0, 0.5)"},
+    {"NodesZero", MIE(R"({"radius_um": 5, "distribution": "gamma", "nodes": 0})"), "out_of_range",
+     "phase.mie.nodes", "[1, 256]"},
+    {"WavelengthsZero", MIE(R"({"radius_um": 5, "wavelengths": 0})"), "out_of_range",
+     "phase.mie.wavelengths", "[1, 2000]"},
+    {"WavelengthsFraction", MIE(R"({"radius_um": 5, "wavelengths": 2.5})"), "invalid_type",
+     "phase.mie.wavelengths", ""},
+    {"TableSizeSmall", MIE(R"({"radius_um": 5, "table_size": 8})"), "out_of_range",
+     "phase.mie.table_size", "[16, 16384]"},
+    {"BandReversed", MIE(R"({"radius_um": 5, "wavelength_nm": [700, 400]})"), "invalid_value",
+     "phase.mie.wavelength_nm", "min <= max"},
+    {"BandOutsideVisible", MIE(R"({"radius_um": 5, "wavelength_nm": [800, 1000]})"),
+     "invalid_value", "phase.mie.wavelength_nm", "overlap 380-780 nm"},
+    {"BandPointManyWavelengths", MIE(R"({"radius_um": 5, "wavelength_nm": [550, 550]})"),
+     "invalid_value", "phase.mie.wavelength_nm", "min < max when wavelengths > 1"},
+    {"BandBeyondWater", MIE(R"({"radius_um": 5, "wavelength_nm": [150, 780]})"), "out_of_range",
+     "phase.mie.wavelength_nm[0]", "[200, 1100]"},
+    {"BandShape", MIE(R"({"radius_um": 5, "wavelength_nm": [400]})"), "invalid_value",
+     "phase.mie.wavelength_nm", "an array of 2 numbers"},
+    {"IndexAbsorbingNegative", MIE(R"({"radius_um": 5, "index": [1.33, -0.1]})"), "out_of_range",
+     "phase.mie.index[1]", "[0, 10]"},
+    {"IndexRealZero", MIE(R"({"radius_um": 5, "index": [0, 0]})"), "out_of_range",
+     "phase.mie.index[0]", "(0, 10]"},
+    {"TemperatureWithIndex", MIE(R"({"radius_um": 5, "index": [1.5, 0], "temperature_c": 20})"),
+     "invalid_value", "phase.mie.temperature_c", "without phase.mie.index"},
+    {"TemperatureBoiling", MIE(R"({"radius_um": 5, "temperature_c": 120})"), "out_of_range",
+     "phase.mie.temperature_c", "[0, 100], got 120 (liquid water at 1 atm)"},
+};
+#undef MIE
+
 const ErrorCase kImageErrors[] = {
     {"NotObject", R"("image": 512)", "invalid_type", "image", ""},
     {"Unknown", R"("image": {"dpi": 72})", "unknown_field", "image.dpi", ""},
@@ -569,6 +650,7 @@ INSTANTIATE_TEST_SUITE_P(Light, SceneErrors, testing::ValuesIn(kLightErrors), ca
 INSTANTIATE_TEST_SUITE_P(TransferFunction, SceneErrors, testing::ValuesIn(kTransferFunctionErrors),
                          case_name);
 INSTANTIATE_TEST_SUITE_P(Phase, SceneErrors, testing::ValuesIn(kPhaseErrors), case_name);
+INSTANTIATE_TEST_SUITE_P(Mie, SceneErrors, testing::ValuesIn(kMieErrors), case_name);
 INSTANTIATE_TEST_SUITE_P(Image, SceneErrors, testing::ValuesIn(kImageErrors), case_name);
 INSTANTIATE_TEST_SUITE_P(Quality, SceneErrors, testing::ValuesIn(kQualityErrors), case_name);
 
@@ -760,6 +842,89 @@ TEST(SceneJson, VolumeAndPointsAsWritten) {
   EXPECT_EQ(to_json(parse_ok(R"("image": {"format": "jpg"})"))["image"]["format"], "jpeg");
 }
 
+TEST(SceneMie, ModelMieDefaultsToTheFogPreset) {
+  const Scene s = parse_ok(R"("phase": {"model": "mie"})");
+  EXPECT_EQ(s.phase.mie, MieSpec{});
+  EXPECT_EQ(s.phase.mie.source, MieSource::preset);
+  EXPECT_EQ(s.phase.mie.preset, "fog");
+  EXPECT_EQ(s.phase.hg_weight, 0.0);
+  const json phase = to_json(s)["phase"];
+  EXPECT_EQ(phase["mie"], json({{"preset", "fog"}}));
+  EXPECT_EQ(phase["hg_weight"], 0.0);
+}
+
+TEST(SceneMie, OtherModelsWriteNoMieFields) {
+  for (const char* model : {"hg", "isotropic"}) {
+    const json phase =
+        to_json(parse_ok(std::string(R"("phase": {"model": ")") + model + "\"}"))["phase"];
+    EXPECT_FALSE(phase.contains("mie")) << model;
+    EXPECT_FALSE(phase.contains("hg_weight")) << model;
+  }
+}
+
+TEST(SceneMie, PresetAndTable) {
+  Scene s = parse_ok(R"("phase": {"model": "mie", "mie": {"preset": "rainbow"}, "hg_weight": 0.25,
+                                  "g": 0.8})");
+  EXPECT_EQ(s.phase.mie.source, MieSource::preset);
+  EXPECT_EQ(s.phase.mie.preset, "rainbow");
+  EXPECT_EQ(s.phase.hg_weight, 0.25);
+  EXPECT_EQ(s.phase.g, 0.8);
+  const std::string id(64, 'a');
+  s = parse_ok(R"("phase": {"model": "mie", "mie": {"table": ")" + id + "\"}}");
+  EXPECT_EQ(s.phase.mie.source, MieSource::table);
+  EXPECT_EQ(s.phase.mie.table, id);
+  EXPECT_EQ(to_json(s)["phase"]["mie"], json({{"table", id}}));
+}
+
+TEST(SceneMie, ParametersAreParsed) {
+  const Scene s = parse_ok(R"("phase": {"model": "mie", "normalization": "normalized", "mie": {
+      "radius_um": 10, "distribution": "gamma", "v_eff": 0.2, "nodes": 32, "wavelengths": 40,
+      "wavelength_nm": [400, 700], "temperature_c": 20, "table_size": 512}})");
+  const MieSpec& m = s.phase.mie;
+  EXPECT_EQ(m.source, MieSource::parameters);
+  EXPECT_EQ(m.radius_um, 10);
+  EXPECT_EQ(m.distribution, DropletDistribution::gamma);
+  EXPECT_EQ(m.v_eff, 0.2);
+  EXPECT_EQ(m.sigma_ln, MieSpec{}.sigma_ln);  // unused: left at its default
+  EXPECT_EQ(m.nodes, 32);
+  EXPECT_EQ(m.wavelengths, 40);
+  EXPECT_EQ(m.wavelength_nm, (std::array<double, 2>{400, 700}));
+  EXPECT_FALSE(m.index.has_value());
+  EXPECT_EQ(m.temperature_c, 20);
+  EXPECT_EQ(m.table_size, 512);
+
+  const Scene fixed = parse_ok(R"("phase": {"model": "mie", "mie": {"radius_um": 0.5,
+      "distribution": "lognormal", "sigma_ln": 0.3, "index": [1.5, 0.01],
+      "wavelength_nm": [100, 2000], "wavelengths": 1}})");
+  ASSERT_TRUE(fixed.phase.mie.index.has_value());
+  EXPECT_EQ(*fixed.phase.mie.index, (std::array<double, 2>{1.5, 0.01}));
+  EXPECT_EQ(fixed.phase.mie.sigma_ln, 0.3);
+  EXPECT_EQ(fixed.phase.mie.wavelength_nm[0], 100);  // a fixed index is not bound to water's range
+  const json doc = to_json(fixed)["phase"]["mie"];
+  EXPECT_TRUE(doc.contains("index"));
+  EXPECT_FALSE(doc.contains("temperature_c"));
+  EXPECT_TRUE(doc.contains("sigma_ln"));
+  EXPECT_FALSE(doc.contains("v_eff"));
+}
+
+TEST(SceneMie, CanonicalParametersHaveEveryUsedField) {
+  const json mie =
+      to_json(parse_ok(R"("phase": {"model": "mie", "mie": {"radius_um": 5}})"))["phase"]["mie"];
+  EXPECT_EQ(mie, json({{"radius_um", 5.0},
+                       {"distribution", "mono"},
+                       {"wavelengths", 200},
+                       {"wavelength_nm", {380.0, 780.0}},
+                       {"table_size", 1024},
+                       {"temperature_c", 5.0}}));
+  EXPECT_EQ(to_string(DropletDistribution::mono), "mono");
+  EXPECT_EQ(to_string(MieSource::parameters), "parameters");
+  // "monodisperse" is read, "mono" written.
+  EXPECT_EQ(parse_ok(R"("phase": {"model": "mie", "mie": {"radius_um": 5,
+                         "distribution": "monodisperse"}})")
+                .phase.mie.distribution,
+            DropletDistribution::mono);
+}
+
 class SceneRoundTrip : public testing::TestWithParam<const char*> {};
 
 TEST_P(SceneRoundTrip, ParseOfCanonicalDocumentIsTheSameScene) {
@@ -786,7 +951,16 @@ INSTANTIATE_TEST_SUITE_P(
                                              {"value": 1e-300, "color": [0.1, 0.7, 0.333]}]},
             "phase": {"model": "isotropic", "g_source": "transfer_function"},
             "image": {"format": "jpg", "background": [1, 1, 1, 1], "exposure": 0.001},
-            "quality": {"slices": 7}})"));
+            "quality": {"slices": 7}})",
+                    R"("phase": {"model": "mie", "mie": {"preset": "glory"}, "hg_weight": 0.3})",
+                    R"("phase": {"model": "mie", "g": -0.2, "mie": {"table": ")"
+                    "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef"
+                    R"("}})",
+                    R"("phase": {"model": "mie", "mie": {"radius_um": 2.5, "distribution":
+                       "lognormal", "sigma_ln": 0.35, "nodes": 7, "index": [1.31, 1e-9],
+                       "wavelength_nm": [390.5, 710], "wavelengths": 3, "table_size": 17}})",
+                    R"("phase": {"model": "mie", "mie": {"radius_um": 12, "distribution":
+                       "gamma", "v_eff": 0.05, "temperature_c": 0.1}, "hg_weight": 1})"));
 
 TEST(SceneJson, EnumNames) {
   EXPECT_EQ(to_string(ImageFormat::png), "png");

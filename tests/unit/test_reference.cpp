@@ -1,6 +1,6 @@
 // The CPU reference integrator against closed-form solutions of the DESIGN.md radiance
 // integral for a homogeneous box, plus its limits (opaque, empty, degenerate light angles),
-// trilinear sampling and the pixel grid.
+// trilinear sampling, the pixel grid, and tabulated (mie) phase functions per channel.
 //
 // The slab: a 16^3 volume of 1.0 on the box [-0.5, 0.5]^3, a one-point transfer function
 // (colour c, opacity a per u = 1/16 world units), an orthographic camera at z = 2 looking down
@@ -8,20 +8,24 @@
 // tau = sigma D. With s the depth below the front face z = 0.5, T_eye(s) = e^{-sigma s}.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 #include <string>
 
 #include "penumbra/reference/reference.h"
+#include "shared_math.h"
 
 namespace {
 
 namespace ref = penumbra::reference;
 namespace scene = penumbra::scene;
 namespace protocol = penumbra::protocol;
+namespace sm = penumbra::shared::f64;
 
 constexpr int kSide = 9;                  // image side, pixels
 constexpr double kOrthoHalfHeight = 0.4;  // world units: every ray stays inside the box
@@ -223,10 +227,187 @@ TEST(Reference, LimitsStayFinite) {
   }
 }
 
-TEST(Reference, MieIsRejected) {
+// ---- Tabulated (mie) phase functions --------------------------------------------------------
+// On the slab with the orthographic camera every ray has d = (0, 0, -1), so the light
+// direction (sin t, 0, -cos t) gives theta = t for every pixel, and the phase value is one
+// constant per channel along each ray: radiance is linear in it. So a mie frame must equal an
+// isotropic or HG frame scaled per channel by the phase ratio.
+
+// A table of `size` entries holding renormalized(theta(u_i)) per channel, as server/mie
+// builds them.
+template <class Renormalized>
+std::shared_ptr<penumbra::mie::GpuPhaseTable> make_table(int size, Renormalized renormalized,
+                                                         glm::dvec3 to_normalized) {
+  auto table = std::make_shared<penumbra::mie::GpuPhaseTable>();
+  table->size = size;
+  table->rgb.resize(3 * size);
+  for (int i = 0; i < size; ++i) {
+    const glm::dvec3 v = renormalized(sm::pen_phase1d_theta(double(i) / (size - 1)));
+    for (int c = 0; c < 3; ++c) table->rgb[3 * i + c] = float(v[c]);
+  }
+  table->to_normalized = {to_normalized.x, to_normalized.y, to_normalized.z};
+  return table;
+}
+
+scene::FrameSetup mie_setup(std::shared_ptr<const penumbra::mie::GpuPhaseTable> table,
+                            double hg_weight = 0.0) {
+  scene::FrameSetup f = slab_setup();
+  f.phase.model = protocol::PhaseModel::mie;
+  f.phase_table = std::move(table);
+  f.phase.hg_weight = hg_weight;
+  f.phase_table_weight = 1.0 - hg_weight;
+  return f;
+}
+
+glm::dvec3 light_at_angle(double theta_deg) {
+  const double t = theta_deg * std::numbers::pi / 180.0;
+  return {std::sin(t), 0.0, -std::cos(t)};
+}
+
+constexpr double kAngles[] = {0.0, 1.0, 10.0, 45.0, 90.0, 120.0, 170.0, 179.0, 180.0};
+constexpr protocol::Normalization kNormalizations[] = {protocol::Normalization::renormalized,
+                                                       protocol::Normalization::normalized};
+
+// Largest relative difference per channel, over a few pixels, between mie_frame and
+// scale * other_frame.
+double max_ratio_error(const scene::FrameSetup& mie_frame, const scene::FrameSetup& other,
+                       glm::dvec3 scale) {
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  double worst = 0.0;
+  for (int px : {0, 4, 8}) {
+    const glm::dvec4 a = ref::trace_pixel(mie_frame, volume, px, 4, {});
+    const glm::dvec4 b = ref::trace_pixel(other, volume, px, 4, {});
+    for (int c = 0; c < 3; ++c) worst = std::max(worst, relative_error(a[c], scale[c] * b[c]));
+    worst = std::max(worst, std::abs(a.a - b.a));
+  }
+  return worst;
+}
+
+TEST(ReferenceMie, ConstantTableIsIsotropic) {
+  const auto table = make_table(
+      64, [](double) { return glm::dvec3(1.0); }, glm::dvec3(1.0 / (4.0 * std::numbers::pi)));
+  for (auto normalization : kNormalizations) {
+    for (double angle : kAngles) {
+      scene::FrameSetup m = mie_setup(table), iso = slab_setup();
+      for (scene::FrameSetup* f : {&m, &iso}) {
+        light(*f, light_at_angle(angle), 2.0);
+        f->phase.normalization = normalization;
+      }
+      EXPECT_LT(max_ratio_error(m, iso, glm::dvec3(1.0)), 1e-14) << angle;
+    }
+  }
+}
+
+TEST(ReferenceMie, EachChannelHasItsOwnTable) {
+  const glm::dvec3 values(1.0, 0.5, 0.25), to_normalized(0.1, 0.2, 0.3);
+  const auto table = make_table(
+      16, [&](double) { return values; }, to_normalized);
+  for (auto normalization : kNormalizations) {
+    scene::FrameSetup m = mie_setup(table), iso = slab_setup();
+    for (scene::FrameSetup* f : {&m, &iso}) {
+      light(*f, light_at_angle(60.0), 1.0);
+      f->phase.normalization = protocol::Normalization::renormalized;
+    }
+    m.phase.normalization = normalization;
+    const bool normalized = normalization == protocol::Normalization::normalized;
+    const glm::dvec3 scale = normalized ? values * to_normalized : values;
+    EXPECT_LT(max_ratio_error(m, iso, scale), 1e-14);
+    EXPECT_GT(max_ratio_error(m, iso, glm::dvec3(1.0)), 0.1);  // the test can tell channels apart
+  }
+}
+
+// A table sampled from HG matches HG within the table's interpolation error (linear in u over
+// 1024 entries: ~1e-5 for g = 0.6); a 16-entry table does not.
+TEST(ReferenceMie, TableOfHgSamplesMatchesHg) {
+  const double g = 0.6;
+  const auto hg = [&](double theta) {
+    const double omc = 2.0 * std::pow(std::sin(theta / 2), 2);
+    const double opc = 2.0 * std::pow(std::cos(theta / 2), 2);
+    return glm::dvec3(sm::pen_hg_renormalized(omc, opc, g));
+  };
+  const glm::dvec3 peak(sm::pen_hg_peak(g));
+  const auto fine = make_table(1024, hg, peak), coarse = make_table(16, hg, peak);
+  double coarse_worst = 0.0;
+  for (auto normalization : kNormalizations) {
+    for (double angle : kAngles) {
+      scene::FrameSetup m = mie_setup(fine), c = mie_setup(coarse), h = slab_setup();
+      for (scene::FrameSetup* f : {&m, &c, &h}) {
+        light(*f, light_at_angle(angle), 1.0);
+        f->phase.normalization = normalization;
+        f->phase.g = g;
+      }
+      h.phase.model = protocol::PhaseModel::hg;
+      EXPECT_LT(max_ratio_error(m, h, glm::dvec3(1.0)), 1e-4) << angle;
+      coarse_worst = std::max(coarse_worst, max_ratio_error(c, h, glm::dvec3(1.0)));
+    }
+  }
+  EXPECT_GT(coarse_worst, 1e-3);
+}
+
+// hg_weight w: p = (1 - w) table + w HG(g), so the frame is the same blend of the two frames.
+TEST(ReferenceMie, BlendWithHg) {
+  const glm::dvec3 values(1.0, 0.5, 0.25);
+  const auto table = make_table(
+      32, [&](double) { return values; }, glm::dvec3(0.05));
+  const double w = 0.3;
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  for (auto normalization : kNormalizations) {
+    for (double angle : {5.0, 90.0, 175.0}) {
+      scene::FrameSetup m = mie_setup(table, w), pure = mie_setup(table), h = slab_setup();
+      for (scene::FrameSetup* f : {&m, &pure, &h}) {
+        light(*f, light_at_angle(angle), 1.0);
+        f->phase.normalization = normalization;
+        f->phase.g = 0.8;
+      }
+      h.phase.model = protocol::PhaseModel::hg;
+      const glm::dvec4 a = ref::trace_pixel(m, volume, 4, 4, {});
+      const glm::dvec4 t = ref::trace_pixel(pure, volume, 4, 4, {});
+      const glm::dvec4 b = ref::trace_pixel(h, volume, 4, 4, {});
+      for (int c = 0; c < 3; ++c)
+        EXPECT_LT(relative_error(a[c], (1.0 - w) * t[c] + w * b[c]), 1e-13) << angle;
+    }
+  }
+}
+
+// A table from make_frame_setup (computed by server/mie) against server/mie's own CPU blend.
+TEST(ReferenceMie, ComputedTableMatchesTheMieModule) {
+  protocol::Scene scene;
+  scene.phase.model = protocol::PhaseModel::mie;
+  scene.phase.mie.source = protocol::MieSource::parameters;
+  scene.phase.mie.radius_um = 2.0;
+  scene.phase.mie.wavelengths = 12;
+  scene.phase.mie.table_size = 256;
+  scene.phase.hg_weight = 0.2;
+  scene.phase.g = 0.5;
+  const scene::Volume volume = constant_volume(16, 1.0f);
+  auto built = scene::make_frame_setup(scene, volume);
+  ASSERT_TRUE(built.ok()) << built.error().message;
+  ASSERT_NE(built->phase_table, nullptr);
+  for (auto normalization : kNormalizations) {
+    for (double angle : {3.0, 30.0, 100.0, 150.0, 178.0}) {
+      scene::FrameSetup m = mie_setup(built->phase_table, 0.2), iso = slab_setup();
+      for (scene::FrameSetup* f : {&m, &iso}) {
+        light(*f, light_at_angle(angle), 1.0);
+        f->phase.normalization = normalization;
+        f->phase.g = 0.5;
+      }
+      const bool normalized = normalization == protocol::Normalization::normalized;
+      const auto p = penumbra::mie::blend_with_hg(
+          *built->phase_table, angle * std::numbers::pi / 180.0, 0.5, 0.8, normalized);
+      const double p_iso = normalized ? 1.0 / (4.0 * std::numbers::pi) : 1.0;
+      EXPECT_LT(max_ratio_error(m, iso, glm::dvec3(p[0], p[1], p[2]) / p_iso), 1e-9) << angle;
+    }
+  }
+}
+
+TEST(ReferenceMie, MieWithoutATableIsRejected) {
   scene::FrameSetup f = slab_setup();
   f.phase.model = protocol::PhaseModel::mie;
   EXPECT_THROW(ref::render(f, constant_volume(4, 1.0f)), std::invalid_argument);
+  auto broken = std::make_shared<penumbra::mie::GpuPhaseTable>();
+  broken->size = 8;  // but no values
+  f.phase_table = broken;
+  EXPECT_THROW(ref::trace_pixel(f, constant_volume(4, 1.0f), 0, 0, {}), std::invalid_argument);
 }
 
 // A 3 x 2 x 4 volume (one axis of each parity and a two-voxel axis).

@@ -26,6 +26,11 @@ Result<nlohmann::json> parse_body(const httplib::Request& req);
 
 void add_volume_routes(httplib::Server& server, Api& api);
 void add_render_routes(httplib::Server& server, Api& api);
+void add_phase_routes(httplib::Server& server, Api& api);
+// The phase function over [0, 180] degrees at `samples` angles (protocol::PhaseCurve), for
+// model mie with "values_rgb" per channel (and "values" their luminance) and the table's
+// description. Errors: those of scene::resolve_phase_table.
+Result<nlohmann::json> phase_curve_json(Api& api, const protocol::Phase& phase, int samples);
 const char* openapi_document();
 
 }  // namespace penumbra::http

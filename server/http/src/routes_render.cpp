@@ -1,5 +1,6 @@
 // Stateless renders (/v1/render), scenes for interactive clients (/v1/scenes...), and phase
-// function evaluation for plots (/v1/phase, /v1/scenes/{id}/phase).
+// function evaluation for plots (/v1/phase, /v1/scenes/{id}/phase; the curves themselves in
+// routes_phase.cpp).
 #include <cmath>
 #include <sstream>
 
@@ -83,26 +84,6 @@ void render_and_send(Api& api, const httplib::Request& req, httplib::Response& r
   send_frame(req, res, *frame);
 }
 
-nlohmann::json phase_curve(const protocol::Phase& phase, int samples) {
-  protocol::PhaseCurve curve;
-  curve.model = protocol::to_string(phase.model);
-  curve.g = phase.g;
-  curve.normalization =
-      phase.normalization == protocol::Normalization::normalized ? "normalized" : "renormalized";
-  const int norm = int(phase.normalization);
-  for (int i = 0; i < samples; ++i) {
-    const double theta = M_PI * i / (samples - 1);
-    // Stable forms of 1 -+ cos(theta): 2 sin^2(theta/2), 2 cos^2(theta/2).
-    const double omc = 2.0 * std::pow(std::sin(theta / 2), 2),
-                 opc = 2.0 * std::pow(std::cos(theta / 2), 2);
-    curve.angles_deg.push_back(theta * 180.0 / M_PI);
-    curve.values.push_back(phase.model == protocol::PhaseModel::isotropic
-                               ? shared::f64::pen_isotropic(norm)
-                               : shared::f64::pen_hg(omc, opc, phase.g, norm));
-  }
-  return protocol::to_json(curve);
-}
-
 Result<int> samples_param(const std::string& text) {
   if (text.empty()) return 181;
   char* end = nullptr;
@@ -123,7 +104,7 @@ void add_render_routes(httplib::Server& server, Api& api) {
     render_and_send(api, req, res, *scene, {});
   });
 
-  server.Post("/v1/phase", [](const httplib::Request& req, httplib::Response& res) {
+  server.Post("/v1/phase", [&api](const httplib::Request& req, httplib::Response& res) {
     auto body = parse_body(req);
     if (!body) return send_error(res, body.error());
     if (!body->is_object())
@@ -145,7 +126,9 @@ void add_render_routes(httplib::Server& server, Api& api) {
     }
     auto scene = protocol::parse_scene(doc);
     if (!scene) return send_error(res, scene.error());
-    send_json(res, 200, phase_curve(scene->phase, samples));
+    auto curve = phase_curve_json(api, scene->phase, samples);
+    if (!curve) return send_error(res, curve.error());
+    send_json(res, 200, *curve);
   });
 
   server.Post("/v1/scenes", [&api](const httplib::Request& req, httplib::Response& res) {
@@ -226,7 +209,9 @@ void add_render_routes(httplib::Server& server, Api& api) {
                if (!scene) return send_error(res, scene.error());
                auto samples = samples_param(req.get_param_value("samples"));
                if (!samples) return send_error(res, samples.error());
-               send_json(res, 200, phase_curve(scene->phase, *samples));
+               auto curve = phase_curve_json(api, scene->phase, *samples);
+               if (!curve) return send_error(res, curve.error());
+               send_json(res, 200, *curve);
              });
 }
 

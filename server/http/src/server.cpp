@@ -13,7 +13,8 @@ namespace penumbra::http {
 
 int status_for(const Error& e) {
   const std::string& c = e.code;
-  if (c == "malformed_json" || c == "invalid_type" || c == "unknown_field" || c == "missing_field")
+  if (c == "malformed_json" || c == "invalid_type" || c == "unknown_field" ||
+      c == "missing_field" || c == "invalid_table")
     return 400;
   if (c == "unauthorized") return 401;
   if (c == "forbidden") return 403;
@@ -24,7 +25,8 @@ int status_for(const Error& e) {
       c == "body_too_large")
     return 413;
   if (c == "unsupported_media_type") return 415;
-  if (c == "invalid_value" || c == "out_of_range" || c == "size_mismatch" || c == "unsupported")
+  if (c == "invalid_value" || c == "out_of_range" || c == "size_mismatch" || c == "unsupported" ||
+      c == "too_expensive")
     return 422;
   if (c == "too_many_scenes") return 429;
   if (c == "queue_full" || c == "deadline_exceeded" || c == "shutting_down" ||
@@ -77,6 +79,8 @@ const std::vector<Route>& routes() {
       {std::regex("/v1/volumes/[^/]+"), "GET,DELETE"},
       {std::regex("/v1/render"), "POST"},
       {std::regex("/v1/phase"), "POST"},
+      {std::regex("/v1/phase-tables"), "GET,POST"},
+      {std::regex("/v1/phase-tables/[^/]+"), "GET,DELETE"},
       {std::regex("/v1/scenes"), "GET,POST"},
       {std::regex("/v1/scenes/[^/]+"), "GET,PATCH,DELETE"},
       {std::regex("/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality)"), "PUT"},
@@ -97,7 +101,7 @@ std::string route_label(const std::string& path) {
   for (const auto& r : routes())
     if (std::regex_match(path, r.pattern)) {
       std::string label = path;
-      static const std::regex id("/(v1/(volumes|scenes))/[^/]+");
+      static const std::regex id("/(v1/(volumes|scenes|phase-tables))/[^/]+");
       return std::regex_replace(label, id, "/$1/{id}");
     }
   return "other";
@@ -273,10 +277,18 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
     gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
           double(api.service.volumes().cached_bytes()));
+    gauge("penumbra_phase_tables", "Phase tables uploaded.",
+          double(api.service.phase_tables().list().size()));
+    const auto mie = api.service.phase_tables().computed().stats();
+    gauge("penumbra_mie_tables_computed_total", "Mie tables computed from parameters.",
+          double(mie.computed), "counter");
+    gauge("penumbra_mie_table_cache_hits_total", "Mie tables found in memory or on disk.",
+          double(mie.memory_hits + mie.disk_hits), "counter");
     res.set_content(s.str(), "text/plain; version=0.0.4");
   });
   add_volume_routes(server, api);
   add_render_routes(server, api);
+  add_phase_routes(server, api);
 }
 
 HttpServer::~HttpServer() = default;

@@ -68,13 +68,38 @@ struct Marcher {
     return transmittance;
   }
 
-  // p(cos theta, g) for one sample; omc/opc = 1 -/+ cos theta of this ray.
-  double phase(double omc, double opc, const scene::TfSample& s) const {
+  // The tabulated part of a mie phase function for one ray (theta is fixed along it): the
+  // table at u(theta), read as a linearly filtered texture with clamp-to-edge reads it (texel
+  // centres at (i + 0.5) / size), per channel, in the frame's normalization.
+  glm::dvec3 table_phase(double omc, double opc) const {
+    const mie::GpuPhaseTable& table = *setup.phase_table;
+    const double u = sm::pen_phase1d_u(omc, opc);
+    const double x = sm::pen_phase1d_texcoord(u, table.size) * table.size - 0.5;  // texel space
+    const int i = std::clamp(int(std::floor(x)), 0, table.size - 2);
+    const double f = std::clamp(x - i, 0.0, 1.0);
+    const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
+    glm::dvec3 value;
+    for (int c = 0; c < 3; ++c) {
+      value[c] = (1.0 - f) * double(table.rgb[3 * i + c]) + f * double(table.rgb[3 * (i + 1) + c]);
+      if (normalized) value[c] *= table.to_normalized[c];
+    }
+    return value;
+  }
+
+  // p(cos theta, g) per channel for one sample; omc/opc = 1 -/+ cos theta of this ray,
+  // `table` its table_phase() (model mie only).
+  glm::dvec3 phase(double omc, double opc, const scene::TfSample& s,
+                   const glm::dvec3& table) const {
     const protocol::Phase& ph = setup.phase;
     const int norm = int(ph.normalization);
-    if (ph.model == protocol::PhaseModel::isotropic) return sm::pen_isotropic(norm);
+    if (ph.model == protocol::PhaseModel::isotropic) return glm::dvec3(sm::pen_isotropic(norm));
+    const double weight = setup.phase_table_weight;
+    if (ph.model == protocol::PhaseModel::mie && weight >= 1.0) return table;
     const double g = sm::pen_sample_g(int(ph.g_source), ph.g, s.g, s.opacity);
-    return sm::pen_hg(omc, opc, g, norm);
+    const double hg = sm::pen_hg(omc, opc, g, norm);
+    if (ph.model != protocol::PhaseModel::mie) return glm::dvec3(hg);
+    return {sm::pen_phase_blend(table.x, hg, weight), sm::pen_phase_blend(table.y, hg, weight),
+            sm::pen_phase_blend(table.z, hg, weight)};
   }
 
   glm::dvec4 trace(int px, int py) const {
@@ -92,6 +117,7 @@ struct Marcher {
     // cos theta = dot(d, l) in the cancellation-free form phase.glsl expects.
     const glm::dvec3 dm = d - light.direction, dp = d + light.direction;
     const double omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
+    const glm::dvec3 table = setup.phase_table ? table_phase(omc, opc) : glm::dvec3(0.0);
 
     glm::dvec3 radiance(0.0);
     double t_eye = 1.0;
@@ -103,7 +129,8 @@ struct Marcher {
       const double alpha = sm::pen_step_opacity(s.opacity, steps.length * inv_unit);
       if (!(alpha > 0.0)) continue;
       const glm::dvec3 direct =
-          lit ? light.radiance * (light_transmittance(x) * phase(omc, opc, s)) : glm::dvec3(0.0);
+          lit ? light.radiance * (light_transmittance(x) * phase(omc, opc, s, table))
+              : glm::dvec3(0.0);
       radiance += (t_eye * alpha) * s.color * (direct + light.ambient);
       t_eye *= 1.0 - alpha;
     }
@@ -114,9 +141,13 @@ struct Marcher {
 };
 
 void check_supported(const scene::FrameSetup& setup, const scene::Volume& volume) {
-  // protocol::Phase carries no particle parameters, so Mie tables cannot be built here.
-  if (setup.phase.model == protocol::PhaseModel::mie)
-    throw std::invalid_argument("reference: phase model mie is not modelled");
+  // make_frame_setup resolves phase.mie into the table; a hand-built setup may lack it.
+  if (setup.phase.model == protocol::PhaseModel::mie) {
+    const mie::GpuPhaseTable* table = setup.phase_table.get();
+    if (!table || table->size < 2 || table->rgb.size() != 3 * std::size_t(table->size))
+      throw std::invalid_argument(
+          "reference: phase model mie needs FrameSetup::phase_table (size >= 2, 3 floats each)");
+  }
   if (volume.dims[0] < 1 || volume.dims[1] < 1 || volume.dims[2] < 1 ||
       volume.values.size() != volume.voxel_count())
     throw std::invalid_argument("reference: volume dims and values disagree");

@@ -27,6 +27,13 @@ extern const std::size_t eye_pass_spv_words;
 namespace penumbra::render {
 namespace {
 
+// The target the correction aims at, as a share of quality.max_error: the estimate's own
+// scatter (preview pixels, order) stays inside the target.
+constexpr double kTargetShare = 0.8;
+// Cost of a pre-integrated slab in midpoint slabs (four table fetches instead of one filtered
+// fetch; measured 1.7x on lavapipe, cloud 128^3 at 256^2).
+constexpr double kPreintegrationCost = 1.7;
+
 // Empty-space skipping pays once this share of the clip box's bricks is empty.
 constexpr double kSkippingMinEmptyFraction = 0.2;
 
@@ -119,6 +126,10 @@ class RendererImpl {
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
   std::map<std::tuple<int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
+  // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
+  // until then keeps the descriptor valid.
+  Image rgb_table;
+  std::string rgb_table_key;
   Buffer params_buffer, tf_staging;
   std::map<std::string, ResidentVolume> volumes;
   std::uint64_t use_counter = 0;
@@ -131,6 +142,7 @@ class RendererImpl {
     int light, phase_path, normalization, g_source, preintegration, skipping;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
+  Status ensure_rgb_table(const mie::GpuPhaseTable& table);
   bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
                              const SlicingPlan& plan) const;
 
@@ -182,7 +194,8 @@ Status RendererImpl::init() {
     using T = vk::DescriptorType;
     // Bindings 0..n-1 as listed, then 8, 9, 10: the pre-integration tables and the brick
     // occupancy both passes read (pass_common.glsl).
-    auto layout_of = [&](std::initializer_list<T> types) {
+    // The eye set adds 11, the RGB phase table (Mie).
+    auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
       for (T t : types)
@@ -190,7 +203,7 @@ Status RendererImpl::init() {
                             .descriptorType = t,
                             .descriptorCount = 1,
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
-      for (std::uint32_t b = 8; b <= 10; ++b)
+      for (std::uint32_t b = 8; b <= last_shared; ++b)
         bindings.push_back({.binding = b,
                             .descriptorType = T::eCombinedImageSampler,
                             .descriptorCount = 1,
@@ -201,11 +214,13 @@ Status RendererImpl::init() {
     };
     light_set_layout =
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
-                   T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage});
+                   T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage},
+                  10);
     eye_set_layout =
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eCombinedImageSampler, T::eCombinedImageSampler, T::eCombinedImageSampler,
-                   T::eStorageImage, T::eStorageImage});
+                   T::eStorageImage, T::eStorageImage},
+                  11);
     vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute,
                                .offset = 0,
                                .size = sizeof(gpu::PenChunk)};
@@ -226,7 +241,7 @@ Status RendererImpl::init() {
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::eye_pass_spv_words * 4,
                                            .pCode = shaders::eye_pass_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 14}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 15}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -285,6 +300,14 @@ Status RendererImpl::init() {
                vk::ImageViewType::e2D},
               "phase table");
   if (!st) return st.error();
+  {
+    mie::GpuPhaseTable white;
+    white.size = 2;
+    white.rgb.assign(6, 1.0f);
+    white.key = "white";
+    st = ensure_rgb_table(white);
+    if (!st) return st.error();
+  }
   auto ubo =
       memory.create_buffer(sizeof(gpu::PenFrameParams), vk::BufferUsageFlagBits::eUniformBuffer,
                            MemoryDomain::upload, "frame parameters");
@@ -311,6 +334,38 @@ Status RendererImpl::init() {
   }
   return ctx.submit_and_wait(
       [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *table_staging, phase_table); });
+}
+
+Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
+  if (table.key == rgb_table_key && *rgb_table.image) return Ok{};
+  const std::uint32_t size = std::uint32_t(table.size);
+  if (!*rgb_table.image || rgb_table.desc.extent.width != size) {
+    rgb_table = {};  // the old one's memory back first
+    auto image = memory.create_image(
+        {vk::ImageType::e1D,
+         vk::Format::eR32G32B32A32Sfloat,
+         {size, 1, 1},
+         1,
+         vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
+         vk::ImageViewType::e1D},
+        "RGB phase table");
+    if (!image) return image.error();
+    rgb_table = std::move(*image);
+  }
+  auto staging =
+      memory.create_buffer(std::uint64_t(size) * 16, vk::BufferUsageFlagBits::eTransferSrc,
+                           MemoryDomain::upload, "RGB phase-table staging");
+  if (!staging) return staging.error();
+  auto* texels = static_cast<float*>(staging->mapped);
+  for (std::uint32_t i = 0; i < size; ++i) {
+    for (int c = 0; c < 3; ++c) texels[i * 4 + c] = table.rgb[i * 3 + c];
+    texels[i * 4 + 3] = 1.0f;
+  }
+  Status st = ctx.submit_and_wait(
+      [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, rgb_table); });
+  if (!st) return st;
+  rgb_table_key = table.key;
+  return Ok{};
 }
 
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
@@ -518,6 +573,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
   if (setup.phase.model == protocol::PhaseModel::isotropic)
     choice.phase_path = gpu::PEN_PHASE_ISOTROPIC;
+  else if (setup.phase_table)
+    choice.phase_path = gpu::PEN_PHASE_MIE;
   else if (varying_g)
     choice.phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE
                                                                     : gpu::PEN_PHASE_ANALYTIC;
@@ -545,10 +602,33 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   if (occupied.visible) {
     auto estimate = error_estimate(in, choice, plan, plan_for);
     if (!estimate) return estimate.error();
+    SlicingPlan chosen = plan_for(estimate->spacing_scale);
+    // Where pre-integration was chosen automatically, the midpoint rule may still meet the
+    // target with fewer slabs' worth of work: estimate it too and keep the cheaper (a
+    // pre-integrated slab costs kPreintegrationCost midpoint slabs).
+    if (choice.preint && options.preintegration == Preintegration::automatic &&
+        !setup.quality.slices) {
+      FrameChoice midpoint = choice;
+      midpoint.preint = false;
+      auto alternative = error_estimate(in, midpoint, plan, plan_for);
+      if (!alternative) return alternative.error();
+      SlicingPlan other = plan_for(alternative->spacing_scale);
+      const double reachable =
+          1.05 * std::max(estimate->error, kTargetShare * setup.quality.max_error);
+      if (other.slices <= kPreintegrationCost * chosen.slices && alternative->error <= reachable) {
+        choice.preint = false;
+        estimate->ms += alternative->ms;
+        alternative->ms = estimate->ms;
+        estimate = alternative;
+        chosen = other;
+      } else {
+        estimate->ms += alternative->ms;
+      }
+    }
     stats.predicted_error = estimate->error;
     stats.estimate_ms = estimate->ms;
     stats.error_order = estimate->order;
-    if (estimate->spacing_scale != 1.0) plan = plan_for(estimate->spacing_scale);
+    plan = chosen;
   }
 
   stats.plan = plan;
@@ -560,7 +640,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.precision = choice.fp16 ? "float16" : "float32";
   stats.preintegrated = choice.preint;
   stats.space_skipping = choice.skipping;
-  const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table"};
+  const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
+                              varying_g && setup.phase_table_weight < 1.0
+                                  ? "rgb_table_per_ray_hg_per_sample"
+                                  : "rgb_table_per_ray"};
   stats.phase_path = choice.light_on ? path_names[choice.phase_path] : "none";
 
   auto frame_out = dispatch(in, choice, plan, setup.image.width, setup.image.height, stats);
@@ -581,9 +664,6 @@ constexpr double kPreviewPixels = 4096.0;
 // the model's): the differences fall as 2^p. Clamped to what the slab scheme shows between
 // hard-edged (1.5) and smooth (2.2) media, with room for noise.
 constexpr double kOrderMin = 1.2, kOrderMax = 2.5;
-// The target the correction aims at, as a share of quality.max_error: the estimate's own
-// scatter (preview pixels, order) stays inside the target.
-constexpr double kTargetShare = 0.8;
 // The most slices an error target may ask for (explicit quality.slices may ask for more):
 // beyond it the cost of a frame on a CPU device runs to seconds for little gain.
 constexpr int kMaxAutoSlices = 640;
@@ -626,6 +706,10 @@ std::string scene_key(const scene::FrameSetup& s, const std::string& volume_id, 
     key_number(key, std::round(v * 8.0));
   key_number(key, std::round(s.camera.scale * 16.0));
   key_number(key, s.quality.max_error);
+  if (s.phase_table) {
+    key += s.phase_table->key;
+    key_number(key, s.phase_table_weight);
+  }
   key_number(key, s.quality.slices.value_or(0));
   key_number(key, s.quality.light_resolution.value_or(0));
   for (int v : {int(fp16), int(preint), int(skipping)}) key_number(key, v);
@@ -732,6 +816,15 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   const auto& bg = setup.image.background;
   p.background = glm::vec4(float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3]));
   p.phase = glm::vec4(float(setup.phase.g), 0.0f, 0.0f, 0.0f);
+  if (setup.phase_table) {
+    const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
+    const auto& k = setup.phase_table->to_normalized;
+    p.phase_table = normalized ? glm::vec4(float(k[0]), float(k[1]), float(k[2]), 0.0f)
+                               : glm::vec4(1.0f, 1.0f, 1.0f, 0.0f);
+    p.phase_table.w = float(setup.phase_table_weight);
+    Status table = ensure_rgb_table(*setup.phase_table);
+    if (!table) return table.error();
+  }
 
   // Transfer-function tables over [first point, last point] (constant beyond, clamp-to-edge).
   const double v0 = tables.first_value, v1 = tables.last_value;
@@ -805,6 +898,8 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     for (std::uint32_t b = 8; b <= 10; ++b)
       for (int set = 0; set < 2; ++set)
         add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
+    const vk::DescriptorImageInfo rgb_table_info = sampled(rgb_table, ro);
+    add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
     device.updateDescriptorSets(writes, {});
 
     const int preintegration = choice.preint ? 1 : 0;

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "penumbra/scene/phase_tables.h"
+
 namespace penumbra::scene {
 namespace {
 
@@ -101,12 +103,8 @@ std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume) {
   return {first, protocol::TfPoint{hi, {1.0, 1.0, 1.0}, kMaxOpacity, 0.0}};
 }
 
-Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume) {
-  if (scene.phase.model == protocol::PhaseModel::mie) {
-    return Error{"unsupported",
-                 "phase.model \"mie\" needs the tabulated-phase support, not available yet",
-                 "phase.model"};
-  }
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume,
+                                    PhaseTableStore* phase_tables) {
   FrameSetup setup;
 
   // The box is the physical extent scaled so that its longest side is 1 world unit.
@@ -139,6 +137,12 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   setup.phase = scene.phase;
   setup.image = scene.image;
   setup.quality = scene.quality;
+
+  // Last: a new Mie table is the expensive part, and a scene that fails above needs none.
+  auto table = resolve_phase_table(scene.phase, phase_tables);
+  if (!table) return table.error();
+  setup.phase_table = std::move(*table);
+  if (setup.phase_table) setup.phase_table_weight = 1.0 - scene.phase.hg_weight;
   return setup;
 }
 

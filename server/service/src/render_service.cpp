@@ -54,6 +54,7 @@ class RenderServiceImpl {
   std::unique_ptr<render::Context> context;
   std::unique_ptr<render::Renderer> renderer;
   std::unique_ptr<scene::VolumeStore> store;
+  std::unique_ptr<scene::PhaseTableStore> phase_tables;
   Metrics metrics;
 
   mutable std::mutex queue_mutex;
@@ -148,11 +149,13 @@ class RenderServiceImpl {
     if (ref.kind == Kind::builtin) {
       volume = scene::make_builtin(ref.builtin, ref.size);
     } else {
-      std::ifstream in(file, std::ios::binary);
-      if (!in) return Error{"not_found", "cannot read " + file.string(), "volume.path"};
-      std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), {});
-      volume = scene::load_volume_bytes(bytes, std::nullopt, options.load_limits);
-      if (volume) volume->id = scene::content_hash(*volume);
+      // Any format, a DICOM folder included; detached NRRD data must lie beside the header.
+      volume = scene::load_volume_file(file, {.limits = options.load_limits});
+      if (!volume && volume.error().field == "path") {
+        Error e = volume.error();
+        e.field = "volume.path";
+        return e;
+      }
     }
     if (!volume) return volume.error();
     auto shared = std::make_shared<const scene::Volume>(std::move(*volume));
@@ -192,6 +195,9 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
   auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes);
   if (!store) return store.error();
   impl->store = std::move(*store);
+  auto phase_tables = scene::PhaseTableStore::open(options.data_dir);
+  if (!phase_tables) return phase_tables.error();
+  impl->phase_tables = std::move(*phase_tables);
   auto context = render::Context::create(options.device);
   if (!context) return context.error();
   impl->context = std::move(*context);
@@ -238,7 +244,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   auto volume = s.resolve(scene.volume);
   if (!volume) return volume.error();
   const double load_ms = ms_between(start, Clock::now());
-  auto setup = scene::make_frame_setup(scene, **volume);
+  auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get());
   if (!setup) return setup.error();
 
   auto job = std::make_shared<Job>();
@@ -345,6 +351,7 @@ std::vector<std::string> RenderService::scene_ids() const {
 }
 
 scene::VolumeStore& RenderService::volumes() { return *impl_->store; }
+scene::PhaseTableStore& RenderService::phase_tables() { return *impl_->phase_tables; }
 const render::DeviceReport& RenderService::device() const { return impl_->context->report(); }
 Metrics& RenderService::metrics() { return impl_->metrics; }
 int RenderService::queue_depth() const {

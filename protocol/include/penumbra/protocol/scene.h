@@ -85,11 +85,50 @@ enum class PhaseModel { isotropic, hg, mie };
 enum class Normalization { renormalized = 0, normalized = 1 };  // values match shaders
 enum class GSource { constant = 0, transfer_function = 1, one_minus_alpha = 2 };
 
+// Where phase.model "mie" takes its tabulated phase function from (phase.mie). The document
+// names exactly one of: "preset", "table" (an uploaded table's id), or "radius_um" with the
+// other droplet parameters. Only the members of the chosen source are read; the others stay
+// at their defaults (so that to_json round-trips). The protocol only holds the parameters:
+// server/scene turns them into a table (server/mie computes it).
+enum class MieSource { preset, table, parameters };
+enum class DropletDistribution { mono, lognormal, gamma };
+
+struct MieSpec {
+  MieSource source = MieSource::preset;
+  // source == preset: one of kMiePresets (glory, fog, rainbow; see server/mie spectral_phase.h).
+  std::string preset = "fog";
+  // source == table: the id POST /v1/phase-tables answered (64 lowercase hex digits).
+  std::string table;
+
+  // source == parameters: water drops (or spheres of a fixed relative index) in air.
+  double radius_um = 5.0;  // (0, 5000] um; mono: radius, lognormal: median, gamma: r_eff
+  DropletDistribution distribution = DropletDistribution::mono;
+  double sigma_ln = 0.1;  // lognormal only: std. deviation of ln r, (0, 1.5]
+  double v_eff = 0.1;     // gamma only: effective variance, (0, 0.5)
+  int nodes = 48;         // lognormal and gamma only: radii per wavelength, [1, 256]
+  int wavelengths = 200;  // spectral samples over wavelength_nm, [1, 2000]
+  std::array<double, 2> wavelength_nm{380.0, 780.0};  // nm; [200, 1100] for water
+  std::optional<std::array<double, 2>> index;  // n + i k relative to the medium; unset: water
+  double temperature_c = 5.0;                  // water only, [0, 100] deg C
+  int table_size = 1024;                       // table entries over u, [16, 16384]
+
+  friend bool operator==(const MieSpec&, const MieSpec&) = default;
+};
+
+// Names the preset source accepts (kept equal to server/mie's preset_names(); a unit test in
+// test_frame_setup checks that every one resolves).
+inline constexpr std::string_view kMiePresets[] = {"glory", "fog", "rainbow"};
+
 struct Phase {
   PhaseModel model = PhaseModel::hg;
-  double g = 0.6;  // (-1, 1)
+  double g = 0.6;  // (-1, 1); model mie: the g of the HG part of the blend
   Normalization normalization = Normalization::renormalized;
   GSource g_source = GSource::constant;
+  // model mie only (the document rejects them with other models):
+  MieSpec mie;
+  // The phase function is (1 - hg_weight) * table + hg_weight * HG(g), both in
+  // `normalization` (RTVG fig. 6.6: a Mie cloud with an HG part), [0, 1].
+  double hg_weight = 0.0;
 
   friend bool operator==(const Phase&, const Phase&) = default;
 };
@@ -140,8 +179,10 @@ Result<Scene> parse_scene_text(std::string_view text, const Limits& limits = {})
 
 // The canonical document of a scene: every field present, defaults filled in, stable key
 // order. parse_scene(to_json(s)) == s for every scene parse_scene returns (a hand-built Scene
-// must have a unit light.direction, and the VolumeRef members its kind does not use left at
-// their defaults).
+// must have a unit light.direction, and the VolumeRef members its kind does not use, the
+// MieSpec members its source and distribution do not use, and phase.mie and phase.hg_weight
+// of a model other than mie, left at their defaults). phase.mie and phase.hg_weight are
+// written for model mie only.
 nlohmann::json to_json(const Scene& scene);
 
 // The document's spelling of each enum value ("png", "hg", "float16", ...).
@@ -151,6 +192,8 @@ std::string_view to_string(Precision precision);
 std::string_view to_string(Projection projection);
 std::string_view to_string(Normalization normalization);
 std::string_view to_string(GSource g_source);
+std::string_view to_string(MieSource source);
+std::string_view to_string(DropletDistribution distribution);
 
 // "png", "exr", "jpeg" or its alias "jpg" (e.g. from an output file's extension); nullopt for
 // anything else.

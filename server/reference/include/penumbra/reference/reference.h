@@ -26,9 +26,11 @@ struct Options {
 double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordinate);
 
 // Radiance and alpha of one eye ray (premultiplied RGBA, background included).
-// trace_pixel and render throw std::invalid_argument for phase model mie (protocol::Phase has
-// no particle parameters to build a table from) and for a volume whose values do not match
-// its dims; every other FrameSetup is rendered without NaN or Inf.
+// Phase model mie reads setup.phase_table per channel (frame_setup.h: the same warp, linear
+// interpolation and HG blend as the GPU, in double; the GPU's filter weights are quantised,
+// typically to 8 bits, which this does not model). trace_pixel and render throw
+// std::invalid_argument for model mie without a table and for a volume whose values do not
+// match its dims; every other FrameSetup is rendered without NaN or Inf.
 glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
                        const Options& options);
 

@@ -3,8 +3,10 @@
 #pragma once
 
 #include <glm/glm.hpp>
+#include <memory>
 #include <vector>
 
+#include "penumbra/mie/gpu_table.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/scene/volume.h"
 
@@ -47,13 +49,33 @@ struct FrameSetup {
   protocol::Phase phase;
   protocol::Image image;
   protocol::Quality quality;
+
+  // phase.model == mie: the RGB phase table (never null then); null for every other model.
+  // phase_table->rgb holds size x (r, g, b) floats at u_i = i / (size - 1) on the warp of
+  // shaders/common/phase_table.glsl (theta = pi sin^2(pi u / 2)), linear in u between
+  // entries, RENORMALIZED: each channel's maximum is 1. For phase.normalization "normalized"
+  // multiply channel c by phase_table->to_normalized[c] (1/sr). phase_table->key identifies
+  // the content ("mie-v1 ..." cache key or "table:<id>"): equal keys, equal tables.
+  std::shared_ptr<const mie::GpuPhaseTable> phase_table;
+  // With a table: p_c = pen_phase_blend(table_c, hg, phase_table_weight)
+  //                   = phase_table_weight * table_c + (1 - phase_table_weight) * HG(g),
+  // both in phase.normalization, HG's g from phase.g / g_source as for model hg.
+  // phase_table_weight = 1 - phase.hg_weight (1: table only, no HG evaluation needed).
+  double phase_table_weight = 0.0;
 };
+
+class PhaseTableStore;
 
 // The default transfer function for a volume: a grey ramp over its value range, opacity 0 at
 // the minimum rising to 0.05 at the maximum (optical depth ~13 across a 256-voxel cube).
 std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume);
 
-Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume);
+// phase_tables: where phase.mie.table ids are looked up and computed Mie tables cached
+// (phase_tables.h); null: table ids are an error ("unsupported") and computed tables go
+// through default_phase_table_cache(). A table not in the cache is computed here, on the
+// calling thread (up to a few seconds; mie::validate bounds the cost).
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume,
+                                    PhaseTableStore* phase_tables = nullptr);
 
 // World position -> normalized texture coordinate in [0, 1]^3 of the box (outer voxel faces).
 inline glm::dvec3 world_to_texture(const FrameSetup& f, glm::dvec3 x) {

@@ -15,6 +15,7 @@
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
 #include "penumbra/scene/loaders.h"
+#include "penumbra/scene/phase_tables.h"
 #include "penumbra/scene/volume_store.h"
 #include "penumbra/service/metrics.h"
 
@@ -72,6 +73,9 @@ class RenderService {
   std::vector<std::string> scene_ids() const;
 
   scene::VolumeStore& volumes();
+  // Uploaded phase tables (data_dir/phase-tables) and computed Mie tables (data_dir/mie-cache),
+  // which scenes with phase.model "mie" are resolved against.
+  scene::PhaseTableStore& phase_tables();
   const render::DeviceReport& device() const;
   Metrics& metrics();
   int queue_depth() const;
