@@ -9,3 +9,13 @@ target_link_libraries(bench_daemon PRIVATE penumbra::render penumbra::image PkgC
   nlohmann_json::nlohmann_json penumbra::warnings)
 target_compile_definitions(bench_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
 add_dependencies(bench_daemon penumbrad)
+
+# The speed-against-error report (issue 4): tests/bench/report/run.sh builds and runs this, then
+# make_report.py writes REPORT.md and frontier.png.
+add_executable(bench_frontier bench_frontier.cpp frontier_scenes.cpp frontier_configs.cpp)
+target_link_libraries(bench_frontier PRIVATE penumbra::render penumbra::reference penumbra::image
+  penumbra::scene penumbra::shared_math nlohmann_json::nlohmann_json penumbra::warnings)
+target_compile_definitions(bench_frontier PRIVATE PENUMBRA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(bench_mie bench_mie.cpp)
+target_link_libraries(bench_mie PRIVATE penumbra::mie penumbra::warnings)
