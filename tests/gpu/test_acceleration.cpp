@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "../support/compare.h"
+#include "../support/gpu_suite.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 
@@ -19,22 +20,10 @@ namespace {
 using render::Preintegration;
 using render::SpaceSkipping;
 
-class Acceleration : public ::testing::Test {
+class Acceleration : public testing::GpuSuite {
  protected:
-  static void SetUpTestSuite() {
-    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
-    ASSERT_TRUE(context) << context.error().message;
-    context_ = std::move(*context).release();
-    auto renderer = render::Renderer::create(*context_);
-    ASSERT_TRUE(renderer) << renderer.error().message;
-    renderer_ = std::move(*renderer).release();
-  }
-  static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
-  }
   void TearDown() override {
-    for (const auto& m : context_->validation_messages()) ADD_FAILURE() << "validation " << m;
+    GpuSuite::TearDown();
     renderer_->set_preintegration(Preintegration::automatic);
     renderer_->set_space_skipping(SpaceSkipping::automatic);
   }
@@ -66,13 +55,7 @@ class Acceleration : public ::testing::Test {
     auto setup = scene::make_frame_setup(s, volume);
     return reference::render(*setup, volume, {.step_voxels = step_voxels});
   }
-
-  static render::Context* context_;
-  static render::Renderer* renderer_;
 };
-
-render::Context* Acceleration::context_ = nullptr;
-render::Renderer* Acceleration::renderer_ = nullptr;
 
 scene::Volume builtin(const char* name, int size) {
   auto v = scene::make_builtin(name, size);

@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "../support/compare.h"
+#include "../support/gpu_suite.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 #include "penumbra/scene/loaders.h"
@@ -23,7 +24,7 @@ namespace fs = std::filesystem;
 // Same bound as the slicer's own tests against the reference (tests/gpu/test_slicer.cpp).
 constexpr double kTolerance = 0.01;
 
-class FormatsRender : public ::testing::Test {
+class FormatsRender : public testing::GpuSuite {
  protected:
   static void SetUpTestSuite() {
     dir_ = new fs::path(fs::path(::testing::TempDir()) /
@@ -32,21 +33,12 @@ class FormatsRender : public ::testing::Test {
                                 "/tests/data/make_format_fixtures.py " +
                                 dir_->string();
     ASSERT_EQ(std::system(command.c_str()), 0) << command;
-    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
-    ASSERT_TRUE(context) << context.error().message;
-    context_ = std::move(*context).release();
-    auto renderer = render::Renderer::create(*context_);
-    ASSERT_TRUE(renderer) << renderer.error().message;
-    renderer_ = std::move(*renderer).release();
+    GpuSuite::SetUpTestSuite();
   }
   static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
+    GpuSuite::TearDownTestSuite();
     fs::remove_all(*dir_);
     delete dir_;
-  }
-  void TearDown() override {
-    for (const auto& m : context_->validation_messages()) ADD_FAILURE() << "validation " << m;
   }
 
   // A lit, shadowed view whose transfer function spans the volume's own range.
@@ -81,13 +73,9 @@ class FormatsRender : public ::testing::Test {
   }
 
   static fs::path* dir_;
-  static render::Context* context_;
-  static render::Renderer* renderer_;
 };
 
 fs::path* FormatsRender::dir_ = nullptr;
-render::Context* FormatsRender::context_ = nullptr;
-render::Renderer* FormatsRender::renderer_ = nullptr;
 
 TEST_F(FormatsRender, EachFormat) {
   const std::string nibabel = "/usr/lib/python3/dist-packages/nibabel/tests/data/";

@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "../support/compare.h"
+#include "../support/gpu_suite.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
@@ -24,28 +25,8 @@ using protocol::Projection;
 // The largest finite float16.
 constexpr float kHalfMax = 65504.0f;
 
-class HardCases : public ::testing::Test {
+class HardCases : public testing::GpuSuite {
  protected:
-  static void SetUpTestSuite() {
-    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
-    ASSERT_TRUE(context) << context.error().message;
-    context_ = std::move(*context).release();
-    auto renderer = render::Renderer::create(*context_);
-    ASSERT_TRUE(renderer) << renderer.error().message;
-    renderer_ = std::move(*renderer).release();
-  }
-  static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
-  }
-  // The context keeps every message it has seen; each test answers only for its own.
-  void SetUp() override { messages_before_ = context_->validation_messages().size(); }
-  void TearDown() override {
-    const auto messages = context_->validation_messages();
-    for (std::size_t i = messages_before_; i < messages.size(); ++i)
-      ADD_FAILURE() << "validation " << messages[i];
-  }
-
   // The test_slicer scene: a perspective view of the cloud from (1.6, 1, 2.4), HG g = 0.6.
   static protocol::Scene base_scene() {
     protocol::Scene s;
@@ -129,14 +110,7 @@ class HardCases : public ::testing::Test {
                 e.relative_rmse, e.max_abs, e.alpha_max_abs);
     return e;
   }
-
-  static render::Context* context_;
-  static render::Renderer* renderer_;
-  std::size_t messages_before_ = 0;
 };
-
-render::Context* HardCases::context_ = nullptr;
-render::Renderer* HardCases::renderer_ = nullptr;
 
 scene::Volume cloud(int size) {
   auto v = scene::make_builtin("cloud", size);

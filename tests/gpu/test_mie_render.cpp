@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "../support/compare.h"
+#include "../support/gpu_suite.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
@@ -18,24 +19,8 @@
 namespace penumbra {
 namespace {
 
-class MieRender : public ::testing::Test {
+class MieRender : public testing::GpuSuite {
  protected:
-  static void SetUpTestSuite() {
-    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
-    ASSERT_TRUE(context) << context.error().message;
-    context_ = std::move(*context).release();
-    auto renderer = render::Renderer::create(*context_);
-    ASSERT_TRUE(renderer) << renderer.error().message;
-    renderer_ = std::move(*renderer).release();
-  }
-  static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
-  }
-  void TearDown() override {
-    for (const auto& m : context_->validation_messages()) ADD_FAILURE() << "validation " << m;
-  }
-
   static render::RenderOutput render(const protocol::Scene& s, const scene::Volume& volume,
                                      image::Frame* reference_frame = nullptr) {
     auto setup = scene::make_frame_setup(s, volume);
@@ -63,13 +48,7 @@ class MieRender : public ::testing::Test {
     std::ofstream(name, std::ios::binary)
         .write(reinterpret_cast<const char*>(png->data()), std::streamsize(png->size()));
   }
-
-  static render::Context* context_;
-  static render::Renderer* renderer_;
 };
-
-render::Context* MieRender::context_ = nullptr;
-render::Renderer* MieRender::renderer_ = nullptr;
 
 protocol::Scene mie_scene(const char* preset) {
   protocol::Scene s;

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "../support/compare.h"
+#include "../support/gpu_suite.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 
@@ -16,24 +17,8 @@ namespace {
 
 using protocol::Projection;
 
-class Slicer : public ::testing::Test {
+class Slicer : public testing::GpuSuite {
  protected:
-  static void SetUpTestSuite() {
-    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
-    ASSERT_TRUE(context) << context.error().message;
-    context_ = std::move(*context).release();
-    auto renderer = render::Renderer::create(*context_);
-    ASSERT_TRUE(renderer) << renderer.error().message;
-    renderer_ = std::move(*renderer).release();
-  }
-  static void TearDownTestSuite() {
-    delete renderer_;
-    delete context_;
-  }
-  void TearDown() override {
-    for (const auto& m : context_->validation_messages()) ADD_FAILURE() << "validation " << m;
-  }
-
   static protocol::Scene base_scene(Projection projection) {
     protocol::Scene s;
     s.camera.projection = projection;
@@ -77,13 +62,7 @@ class Slicer : public ::testing::Test {
                 gpu->stats.phase_path.c_str(), e.relative_rmse, e.max_abs);
     return e;
   }
-
-  static render::Context* context_;
-  static render::Renderer* renderer_;
 };
-
-render::Context* Slicer::context_ = nullptr;
-render::Renderer* Slicer::renderer_ = nullptr;
 
 scene::Volume cloud(int size) {
   auto v = scene::make_builtin("cloud", size);

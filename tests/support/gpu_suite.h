@@ -1,0 +1,44 @@
+// The fixture of the GPU tests: one Vulkan context (validation layer on) and one renderer per
+// test suite, and every validation message a test causes fails that test.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstddef>
+
+#include "penumbra/render/renderer.h"
+
+namespace penumbra::testing {
+
+class GpuSuite : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    auto context = render::Context::create({.validation = true, .prefer_cpu = false});
+    ASSERT_TRUE(context) << context.error().message;
+    context_ = std::move(*context).release();
+    auto renderer = render::Renderer::create(*context_);
+    ASSERT_TRUE(renderer) << renderer.error().message;
+    renderer_ = std::move(*renderer).release();
+  }
+  static void TearDownTestSuite() {
+    delete renderer_;
+    delete context_;
+    renderer_ = nullptr;
+    context_ = nullptr;
+  }
+  // The context keeps every message it has seen; each test answers only for its own.
+  void SetUp() override { messages_before_ = context_->validation_messages().size(); }
+  void TearDown() override {
+    const auto messages = context_->validation_messages();
+    for (std::size_t i = messages_before_; i < messages.size(); ++i)
+      ADD_FAILURE() << "validation " << messages[i];
+  }
+
+  static inline render::Context* context_ = nullptr;
+  static inline render::Renderer* renderer_ = nullptr;
+
+ private:
+  std::size_t messages_before_ = 0;
+};
+
+}  // namespace penumbra::testing
