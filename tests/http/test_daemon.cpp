@@ -447,8 +447,14 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
     EXPECT_EQ(r->get_header_value("Content-Type"), format == "exr" ? "image/x-exr" : "image/png");
     for (const char* h :
          {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
-          "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms", "ETag"})
+          "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
+          "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Predicted-Error",
+          "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
+    // The default quality (max_error 0.01) predicts an error under its target.
+    const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));
+    EXPECT_GT(predicted, 0.0);
+    EXPECT_LE(predicted, 0.01);
     EXPECT_GT(std::stoi(r->get_header_value("X-Penumbra-Slices")), 0);
     EXPECT_EQ(r->get_header_value("X-Penumbra-Precision"), "float32");
     const image::Frame daemon_frame = decode_body(r->body);
@@ -1092,6 +1098,10 @@ TEST_F(Daemon, RendersMieScenesFromPresetsAndUploadedTables) {
   EXPECT_NE(metrics->body.find("penumbra_mie_tables_computed_total 1\n"), std::string::npos)
       << metrics->body;
   EXPECT_NE(metrics->body.find("penumbra_phase_tables 1\n"), std::string::npos);
+  // What each frame modelled is counted by its labels.
+  EXPECT_NE(metrics->body.find("penumbra_frames_total{phase_path=\"rgb_table_per_ray\""),
+            std::string::npos)
+      << metrics->body;
 }
 
 TEST_F(Daemon, PhaseCurvesOfMieHaveAValuePerChannel) {

@@ -35,6 +35,10 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Light-Pass", st.light_pass ? "on" : "off");
   res.set_header("X-Penumbra-Phase-Path", st.phase_path);
   res.set_header("X-Penumbra-Precision", st.precision);
+  res.set_header("X-Penumbra-Preintegrated", st.preintegrated ? "on" : "off");
+  res.set_header("X-Penumbra-Space-Skipping", st.space_skipping ? "on" : "off");
+  res.set_header("X-Penumbra-Predicted-Error", std::to_string(st.predicted_error));
+  res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));
   res.set_header("X-Penumbra-Encode-Ms", fixed(f.encode_ms));

@@ -251,6 +251,9 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     auto& m = api.service.metrics();
     std::ostringstream s;
     s << m.requests_text();
+    s << m.frames_text();
+    s << m.estimate_ms.text("penumbra_error_estimate_ms",
+                            "Time of the error estimates (previews) behind quality.max_error.");
     s << m.render_ms.text("penumbra_render_ms",
                           "Render time per frame (device work and readback).");
     s << m.encode_ms.text("penumbra_encode_ms", "Encode time per frame.");

@@ -33,6 +33,25 @@ void Metrics::count_request(const std::string& route, int status) {
   ++requests_[route + "|" + std::to_string(status)];
 }
 
+void Metrics::count_frame(const std::string& phase_path, bool light_pass, bool preintegrated,
+                          bool space_skipping, const std::string& precision) {
+  const auto on = [](bool b) { return b ? "on" : "off"; };
+  std::lock_guard lock(mutex_);
+  ++frames_["phase_path=\"" + phase_path + "\",light_pass=\"" + on(light_pass) +
+            "\",preintegrated=\"" + on(preintegrated) + "\",space_skipping=\"" +
+            on(space_skipping) + "\",precision=\"" + precision + "\""];
+}
+
+std::string Metrics::frames_text() const {
+  std::lock_guard lock(mutex_);
+  std::ostringstream s;
+  s << "# HELP penumbra_frames_total Rendered frames by what they modelled.\n"
+    << "# TYPE penumbra_frames_total counter\n";
+  for (const auto& [labels, count] : frames_)
+    s << "penumbra_frames_total{" << labels << "} " << count << "\n";
+  return s.str();
+}
+
 std::string Metrics::requests_text() const {
   std::lock_guard lock(mutex_);
   std::ostringstream s;

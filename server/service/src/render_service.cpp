@@ -303,6 +303,9 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   frame.bytes = std::move(*bytes);
   frame.encode_ms = ms_between(rendered_at, Clock::now());
   s.metrics.render_ms.observe(frame.stats.render_ms);
+  if (frame.stats.estimate_ms > 0.0) s.metrics.estimate_ms.observe(frame.stats.estimate_ms);
+  s.metrics.count_frame(frame.stats.phase_path, frame.stats.light_pass, frame.stats.preintegrated,
+                        frame.stats.space_skipping, frame.stats.precision);
   s.metrics.encode_ms.observe(frame.encode_ms);
   s.metrics.queue_ms.observe(frame.queue_ms);
   s.cache_put(frame);

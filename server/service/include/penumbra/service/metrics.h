@@ -27,16 +27,21 @@ class Histogram {
 };
 
 struct Metrics {
-  Histogram render_ms, encode_ms, queue_ms, request_ms;
+  Histogram render_ms, encode_ms, queue_ms, request_ms, estimate_ms;
   std::atomic<std::uint64_t> frame_cache_hits{0}, frame_cache_misses{0};
   std::atomic<std::uint64_t> superseded{0}, rejected_queue_full{0}, deadline_exceeded{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;
+  // Rendered frames by what they modelled (DESIGN.md: the choice is reported in /metrics).
+  void count_frame(const std::string& phase_path, bool light_pass, bool preintegrated,
+                   bool space_skipping, const std::string& precision);
+  std::string frames_text() const;
 
  private:
   mutable std::mutex mutex_;
   std::map<std::string, std::uint64_t> requests_;
+  std::map<std::string, std::uint64_t> frames_;  // label set -> count
 };
 
 }  // namespace penumbra::service
