@@ -51,9 +51,9 @@ void main() {
   // Deep in shadow the light left changes no pixel by more than a fraction of the error
   // target: it is set to 0 and the rest of the walk skips its samples.
   float shadow = params.skipping.x;
-  // The brick the light ray is in, looked up once per brick: [brick_enter, brick_exit) in w.
-  float brick_enter = 0.0, brick_exit = -1e30;
-  bool brick_empty = false;
+  // No empty-space skipping here: every plane's light buffer is stored anyway, and the brick
+  // lookups cost more than the samples they save (bench report: the light pass 10-25% slower
+  // with them on every scene, the hollow shell included).
   PenIntegral front;
   bool have_front = false;
   for (int k = k0; k < k1; ++k, w += dl, x += step_vec) {
@@ -62,30 +62,18 @@ void main() {
     if (transmittance > 0.0 && w >= chord.x && w <= chord.y) {
       float lo = w - dl < chord.x ? chord.x : w - 0.5 * dl;
       float hi = w + dl > chord.y ? chord.y : w + 0.5 * dl;
-      bool skip = false;
-      if (SPEC_SKIPPING != 0) {
-        // Midpoint samples: a plane inside an empty brick is transparent. Pre-integrated:
-        // the whole slab must lie inside it.
-        if (w >= brick_exit) brick_empty = !brick_occupied(x, on_plane, travel, brick_enter, brick_exit);
-        float w_enter = brick_empty ? brick_enter : 1e30, w_exit = brick_empty ? brick_exit : -1e30;
-        skip = SPEC_PREINTEGRATION != 0 ? (lo >= w_enter && hi <= w_exit) : w < w_exit;
-      }
-      if (skip) {
-        have_front = false;
+      float od;
+      if (SPEC_PREINTEGRATION != 0) {
+        if (!have_front) front = tf_integral(volume_value(on_plane + lo * travel), false);
+        PenIntegral back = tf_integral(volume_value(on_plane + hi * travel), false);
+        od = tf_slab(front, back, false).a;
+        front = back;
+        have_front = true;
       } else {
-        float od;
-        if (SPEC_PREINTEGRATION != 0) {
-          if (!have_front) front = tf_integral(volume_value(on_plane + lo * travel), false);
-          PenIntegral back = tf_integral(volume_value(on_plane + hi * travel), false);
-          od = tf_slab(front, back, false).a;
-          front = back;
-          have_front = true;
-        } else {
-          od = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
-        }
-        to_plane = pen_od_transmittance(od, (w - lo) * inv_u);
-        slab = pen_od_transmittance(od, (hi - lo) * inv_u);
+        od = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
       }
+      to_plane = pen_od_transmittance(od, (w - lo) * inv_u);
+      slab = pen_od_transmittance(od, (hi - lo) * inv_u);
     } else {
       have_front = false;
     }

@@ -173,10 +173,10 @@ TEST_F(Acceleration, PreintegrationKeepsOpaqueAndEmptyFinite) {
   }
 }
 
-// Automatic skipping: on for the hollow shell (most bricks in its box are empty), off for the
-// constant box (every brick visible).
+// Automatic skipping: on for the hollow shell (at 128^3 most bricks in its box are empty), off for
+// the constant box (every brick visible).
 TEST_F(Acceleration, SkippingIsChosenWhereBricksAreEmpty) {
-  EXPECT_TRUE(render(scene_of("shell", 64), builtin("shell", 64)).stats.space_skipping);
+  EXPECT_TRUE(render(scene_of("shell", 128), builtin("shell", 128)).stats.space_skipping);
   EXPECT_FALSE(render(scene_of("box", 16), builtin("box", 16)).stats.space_skipping);
 }
 

@@ -34,8 +34,11 @@ constexpr double kTargetShare = 0.8;
 // fetch; measured 1.7x on lavapipe, cloud 128^3 at 256^2).
 constexpr double kPreintegrationCost = 1.7;
 
-// Empty-space skipping pays once this share of the clip box's bricks is empty.
-constexpr double kSkippingMinEmptyFraction = 0.2;
+// Empty-space skipping (eye pass) pays once this share of the clip box's bricks is empty: on
+// the hollow shell (most bricks empty) the eye pass is 1.2-1.5x faster at 174-348 slices; where
+// a third of the bricks are empty (the cloud's corners, the air around the MRI) the lookups
+// cost about what they save (bench report, skip on/off rows).
+constexpr double kSkippingMinEmptyFraction = 0.5;
 
 // Transfer-function staging per entry: colour + od (4), g (1), two pre-integration texels (8).
 constexpr int kTfStagingFloats = 13;
@@ -563,8 +566,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   FrameChoice choice;
   choice.fp16 = setup.quality.precision == protocol::Precision::float16;
   choice.light_on = setup.light.enabled() && occupied.visible;
-  // Skipping costs an occupancy lookup per brick crossed and pays where the clip box holds
-  // empty bricks (hollow shells, the air around a head); a solid block keeps the plain march.
+  // Skipping costs an occupancy lookup per brick crossed and pays where most of the clip box
+  // is empty (hollow shells); a solid or mostly full block keeps the plain march.
   choice.skipping = options.space_skipping == SpaceSkipping::on ||
                     (options.space_skipping == SpaceSkipping::automatic &&
                      occupied.empty_fraction >= kSkippingMinEmptyFraction);
@@ -905,7 +908,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     const int preintegration = choice.preint ? 1 : 0;
     const int skipping = choice.skipping ? 1 : 0;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, skipping}) : vk::Pipeline{};
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0}) : vk::Pipeline{};
     vk::Pipeline eye_pipeline = pipeline(
         1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping});
 
