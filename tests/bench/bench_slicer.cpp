@@ -2,7 +2,8 @@
 // HG g = 0.6): median milliseconds per frame and relative RMSE against the CPU reference, for
 // several slice counts, plus the 256x256 preview. Ratios are against the plain
 // one-slice-per-voxel configuration measured in the same run.
-//   build/tests/bench/bench_slicer [--size 256] [--frames 5] [--stride 4]
+//   build/tests/bench/bench_slicer [--size 256] [--frames 5] [--stride 4] [--sweep 1]
+//                                  [--phase 1]   (the cost of each phase path at one plan)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -61,9 +62,11 @@ Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup,
 
 int main(int argc, char** argv) {
   int size = 256, frames = 5, stride = 4;
-  bool sweep = false;  // --sweep 1: slices x light-resolution grid at 512x512
+  bool sweep = false;   // --sweep 1: slices x light-resolution grid at 512x512
+  bool phases = false;  // --phase 1: the cost of each phase path at one plan
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--sweep")) sweep = std::atoi(argv[i + 1]) != 0;
+    if (!std::strcmp(argv[i], "--phase")) phases = std::atoi(argv[i + 1]) != 0;
     if (!std::strcmp(argv[i], "--size"))
       size = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--frames"))
@@ -82,6 +85,44 @@ int main(int argc, char** argv) {
       "scene: builtin cloud %d^3, shadows on, HG g = 0.6 renormalized, %d timed frames each\n",
       size, frames);
 
+  if (phases) {
+    // The render cost of each phase path at one plan (96 slices, light 96, 512x512): analytic
+    // HG per ray, HG per sample (g from the transfer function), the Mie RGB table per ray
+    // (glory preset), and the table blended with per-sample HG. Ratios against HG per ray.
+    protocol::Scene s = demo_scene(size, 512);
+    s.quality.slices = 96;
+    s.quality.light_resolution = 96;
+    struct Path {
+      const char* name;
+      protocol::PhaseModel model;
+      protocol::GSource g_source;
+      double hg_weight;
+    };
+    const Path paths[] = {
+        {"hg, constant g (per ray)", protocol::PhaseModel::hg, protocol::GSource::constant, 0},
+        {"hg, g per sample", protocol::PhaseModel::hg, protocol::GSource::transfer_function, 0},
+        {"mie glory table (per ray)", protocol::PhaseModel::mie, protocol::GSource::constant, 0},
+        {"mie table + hg per sample", protocol::PhaseModel::mie,
+         protocol::GSource::transfer_function, 0.5}};
+    double base = 0.0;
+    std::printf("\n%-28s %-34s %10s %8s %8s %8s\n", "phase", "path", "median_ms", "light_ms",
+                "eye_ms", "vs_hg");
+    for (const auto& path : paths) {
+      s.phase.model = path.model;
+      s.phase.g_source = path.g_source;
+      s.phase.hg_weight = path.hg_weight;
+      if (path.model == protocol::PhaseModel::mie) s.phase.mie.preset = "glory";
+      for (auto& p : s.transfer_function.points) p.g = 0.6;
+      auto setup = scene::make_frame_setup(s, *volume);
+      if (!setup) return std::fprintf(stderr, "%s\n", setup.error().message.c_str()), 1;
+      Timing t = time_frames(**renderer, *setup, *volume, frames);
+      if (base == 0.0) base = t.median_ms;
+      std::printf("%-28s %-34s %10.1f %8.1f %8.1f %8.2f\n", path.name,
+                  t.last.stats.phase_path.c_str(), t.median_ms, t.last.stats.light_ms,
+                  t.last.stats.eye_ms, t.median_ms / base);
+    }
+    return 0;
+  }
   for (int side : {512, 256}) {
     protocol::Scene s = demo_scene(size, side);
     auto base_setup = scene::make_frame_setup(s, *volume);
