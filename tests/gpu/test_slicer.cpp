@@ -287,6 +287,7 @@ TEST_F(Slicer, Float16BuffersStayClose) {
   const scene::Volume volume = cloud(40);
   protocol::Scene s = base_scene(Projection::perspective);
   light_at(s, 120.0);
+  s.quality.slices = 80;  // one plan for both (each precision has its own error estimate)
   auto setup32 = scene::make_frame_setup(s, volume);
   s.quality.precision = protocol::Precision::float16;
   auto setup16 = scene::make_frame_setup(s, volume);
@@ -361,6 +362,7 @@ TEST_F(Slicer, IntegerVolumesRenderLikeTheirFloatValues) {
     as_float.id += ":float";
     protocol::Scene s = base_scene(Projection::perspective);
     light_at(s, 60.0);
+    s.quality.slices = 80;  // one plan for both volumes (each id has its own error estimate)
     for (auto& p : s.transfer_function.points) p.value *= top;
     auto setup = scene::make_frame_setup(s, quantized);
     ASSERT_TRUE(setup);
