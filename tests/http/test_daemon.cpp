@@ -434,6 +434,67 @@ TEST_F(Daemon, UploadsRawAndNrrdToOneContentId) {
   expect_serving();
 }
 
+// Real files no one here wrote (nibabel's and pydicom's test data, and a DICOM series zipped by
+// tests/data/make_format_fixtures.py) uploaded as they are: the format is detected from the
+// content, the 201 answer names it with the dims `penumbra info --json` prints for the same
+// file, and each stored volume renders. A truncated NIfTI file is refused with a message and
+// stores nothing.
+TEST_F(Daemon, UploadsNiftiDicomAndSeriesFromContent) {
+  start();
+  auto c = client();
+  const std::string fixtures = path("fixtures").string();
+  ASSERT_EQ(
+      std::system(("/usr/bin/python3 " PENUMBRA_SOURCE_DIR "/tests/data/make_format_fixtures.py " +
+                   fixtures + " >/dev/null")
+                      .c_str()),
+      0);
+  struct Upload {
+    std::string file, query, format;
+  };
+  const std::string nibabel = "/usr/lib/python3/dist-packages/nibabel/tests/data/";
+  const std::string pydicom = "/usr/lib/python3/dist-packages/pydicom/data/test_files/";
+  const Upload uploads[] = {{nibabel + "anatomical.nii", "", "nifti-1"},
+                            {nibabel + "example4d.nii.gz", "?volume=1", "nifti-1"},
+                            {nibabel + "example_nifti2.nii.gz", "", "nifti-2"},
+                            {pydicom + "CT_small.dcm", "", "dicom"},
+                            {fixtures + "/ct_series.zip", "", "dicom"}};
+  for (const auto& u : uploads) {
+    SCOPED_TRACE(u.file);
+    std::ifstream in(u.file, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_FALSE(bytes.empty());
+    auto r = c.Post("/v1/volumes" + u.query, bytes, "application/octet-stream");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 201) << r->body;
+    const json answer = json::parse(r->body);
+    EXPECT_NE(answer.at("format").get<std::string>().find(u.format), std::string::npos)
+        << answer.dump();
+    const std::string info_path = path("info.json").string();
+    const std::string volume_flag = u.query.empty() ? "" : " --volume 1";
+    ASSERT_EQ(std::system((std::string(PENUMBRA_CLI) + " info " + u.file + volume_flag +
+                           " --json > " + info_path)
+                              .c_str()),
+              0);
+    const json info = json::parse(read_text(info_path));
+    EXPECT_EQ(answer.at("dims"), info.at("dims"));
+    EXPECT_EQ(answer.at("id"), info.at("id"));
+    auto frame = render(id_scene(answer.at("id")));
+    ASSERT_TRUE(frame);
+    EXPECT_EQ(frame->status, 200) << frame->body;
+  }
+  const std::size_t stored = volume_list().size();
+  std::ifstream in(nibabel + "anatomical.nii", std::ios::binary);
+  std::string truncated((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  truncated.resize(truncated.size() / 2);
+  auto bad = c.Post("/v1/volumes", truncated, "application/octet-stream");
+  ASSERT_TRUE(bad);
+  EXPECT_GE(bad->status, 400) << bad->body;
+  EXPECT_LT(bad->status, 500) << bad->body;
+  EXPECT_FALSE(json::parse(bad->body).at("error").at("message").get<std::string>().empty());
+  EXPECT_EQ(volume_list().size(), stored);
+  expect_serving();
+}
+
 // ---- 2. Stateless renders ---------------------------------------------------------------------
 
 TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
