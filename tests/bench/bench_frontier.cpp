@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "../support/compare.h"
+#include "frame_timing.h"
 #include "frontier_configs.h"
 #include "frontier_scenes.h"
 #include "penumbra/render/renderer.h"
@@ -46,27 +47,8 @@ struct Options {
   std::exit(1);
 }
 
-struct Timing {
-  double median_ms = 0, min_ms = 0;
-  render::RenderOutput last;
-};
-
-Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup,
-                   const scene::Volume& volume, int frames) {
-  std::vector<double> ms;
-  Timing t;
-  for (int i = 0; i < frames + 1; ++i) {  // frame 0 builds pipelines and uploads: not timed
-    auto out = renderer.render(setup, volume);
-    if (!out) die("render failed: " + out.error().message);
-    if (i > 0) ms.push_back(out->stats.render_ms);
-    t.last = std::move(*out);
-  }
-  std::sort(ms.begin(), ms.end());
-  t.median_ms =
-      ms.size() % 2 ? ms[ms.size() / 2] : 0.5 * (ms[ms.size() / 2 - 1] + ms[ms.size() / 2]);
-  t.min_ms = ms.front();
-  return t;
-}
+using bench::time_frames;
+using bench::Timing;
 
 // The pixels on the reference's grid as a frame of their own, so the PNG encoder sees exactly
 // the pixels the reference computed.

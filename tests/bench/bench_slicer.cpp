@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "../support/compare.h"
+#include "frame_timing.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 
@@ -34,29 +35,8 @@ protocol::Scene demo_scene(int size, int side) {
   return s;
 }
 
-struct Timing {
-  double median_ms = 0, min_ms = 0;
-  render::RenderOutput last;
-};
-
-Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup,
-                   const scene::Volume& volume, int frames) {
-  std::vector<double> ms;
-  Timing t;
-  for (int i = 0; i < frames + 1; ++i) {  // the first frame builds pipelines and uploads
-    auto out = renderer.render(setup, volume);
-    if (!out) {
-      std::fprintf(stderr, "render failed: %s\n", out.error().message.c_str());
-      std::exit(1);
-    }
-    if (i > 0) ms.push_back(out->stats.render_ms);
-    t.last = std::move(*out);
-  }
-  std::sort(ms.begin(), ms.end());
-  t.median_ms = ms[ms.size() / 2];
-  t.min_ms = ms.front();
-  return t;
-}
+using bench::time_frames;
+using bench::Timing;
 
 }  // namespace
 

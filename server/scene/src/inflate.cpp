@@ -11,7 +11,8 @@ namespace penumbra::scene {
 
 Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> compressed,
                                                 std::uint64_t skip, std::size_t length,
-                                                std::string_view what) {
+                                                std::string_view what, bool* ended) {
+  if (ended) *ended = false;
   // Grown as output arrives, so a short stream that claims a large volume costs what it holds.
   std::vector<std::uint8_t> out(std::min<std::size_t>(length, 1u << 20));
   z_stream stream{};
@@ -48,7 +49,10 @@ Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> co
     }
     const bool input_left = stream.avail_in > 0 || in_pos < compressed.size();
     if (status == Z_STREAM_END) {
-      if (!input_left) break;
+      if (!input_left) {
+        if (ended) *ended = true;
+        break;
+      }
       inflateReset(&stream);  // another gzip member follows
       continue;
     }

@@ -16,9 +16,10 @@ namespace penumbra::scene {
 // stream cut short of its trailer ends there too). Never stores more than `length` bytes or
 // inflates more than skip + length, so a gzip bomb costs what an honest file would; the
 // buffer grows with the output, so a short stream costs what it holds.
+// `ended` (optional): whether the stream's last member reached its end (trailer included).
 // Errors: corrupt data ("invalid_value", field "body"), naming `what` ("NIfTI gzip data").
 Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> compressed,
                                                 std::uint64_t skip, std::size_t length,
-                                                std::string_view what);
+                                                std::string_view what, bool* ended = nullptr);
 
 }  // namespace penumbra::scene

@@ -3,7 +3,6 @@
 // from the header is checked against LoadLimits before anything is allocated; gzip inflates into a
 // buffer of exactly the declared size, so a gzip bomb costs no more memory than an honest file of
 // the same sizes.
-#include <zlib.h>
 
 #include <algorithm>
 #include <charconv>
@@ -13,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "inflate.h"
 #include "penumbra/scene/loaders.h"
 
 namespace penumbra::scene {
@@ -183,55 +183,17 @@ Result<std::vector<double>> parse_space_directions(std::string_view text) {
 // bytes. Output beyond that is detected with a one-byte probe and rejected, never stored.
 Result<std::vector<std::uint8_t>> inflate_exactly(std::span<const std::uint8_t> compressed,
                                                   std::size_t expected, const std::string& shape) {
-  std::vector<std::uint8_t> out(expected);
-  z_stream stream{};
-  if (inflateInit2(&stream, 15 + 32) != Z_OK) {  // 15: largest window; +32: gzip or zlib header
-    return Error{"internal", "zlib could not be initialised", ""};
-  }
-  struct End {
-    z_stream* stream;
-    ~End() { inflateEnd(stream); }
-  } end{&stream};
-
-  constexpr std::size_t kChunk = 1u << 30;  // zlib counts in 32-bit uInt
-  std::size_t in_pos = 0, out_pos = 0;
   bool ended = false;
-  std::uint8_t probe = 0;
-  for (;;) {
-    if (stream.avail_in == 0 && in_pos < compressed.size()) {
-      stream.next_in = const_cast<Bytef*>(compressed.data() + in_pos);
-      stream.avail_in = uInt(std::min(kChunk, compressed.size() - in_pos));
-      in_pos += stream.avail_in;
-    }
-    const bool full = out_pos == expected;
-    stream.next_out = full ? &probe : out.data() + out_pos;
-    stream.avail_out = full ? 1 : uInt(std::min(kChunk, expected - out_pos));
-    const uInt room = stream.avail_out;
-    const int status = inflate(&stream, Z_NO_FLUSH);
-    const std::size_t produced = room - stream.avail_out;
-    if (full && produced > 0) {
-      return nrrd_error("size_mismatch", "body",
-                        "gzip data decodes to more than the " + std::to_string(expected) +
-                            " bytes that sizes " + shape + " need");
-    }
-    out_pos += full ? 0 : produced;
-    ended = status == Z_STREAM_END;
-    const bool input_left = stream.avail_in > 0 || in_pos < compressed.size();
-    if (ended) {
-      if (!input_left) break;
-      inflateReset(&stream);  // another gzip member follows
-      continue;
-    }
-    if (status == Z_BUF_ERROR && !input_left) break;  // truncated: no input left to progress
-    if (status != Z_OK) {
-      return nrrd_error("invalid_value", "body",
-                        std::string("gzip data is corrupt: ") +
-                            (stream.msg ? stream.msg : "zlib error " + std::to_string(status)));
-    }
-  }
-  if (out_pos < expected) {
+  auto out = inflate_range(compressed, 0, expected + 1, "NRRD gzip data", &ended);
+  if (!out) return out.error();
+  if (out->size() > expected) {
     return nrrd_error("size_mismatch", "body",
-                      "gzip data decodes to " + std::to_string(out_pos) + " bytes but sizes " +
+                      "gzip data decodes to more than the " + std::to_string(expected) +
+                          " bytes that sizes " + shape + " need");
+  }
+  if (out->size() < expected) {
+    return nrrd_error("size_mismatch", "body",
+                      "gzip data decodes to " + std::to_string(out->size()) + " bytes but sizes " +
                           shape + " need " + std::to_string(expected));
   }
   if (!ended) {
