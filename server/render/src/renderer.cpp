@@ -195,9 +195,9 @@ Status RendererImpl::init() {
                                       .addressModeW = vk::SamplerAddressMode::eClampToEdge,
                                       .maxLod = 0.0f});
     using T = vk::DescriptorType;
-    // Bindings 0..n-1 as listed, then 8, 9, 10: the pre-integration tables and the brick
-    // occupancy both passes read (pass_common.glsl).
-    // The eye set adds 11, the RGB phase table (Mie).
+    // Bindings 0..n-1 as listed, then 8 .. last_shared of pass_common.glsl: 8, 9 the
+    // pre-integration tables (both passes), 10 the brick occupancy and 11 the RGB phase table
+    // (Mie), which only the eye pass reads.
     auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
@@ -218,7 +218,7 @@ Status RendererImpl::init() {
     light_set_layout =
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eCombinedImageSampler, T::eStorageImage, T::eStorageImage},
-                  10);
+                  9);  // the light pass reads the pre-integration tables, not the occupancy
     eye_set_layout =
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eCombinedImageSampler, T::eCombinedImageSampler, T::eCombinedImageSampler,
@@ -244,7 +244,7 @@ Status RendererImpl::init() {
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::eye_pass_spv_words * 4,
                                            .pCode = shaders::eye_pass_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 15}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 14}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -600,7 +600,6 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   };
   SlicingPlan plan = plan_for(1.0);
   choice.preint = choose_preintegration(setup, vol, plan);
-  stats.value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
   if (occupied.visible) {
     auto estimate = error_estimate(in, choice, plan, plan_for);
@@ -635,6 +634,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   }
 
   stats.plan = plan;
+  stats.value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
   const glm::dvec3 extent = 2.0 * setup.box_half;
   const glm::dvec3 clip = in.clip_hi - in.clip_lo;
   stats.occupied_fraction =
@@ -899,7 +899,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
       add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1],
           nullptr);
     for (std::uint32_t b = 8; b <= 10; ++b)
-      for (int set = 0; set < 2; ++set)
+      for (int set = b <= 9 ? 0 : 1; set < 2; ++set)
         add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
     const vk::DescriptorImageInfo rgb_table_info = sampled(rgb_table, ro);
     add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
