@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
       {"data-dir",
        {"data-dir", "where volumes, phase tables and computed Mie tables are stored",
         "penumbra-data"}},
+      {"shared-data-dir",
+       {"shared-data-dir", "1: other daemons (replicas) use the same --data-dir at once", "0"}},
       {"device-budget-mib", {"device-budget-mib", "device memory for volumes and frames", "4096"}},
       {"host-cache-mib", {"host-cache-mib", "volumes kept in host memory", "2048"}},
       {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
@@ -108,6 +110,7 @@ int main(int argc, char** argv) {
 
   service::ServiceOptions options;
   options.data_dir = flags["data-dir"].value;
+  options.shared_data_dir = flags["shared-data-dir"].value == "1";
   options.device_budget = std::uint64_t(number("device-budget-mib")) << 20;
   options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
   options.queue_length = int(number("queue-length"));

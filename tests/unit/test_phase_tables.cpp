@@ -176,6 +176,29 @@ TEST_F(PhaseTableStoreTest, RemoveDeletesTheFile) {
   EXPECT_TRUE(open().list().empty());
 }
 
+TEST_F(PhaseTableStoreTest, SharedStoresSeeEachOthersTables) {
+  auto a = PhaseTableStore::open(dir_, {}, Sharing::shared).value();
+  auto b = PhaseTableStore::open(dir_, {}, Sharing::shared).value();
+  const std::string id = a->put(kCsv).value().id;
+  auto table = b->get(id);  // stored by a after b opened: read from disk
+  ASSERT_TRUE(table.ok()) << table.error().message;
+  EXPECT_EQ((*table)->key, "table:" + id);
+  ASSERT_TRUE(b->info(id).has_value());
+  EXPECT_EQ(b->list().size(), 1u);
+  bool created = true;
+  ASSERT_TRUE(b->put(kJson, &created).ok());
+  EXPECT_FALSE(created);
+  ASSERT_TRUE(a->remove(id).ok());
+  EXPECT_FALSE(b->get(id).ok());
+  EXPECT_TRUE(b->list().empty());
+  // A recent .part may be another daemon's write in progress: a shared open keeps it.
+  std::ofstream(dir_ / "phase-tables" / "x.0.part") << "half";
+  ASSERT_TRUE(PhaseTableStore::open(dir_, {}, Sharing::shared).ok());
+  EXPECT_TRUE(fs::exists(dir_ / "phase-tables" / "x.0.part"));
+  ASSERT_TRUE(PhaseTableStore::open(dir_).ok());
+  EXPECT_FALSE(fs::exists(dir_ / "phase-tables" / "x.0.part"));
+}
+
 TEST_F(PhaseTableStoreTest, MemoryOnlyStoreWritesNothing) {
   auto store = PhaseTableStore::open({});
   ASSERT_TRUE(store.ok());

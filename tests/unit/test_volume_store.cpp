@@ -4,6 +4,7 @@
 #include <sys/mount.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -190,6 +191,84 @@ TEST_F(VolumeStoreTest, ASecondStoreOnTheSameDirectoryIsRefused) {
   auto second = VolumeStore::open(dir_, kBigCache);
   ASSERT_FALSE(second.ok());
   EXPECT_EQ(second.error().code, "data_dir_in_use");
+}
+
+// Replicas on one data directory (Sharing::shared): they open together, see each other's
+// volumes without a restart, notice removals, and an exclusive store stays out.
+TEST_F(VolumeStoreTest, SharedStoresOpenTogetherButNeverBesideAnExclusiveOne) {
+  auto a = VolumeStore::open(dir_, kBigCache, Sharing::shared);
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  auto b = VolumeStore::open(dir_, kBigCache, Sharing::shared);
+  ASSERT_TRUE(b.ok()) << b.error().message;
+  auto exclusive = VolumeStore::open(dir_, kBigCache);
+  ASSERT_FALSE(exclusive.ok());
+  EXPECT_EQ(exclusive.error().code, "data_dir_in_use");
+  EXPECT_NE(exclusive.error().message.find("--shared-data-dir"), std::string::npos);
+  a->reset();
+  b->reset();
+  open();  // exclusive, now alone
+  auto shared = VolumeStore::open(dir_, kBigCache, Sharing::shared);
+  ASSERT_FALSE(shared.ok());
+  EXPECT_EQ(shared.error().code, "data_dir_in_use");
+}
+
+TEST_F(VolumeStoreTest, ASharedStoreFindsWhatAnotherStoredAndNoticesWhatItRemoved) {
+  auto a = VolumeStore::open(dir_, kBigCache, Sharing::shared).value();
+  auto b = VolumeStore::open(dir_, kBigCache, Sharing::shared).value();
+  const Volume original = cloud(10, Dtype::uint16, 3);
+  bool created = false;
+  auto stored = a->put(original, &created);
+  ASSERT_TRUE(stored.ok()) << stored.error().message;
+  EXPECT_TRUE(created);
+  const std::string id = stored->id;
+
+  // b opened before the put: the id is looked up on disk, by info, get and list.
+  auto info = b->info(id);
+  ASSERT_TRUE(info.has_value());
+  EXPECT_EQ(info->dims, original.dims);
+  EXPECT_EQ(info->file_bytes, stored->file_bytes);
+  auto loaded = b->get(id);
+  ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+  EXPECT_TRUE(bit_equal((*loaded)->values, original.values));
+  const Volume second = cloud(10, Dtype::uint8, 4);
+  const std::string second_id = a->put(second).value().id;
+  auto listed = b->list();
+  ASSERT_EQ(listed.size(), 2u);
+  EXPECT_TRUE(listed[0].id == second_id || listed[1].id == second_id);
+  // Storing the same data through b is a no-op: the file is there already.
+  ASSERT_TRUE(b->put(original, &created).ok());
+  EXPECT_FALSE(created);
+
+  // Removed through a: gone from b too, though b had it cached; and back when stored again.
+  ASSERT_TRUE(a->remove(id).ok());
+  EXPECT_FALSE(b->info(id).has_value());
+  auto gone = b->get(id);
+  ASSERT_FALSE(gone.ok());
+  EXPECT_EQ(gone.error().code, "not_found");
+  EXPECT_EQ(b->list().size(), 1u);
+  ASSERT_TRUE(b->remove(second_id).ok());  // one a stored, never asked for by b before
+  EXPECT_TRUE(a->list().empty());
+  ASSERT_TRUE(a->put(original).ok());
+  EXPECT_TRUE(b->get(id).ok());
+
+  // A malformed id is never looked up on disk.
+  EXPECT_EQ(b->get("../volumes/" + id).error().code, "not_found");
+}
+
+TEST_F(VolumeStoreTest, ASharedStoreKeepsRecentTemporaryFilesOfOtherStores) {
+  fs::create_directories(dir_ / "tmp");
+  const fs::path recent = dir_ / "tmp" / "recent.part";
+  const fs::path old = dir_ / "tmp" / "old.part";
+  std::ofstream(recent) << "another replica's upload in progress";
+  std::ofstream(old) << "a crash's leftover";
+  fs::last_write_time(old, fs::file_time_type::clock::now() - std::chrono::hours(2));
+  auto a = VolumeStore::open(dir_, kBigCache, Sharing::shared);
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  EXPECT_TRUE(fs::exists(recent));
+  EXPECT_FALSE(fs::exists(old));
+  a->reset();
+  open();  // an exclusive store alone clears everything
+  EXPECT_FALSE(fs::exists(recent));
 }
 
 TEST_F(VolumeStoreTest, BadFilesAreSkippedAndRenamedWhileTheOthersLoad) {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -126,7 +127,7 @@ PhaseTableStore::PhaseTableStore(fs::path dir, std::string cache_dir,
 PhaseTableStore::~PhaseTableStore() = default;
 
 Result<std::unique_ptr<PhaseTableStore>> PhaseTableStore::open(
-    const fs::path& data_dir, const protocol::PhaseTableLimits& limits) {
+    const fs::path& data_dir, const protocol::PhaseTableLimits& limits, Sharing sharing) {
   if (data_dir.empty())
     return std::unique_ptr<PhaseTableStore>(new PhaseTableStore({}, {}, limits));
   const fs::path dir = data_dir / "phase-tables";
@@ -135,6 +136,7 @@ Result<std::unique_ptr<PhaseTableStore>> PhaseTableStore::open(
   if (ec) return io_error("cannot create", dir, ec.value());
   std::unique_ptr<PhaseTableStore> store(
       new PhaseTableStore(dir, (data_dir / "mie-cache").string(), limits));
+  store->shared_ = sharing == Sharing::shared;
   if (Status loaded = store->load_existing(); !loaded) return loaded.error();
   return store;
 }
@@ -160,21 +162,69 @@ Result<PhaseTableStore::Entry> PhaseTableStore::make_entry(std::string_view text
   return entry;
 }
 
+Result<PhaseTableStore::Entry> PhaseTableStore::read_entry(const fs::path& path) const {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return in ? make_entry(text.str()) : Result<Entry>(Error{"io_error", "unreadable", ""});
+}
+
+void PhaseTableStore::refresh(std::string_view id) const {
+  if (!shared_ || dir_.empty() || !is_table_id(id)) return;
+  const fs::path path = dir_ / (std::string(id) + kTableExtension);
+  std::error_code ec;
+  const bool on_disk = fs::exists(path, ec);
+  if (ec) return;  // cannot tell: keep what we know
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = entries_.find(id);
+    if ((it != entries_.end()) == on_disk) return;
+    if (it != entries_.end()) {
+      // Removed by another daemon, unless this one stored it since the check (put and
+      // remove hold the mutex while they write or unlink): look again under the mutex.
+      if (!fs::exists(path, ec) && !ec) entries_.erase(it);
+      return;
+    }
+  }
+  auto entry = read_entry(path);               // parse and resample outside the lock
+  if (!entry || entry->info.id != id) return;  // not a whole, valid table: stays unknown
+  std::lock_guard lock(mutex_);
+  entries_.emplace(std::string(id), std::move(*entry));
+}
+
+void PhaseTableStore::rescan() const {
+  if (!shared_ || dir_.empty()) return;
+  std::error_code ec;
+  std::vector<std::string> ids;
+  for (const auto& file : fs::directory_iterator(dir_, ec))
+    if (file.path().extension() == kTableExtension) ids.push_back(file.path().stem().string());
+  if (ec) return;
+  std::vector<std::string> known;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [id, entry] : entries_) known.push_back(id);
+  }
+  for (const auto& id : known) refresh(id);  // drops the removed ones
+  for (const auto& id : ids) refresh(id);    // reads the new ones
+}
+
 Status PhaseTableStore::load_existing() {
   std::error_code ec;
+  const auto stale_before = fs::file_time_type::clock::now() - std::chrono::hours(1);
   for (const auto& file : fs::directory_iterator(dir_, ec)) {
     const fs::path path = file.path();
     const std::string name = path.filename().string();
     if (path.extension() == ".part") {
-      fs::remove(path, ec);  // a write cut short by a crash: never renamed, never a table
+      // A write cut short by a crash: never renamed, never a table. In a shared directory a
+      // recent one may be another daemon's write in progress.
+      std::error_code time_ec;
+      if (shared_ && (fs::last_write_time(path, time_ec) > stale_before || time_ec)) continue;
+      fs::remove(path, ec);
       continue;
     }
     if (path.extension() != kTableExtension) continue;
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream text;
-    text << in.rdbuf();
     std::string reason;
-    auto entry = in ? make_entry(text.str()) : Result<Entry>(Error{"io_error", "unreadable", ""});
+    auto entry = read_entry(path);
     if (!entry)
       reason = entry.error().message;
     else if (entry->info.id != path.stem().string())
@@ -219,6 +269,7 @@ Result<PhaseTableInfo> PhaseTableStore::put(std::string_view text, bool* created
   auto entry = make_entry(text);  // parse and resample outside the lock
   if (!entry) return entry.error();
   const std::string id = entry->info.id;
+  refresh(id);  // shared: another daemon may have stored this very table
   // Writes hold the lock: uploads are rare and small (<= 8 MiB), and holding it keeps two
   // uploads of one table from both writing it.
   std::lock_guard lock(mutex_);
@@ -238,6 +289,7 @@ Result<PhaseTableInfo> PhaseTableStore::put(std::string_view text, bool* created
 }
 
 Result<std::shared_ptr<const mie::GpuPhaseTable>> PhaseTableStore::get(std::string_view id) const {
+  refresh(id);
   std::lock_guard lock(mutex_);
   const auto it = entries_.find(id);
   if (it == entries_.end()) return not_found(id);
@@ -245,6 +297,7 @@ Result<std::shared_ptr<const mie::GpuPhaseTable>> PhaseTableStore::get(std::stri
 }
 
 std::optional<PhaseTableInfo> PhaseTableStore::info(std::string_view id) const {
+  refresh(id);
   std::lock_guard lock(mutex_);
   const auto it = entries_.find(id);
   if (it == entries_.end()) return std::nullopt;
@@ -252,6 +305,7 @@ std::optional<PhaseTableInfo> PhaseTableStore::info(std::string_view id) const {
 }
 
 std::vector<PhaseTableInfo> PhaseTableStore::list() const {
+  rescan();
   std::lock_guard lock(mutex_);
   std::vector<PhaseTableInfo> out;
   for (const auto& [id, entry] : entries_) out.push_back(entry.info);
@@ -259,6 +313,7 @@ std::vector<PhaseTableInfo> PhaseTableStore::list() const {
 }
 
 Status PhaseTableStore::remove(std::string_view id) {
+  refresh(id);
   std::lock_guard lock(mutex_);
   const auto it = entries_.find(id);
   if (it == entries_.end()) return not_found(id);

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <condition_variable>
 #include <cstdio>
 #include <future>
@@ -99,8 +100,11 @@ class HostCache {
 
 class VolumeStoreImpl {
  public:
-  VolumeStoreImpl(const fs::path& dir, std::uint64_t host_cache_bytes)
-      : volumes_dir(dir / "volumes"), tmp_dir(dir / "tmp"), cache(host_cache_bytes) {}
+  VolumeStoreImpl(const fs::path& dir, std::uint64_t host_cache_bytes, Sharing sharing)
+      : volumes_dir(dir / "volumes"),
+        tmp_dir(dir / "tmp"),
+        sharing(sharing),
+        cache(host_cache_bytes) {}
   ~VolumeStoreImpl() {
     if (lock_fd >= 0) ::close(lock_fd);
   }
@@ -111,18 +115,35 @@ class VolumeStoreImpl {
     const fs::path lock_path = dir / "lock";
     lock_fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (lock_fd < 0) return io_error("cannot open", lock_path, errno);
-    if (::flock(lock_fd, LOCK_EX | LOCK_NB) == 0) return Ok{};
+    const bool shared = sharing == Sharing::shared;
+    if (::flock(lock_fd, (shared ? LOCK_SH : LOCK_EX) | LOCK_NB) == 0) return Ok{};
     if (errno != EWOULDBLOCK) return io_error("cannot lock", lock_path, errno);
+    if (shared)
+      return Error{"data_dir_in_use",
+                   "a volume store that does not share it (a penumbrad without "
+                   "--shared-data-dir?) already uses the data directory " +
+                       dir.string(),
+                   ""};
     return Error{"data_dir_in_use",
                  "another volume store (another penumbrad?) already uses the data directory " +
-                     dir.string() + "; give each daemon its own --data-dir",
+                     dir.string() +
+                     "; give each daemon its own --data-dir, or start every daemon on it with "
+                     "--shared-data-dir 1",
                  ""};
   }
 
   // A partial write from before a crash is all that tmp/ can hold; none of it is a volume.
+  // In a shared directory a recent one may be another store's write in progress: only files
+  // untouched for an hour are taken as leftovers.
   Status clear_tmp() {
     std::error_code ec;
+    const auto stale_before = fs::file_time_type::clock::now() - std::chrono::hours(1);
     for (const auto& entry : fs::directory_iterator(tmp_dir, ec)) {
+      if (sharing == Sharing::shared) {
+        std::error_code time_ec;
+        const auto written = fs::last_write_time(entry.path(), time_ec);
+        if (time_ec || written > stale_before) continue;
+      }
       fs::remove_all(entry.path(), ec);
       if (ec) return io_error("cannot remove the leftover", entry.path(), ec);
     }
@@ -162,6 +183,69 @@ class VolumeStoreImpl {
     return target;
   }
 
+  // Shared stores only: brings the index entry of `id` in line with the disk, where another
+  // store may have stored or removed it since. Called without the mutex (the file I/O runs
+  // outside it). A file that is not (or no longer) whole and valid leaves the id unknown.
+  void refresh(const std::string& id) {
+    if (sharing != Sharing::shared || !is_volume_id(id)) return;
+    std::error_code ec;
+    const bool on_disk = fs::exists(path_of(id), ec);
+    if (ec) return;  // cannot tell: keep what we know
+    {
+      std::lock_guard lock(mutex);
+      const bool known = index.contains(id);
+      if (known == on_disk || writing.contains(id)) return;
+      if (known) {
+        // Removed by another store, unless this one stored it since the check (a put
+        // renames the file before it takes the mutex to index it): look again under it.
+        if (!fs::exists(path_of(id), ec) && !ec) {
+          index.erase(id);
+          cache.erase(id);
+        }
+        return;
+      }
+    }
+    auto header = volume_file::read_header(path_of(id));
+    if (!header) return;
+    std::lock_guard lock(mutex);
+    index.emplace(id, header->info);
+  }
+
+  // Shared stores only: list() reads the directory again, adding the volumes other stores
+  // stored and dropping those they removed.
+  void rescan() {
+    if (sharing != Sharing::shared) return;
+    std::error_code ec;
+    std::set<std::string> on_disk;
+    for (const auto& entry : fs::directory_iterator(volumes_dir, ec)) {
+      const std::string id = entry.path().stem().string();
+      if (entry.path().extension() == ".pvol" && is_volume_id(id)) on_disk.insert(id);
+    }
+    if (ec) return;
+    std::vector<std::string> unknown;
+    {
+      std::lock_guard lock(mutex);
+      for (auto it = index.begin(); it != index.end();) {
+        std::error_code gone_ec;
+        if (on_disk.contains(it->first) || writing.contains(it->first) ||
+            fs::exists(path_of(it->first), gone_ec) || gone_ec) {  // stored since the listing
+          ++it;
+        } else {
+          cache.erase(it->first);
+          it = index.erase(it);
+        }
+      }
+      for (const auto& id : on_disk)
+        if (!index.contains(id)) unknown.push_back(id);
+    }
+    for (const auto& id : unknown) {
+      auto header = volume_file::read_header(path_of(id));
+      if (!header) continue;
+      std::lock_guard lock(mutex);
+      index.emplace(id, header->info);
+    }
+  }
+
   // Called with the mutex held, after a load found the file corrupt.
   void drop_corrupt(const std::string& id) {
     if (!index.contains(id)) return;  // removed meanwhile
@@ -191,6 +275,7 @@ class VolumeStoreImpl {
 
   fs::path volumes_dir;
   fs::path tmp_dir;
+  Sharing sharing;
   int lock_fd = -1;
 
   mutable std::mutex mutex;  // guards everything below
@@ -236,8 +321,9 @@ VolumeStore::VolumeStore(std::unique_ptr<VolumeStoreImpl> impl) : impl_(std::mov
 VolumeStore::~VolumeStore() = default;
 
 Result<std::unique_ptr<VolumeStore>> VolumeStore::open(const fs::path& dir,
-                                                       std::uint64_t host_cache_bytes) {
-  auto impl = std::make_unique<VolumeStoreImpl>(dir, host_cache_bytes);
+                                                       std::uint64_t host_cache_bytes,
+                                                       Sharing sharing) {
+  auto impl = std::make_unique<VolumeStoreImpl>(dir, host_cache_bytes, sharing);
   for (const fs::path& sub : {impl->volumes_dir, impl->tmp_dir}) {
     std::error_code ec;
     fs::create_directories(sub, ec);
@@ -256,6 +342,7 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
   volume.id = content_hash(volume);
   const std::string id = volume.id;
   VolumeStoreImpl& store = *impl_;
+  store.refresh(id);  // shared: another store may have stored these very data
   {
     // One writer per id: a concurrent put of the same data waits for it, then finds it stored.
     std::unique_lock lock(store.mutex);
@@ -279,6 +366,7 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
 
 Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
   VolumeStoreImpl& store = *impl_;
+  store.refresh(id);
   std::promise<LoadResult> promise;
   std::shared_future<LoadResult> pending;
   {
@@ -309,6 +397,7 @@ Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
 }
 
 std::optional<VolumeInfo> VolumeStore::info(const std::string& id) const {
+  impl_->refresh(id);
   std::lock_guard lock(impl_->mutex);
   if (!is_volume_id(id)) return std::nullopt;
   const auto it = impl_->index.find(id);
@@ -317,6 +406,7 @@ std::optional<VolumeInfo> VolumeStore::info(const std::string& id) const {
 }
 
 std::vector<VolumeInfo> VolumeStore::list() const {
+  impl_->rescan();
   std::lock_guard lock(impl_->mutex);
   std::vector<VolumeInfo> infos;
   infos.reserve(impl_->index.size());
@@ -326,6 +416,7 @@ std::vector<VolumeInfo> VolumeStore::list() const {
 
 Status VolumeStore::remove(const std::string& id) {
   VolumeStoreImpl& store = *impl_;
+  store.refresh(id);
   std::lock_guard lock(store.mutex);
   if (!is_volume_id(id) || !store.index.contains(id)) return not_found(id);
   const fs::path path = store.path_of(id);

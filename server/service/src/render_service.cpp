@@ -192,10 +192,11 @@ RenderService::~RenderService() = default;
 Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOptions& options) {
   auto impl = std::make_unique<RenderServiceImpl>();
   impl->options = options;
-  auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes);
+  const auto sharing = options.shared_data_dir ? scene::Sharing::shared : scene::Sharing::exclusive;
+  auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing);
   if (!store) return store.error();
   impl->store = std::move(*store);
-  auto phase_tables = scene::PhaseTableStore::open(options.data_dir);
+  auto phase_tables = scene::PhaseTableStore::open(options.data_dir, {}, sharing);
   if (!phase_tables) return phase_tables.error();
   impl->phase_tables = std::move(*phase_tables);
   auto context = render::Context::create(options.device);

@@ -20,6 +20,7 @@
 #include "penumbra/protocol/phase_table.h"
 #include "penumbra/protocol/result.h"
 #include "penumbra/protocol/scene.h"
+#include "penumbra/scene/volume_store.h"  // Sharing
 
 namespace penumbra::scene {
 
@@ -42,7 +43,10 @@ std::string_view to_string(protocol::PhaseTable::Kind kind);  // "grey", "rgb", 
 // are removed on open, and a file that no longer parses or hashes to its name is renamed
 // <name>.corrupt and reported by skipped(). Tables computed from Mie parameters are cached
 // in data_dir/mie-cache (mie::PhaseTableCache). Thread-safe. The daemon's data directory
-// lock (VolumeStore) keeps a second daemon out.
+// lock (VolumeStore) keeps a second daemon out, unless every daemon on it shares it
+// (Sharing::shared, as for the volume store): then a table another daemon stored is read
+// from disk when asked for, one it removed is dropped, list() reads the directory again,
+// and only .part files older than an hour are removed on open.
 class PhaseTableStore {
  public:
   static constexpr std::size_t kMaxTables = 1024;  // 8 MiB of text each at most: 8 GiB
@@ -50,7 +54,8 @@ class PhaseTableStore {
 
   // data_dir empty: in memory only (nothing written). Errors: "io_error".
   static Result<std::unique_ptr<PhaseTableStore>> open(
-      const std::filesystem::path& data_dir, const protocol::PhaseTableLimits& limits = {});
+      const std::filesystem::path& data_dir, const protocol::PhaseTableLimits& limits = {},
+      Sharing sharing = Sharing::exclusive);
 
   // Parses, validates and resamples a CSV or JSON table (protocol/phase_table.h) and stores it.
   // Storing the same table again (even spelt differently) is a no-op returning the same info;
@@ -79,13 +84,18 @@ class PhaseTableStore {
                   const protocol::PhaseTableLimits& limits);
   Status load_existing();
   Result<Entry> make_entry(std::string_view text) const;
+  Result<Entry> read_entry(const std::filesystem::path& path) const;
+  void refresh(std::string_view id) const;  // shared: the entry of `id` in line with the disk
+  void rescan() const;                      // shared: every entry in line with the disk
   Status write_file(const std::string& id, std::string_view text) const;
 
   std::filesystem::path dir_;  // empty: memory only
   protocol::PhaseTableLimits limits_;
   std::unique_ptr<mie::PhaseTableCache> computed_;
+  bool shared_ = false;
   mutable std::mutex mutex_;
-  std::map<std::string, Entry, std::less<>> entries_;
+  // Mutable: in a shared directory, lookups (const) bring in what other daemons stored.
+  mutable std::map<std::string, Entry, std::less<>> entries_;
   std::vector<std::string> skipped_;
 };
 

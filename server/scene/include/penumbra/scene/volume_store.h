@@ -45,14 +45,27 @@ struct SkippedFile {
 
 class VolumeStoreImpl;
 
+// Whether other processes (replicas of the daemon) may use the same data directory.
+//  - exclusive: this store owns the directory (the default).
+//  - shared: several stores, in several processes or machines (a ReadWriteMany volume), use
+//    it at once. Each sees what the others store: an id it does not know is looked up on
+//    disk, get() and info() notice a file another store removed, and list() reads the
+//    directory again. Only temporary files older than an hour are taken as crash leftovers
+//    (a younger one may be another store's upload in progress).
+// A shared store and an exclusive one never open the same directory together.
+enum class Sharing { exclusive, shared };
+
 class VolumeStore {
  public:
   // Opens (creating) dir/volumes and dir/tmp; removes leftover temporary files; indexes the
   // volume files, skipping (and reporting in `skipped`) any that fail their header check.
-  // One store per data directory: dir/lock is held (flock) while the store lives, and a
-  // second open fails with "data_dir_in_use". Other errors: "io_error".
+  // dir/lock is held (flock) while the store lives: exclusively by an exclusive store, so a
+  // second open fails with "data_dir_in_use"; shared by shared stores, so any number of those
+  // open together but an exclusive one fails beside them (and they beside it). Other errors:
+  // "io_error".
   static Result<std::unique_ptr<VolumeStore>> open(const std::filesystem::path& dir,
-                                                   std::uint64_t host_cache_bytes);
+                                                   std::uint64_t host_cache_bytes,
+                                                   Sharing sharing = Sharing::exclusive);
   ~VolumeStore();
 
   // Stores a volume (its id is set to content_hash). Storing the same data again is a no-op

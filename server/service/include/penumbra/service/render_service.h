@@ -23,6 +23,7 @@ namespace penumbra::service {
 
 struct ServiceOptions {
   std::filesystem::path data_dir = "penumbra-data";
+  bool shared_data_dir = false;  // replicas use data_dir at once (scene::Sharing::shared)
   std::uint64_t device_budget = 4ull << 30;        // device memory for volumes and frames
   std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory
   std::uint64_t frame_cache_bytes = 256ull << 20;  // encoded frames kept by ETag
