@@ -14,6 +14,7 @@ packages=(
   # the speed-against-error report's plot
   python3-matplotlib
   libzip-dev python3-openvdb  # zipped DICOM series (libzip); writing test .vdb files (pyopenvdb)
+  podman runc netavark iptables debootstrap nginx wrk curl python3-yaml python3-kubernetes  # deploy tests: image build (podman, debootstrap), replicas behind nginx, load test, k8s manifest check
 )
 
 missing=()
