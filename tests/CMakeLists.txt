@@ -51,5 +51,10 @@ penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_daemon penumbrad penumbra)
+# The browser client's files at / (server/http/src/routes_static.cpp).
+penumbra_test(test_static LABEL http SOURCES http/test_static.cpp
+  LIBS PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_static PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_static penumbrad)
 
 add_subdirectory(bench)

@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <map>
 #include <string>
@@ -37,6 +38,14 @@ int usage(const std::map<std::string, Flag>& flags) {
   return 2;
 }
 
+// The source tree's clients/web where it still exists (a build), else the installed copy.
+std::string default_web_root() {
+  std::error_code ec;
+  if (std::filesystem::is_directory(PENUMBRA_DEFAULT_WEB_ROOT, ec))
+    return PENUMBRA_DEFAULT_WEB_ROOT;
+  return PENUMBRA_INSTALLED_WEB_ROOT;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -62,6 +71,9 @@ int main(int argc, char** argv) {
       {"demo", {"demo", "1: store the builtin demo cloud at start and print its id", "0"}},
       {"access-log", {"access-log", "1: one JSON line per request on stderr", "1"}},
       {"validation", {"validation", "1: Vulkan validation layer on", "0"}},
+      {"web-root",
+       {"web-root", "the browser client's files, served at / (empty: not served)",
+        default_web_root()}},
   };
   for (auto& [name, f] : flags) {
     std::string env = "PENUMBRA_";
@@ -135,6 +147,11 @@ int main(int argc, char** argv) {
   http_options.max_body_bytes = std::size_t(number("max-body-mib")) << 20;
   http_options.threads = std::max(1, int(number("threads")));
   http_options.access_log = flags["access-log"].value == "1";
+  http_options.web_root = flags["web-root"].value;
+  if (std::error_code ec;
+      !http_options.web_root.empty() && !std::filesystem::is_directory(http_options.web_root, ec))
+    std::cerr << "penumbrad: --web-root " << http_options.web_root
+              << " is not a directory; the browser client is not served\n";
   http::HttpServer server(**service, http_options);
   if (Status st = server.bind(); !st) {
     std::cerr << "penumbrad: " << st.error().message << "\n";

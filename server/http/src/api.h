@@ -27,6 +27,11 @@ Result<nlohmann::json> parse_body(const httplib::Request& req);
 void add_volume_routes(httplib::Server& server, Api& api);
 void add_render_routes(httplib::Server& server, Api& api);
 void add_phase_routes(httplib::Server& server, Api& api);
+// The browser client: files under options.web_root at `/` (routes_static.cpp). Register last.
+void add_static_routes(httplib::Server& server, Api& api);
+// A path in the static files' namespace (not /v1/..., /healthz, /readyz, /metrics): GET and
+// HEAD of these need no token, so that the page can load and then ask for one.
+bool is_static_path(const std::string& path);
 // The phase function over [0, 180] degrees at `samples` angles (protocol::PhaseCurve), for
 // model mie with "values_rgb" per channel (and "values" their luminance) and the table's
 // description. Errors: those of scene::resolve_phase_table.

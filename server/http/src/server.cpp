@@ -85,6 +85,8 @@ const std::vector<Route>& routes() {
       {std::regex("/v1/scenes/[^/]+"), "GET,PATCH,DELETE"},
       {std::regex("/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality)"), "PUT"},
       {std::regex("/v1/scenes/[^/]+/(frame|phase)"), "GET"},
+      // The browser client's files (routes_static.cpp): every other path outside /v1/.
+      {std::regex("/(?!v1/).*"), "GET,HEAD"},
   };
   return r;
 }
@@ -98,6 +100,7 @@ std::string utc_now() {
 
 // Route label for metrics: the pattern, not the concrete path (bounded cardinality).
 std::string route_label(const std::string& path) {
+  if (is_static_path(path)) return "static";  // the browser client's files, any name
   for (const auto& r : routes())
     if (std::regex_match(path, r.pattern)) {
       std::string label = path;
@@ -165,7 +168,9 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
       res.status = 204;
       return httplib::Server::HandlerResponse::Handled;
     }
-    if (!api.options.token.empty() && req.path != "/healthz") {
+    const bool static_file =
+        (req.method == "GET" || req.method == "HEAD") && is_static_path(req.path);
+    if (!api.options.token.empty() && req.path != "/healthz" && !static_file) {
       const std::string expected = "Bearer " + api.options.token;
       const std::string got = req.get_header_value("Authorization");
       // Constant-time compare: the token is a secret.
@@ -292,6 +297,7 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   add_volume_routes(server, api);
   add_render_routes(server, api);
   add_phase_routes(server, api);
+  add_static_routes(server, api);
 }
 
 HttpServer::~HttpServer() = default;

@@ -16,13 +16,15 @@ namespace penumbra::http {
 struct HttpOptions {
   std::string address = "127.0.0.1";  // loopback unless told otherwise
   int port = 8080;                    // 0: any free port (see HttpServer::port)
-  std::string token;                  // non-empty: every endpoint but /healthz needs it
+  std::string token;                  // non-empty: every endpoint but /healthz and the
+                                      // browser client's static files needs it
   std::vector<std::string> cors_origins;
   std::size_t max_body_bytes = 1ull << 30;
   int threads = 16;                       // request threads (rendering itself is one queue)
   std::chrono::seconds read_timeout{10};  // per read: slow clients do not hold a thread long
   bool access_log = true;                 // one JSON line per request on stderr
   protocol::Limits limits;                // scene limits (image size, slices, ...)
+  std::string web_root;                   // the browser client's files, served at `/`
 };
 
 // The status an Error code maps to.
