@@ -357,7 +357,12 @@ $('tf-oud').addEventListener('change', () => {
 
 function showPoint(p) {
   $('tf-point').disabled = !p;
-  if (!p) return;
+  if (!p) {
+    $('pt-value').value = '';
+    $('pt-opacity-out').textContent = '';
+    $('pt-g-out').textContent = '';
+    return;
+  }
   $('pt-value').value = String(Number(p.value.toPrecision(5)));
   $('pt-color').value = p.hex;
   $('pt-opacity').value = String(p.opacity);
@@ -570,7 +575,7 @@ async function selectVolume(key) {
     $('volume-info').textContent = name === 'box' ? 'a constant 1 filling the box' : 'values 0 to 1, made on the daemon';
   }
   tf.rescale(oldRange);
-  tf.draw();
+  tf.select(-1);  // the point editor showed values of the old range
   ready = true;
   lightOrSceneChanged(false);
 }
