@@ -1,0 +1,638 @@
+// The browser client end to end: a real penumbrad (its own data directory, --demo 1, a port it
+// picks) and Debian's headless Chromium driven by playwright-core. What a person does on the
+// page, and what they would see: pixels of the frame and of the phase plot, the page's
+// messages, the requests it sends. Screenshots go to $PENUMBRA_BROWSER_ARTIFACTS.
+//
+//   PENUMBRAD=build/penumbrad node --test tests/browser/   (CTest runs it as browser_client)
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { after, before, describe, test } from 'node:test';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const repo = path.resolve(here, '..', '..');
+const PENUMBRAD = process.env.PENUMBRAD || path.join(repo, 'build', 'penumbrad');
+const WEB_ROOT = process.env.PENUMBRA_WEB_ROOT || path.join(repo, 'clients', 'web');
+const ARTIFACTS = process.env.PENUMBRA_BROWSER_ARTIFACTS || path.join(repo, 'build', 'browser-artifacts');
+const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const SIZE = 256;  // frames of the tests: small, so that lavapipe renders them quickly
+
+// ---- the daemon ----------------------------------------------------------------------------
+
+// Starts penumbrad on --port 0 and reads the port (and the demo volume's id) it prints.
+async function startDaemon(extra = []) {
+  const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'penumbra-browser-'));
+  const child = spawn(PENUMBRAD, ['--port', '0', '--data-dir', path.join(dir, 'data'),
+                                  '--web-root', WEB_ROOT, '--access-log', '0', ...extra],
+                      { stdio: ['ignore', 'pipe', 'pipe'] });
+  let out = '', err = '';
+  child.stdout.on('data', (d) => { out += d; });
+  child.stderr.on('data', (d) => { err += d; });
+  const port = await new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error('penumbrad printed no port in 60 s:\n' + out + err)), 60000);
+    const check = () => {
+      const m = /listening on http:\/\/[0-9.]+:([0-9]+)\//.exec(out);
+      if (m) {
+        clearTimeout(timer);
+        resolve(Number(m[1]));
+      }
+    };
+    child.stdout.on('data', check);
+    child.on('exit', (code) => reject(new Error(`penumbrad exited (${code}):\n${out}${err}`)));
+  });
+  const demo = /demo volume: ([0-9a-f]{64})/.exec(out);
+  return {
+    port, dir, child, demoId: demo ? demo[1] : null, url: `http://127.0.0.1:${port}`,
+    log: () => out + err,
+    async stop() {
+      if (child.exitCode === null) {
+        const exited = new Promise((resolve) => child.on('exit', resolve));
+        child.kill('SIGTERM');
+        await Promise.race([exited, new Promise((r) => setTimeout(r, 10000))]);
+        if (child.exitCode === null) child.kill('SIGKILL');
+      }
+      fs.rmSync(dir, { recursive: true, force: true });
+    },
+  };
+}
+
+// ---- the page ------------------------------------------------------------------------------
+
+let browser, daemon;
+
+async function launch() {
+  return chromium.launch({
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+           '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+}
+
+// A page with everything it says and sends recorded: console errors, uncaught exceptions,
+// render requests (with their scene), and the most render requests ever in flight at once.
+async function openPage(url, { permissions = [] } = {}) {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 860 }, acceptDownloads: true });
+  if (permissions.length) await context.grantPermissions(permissions, { origin: url });
+  const page = await context.newPage();
+  // Render requests outstanding on the page's side (a fetch ends when it settles or is
+  // aborted), counted where the page makes them: at most one is the rule.
+  await context.addInitScript(() => {
+    const fetch = window.fetch.bind(window);
+    const count = { inflight: 0, max: 0 };
+    window.__renderFetches = count;
+    window.fetch = (input, init = {}) => {
+      const url = typeof input === 'string' ? input : input.url;
+      if (!url.endsWith('/v1/render')) return fetch(input, init);
+      count.inflight++;
+      count.max = Math.max(count.max, count.inflight);
+      const done = () => { count.inflight--; };
+      const p = fetch(input, init);
+      p.then(done, done);
+      return p;
+    };
+  });
+  const rec = { errors: [], expectedFailures: [], renders: [], page, context };
+  page.on('console', (m) => {
+    if (m.type() !== 'error') return;
+    const where = m.location() && m.location().url ? m.location().url : '';
+    // A request the test makes fail on purpose logs "Failed to load resource" for its URL.
+    if (rec.expectedFailures.some((p) => where.includes(p))) return;
+    rec.errors.push(`${m.text()} (${where})`);
+  });
+  page.on('pageerror', (e) => rec.errors.push('uncaught: ' + e.message));
+  page.on('request', (r) => {
+    if (!r.url().endsWith('/v1/render') || r.method() !== 'POST') return;
+    const scene = JSON.parse(r.postData());
+    if (scene.image.format === 'exr') return;  // a download, not a view frame
+    rec.renders.push({ scene, request: r });
+  });
+  return rec;
+}
+
+// The frame on screen: the canvas's dataset and pixel statistics against its corner colour
+// (the background).
+async function frameState(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('frame');
+    const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
+    const bg = [data[0], data[1], data[2]];
+    let differ = 0, sum = 0, sum2 = 0;
+    const n = data.length / 4;
+    for (let i = 0; i < data.length; i += 4) {
+      const y = 0.2126 * data[i] + 0.7152 * data[i + 1] + 0.0722 * data[i + 2];
+      sum += y;
+      sum2 += y * y;
+      if (Math.abs(data[i] - bg[0]) + Math.abs(data[i + 1] - bg[1]) + Math.abs(data[i + 2] - bg[2]) > 24) differ++;
+    }
+    const mean = sum / n;
+    return {
+      seq: Number(c.dataset.seq || 0), kind: c.dataset.kind || '', key: c.dataset.key || '',
+      wanted: c.dataset.wanted || '', width: c.width, height: c.height,
+      foreground: differ / n, stddev: Math.sqrt(Math.max(0, sum2 / n - mean * mean)),
+      pixels: Array.from(data.filter((_, i) => i % 4 !== 3)),
+    };
+  });
+}
+
+const maxInflight = (page) => page.evaluate(() => window.__renderFetches.max);
+
+// The fraction of pixels whose colour differs between two frames by more than noise
+// (|dR| + |dG| + |dB| > 12 of 765): how much of the picture changed.
+function difference(a, b) {
+  assert.equal(a.pixels.length, b.pixels.length, 'frames of different sizes');
+  let changed = 0;
+  for (let i = 0; i < a.pixels.length; i += 3) {
+    const d = Math.abs(a.pixels[i] - b.pixels[i]) + Math.abs(a.pixels[i + 1] - b.pixels[i + 1]) +
+              Math.abs(a.pixels[i + 2] - b.pixels[i + 2]);
+    if (d > 12) changed++;
+  }
+  return changed / (a.pixels.length / 3);
+}
+
+// Waits until a full frame newer than `after` is on screen and it is the newest scene the page
+// wants (nothing newer pending).
+async function fullFrameAfter(page, after = 0, timeout = 60000) {
+  await page.waitForFunction((seq) => {
+    const c = document.getElementById('frame');
+    return c.dataset.kind === 'full' && Number(c.dataset.seq) > seq && c.dataset.key === c.dataset.wanted;
+  }, after, { timeout, polling: 50 });
+  return frameState(page);
+}
+
+async function plotState(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('phase-plot');
+    const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
+    // Pixels by dominant hue: the three Mie channels draw in red, green and blue.
+    let red = 0, green = 0, blue = 0;
+    for (let i = 0; i < data.length; i += 4) {
+      const [r, g, b, a] = [data[i], data[i + 1], data[i + 2], data[i + 3]];
+      if (a < 128) continue;
+      if (r > 180 && g < 140 && b < 140) red++;
+      if (g > 180 && r < 140 && b < 160) green++;
+      if (b > 200 && r < 140 && g < 190) blue++;
+    }
+    return { key: c.dataset.key || '', pixels: Array.from(data), red, green, blue };
+  });
+}
+
+function plotDifference(a, b) {
+  let n = 0;
+  for (let i = 0; i < a.pixels.length; i++) if (a.pixels[i] !== b.pixels[i]) n++;
+  return n / a.pixels.length;
+}
+
+async function shot(page, name) {
+  fs.mkdirSync(ARTIFACTS, { recursive: true });
+  await page.screenshot({ path: path.join(ARTIFACTS, name + '.png') });
+}
+
+function lastScene(rec, kind = 'full') {
+  const list = rec.renders.filter((r) => (kind === 'full' ? r.scene.image.format === 'png' : r.scene.image.format === 'jpeg'));
+  return list.length ? list[list.length - 1].scene : null;
+}
+
+// Drags with the mouse from (x0, y0) to (x1, y1) in steps, inside an element's box.
+async function drag(page, selector, from, to, { steps = 12, button = 'left' } = {}) {
+  const box = await page.locator(selector).boundingBox();
+  const at = (p) => [box.x + p[0] * box.width, box.y + p[1] * box.height];
+  await page.mouse.move(...at(from));
+  await page.mouse.down({ button });
+  for (let i = 1; i <= steps; i++) {
+    const t = i / steps;
+    await page.mouse.move(...at([from[0] + (to[0] - from[0]) * t, from[1] + (to[1] - from[1]) * t]));
+    await page.waitForTimeout(30);
+  }
+  await page.mouse.up({ button });
+}
+
+// ---- the tests -----------------------------------------------------------------------------
+
+before(async () => {
+  assert.ok(fs.existsSync(PENUMBRAD), `no penumbrad at ${PENUMBRAD} (set PENUMBRAD)`);
+  assert.ok(fs.existsSync(CHROMIUM), `no Chromium at ${CHROMIUM}: deploy/setup.sh installs Debian's chromium`);
+  fs.rmSync(ARTIFACTS, { recursive: true, force: true });
+  fs.mkdirSync(ARTIFACTS, { recursive: true });
+  [daemon, browser] = await Promise.all([startDaemon(['--demo', '1']), launch()]);
+  assert.ok(daemon.demoId, 'penumbrad --demo 1 printed no demo volume id');
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (daemon) {
+    fs.writeFileSync(path.join(ARTIFACTS, 'penumbrad.log'), daemon.log());
+    await daemon.stop();
+  }
+});
+
+describe('the browser client against a real daemon', () => {
+  let rec, page;
+
+  before(async () => {
+    rec = await openPage(daemon.url, { permissions: ['clipboard-read', 'clipboard-write'] });
+    page = rec.page;
+  });
+  after(async () => {
+    await rec.context.close();
+  });
+
+  test('loads without console errors and draws the demo volume', async () => {
+    await page.goto(`${daemon.url}/?size=${SIZE}`);
+    const frame = await fullFrameAfter(page, 0);
+    assert.deepEqual(rec.errors, [], 'console errors while loading');
+    assert.equal(frame.width, SIZE);
+    assert.equal(frame.height, SIZE);
+    // The demo cloud: a good part of the frame differs from the background, with structure.
+    assert.ok(frame.foreground > 0.08 && frame.foreground < 0.95, `foreground fraction ${frame.foreground}`);
+    assert.ok(frame.stddev > 8, `luminance std. deviation ${frame.stddev}`);
+    const scene = lastScene(rec);
+    assert.deepEqual(scene.volume, { id: daemon.demoId }, 'the page renders the demo volume');
+    // Its histogram is under the transfer function, and the connection line names the device.
+    await page.waitForFunction(() => /connected/.test(document.getElementById('connection').textContent));
+    const histogram = await page.evaluate(() => window.penumbra.tf.histogram && window.penumbra.tf.histogram.length);
+    assert.equal(histogram, 256);
+    assert.ok(await page.locator('#frame-stats tr[data-header="X-Penumbra-Predicted-Error"]').count() === 1,
+              'the predicted error of the frame is shown');
+    const plot = await plotState(page);
+    assert.ok(plot.key, 'the phase plot was drawn from POST /v1/phase');
+    await shot(page, '01-first-frame');
+    await page.locator('.panels').screenshot({ path: path.join(ARTIFACTS, '01-panels-top.png') });
+  });
+
+  test('a mouse drag orbits the camera with previews, then the full frame', async () => {
+    const before = await frameState(page);
+    const cameraBefore = lastScene(rec).camera;
+    const count = rec.renders.length;
+    // Previews answered slowly (a loaded daemon): the moves in between coalesce into the
+    // newest one instead of queueing up.
+    await page.route('**/v1/render', async (route) => {
+      if (JSON.parse(route.request().postData()).image.format === 'jpeg') await new Promise((r) => setTimeout(r, 250));
+      await route.continue().catch(() => {});
+    });
+    await page.mouse.move(0, 0);
+    await drag(page, '#frame', [0.35, 0.5], [0.75, 0.42]);
+    const after = await fullFrameAfter(page, before.seq);
+    await page.unroute('**/v1/render');
+    const cameraAfter = lastScene(rec).camera;
+    assert.notDeepEqual(cameraAfter.position, cameraBefore.position, 'the camera moved');
+    assert.deepEqual(cameraAfter.target, cameraBefore.target, 'an orbit keeps the target');
+    const previews = rec.renders.slice(count).filter((r) => r.scene.image.format === 'jpeg');
+    assert.ok(previews.length >= 1, 'JPEG previews while dragging');
+    for (const p of previews) assert.ok(Math.max(p.scene.image.width, p.scene.image.height) <= 128);
+    assert.ok(previews.length <= 6, `previews coalesce (${previews.length} for 12 moves)`);
+    const d = difference(before, after);
+    assert.ok(d > 0.05, `the frame changed (${d} of its pixels)`);
+    assert.equal(await maxInflight(page), 1, 'one render request at a time');
+    await shot(page, '02-after-drag');
+
+    // Right-drag pans: the target moves.
+    const beforePan = await frameState(page);
+    await drag(page, '#frame', [0.5, 0.5], [0.6, 0.6], { button: 'right', steps: 6 });
+    await fullFrameAfter(page, beforePan.seq);
+    assert.notDeepEqual(lastScene(rec).camera.target, cameraAfter.target, 'a right-drag pans');
+  });
+
+  test('touch: one finger orbits, two fingers pinch-zoom', async () => {
+    const before = await frameState(page);
+    const camBefore = await page.evaluate(() => ({ ...window.penumbra.camera }));
+    const box = await page.locator('#frame').boundingBox();
+    const cdp = await rec.context.newCDPSession(page);
+    const cx = box.x + box.width / 2, cy = box.y + box.height / 2;
+    const touch = (type, points) => cdp.send('Input.dispatchTouchEvent', {
+      type, touchPoints: points.map(([x, y], id) => ({ x, y, id })),
+    });
+    await touch('touchStart', [[cx - 60, cy]]);
+    for (let i = 1; i <= 8; i++) {
+      await touch('touchMove', [[cx - 60 + i * 15, cy]]);
+      await page.waitForTimeout(30);
+    }
+    await touch('touchEnd', []);
+    const afterOrbit = await fullFrameAfter(page, before.seq);
+    const camOrbit = await page.evaluate(() => ({ ...window.penumbra.camera }));
+    assert.notEqual(camOrbit.azimuth, camBefore.azimuth, 'a one-finger drag orbits');
+    assert.ok(difference(before, afterOrbit) > 0.02, 'and changes the frame');
+
+    await touch('touchStart', [[cx - 30, cy], [cx + 30, cy]]);
+    for (let i = 1; i <= 8; i++) {
+      await touch('touchMove', [[cx - 30 - i * 10, cy], [cx + 30 + i * 10, cy]]);
+      await page.waitForTimeout(30);
+    }
+    await touch('touchEnd', []);
+    await fullFrameAfter(page, afterOrbit.seq);
+    const camPinch = await page.evaluate(() => ({ ...window.penumbra.camera }));
+    assert.ok(camPinch.distance < camOrbit.distance * 0.8, `spreading two fingers zooms in (${camOrbit.distance} -> ${camPinch.distance})`);
+    await cdp.detach();
+  });
+
+  test('keyboard: arrows orbit, +/- zoom, O switches projection, R resets', async () => {
+    await page.locator('#frame').focus();
+    const cam0 = await page.evaluate(() => ({ ...window.penumbra.camera }));
+    let frame = await frameState(page);
+    for (let i = 0; i < 3; i++) await page.keyboard.press('ArrowLeft');
+    await page.keyboard.press('+');
+    frame = await fullFrameAfter(page, frame.seq);
+    const cam1 = await page.evaluate(() => ({ ...window.penumbra.camera }));
+    assert.ok(Math.abs(cam1.azimuth - cam0.azimuth - 15) < 1e-6 || Math.abs(cam1.azimuth - cam0.azimuth + 345) < 1e-6,
+              `three ArrowLeft presses orbit 15 degrees (${cam0.azimuth} -> ${cam1.azimuth})`);
+    assert.ok(cam1.distance < cam0.distance, '+ zooms in');
+    await page.keyboard.press('o');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).camera.projection, 'orthographic');
+    assert.ok(lastScene(rec).camera.height > 0);
+    assert.equal(await page.locator('#projection').inputValue(), 'orthographic');
+    await shot(page, '03-orthographic');
+    await page.keyboard.press('o');
+    await page.keyboard.press('r');
+    frame = await fullFrameAfter(page, frame.seq);
+    const home = lastScene(rec).camera;
+    assert.equal(home.projection, 'perspective');
+    assert.deepEqual(home.position.map((x) => Math.round(x * 1000) / 1000), [2, 1.5, 2.5], 'R resets to the default camera');
+  });
+
+  test('a response that arrives late is never drawn over a newer frame', async () => {
+    let frame = await frameState(page);
+    // Hold the next full frame's response until released; let every other request through.
+    let release;
+    const released = new Promise((r) => { release = r; });
+    let held = null;
+    await page.route('**/v1/render', async (route) => {
+      const scene = JSON.parse(route.request().postData());
+      if (!held && scene.image.format === 'png') {
+        held = scene;
+        const response = await route.fetch();
+        await released;
+        await route.fulfill({ response }).catch(() => {});  // aborted by the page: nothing to do
+        return;
+      }
+      await route.continue();
+    });
+    await page.locator('#frame').focus();
+    await page.keyboard.press('o');  // a full frame (orthographic), held
+    await page.waitForFunction(() => window.penumbra.scheduler.inflight !== null);
+    await page.waitForTimeout(300);
+    assert.ok(held && held.camera.projection === 'orthographic', 'the orthographic frame is held');
+    // Meanwhile the user goes on: previews, then the newest full frame.
+    await drag(page, '#frame', [0.4, 0.5], [0.55, 0.5], { steps: 6 });
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).camera.projection, 'orthographic', 'the newest frame is orthographic too');
+    assert.notDeepEqual(lastScene(rec).camera.position, held.camera.position);
+    // Now the old response arrives: the newest frame stays.
+    release();
+    await page.waitForTimeout(1500);
+    const later = await frameState(page);
+    assert.equal(later.seq, frame.seq, 'the late response was not drawn');
+    assert.equal(later.key, later.wanted, 'the frame on screen is the newest scene');
+    assert.equal(difference(frame, later), 0);
+    assert.equal(await maxInflight(page), 1, 'still one render request at a time');
+    await page.unroute('**/v1/render');
+    await page.keyboard.press('o');
+    await fullFrameAfter(page, later.seq);
+  });
+
+  test('editing the transfer function changes the frame', async () => {
+    const before = await frameState(page);
+    const tfBefore = lastScene(rec).transfer_function;
+    // Drag the control point at 30% of the range (where most of the cloud's values are) up.
+    const box = await page.locator('#tf-canvas').boundingBox();
+    const end = await page.evaluate(() => {
+      const tf = window.penumbra.tf, g = tf.plot(), p = tf.points[2];
+      return [tf.xOf(p.value, g), tf.yOf(p.opacity, g)];
+    });
+    await page.mouse.move(box.x + end[0], box.y + end[1]);
+    await page.mouse.down();
+    for (let i = 1; i <= 6; i++) {
+      await page.mouse.move(box.x + end[0], box.y + end[1] - i * 15);
+      await page.waitForTimeout(30);
+    }
+    await page.mouse.up();
+    const after = await fullFrameAfter(page, before.seq);
+    const tfAfter = lastScene(rec).transfer_function;
+    assert.ok(tfAfter.points[2].opacity > tfBefore.points[2].opacity + 0.05,
+              `opacity ${tfBefore.points[2].opacity} -> ${tfAfter.points[2].opacity}`);
+    const d = difference(before, after);
+    assert.ok(d > 0.02, `the frame changed (${d} of its pixels)`);
+    // A click on an empty spot adds a point; a preset replaces them all.
+    const n = tfAfter.points.length;
+    await page.mouse.click(box.x + box.width * 0.55, box.y + box.height * 0.6);
+    await fullFrameAfter(page, after.seq);
+    assert.equal(lastScene(rec).transfer_function.points.length, n + 1, 'a click adds a point');
+    await shot(page, '04-tf-edited');
+  });
+
+  test('the g slider and per-point g change the frame and the polar plot', async () => {
+    let frame = await frameState(page);
+    let plot = await plotState(page);
+    await page.locator('#phase-g').fill('-0.7');
+    frame = await (async () => {
+      const f = await fullFrameAfter(page, frame.seq);
+      assert.ok(difference(frame, f) > 0.02, `the g slider changed the frame (${difference(frame, f)} of its pixels)`);
+      return f;
+    })();
+    assert.equal(lastScene(rec).phase.g, -0.7);
+    await page.waitForFunction((k) => document.getElementById('phase-plot').dataset.key !== k, plot.key);
+    let plot2 = await plotState(page);
+    assert.ok(plotDifference(plot, plot2) > 0.01, 'the polar plot changed with g');
+    await shot(page, '05-g-negative');
+
+    // g from the transfer function: the selected point's g moves the plot and the frame.
+    await page.locator('#phase-gsource').selectOption('transfer_function');
+    frame = await fullFrameAfter(page, frame.seq);
+    await page.waitForFunction((k) => document.getElementById('phase-plot').dataset.key !== k, plot2.key);
+    plot = await plotState(page);
+    const box = await page.locator('#tf-canvas').boundingBox();
+    const [, at] = await page.evaluate(() => {
+      // The densest point: its g matters most.
+      const tf = window.penumbra.tf, g = tf.plot();
+      let i = 0;
+      tf.points.forEach((p, k) => { if (p.opacity > tf.points[i].opacity) i = k; });
+      return [i, [tf.xOf(tf.points[i].value, g), tf.yOf(tf.points[i].opacity, g)]];
+    });
+    await page.mouse.click(box.x + at[0], box.y + at[1]);  // selects it
+    const index = await page.evaluate(() => window.penumbra.tf.selected);
+    assert.ok(index >= 0, 'a click on a point selects it');
+    await page.locator('#pt-g').fill('0.9');
+    frame = await (async () => {
+      const f = await fullFrameAfter(page, frame.seq);
+      assert.ok(difference(frame, f) > 0.01, `per-point g changed the frame (${difference(frame, f)} of its pixels)`);
+      return f;
+    })();
+    assert.equal(lastScene(rec).transfer_function.points[index].g, 0.9);
+    await page.waitForFunction((k) => document.getElementById('phase-plot').dataset.key !== k, plot.key);
+    plot2 = await plotState(page);
+    assert.ok(plotDifference(plot, plot2) > 0.01, 'the polar plot follows the transfer function g');
+    await page.locator('#phase-gsource').selectOption('constant');
+    await page.locator('#phase-g').fill('0.6');
+    await fullFrameAfter(page, frame.seq);
+  });
+
+  test('Mie presets plot one curve per colour channel', async () => {
+    const frame = await frameState(page);
+    await page.locator('#phase-model').selectOption('mie');
+    await page.locator('#mie-source').selectOption('preset:glory');
+    await page.waitForFunction(() => window.penumbra.plot.curve && window.penumbra.plot.curve.values_rgb, null, { timeout: 60000 });
+    const plot = await plotState(page);
+    assert.ok(plot.red > 20 && plot.green > 20 && plot.blue > 20, `R, G and B curves (${plot.red}, ${plot.green}, ${plot.blue})`);
+    await fullFrameAfter(page, frame.seq, 90000);
+    assert.deepEqual(lastScene(rec).phase.mie, { preset: 'glory' });
+    assert.equal(await page.locator('#frame-stats tr[data-header="X-Penumbra-Phase-Path"] td:last-child').count(), 1);
+    await page.locator('#panel-phase').scrollIntoViewIfNeeded();
+    await shot(page, '06-mie-glory');
+    await page.locator('#phase-model').selectOption('hg');
+    await fullFrameAfter(page, frame.seq + 1);
+  });
+
+  test('the light gizmo moves the light, also behind the volume', async () => {
+    await page.locator('#panel-light').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    const dir0 = lastScene(rec).light.direction;
+    // Drag the sun from where it is to the lower left, then past the rim: behind.
+    const sun = await page.evaluate(() => {
+      const gz = window.penumbra.gizmo, v = gz.viewVector(), g = gz.geometry();
+      return [g.cx + v[0] * g.R, g.cy - v[1] * g.R];
+    });
+    const box = await page.locator('#light-gizmo').boundingBox();
+    await page.mouse.move(box.x + sun[0], box.y + sun[1]);
+    await page.mouse.down();
+    await page.mouse.move(box.x + box.width * 0.3, box.y + box.height * 0.7, { steps: 5 });
+    await page.mouse.up();
+    frame = await fullFrameAfter(page, frame.seq);
+    const dir1 = lastScene(rec).light.direction;
+    assert.notDeepEqual(dir1, dir0, 'the light moved');
+    assert.match(await page.locator('#light-where').textContent(), /below, left, on your side/);
+    await page.locator('#light-flip').click();
+    const back = await fullFrameAfter(page, frame.seq);
+    assert.match(await page.locator('#light-where').textContent(), /behind the volume/);
+    assert.ok(difference(frame, back) > 0.02, 'a back light gives another frame');
+    await page.locator('#light-gizmo').screenshot({ path: path.join(ARTIFACTS, '07-light-behind.png') });
+    await page.locator('#light-intensity').fill('5');
+    await fullFrameAfter(page, back.seq);
+    assert.equal(lastScene(rec).light.intensity, 5);
+  });
+
+  test('quality: explicit slices are what the frame reports', async () => {
+    await page.locator('#panel-quality').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    await page.locator('input[name="q-mode"][value="explicit"]').check();
+    await page.locator('#q-slices').fill('40');
+    await page.locator('#q-slices').dispatchEvent('change');
+    frame = await fullFrameAfter(page, frame.seq);
+    const q = lastScene(rec).quality;
+    assert.equal(q.slices, 40);
+    assert.equal(q.max_error, undefined);
+    // The frame reports the slices it drew: at most those asked for (slices through empty
+    // parts of the box are clipped away).
+    const reported = Number(await page.locator('#frame-stats tr[data-header="X-Penumbra-Slices"] td:last-child').textContent());
+    assert.ok(reported >= 1 && reported <= 40, `reported slices ${reported}`);
+    await shot(page, '08-explicit-quality');
+    await page.locator('input[name="q-mode"][value="error"]').check();
+    await fullFrameAfter(page, frame.seq);
+    assert.ok(lastScene(rec).quality.max_error > 0);
+  });
+
+  test('save PNG and EXR, copy the scene JSON', async () => {
+    const [png] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.locator('#save-png').click()]);
+    const pngBytes = fs.readFileSync(await png.path());
+    assert.deepEqual([...pngBytes.subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a], 'a PNG file');
+    assert.match(png.suggestedFilename(), /\.png$/);
+    const [exr] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.locator('#save-exr').click()]);
+    const exrBytes = fs.readFileSync(await exr.path());
+    assert.deepEqual([...exrBytes.subarray(0, 4)], [0x76, 0x2f, 0x31, 0x01], 'an OpenEXR file');
+    await page.locator('#copy-scene').click();
+    const text = await page.evaluate(() => navigator.clipboard.readText());
+    const scene = JSON.parse(text);
+    assert.deepEqual(scene.volume, { id: daemon.demoId });
+    assert.deepEqual(scene.camera, lastScene(rec).camera);
+    // The copied document renders as it is.
+    const answer = await fetch(daemon.url + '/v1/render', { method: 'POST', body: text });
+    assert.equal(answer.status, 200);
+  });
+
+  test('a bad upload shows the daemon\'s message; a good one is picked', async () => {
+    const garbage = Buffer.from('this is not a volume file at all \x00\x01\x02\x03'.repeat(64));
+    // What the daemon says about these bytes, asked directly.
+    const direct = await fetch(daemon.url + '/v1/volumes', { method: 'POST', body: garbage });
+    const expected = (await direct.json()).error.message;
+    assert.ok(direct.status >= 400 && expected.length > 10);
+    rec.expectedFailures.push('/v1/volumes');
+    await page.locator('#panel-volume').scrollIntoViewIfNeeded();
+    // Drop the file on the drop zone, as a drag from the desktop would.
+    const drop = async (name, bytes) => {
+      const handle = await page.evaluateHandle(({ name, bytes }) => {
+        const dt = new DataTransfer();
+        dt.items.add(new File([new Uint8Array(bytes)], name, { type: 'application/octet-stream' }));
+        return dt;
+      }, { name, bytes: [...bytes] });
+      await page.locator('#dropzone').dispatchEvent('dragover', { dataTransfer: handle });
+      await page.locator('#dropzone').dispatchEvent('drop', { dataTransfer: handle });
+    };
+    await drop('garbage.bin', garbage);
+    await page.waitForFunction(() => !document.getElementById('message').hidden &&
+      document.getElementById('message').dataset.kind === 'error', null, { timeout: 30000 });
+    const shown = await page.locator('#message-text').textContent();
+    assert.ok(shown.includes(expected), `the page shows the daemon's message: "${shown}"`);
+    assert.match(shown, /garbage\.bin/);
+    await shot(page, '09-bad-upload');
+
+    // A small NRRD volume: stored, listed, selected and rendered, with its histogram.
+    const frame = await frameState(page);
+    const n = 24;
+    const voxels = Buffer.alloc(n * n * n);
+    for (let z = 0; z < n; z++) for (let y = 0; y < n; y++) for (let x = 0; x < n; x++) {
+      const r = Math.hypot(x - n / 2, y - n / 2, z - n / 2);
+      voxels[(z * n + y) * n + x] = r < n * 0.4 ? Math.round(255 * (1 - r / (n * 0.4))) : 0;
+    }
+    const nrrd = Buffer.concat([Buffer.from(`NRRD0004\ntype: uint8\ndimension: 3\nsizes: ${n} ${n} ${n}\nencoding: raw\n\n`), voxels]);
+    await drop('ball.nrrd', nrrd);
+    await page.waitForFunction(() => /Uploaded ball\.nrrd/.test(document.getElementById('message-text').textContent), null, { timeout: 30000 });
+    const after = await fullFrameAfter(page, frame.seq);
+    const id = lastScene(rec).volume.id;
+    assert.ok(id && id !== daemon.demoId, 'the uploaded volume is rendered');
+    assert.equal(await page.locator('#volume-select').inputValue(), 'id:' + id);
+    assert.equal(await page.locator('#upload-progress').evaluate((p) => p.value), 1);
+    assert.ok(after.foreground > 0.02, 'the ball is visible');
+    await shot(page, '10-uploaded-volume');
+  });
+
+  test('no console errors over the whole session', async () => {
+    assert.deepEqual(rec.errors, []);
+    assert.equal(await maxInflight(page), 1);
+  });
+});
+
+describe('a daemon with a token', () => {
+  let tokenDaemon, rec;
+  before(async () => {
+    tokenDaemon = await startDaemon(['--token', 'open-sesame']);
+    rec = await openPage(tokenDaemon.url);
+  });
+  after(async () => {
+    await rec.context.close();
+    await tokenDaemon.stop();
+  });
+
+  test('the page loads without the token, asks for it, and works once it is given', async () => {
+    const page = rec.page;
+    rec.expectedFailures.push('/v1/');
+    await page.goto(`${tokenDaemon.url}/?size=${SIZE}`);
+    await page.waitForFunction(() => /access token/.test(document.getElementById('message-text').textContent));
+    assert.equal(await page.locator('#connection').textContent(), 'token needed');
+    await shot(page, '11-token-needed');
+    await page.locator('#token').fill('open-sesame');
+    await page.locator('#token').press('Enter');
+    const frame = await fullFrameAfter(page, 0);
+    assert.ok(frame.foreground > 0.05, 'a frame of the builtin cloud');
+    assert.equal(await page.locator('#message').isHidden(), true, 'the message is gone');
+    assert.deepEqual(lastScene(rec).volume, { builtin: 'cloud', size: 64 });
+    // ?token= works too, and leaves the address bar.
+    const second = await rec.context.newPage();
+    await second.goto(`${tokenDaemon.url}/?size=${SIZE}&token=open-sesame`);
+    await second.waitForFunction(() => document.getElementById('frame').dataset.kind === 'full', null, { timeout: 60000 });
+    assert.ok(!second.url().includes('token='), 'the token is removed from the URL');
+    assert.deepEqual(rec.errors.filter((e) => !e.includes('/v1/')), []);
+  });
+});
