@@ -14,6 +14,9 @@ packages=(
   # the speed-against-error report's plot
   python3-matplotlib
   libzip-dev python3-openvdb  # zipped DICOM series (libzip); writing test .vdb files (pyopenvdb)
+  # the browser client's end-to-end tests: Debian's Chromium driven by playwright-core (npm);
+  # npm only where no npm is installed (NodeSource's nodejs ships its own and conflicts with it)
+  chromium nodejs $(command -v npm >/dev/null || echo npm)
   podman runc netavark iptables debootstrap nginx wrk curl python3-yaml python3-kubernetes  # deploy tests: image build (podman, debootstrap), replicas behind nginx, load test, k8s manifest check
 )
 
@@ -30,4 +33,13 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 else
   echo "setup: all packages present"
+fi
+
+# The browser tests' npm packages (tests/browser/package-lock.json), when missing or older than
+# the lock file.
+browser=tests/browser
+cd "$(dirname "$0")/.."
+if [ ! -d "$browser/node_modules" ] || [ "$browser/package-lock.json" -nt "$browser/node_modules" ]; then
+  echo "setup: npm ci in $browser"
+  (cd "$browser" && npm ci --no-audit --no-fund --loglevel=error >/dev/null && touch node_modules)
 fi

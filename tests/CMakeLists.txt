@@ -57,4 +57,18 @@ penumbra_test(test_static LABEL http SOURCES http/test_static.cpp
 target_compile_definitions(test_static PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
 add_dependencies(test_static penumbrad)
 
+# The browser client end to end (tests/browser): a real penumbrad and Debian's headless
+# Chromium, driven by playwright-core (deploy/setup.sh installs both). Screenshots go to
+# browser-artifacts/ in the build folder.
+find_program(PENUMBRA_NODE node)
+if(PENUMBRA_NODE)
+  add_test(NAME browser_client
+    COMMAND ${PENUMBRA_NODE} --test --test-reporter=spec ${PROJECT_SOURCE_DIR}/tests/browser/browser.test.mjs
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/tests/browser)
+else()
+  add_test(NAME browser_client COMMAND sh -c "echo 'node not found: run deploy/setup.sh'; exit 1")
+endif()
+set_tests_properties(browser_client PROPERTIES LABELS browser TIMEOUT 600
+  ENVIRONMENT "PENUMBRAD=$<TARGET_FILE:penumbrad>;PENUMBRA_WEB_ROOT=${PROJECT_SOURCE_DIR}/clients/web;PENUMBRA_BROWSER_ARTIFACTS=${PROJECT_BINARY_DIR}/browser-artifacts")
+
 add_subdirectory(bench)
