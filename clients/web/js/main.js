@@ -522,6 +522,15 @@ for (const id of ['q-slices', 'q-light', 'q-precision', 'q-size', 'q-bg', 'q-bg-
 for (const radio of document.querySelectorAll('input[name="q-mode"]'))
   radio.addEventListener('change', () => qualityChanged(false));
 
+// A panel opened again redraws its canvases at their size now.
+for (const panel of document.querySelectorAll('details.panel')) {
+  panel.addEventListener('toggle', () => {
+    if (!panel.open) return;
+    tf.draw();
+    plot.draw();
+    gizmo.draw();
+  });
+}
 window.addEventListener('resize', debounce(() => {
   tf.draw();
   plot.draw();
