@@ -8,3 +8,16 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo
 cmake --build build -j"$(nproc)"
 export PENUMBRA_VALIDATION=1
 ctest --test-dir build --output-on-failure -j"$(nproc)" --timeout 900
+
+# --- Deployment (tests/deploy/): the Kubernetes manifests offline; three replicas on one shared
+# store behind nginx, under load, one killed; the container image built with podman, run, and a
+# frame rendered through its port (the base image needs Debian's mirror the first time).
+deploy_passed=0
+t=$SECONDS; /usr/bin/python3 tests/deploy/k8s_check.py && deploy_passed=$((deploy_passed + 1))
+echo "deploy: k8s manifests checked in $((SECONDS - t)) s"
+t=$SECONDS; tests/deploy/replicas_test.sh build && deploy_passed=$((deploy_passed + 1))
+echo "deploy: replicas test took $((SECONDS - t)) s"
+t=$SECONDS; tests/deploy/container_test.sh && deploy_passed=$((deploy_passed + 1))
+echo "deploy: container test took $((SECONDS - t)) s"
+echo "deploy: $deploy_passed passed, $((3 - deploy_passed)) failed"
+[ "$deploy_passed" = 3 ]

@@ -1,7 +1,7 @@
 # One machine: penumbrad in a container, its volume store in a named volume.
 #
 #   deploy/base-image.sh                               # once, where no registry is reachable
-#   podman compose -f deploy/compose.yaml up -d        # or docker compose; or podman-compose
+#   podman-compose -f deploy/compose.yaml up -d        # or: docker compose -f ... up -d
 #
 # The port is published on loopback only: put a TLS-terminating proxy in front (or set
 # PENUMBRA_TOKEN and publish on all interfaces) before other machines reach it.

@@ -299,6 +299,7 @@ class Run:
         self.volumes = []  # ids the render kinds draw from
         self.uploaded = 0
         self.client_retries = 0
+        self.not_sent = 0  # --rate: requests due when the run ended, never sent
 
     # -- one request of each kind -------------------------------------------------------------
 
@@ -363,7 +364,7 @@ class Run:
             return self.scene_step(target, rng, state)
         raise ValueError(kind)
 
-    def upload(self, target, rng, quiet=False):
+    def upload(self, target, rng):
         n = self.args.upload_size
         data = random_volume_bytes(rng, n)
         path = "/v1/volumes?dims=%d,%d,%d&dtype=uint8&spacing=1,1,1" % (n, n, n)
@@ -422,6 +423,10 @@ class Run:
                 scheduled = tokens.get()
                 if scheduled is None:
                     break
+                if time.time() > stop_at:  # the clients fell behind the rate: a bounded run
+                    with self.lock:
+                        self.not_sent += 1
+                    continue
             else:
                 scheduled = time.time()
                 if scheduled >= stop_at:
@@ -509,6 +514,7 @@ class Run:
             "scene_recreated": self.scene_recreated,
             "uploaded": self.uploaded,
             "client_retries": self.client_retries,
+            "not_sent": self.not_sent,
             "volumes": list(self.volumes),
             "errors": count_by([s for s in samples if s[4]], lambda s: s[4][:80]),
             "start_epoch_s": start,
@@ -633,6 +639,9 @@ def print_report(r, out):
     w("frames: %d bad, %d mismatched; uploads %d; scenes recreated %d; stale keep-alive "
       "connections retried %d\n" % (r["bad_frame_count"], r["mismatches"], r["uploaded"],
                                     r["scene_recreated"], r["client_retries"]))
+    if r["not_sent"]:
+        w("the clients fell behind --rate: %d requests due were never sent (add --concurrency)\n"
+          % r["not_sent"])
     for e, n in r["errors"].items():
         w("  error x%d: %s\n" % (n, e))
     for url, m in r["metrics"].items():
