@@ -9,6 +9,10 @@ cmake --build build -j"$(nproc)"
 export PENUMBRA_VALIDATION=1
 ctest --test-dir build --output-on-failure -j"$(nproc)" --timeout 900
 
+# --- Fuzzing (tests/fuzz/): the libFuzzer targets (clang, ASan + UBSan) built into build-fuzz/,
+# 30 s each on a copy of the seed corpus, and the inputs that once crashed replayed.
+tests/fuzz/run.sh 30
+
 # --- Deployment (tests/deploy/): the Kubernetes manifests offline; three replicas on one shared
 # store behind nginx, under load, one killed; the container image built with podman, run, and a
 # frame rendered through its port (the base image needs Debian's mirror the first time).

@@ -17,6 +17,7 @@ packages=(
   # the browser client's end-to-end tests: Debian's Chromium driven by playwright-core (npm);
   # npm only where no npm is installed (NodeSource's nodejs ships its own and conflicts with it)
   chromium nodejs $(command -v npm >/dev/null || echo npm)
+  clang libclang-rt-14-dev llvm  # fuzzing (tests/fuzz/): clang++, libFuzzer and sanitizer runtimes, llvm-symbolizer
   podman runc netavark iptables debootstrap nginx wrk curl python3-yaml python3-kubernetes  # deploy tests: image build (podman, debootstrap), replicas behind nginx, load test, k8s manifest check
 )
 
