@@ -1,6 +1,34 @@
 #include "penumbra/protocol/api.h"
 
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
 namespace penumbra::protocol {
+namespace {
+
+// A JSON integer as T, refused when it is not an integer or does not fit. nlohmann's get<T>()
+// converts with static_cast, which is undefined behaviour for a float beyond T's range (a
+// "dims" entry of 6.7e67 from a broken server; found by tests/fuzz/fuzz_scene_json) and
+// silently wraps a negative count into uint64.
+struct NotAnInteger : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+template <class T>
+T integer(const nlohmann::json& j, const char* name) {
+  if (j.is_number_unsigned()) {
+    const auto u = j.get<std::uint64_t>();
+    if (std::in_range<T>(u)) return T(u);
+  } else if (j.is_number_integer()) {
+    const auto i = j.get<std::int64_t>();
+    if (std::in_range<T>(i)) return T(i);
+  }
+  throw NotAnInteger(std::string(name) + " must be an integer from " +
+                     std::to_string(std::numeric_limits<T>::min()) + " to " +
+                     std::to_string(std::numeric_limits<T>::max()) + ", not " + j.dump());
+}
+
+}  // namespace
 
 nlohmann::json error_body(const Error& error) {
   return {
@@ -33,16 +61,25 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
   try {
     VolumeDescription v;
     v.id = body.at("id").get<std::string>();
-    v.dims = body.at("dims").get<std::array<int, 3>>();
+    const auto& dims = body.at("dims");
+    if (!dims.is_array() || dims.size() != 3)
+      throw NotAnInteger("dims must be an array of 3 integers");
+    for (std::size_t i = 0; i < 3; ++i) v.dims[i] = integer<int>(dims[i], "dims");
     v.spacing = body.at("spacing").get<std::array<double, 3>>();
     v.dtype = body.at("dtype").get<std::string>();
     v.range = body.at("range").get<std::array<double, 2>>();
-    v.voxels = body.at("voxels").get<std::uint64_t>();
-    v.file_bytes = body.at("file_bytes").get<std::uint64_t>();
-    if (body.contains("histogram"))
-      v.histogram = body["histogram"].get<std::vector<std::uint64_t>>();
+    v.voxels = integer<std::uint64_t>(body.at("voxels"), "voxels");
+    v.file_bytes = integer<std::uint64_t>(body.at("file_bytes"), "file_bytes");
+    if (body.contains("histogram")) {
+      const auto& histogram = body["histogram"];
+      if (!histogram.is_array()) throw NotAnInteger("histogram must be an array of integers");
+      for (const auto& count : histogram)
+        v.histogram.push_back(integer<std::uint64_t>(count, "histogram"));
+    }
     return v;
   } catch (const nlohmann::json::exception& ex) {
+    return Error{"invalid_type", std::string("not a volume description: ") + ex.what(), ""};
+  } catch (const NotAnInteger& ex) {
     return Error{"invalid_type", std::string("not a volume description: ") + ex.what(), ""};
   }
 }

@@ -33,6 +33,28 @@ TEST(Api, VolumeDescriptionRoundTrips) {
   EXPECT_EQ(bad.error().code, "invalid_type");
 }
 
+// Numbers that do not fit the fields are errors, not casts (a dims entry of 6.7e67 was
+// undefined behaviour; tests/fuzz/regressions/fuzz_scene_json/).
+TEST(Api, VolumeDescriptionRefusesNumbersThatDoNotFit) {
+  VolumeDescription v{"ab", {64, 32, 16}, {1, 2, 0.5}, "uint16", {0, 4095}, 32768, 65700, {1}};
+  const nlohmann::json good = to_json(v);
+  for (const auto& [key, value] : std::vector<std::pair<std::string, nlohmann::json>>{
+           {"dims", {6.7e67, 3, 2}},
+           {"dims", {4294967296LL, 3, 2}},
+           {"dims", {64.5, 3, 2}},
+           {"dims", {64, 32}},
+           {"voxels", -1},
+           {"voxels", 1e300},
+           {"file_bytes", "12"},
+           {"histogram", {1, -2}}}) {
+    nlohmann::json body = good;
+    body[key] = value;
+    auto parsed = parse_volume_description(body);
+    ASSERT_FALSE(parsed) << key << " = " << value.dump();
+    EXPECT_EQ(parsed.error().code, "invalid_type");
+  }
+}
+
 TEST(Api, PhaseCurveRoundTrips) {
   PhaseCurve c{"hg", "renormalized", 0.6, {0, 90, 180}, {1, 0.03, 0.01}};
   auto parsed = parse_phase_curve(to_json(c));
