@@ -91,6 +91,7 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"preintegrated", s.preintegrated},
           {"space_skipping", s.space_skipping},
           {"predicted_error", s.predicted_error},
+          {"predicted_light_error", s.predicted_light_error},
           {"error_order", s.error_order},
           {"estimate_ms", s.estimate_ms},
           {"value_per_slab", s.value_per_slab},

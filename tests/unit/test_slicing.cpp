@@ -422,7 +422,7 @@ TEST(Slicing, AutomaticLightResolutionInRange) {
           const SlicingPlan p = plan(setup, glm::ivec3(size));
           SCOPED_TRACE("size " + std::to_string(size) + ", max_error " + std::to_string(max_error) +
                        ", opacity " + std::to_string(opacity) + ", light " + describe(light));
-          EXPECT_GE(p.light_resolution, 16);
+          EXPECT_GE(p.light_resolution, 8);
           EXPECT_LE(p.light_resolution, 1024);
           EXPECT_GT(p.slices, 0);
           EXPECT_TRUE(std::isfinite(p.spacing) && p.spacing > 0.0);

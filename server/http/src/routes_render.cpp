@@ -38,6 +38,7 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Preintegrated", st.preintegrated ? "on" : "off");
   res.set_header("X-Penumbra-Space-Skipping", st.space_skipping ? "on" : "off");
   res.set_header("X-Penumbra-Predicted-Error", std::to_string(st.predicted_error));
+  res.set_header("X-Penumbra-Predicted-Light-Error", std::to_string(st.predicted_light_error));
   res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));

@@ -70,6 +70,7 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
                      ? (box_hi - box_lo) / *setup.quality.slices
                      : std::min(voxel_size / plan.slices_per_voxel,
                                 (box_hi - box_lo) / min_slices_for(setup.quality.max_error));
+  const double model_spacing = plan.spacing;
   plan.spacing *= limits.spacing_scale;
   plan.slices_per_voxel = voxel_size / plan.spacing;
   plan.slices = std::max(1, int(std::ceil((clip_hi - clip_lo) / plan.spacing - 1e-9)));
@@ -91,14 +92,16 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   project(clip, plan.light_v, plan.v_min, plan.v_max);
   // Half a texel of margin so bilinear lookups at the edge see the edge texel.
   const double light_extent = std::max(plan.u_max - plan.u_min, plan.v_max - plan.v_min);
+  const double light_scale = limits.light_scale > 0.0 ? limits.light_scale : limits.spacing_scale;
   if (setup.quality.light_resolution) {
     plan.light_resolution =
-        std::max(1, int(std::lround(*setup.quality.light_resolution / limits.spacing_scale)));
+        std::max(1, int(std::lround(*setup.quality.light_resolution / light_scale)));
   } else {
-    // The light buffer needs about as many texels across as there are slices (the sweep in
-    // bench_slicer: below that the error rises, above it only the cost does).
-    double texel = plan.spacing;
-    plan.light_resolution = std::clamp(int(std::ceil(light_extent / texel)), 16, 1024);
+    // The model's light buffer has about as many texels across as there are slices (the sweep
+    // in bench_slicer); the error estimate then sizes the two apart, each for what it costs.
+    const double texel =
+        limits.light_scale > 0.0 ? model_spacing * limits.light_scale : plan.spacing;
+    plan.light_resolution = std::clamp(int(std::ceil(light_extent / texel)), 8, 1024);
   }
   plan.light_resolution = std::min(plan.light_resolution, limits.max_light_resolution);
   const double pad = 0.5 * light_extent / plan.light_resolution;

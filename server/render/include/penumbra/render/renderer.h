@@ -45,13 +45,15 @@ struct FrameStats {
   bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
   // Relative RMSE of the frame against the converged integral, estimated from previews at
-  // 1, 2 and 4 times the slice spacing (see Renderer::render).
+  // 1, 2 and 4 times the slice spacing and the light texel (see Renderer::render), and the
+  // light buffer's share of it.
   double predicted_error = 0.0;
+  double predicted_light_error = 0.0;
   double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
   double tf_feature = 0.0;         // narrowest transfer-function opacity segment (value units)
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
   double upload_ms = 0.0;          // volume upload, 0 when resident
-  double estimate_ms = 0.0;        // the error estimate (three small previews), 0 when cached
+  double estimate_ms = 0.0;        // the error estimate (five small previews), 0 when cached
   double error_order = 0.0;        // the measured order of the error in the slice spacing
   double render_ms = 0.0;          // command recording + GPU work + readback
   double light_ms = 0.0;           // GPU time of the light passes (device timestamps)

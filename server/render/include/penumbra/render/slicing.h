@@ -39,9 +39,12 @@ struct SlicingLimits {
   std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
   int light_texel_bytes = 4;                        // 4 (float32) or 2 (float16)
   int max_array_layers = 2048;                      // the device's maxImageArrayLayers
-  // Multiplies the slice spacing the model (or quality.slices) gives, and divides the light
-  // buffer's texels per side likewise: the error estimate's coarse preview and its correction.
+  // Multiplies the slice spacing the model (or quality.slices) gives: the error estimate's
+  // coarse previews and its correction.
   double spacing_scale = 1.0;
+  // Multiplies the light buffer's texel size (divides quality.light_resolution): the model's
+  // texel is the model's slice spacing. 0: follow spacing_scale (the texel tracks the slices).
+  double light_scale = 0.0;
 };
 
 // dims: the volume's voxel counts; value_range: its min and max value; clip_min/clip_max: the
