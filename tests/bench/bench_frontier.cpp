@@ -3,7 +3,9 @@
 // and compared with the CPU reference (relative RMSE of linear HDR RGB, max abs error, PSNR of
 // the sRGB PNG). Prints a row per point as it is measured and writes DIR/results.json, which
 // tests/bench/report/make_report.py turns into REPORT.md and frontier.png.
-//   bench_frontier [--out DIR] [--frames 5] [--quick] [--scenes demo_cloud,mri,...] [--no-cache]
+//   bench_frontier [--out DIR] [--frames 5] [--quick] [--scenes demo_cloud,mri,...]
+//                  [--kinds max_error,grid,...] [--no-cache]
+// --kinds keeps only those configurations (for a quick look at one axis; not for the report).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -40,6 +42,7 @@ struct Options {
   bool use_cache = true;
   double reference_step = 0.5;  // voxels; the self-check in the report shows what it costs
   std::vector<std::string> scenes = bench::scene_names();
+  std::vector<std::string> kinds;  // empty: all (baseline, grid, precision, ..., max_error)
 };
 
 [[noreturn]] void die(const std::string& message) {
@@ -143,9 +146,12 @@ Options parse_options(int argc, char** argv) {
       o.use_cache = false;
     else if (arg == "--scenes")
       o.scenes = split(value());
+    else if (arg == "--kinds")
+      o.kinds = split(value());
     else
       die("unknown option " + arg +
-          "; usage: bench_frontier [--out DIR] [--frames N] [--quick] [--scenes a,b] [--no-cache]");
+          "; usage: bench_frontier [--out DIR] [--frames N] [--quick] [--scenes a,b] "
+          "[--kinds target,grid,...] [--no-cache]");
   }
   for (const auto& name : o.scenes)
     if (std::find(bench::scene_names().begin(), bench::scene_names().end(), name) ==
@@ -264,6 +270,9 @@ int main(int argc, char** argv) {
                 "light_ms", "eye_ms", "rel_rmse", "max_abs", "psnr", "pred");
 
     for (const bench::Config& c : bench::make_configs(options.quick, b.varying_g)) {
+      if (!options.kinds.empty() &&
+          std::find(options.kinds.begin(), options.kinds.end(), c.kind) == options.kinds.end())
+        continue;
       protocol::Scene s = b.scene;
       s.quality = {};
       s.quality.precision = c.precision;

@@ -66,6 +66,16 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
       c.light_factor = lf;
       configs.push_back(c);
     }
+  // Small volumes (the MRI: 25-41 voxels per axis) reach the tightest target only past 2x.
+  if (!quick)
+    for (double lf : {0.5, 1.0}) {
+      Config c;
+      c.kind = "grid";
+      c.label = factor_label(2.8, lf);
+      c.slice_factor = 2.8;
+      c.light_factor = lf;
+      configs.push_back(c);
+    }
   for (double sf : slice_factors) {
     Config c;
     c.kind = "precision";
