@@ -1,6 +1,7 @@
 #include "frontier_configs.h"
 
 #include <cstdio>
+#include <utility>
 
 namespace penumbra::bench {
 namespace {
@@ -66,13 +67,14 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
       c.light_factor = lf;
       configs.push_back(c);
     }
-  // Small volumes (the MRI: 25-41 voxels per axis) reach the tightest target only past 2x.
+  // Small volumes (the MRI: 25-41 voxels per axis) reach the tightest target only past 2x
+  // slices and with a light buffer finer than its voxels.
   if (!quick)
-    for (double lf : {0.5, 1.0}) {
+    for (auto [sf, lf] : {std::pair{2.0, 2.0}, {2.8, 1.0}, {2.8, 2.0}}) {
       Config c;
       c.kind = "grid";
-      c.label = factor_label(2.8, lf);
-      c.slice_factor = 2.8;
+      c.label = factor_label(sf, lf);
+      c.slice_factor = sf;
       c.light_factor = lf;
       configs.push_back(c);
     }
