@@ -8,8 +8,9 @@
 // that goes through parse_raw_params (the daemon's query parameters) before the rest is loaded
 // as raw samples. The NIfTI volume index is 0, except -1 for lengths 7 mod 8 and 1 for 6 mod 8.
 //
-// Limits are small (at most 64 Ki voxels loaded, 1 Mi source voxels, 1 MiB decoded) so a
-// header declaring huge sizes costs an error, not gigabytes. On success the Volume must keep
+// Limits are small (at most 1 Ki voxels and 32 per axis loaded, so sources beyond that are
+// downsampled; 1 Mi source voxels, 1 MiB decoded) so a header declaring huge sizes costs an
+// error, not gigabytes. On success the Volume must keep
 // the loaders' promise: dims within the limits, values.size() == voxel count, values finite,
 // range = [min, max], spacing finite and > 0. A detached NRRD may read files in its data
 // folder only: a file beside that folder holds 0xA5 bytes, and a volume read from it aborts.
@@ -78,8 +79,9 @@ void check(const Volume& v, const LoadLimits& limits, bool detached) {
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   g_verbose = std::getenv("PENUMBRA_FUZZ_VERBOSE") != nullptr;
-  g_options.limits.max_voxels = 1u << 16;
-  g_options.limits.max_dim = 256;
+  // Loaded volumes small enough that modest inputs already take the downsampling path.
+  g_options.limits.max_voxels = 1024;
+  g_options.limits.max_dim = 32;
   g_options.limits.max_decoded_bytes = 1u << 20;
   g_options.limits.max_source_voxels = 1u << 20;
   g_options.limits.max_source_dim = 4096;
@@ -92,6 +94,11 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   write_file(root / "data" / "d.raw", 4096, [](std::size_t i) { return std::uint8_t(i & 0x7f); });
   write_file(root / "secret.raw", 4096, [](std::size_t) { return std::uint8_t(0xA5); });
   g_options.data_dir = root / "data";
+  static std::filesystem::path g_root = root;  // removed when the run ends normally
+  std::atexit([] {
+    std::error_code ec;
+    std::filesystem::remove_all(g_root, ec);
+  });
   return 0;
 }
 

@@ -206,6 +206,7 @@ write("fuzz_volume_header", "raw_i16.raw", b"raw 2,2,2 int16\n" + struct.pack("<
 write("fuzz_volume_header", "raw_f32.raw", b"raw 2,2,2 float32 0.5,0.5,0.5 little\n" + struct.pack("<8f", *range(8)))
 write("fuzz_volume_header", "raw_short.raw", b"raw 4,4,4 float32\n" + bytes(10))
 write("fuzz_volume_header", "raw_bad_dims.raw", b"raw 65536,65536,65536 float32\n" + bytes(8))
+write("fuzz_volume_header", "raw_downsample.raw", b"raw 40,33,1 uint8 1,1,1 little\n" + bytes(i % 251 for i in range(1320)))
 write("fuzz_volume_header", "unknown.bin", b"\x00\x01\x02\x03 not a volume")
 
 # -- DICOM -------------------------------------------------------------------------------

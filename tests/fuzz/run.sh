@@ -4,12 +4,13 @@
 # tests/fuzz/regressions/<target>/ (inputs that once crashed). Exits non-zero on any crash,
 # leak, sanitizer report or timeout, keeping the input under build-fuzz/crashes/<target>/.
 # Usage: tests/fuzz/run.sh [seconds_per_target]   (default 30; 0: replay only, no fuzzing)
-# Environment: FUZZ_TARGETS="fuzz_scene_json ..." to run some; FUZZ_JOBS (build, default 2).
+# Environment: FUZZ_TARGETS="fuzz_scene_json ..." to run some; FUZZ_JOBS (build, default 2);
+# FUZZ_BUILD_DIR (default build-fuzz).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 seconds=${1:-30}
 targets=${FUZZ_TARGETS:-"fuzz_scene_json fuzz_phase_table fuzz_volume_header fuzz_dicom_check"}
-build=build-fuzz
+build=${FUZZ_BUILD_DIR:-build-fuzz}
 nice=(nice -n 19)
 
 start=$SECONDS
