@@ -11,6 +11,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 py=/usr/bin/python3
+export PYTHONDONTWRITEBYTECODE=1  # importing clients/loadtest leaves no __pycache__ in the tree
 image="${PENUMBRA_IMAGE:-localhost/penumbra:latest}"
 base="${PENUMBRA_BASE_IMAGE:-localhost/penumbra-base:bookworm}"
 # DESIGN.md section 3: podman with runc, and bounded ulimits on build and run.
@@ -112,6 +113,7 @@ check_png "$work/ball.png" 96 96 || fail "the uploaded volume's frame"
 "${podman[@]}" exec "$name" ls /var/lib/penumbra/volumes | grep -q "$vid" ||
   fail "the volume is not in the data volume"
 curl -fsS "$url/metrics" | grep -q '^penumbra_frames_total' || fail "/metrics"
+curl -fsS "$url/" | grep -qi '<html' || fail "the browser client is not served at /"
 
 # 4. Stop (SIGTERM drains) and remove.
 t=$(date +%s)

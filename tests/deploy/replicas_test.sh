@@ -16,6 +16,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 build="$(cd "${1:-${PENUMBRA_BUILD_DIR:-$root/build}}" && pwd)"
 py=/usr/bin/python3
+export PYTHONDONTWRITEBYTECODE=1  # importing clients/loadtest leaves no __pycache__ in the tree
 load_seconds="${LOAD_SECONDS:-24}"
 kill_at="${KILL_AT:-8}"
 concurrency="${CONCURRENCY:-6}"
