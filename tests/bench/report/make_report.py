@@ -82,11 +82,43 @@ def scene_table(scene, points, frontier_ids):
     return lines
 
 
+def effective_config(p):
+    """What a point ran, whatever was asked: rows with the same key are one configuration."""
+    return (p["slices"], p["light_resolution"], p["precision"], p["phase_path"],
+            p["preintegrated"], p["space_skipping"],
+            p["table_resolution"] if p["phase_path"] == "per_sample_table" else 0)
+
+
+def pooled_explicit(points):
+    """The explicit points, each one configuration once: where several rows ran the same
+    configuration (e.g. `slices 0.25x light 0.5x` and its `preint off` twin when the automatic
+    choice is off) its time is the median of their medians, so the luckiest of several noisy
+    repeats does not set the bar the max_error choice is held to."""
+    groups = {}
+    for p in points:
+        if p["kind"] != "max_error":
+            groups.setdefault(effective_config(p), []).append(p)
+    pooled = []
+    for group in groups.values():
+        times = sorted(q["median_ms"] for q in group)
+        mid = len(times) // 2
+        median = times[mid] if len(times) % 2 else 0.5 * (times[mid - 1] + times[mid])
+        first = dict(group[0])
+        first["median_ms"] = median
+        first["repeats"] = len(group)
+        pooled.append(first)
+    return pooled
+
+
+def pooled_label(p):
+    return p["label"] + (f" x{p['repeats']}" if p["repeats"] > 1 else "")
+
+
 def max_error_checks(scenes, by_scene):
     rows = []
     for s in scenes:
         points = by_scene[s["name"]]
-        explicit = [p for p in points if p["kind"] != "max_error"]
+        explicit = pooled_explicit(points)
         for p in sorted((p for p in points if p["kind"] == "max_error"), key=lambda p: -p["target"]):
             target = p["target"]
             best = fastest_within(explicit, target)
@@ -101,12 +133,15 @@ def headline(scenes, by_scene, results):
     lines = []
     demo = by_scene.get("demo_cloud")
     if demo:
-        best = fastest_within(demo, 0.01)
+        # Repeats of one configuration at the median of their times (pooled_explicit).
+        best = fastest_within(
+            pooled_explicit(demo) + [p for p in demo if p["kind"] == "max_error"], 0.01)
         base = next(p for p in demo if p["kind"] == "baseline")
         if best:
             lines.append(
                 f"- **Demo cloud at <= 1% relative RMSE:** {fmt_ms(best['median_ms'])} ms per frame "
-                f"({best['label']}, {best['slices']} slices, light {best['light_resolution']}, "
+                f"({pooled_label(best) if 'repeats' in best else best['label']}, {best['slices']} slices, "
+                f"light {best['light_resolution']}, "
                 f"rel RMSE {fmt_err(best['rel_rmse'])}), {base['median_ms'] / best['median_ms']:.2f}x "
                 f"faster than one slice per voxel ({fmt_ms(base['median_ms'])} ms, rel RMSE "
                 f"{fmt_err(base['rel_rmse'])})."
@@ -284,7 +319,11 @@ def main():
         "",
         "Achieved error at or under the target, and time within "
         f"{TIME_SLACK}x of the fastest explicit configuration (grid, precision, pre-integration or "
-        "table point) that meets the target.",
+        "table point) that meets the target. Rows of the tables below that ran the same "
+        "configuration (same slices, light, precision, phase path, pre-integration and skipping: "
+        "an axis point whose setting the automatic choice would have made anyway) count as one "
+        "configuration measured several times, at the median of their times (`xN` after the "
+        "label); the fastest of N noisy repeats would be biased low.",
         "",
         "| scene | target | slices | light | rel RMSE | predicted | error | ms | best meeting target "
         "| ms | ratio | time |",
@@ -296,7 +335,7 @@ def main():
             f"| {name} | {target:g} | {p['slices']} | {p['light_resolution']} | "
             f"{fmt_err(p['rel_rmse'])} | {fmt_err(p['predicted_error'])} | "
             f"{'PASS' if error_ok else 'FAIL'} | {fmt_ms(p['median_ms'])} | "
-            f"{best['label'] if best else 'no point meets it'} | "
+            f"{pooled_label(best) if best else 'no point meets it'} | "
             f"{fmt_ms(best['median_ms']) if best else '-'} | {f'{ratio:.2f}' if ratio else '-'} | "
             f"{'PASS' if time_ok else 'FAIL' if best else 'n/a'} |"
         )
