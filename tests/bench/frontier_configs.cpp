@@ -58,26 +58,20 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
   const std::vector<double> light_factors =
       quick ? std::vector<double>{0.5} : std::vector<double>{0.25, 0.5, 1.0};
   const double axis_light = 0.5;  // light-buffer size of the one-axis variations
+  auto grid_point = [&](double sf, double lf) {
+    Config c;
+    c.kind = "grid";
+    c.label = factor_label(sf, lf);
+    c.slice_factor = sf;
+    c.light_factor = lf;
+    configs.push_back(c);
+  };
   for (double sf : slice_factors)
-    for (double lf : light_factors) {
-      Config c;
-      c.kind = "grid";
-      c.label = factor_label(sf, lf);
-      c.slice_factor = sf;
-      c.light_factor = lf;
-      configs.push_back(c);
-    }
+    for (double lf : light_factors) grid_point(sf, lf);
   // Small volumes (the MRI: 25-41 voxels per axis) reach the tightest target only past 2x
   // slices and with a light buffer finer than its voxels.
   if (!quick)
-    for (auto [sf, lf] : {std::pair{2.0, 2.0}, {2.8, 1.0}, {2.8, 2.0}}) {
-      Config c;
-      c.kind = "grid";
-      c.label = factor_label(sf, lf);
-      c.slice_factor = sf;
-      c.light_factor = lf;
-      configs.push_back(c);
-    }
+    for (auto [sf, lf] : {std::pair{2.0, 2.0}, {2.8, 1.0}, {2.8, 2.0}}) grid_point(sf, lf);
   for (double sf : slice_factors) {
     Config c;
     c.kind = "precision";
