@@ -31,6 +31,15 @@ fail() {
   exit 1
 }
 
+# The whole body first, then grep: `curl | grep -q` fails under pipefail when grep exits at the
+# first match and curl, still writing, gets SIGPIPE ("curl: (23) Failed writing body").
+body_has() {  # URL, then grep's options and pattern
+  local body
+  body=$(curl -fsS "$1") || return 1
+  shift
+  grep -q "$@" <<< "$body"
+}
+
 # 1. The base image (debootstrap, once) and the image.
 t=$(date +%s)
 "$root/deploy/base-image.sh" "$base"
@@ -68,7 +77,7 @@ healthcheck="$("${podman[@]}" image inspect --format '{{.HealthCheck.Test}}' "$i
   fail "podman image inspect"
 case "$healthcheck" in *healthz*) ;; *) fail "the image has no HEALTHCHECK on /healthz ($healthcheck)" ;; esac
 "${podman[@]}" healthcheck run "$name" > /dev/null 2>> "$work/podman.log" || fail "the image's HEALTHCHECK fails"
-curl -fsS "$url/readyz" | grep -q ready || fail "/readyz"
+body_has "$url/readyz" ready || fail "/readyz"
 curl -fsS "$url/v1/device" > "$work/device.json" || fail "/v1/device"
 echo "container_test: device $($py -c "import json; print(json.load(open('$work/device.json'))['device'])")"
 
@@ -110,10 +119,10 @@ curl -fsS -o "$work/ball.png" -X POST "$url/v1/render" -H "X-Penumbra-Volume: $v
        \"transfer_function\": {\"points\": [{\"value\": 0, \"opacity\": 0}, {\"value\": 255, \"opacity\": 0.4}]}}" ||
   fail "render of the uploaded volume"
 check_png "$work/ball.png" 96 96 || fail "the uploaded volume's frame"
-"${podman[@]}" exec "$name" ls /var/lib/penumbra/volumes | grep -q "$vid" ||
-  fail "the volume is not in the data volume"
-curl -fsS "$url/metrics" | grep -q '^penumbra_frames_total' || fail "/metrics"
-curl -fsS "$url/" | grep -qi '<html' || fail "the browser client is not served at /"
+stored=$("${podman[@]}" exec "$name" ls /var/lib/penumbra/volumes) || fail "podman exec ls"
+grep -q "$vid" <<< "$stored" || fail "the volume is not in the data volume"
+body_has "$url/metrics" '^penumbra_frames_total' || fail "/metrics"
+body_has "$url/" -i '<html' || fail "the browser client is not served at /"
 
 # 4. Stop (SIGTERM drains) and remove.
 t=$(date +%s)

@@ -43,6 +43,15 @@ fail() {
   exit 1
 }
 
+# The whole body first, then grep: `curl | grep -q` fails under pipefail when grep exits at the
+# first match and curl, still writing, gets SIGPIPE ("curl: (23) Failed writing body").
+body_has() {  # URL, then grep's options and pattern
+  local body
+  body=$(curl -fsS "$1") || return 1
+  shift
+  grep -q "$@" <<< "$body"
+}
+
 # Four free loopback ports: nginx and three replicas.
 read -r lb_port p1 p2 p3 < <($py -c '
 import socket
@@ -116,7 +125,7 @@ import sys; sys.path.insert(0, '$root/clients/loadtest')
 from penumbra_load import check_png
 problem = check_png(open('$work/frame.png', 'rb').read(), 64, 48)
 sys.exit('replica 2 frame: ' + problem if problem else 0)" || fail "bad frame"
-curl -fsS "http://127.0.0.1:$p3/v1/volumes" | grep -q "$vid" || fail "replica 2's list lacks $vid"
+body_has "http://127.0.0.1:$p3/v1/volumes" "$vid" || fail "replica 2's list lacks $vid"
 echo "replicas_test: ok: a volume uploaded through replica 0 is listed, described and rendered by the others"
 
 # 2 and 3. The load, with replica K killed (kill -9) KILL_AT seconds in. K: the replica that
