@@ -44,9 +44,8 @@ struct FrameStats {
   std::string precision;        // "float32" or "float16" light/eye buffers
   bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
-  // Relative RMSE of the frame against the converged integral, estimated from previews at
-  // 1, 2 and 4 times the slice spacing and the light texel (see Renderer::render), and the
-  // light buffer's share of it.
+  // Relative RMSE of the frame against the converged integral, estimated from previews (see
+  // Renderer::render), and the light buffer's share of it.
   double predicted_error = 0.0;
   double predicted_light_error = 0.0;
   double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
@@ -75,10 +74,11 @@ class Renderer {
   ~Renderer();
 
   // Renders one frame. The volume is uploaded on first use and stays resident (by id).
-  // The slice spacing comes from quality.max_error (unless quality.slices is explicit): a
-  // model gives a first spacing, and an estimate of its error (previews of about 4096 pixels
-  // at 1, 2 and 4 times that spacing: the differences give the scheme's order and, by
-  // Richardson extrapolation, the error) rescales it to meet the target. Estimates are cached per
+  // The slice spacing and light-buffer size come from quality.max_error (unless given): a
+  // model gives a first spacing and texel, and an estimate of their errors (previews of about
+  // 4096 pixels at 1, 2 and 4 times the spacing and 1.4 and 2 times the texel: the differences
+  // give each knob's order and, by Richardson extrapolation, its error) picks the cheapest pair
+  // that meets the target. Estimates are cached per
   // scene (volume, transfer function, phase, light, quality, view direction to ~7 degrees), so an
   // interactive session pays it once per edit, not per frame. Not thread-safe: one frame at a time
   // per Renderer.
