@@ -20,7 +20,10 @@ struct HttpOptions {
                                       // browser client's static files needs it
   std::vector<std::string> cors_origins;
   std::size_t max_body_bytes = 1ull << 30;
-  int threads = 16;                       // request threads (rendering itself is one queue)
+  // Request threads: httplib gives each connection a thread for its whole keep-alive life, so
+  // fewer threads than clients starves the rest (p99 of seconds at 64 clients with 16); the
+  // render queue, not the threads, bounds the device work and sheds load past it.
+  int threads = 128;
   std::chrono::seconds read_timeout{10};  // per read: slow clients do not hold a thread long
   bool access_log = true;                 // one JSON line per request on stderr
   protocol::Limits limits;                // scene limits (image size, slices, ...)
