@@ -26,7 +26,13 @@ itself ignores the header.
 Every frame is checked: the PNG or JPEG signature, the dimensions asked for, PNG chunk CRCs
 and the inflated size of the image data; and the same request body must always give the
 same bytes (frames are deterministic: any replica renders the same frame), else it counts
-as a 'mismatch'. --json FILE writes everything as JSON; --samples adds one record per request
+as a 'mismatch'.
+
+A 503 with Retry-After is the daemon shedding load (its render queue is full): it is counted
+as 'shed', not as a failure, and the client waits as asked (--backoff caps the wait) before
+its next request. A 503 without Retry-After, any other 5xx, a transport error, a bad frame or
+a mismatch is a failure, and the exit status is 1 if there was any. Latency is given for all
+requests and for the served (2xx) ones alone. --json FILE writes everything as JSON; --samples adds one record per request
 (for tests that look at windows of time, such as a replica killed mid-run).
 """
 
@@ -247,6 +253,7 @@ class Target:
         self.token, self.timeout = token, timeout
         self.conn = None
         self.retries = 0  # stale kept-alive connections retried
+        self.retry_after = None  # the last answer's Retry-After header, if it had one
 
     def request(self, method, path, body=None, headers=None):
         """(status, headers dict lowercased, body bytes); status 0 on a transport error."""
@@ -265,6 +272,7 @@ class Target:
                 resp = self.conn.getresponse()
                 data = resp.read()
                 hdrs = {k.lower(): v for k, v in resp.getheaders()}
+                self.retry_after = hdrs.get("retry-after")
                 if hdrs.get("connection", "").lower() == "close":
                     self.close()
                 return resp.status, hdrs, data
@@ -432,10 +440,22 @@ class Run:
                 if scheduled >= stop_at:
                     break
             kind = rng.choices(kinds, weights)[0]
+            target.retry_after = None
             status, error = self.do(kind, target, rng, state)
             end = time.time()
+            shed = status == 503 and not error
+            if shed and target.retry_after is None:
+                error = "503 without Retry-After"
             # In rate mode latency counts from the scheduled start (no coordinated omission).
             self.record(scheduled, (end - scheduled) * 1000.0, kind, status, error or "")
+            if shed and target.retry_after is not None and tokens is None and self.args.backoff:
+                # A well-behaved client waits as asked (at most --backoff seconds) before its
+                # next request; the wait is not part of any request's latency.
+                try:
+                    wait = min(float(target.retry_after), self.args.backoff)
+                except ValueError:
+                    wait = self.args.backoff
+                time.sleep(max(0.0, min(wait, stop_at - time.time())))
         target.close()
         with self.lock:
             self.client_retries += target.retries
@@ -505,7 +525,8 @@ class Run:
             "rate": self.args.rate,
             "requests": len(samples),
             "throughput_rps": round(len(samples) / elapsed, 2) if elapsed > 0 else 0,
-            "failures": sum(1 for s in samples if s[4] or s[3] == 0 or s[3] >= 500),
+            "failures": sum(1 for s in samples if is_failure(s)),
+            "shed": sum(1 for s in samples if s[3] == 503 and not s[4]),
             "status": count_by(samples, lambda s: str(s[3])),
             "kinds": {},
             "bad_frames": self.bad_frames[:20],
@@ -552,6 +573,7 @@ def percentile(sorted_values, q):
 
 def summarize(samples, elapsed):
     lat = sorted(s[1] for s in samples)
+    served = sorted(s[1] for s in samples if 200 <= s[3] < 300)
     return {
         "requests": len(samples),
         "rps": round(len(samples) / elapsed, 2) if elapsed > 0 else 0,
@@ -559,9 +581,21 @@ def summarize(samples, elapsed):
         "p95_ms": percentile(lat, 95),
         "p99_ms": percentile(lat, 99),
         "max_ms": round(lat[-1], 2),
-        "failures": sum(1 for s in samples if s[4] or s[3] == 0 or s[3] >= 500),
+        "failures": sum(1 for s in samples if is_failure(s)),
+        "shed": sum(1 for s in samples if s[3] == 503 and not s[4]),
         "status": count_by(samples, lambda s: str(s[3])),
+        # Latency of the requests that were served (2xx), without the fast 503 answers.
+        "served": len(served),
+        "served_p50_ms": percentile(served, 50),
+        "served_p95_ms": percentile(served, 95),
+        "served_p99_ms": percentile(served, 99),
     }
+
+
+def is_failure(s):
+    """A transport error, a bad or mismatched frame, or a 5xx other than load shedding (a 503
+    with Retry-After, which the daemon answers by design when its queue is full)."""
+    return bool(s[4]) or s[3] == 0 or (s[3] >= 500 and s[3] != 503)
 
 
 def parse_mix(text):
@@ -625,8 +659,8 @@ def print_report(r, out):
         r["url"], r["duration_s"],
         "rate %s/s (%d workers)" % (r["rate"], r["concurrency"]) if r["rate"]
         else "concurrency %d" % r["concurrency"]))
-    w("requests %d (%.1f/s), failures %d, status %s\n" % (
-        r["requests"], r["throughput_rps"], r["failures"],
+    w("requests %d (%.1f/s), failures %d, shed %d (503 + Retry-After), status %s\n" % (
+        r["requests"], r["throughput_rps"], r["failures"], r["shed"],
         " ".join("%s:%d" % kv for kv in r["status"].items())))
     w("%-10s %8s %8s %9s %9s %9s %9s %8s\n" % (
         "kind", "requests", "req/s", "p50 ms", "p95 ms", "p99 ms", "max ms", "failed"))
@@ -636,6 +670,10 @@ def print_report(r, out):
         w("%-10s %8d %8.2f %9s %9s %9s %9s %8d\n" % (
             kind, k["requests"], k["rps"], k["p50_ms"], k["p95_ms"], k["p99_ms"], k["max_ms"],
             k["failures"]))
+    a = r["all"]
+    if a:
+        w("served (2xx): %d, p50 %s ms, p95 %s ms, p99 %s ms\n" % (
+            a["served"], a["served_p50_ms"], a["served_p95_ms"], a["served_p99_ms"]))
     w("frames: %d bad, %d mismatched; uploads %d; scenes recreated %d; stale keep-alive "
       "connections retried %d\n" % (r["bad_frame_count"], r["mismatches"], r["uploaded"],
                                     r["scene_recreated"], r["client_retries"]))
@@ -677,6 +715,9 @@ def main(argv=None):
     p.add_argument("--final-error", type=float, default=0.01, help="quality.max_error")
     p.add_argument("--deadline-ms", type=int, default=0, help="X-Penumbra-Deadline-Ms")
     p.add_argument("--timeout", type=float, default=60, help="seconds per request")
+    p.add_argument("--backoff", type=float, default=5,
+                   help="after a 503, wait its Retry-After, at most this many seconds, before "
+                        "the next request (closed loop only; 0: retry at once)")
     p.add_argument("--token", default=os.environ.get("PENUMBRA_TOKEN", ""))
     p.add_argument("--metrics-url", action="append", default=[],
                    help="a daemon's /metrics to read before and after (repeatable; default: "

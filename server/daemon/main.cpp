@@ -1,5 +1,6 @@
 // penumbrad: the rendering daemon. Flags override environment variables (PENUMBRA_<FLAG>,
 // e.g. PENUMBRA_PORT, PENUMBRA_TOKEN), which override the defaults.
+#include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
 
@@ -63,6 +64,11 @@ int main(int argc, char** argv) {
       {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
       {"deadline-ms", {"deadline-ms", "per-request deadline, queueing included", "30000"}},
       {"max-body-mib", {"max-body-mib", "largest request body", "1024"}},
+      {"inflight-body-mib",
+       {"inflight-body-mib", "request bodies being received at once (past it: wait, then 503)",
+        "2048"}},
+      {"body-wait-ms",
+       {"body-wait-ms", "how long a request waits for room in --inflight-body-mib", "20000"}},
       {"threads",
        {"threads", "HTTP request threads (one per open connection: more than the clients at once)",
         "128"}},
@@ -115,6 +121,13 @@ int main(int argc, char** argv) {
     return out;
   };
 
+  // Buffers of 1 MiB and more (request bodies, volumes being converted, frames) are mapped
+  // and unmapped, so their memory goes back to the system when freed. glibc's default raises
+  // this threshold to the largest block freed so far (up to 32 MiB), after which such buffers
+  // come from per-thread arenas that keep their pages: with 128 request threads, 24 uploads of
+  // 4 MiB left 274 MiB resident against 113 MiB with the threshold fixed (test_overload.py).
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+
   // Signals are taken by one thread (sigwait) so they can stop the server cleanly.
   sigset_t signals;
   sigemptyset(&signals);
@@ -149,6 +162,8 @@ int main(int argc, char** argv) {
   http_options.token = flags["token"].value;
   http_options.cors_origins = list("cors-origins");
   http_options.max_body_bytes = std::size_t(number("max-body-mib")) << 20;
+  http_options.max_inflight_body_bytes = std::uint64_t(number("inflight-body-mib")) << 20;
+  http_options.body_wait = std::chrono::milliseconds(number("body-wait-ms"));
   http_options.threads = std::max(1, int(number("threads")));
   http_options.access_log = flags["access-log"].value == "1";
   http_options.web_root = flags["web-root"].value;

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "body_budget.h"
 #include "penumbra/http/server.h"
 
 namespace penumbra::http {
@@ -15,6 +16,9 @@ struct Api {
   service::RenderService& service;
   HttpOptions options;
   std::atomic<bool> stopping{false};
+  BodyBudget bodies{options.max_inflight_body_bytes};  // request bodies being received
+  std::atomic<std::uint64_t> bodies_waited{0};         // requests that waited for room
+  std::atomic<std::uint64_t> bodies_refused{0};        // 503s for lack of body budget
   protocol::Limits limits;
   const protocol::Limits& service_limits() const { return limits; }
 };

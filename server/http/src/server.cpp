@@ -30,7 +30,7 @@ int status_for(const Error& e) {
     return 422;
   if (c == "too_many_scenes") return 429;
   if (c == "queue_full" || c == "deadline_exceeded" || c == "shutting_down" ||
-      c == "device_unavailable")
+      c == "device_unavailable" || c == "busy")
     return 503;
   if (c == "storage_full") return 507;
   return 500;
@@ -108,6 +108,39 @@ std::string route_label(const std::string& path) {
       return std::regex_replace(label, id, "/$1/{id}");
     }
   return "other";
+}
+
+// Reserves the request's body in the body budget before httplib reads it, waiting for room
+// (false: refused, `res` holds the 503). A chunked body is reserved at the largest size it
+// may reach.
+bool admit_body(Api& api, const httplib::Request& req, httplib::Response& res) {
+  std::uint64_t bytes = 0;
+  if (req.get_header_value("Transfer-Encoding").find("chunked") != std::string::npos) {
+    bytes = api.options.max_body_bytes;
+  } else if (req.has_header("Content-Length")) {
+    // httplib refuses a malformed or oversized length itself when it reads the body.
+    bytes = std::min<std::uint64_t>(
+        std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10),
+        api.options.max_body_bytes);
+  }
+  if (api.bodies.reserve(bytes, api.options.body_wait, api.bodies_waited)) return true;
+  ++api.bodies_refused;
+  constexpr double kMiB = 1024.0 * 1024.0;
+  char message[256];
+  std::snprintf(message, sizeof message,
+                "the daemon has been receiving %.0f MiB of request bodies for %.1f s, and this "
+                "one has %.1f MiB (the limit is %.0f MiB at once, --inflight-body-mib): retry "
+                "later (--body-wait-ms)",
+                double(api.bodies.used()) / kMiB, double(api.options.body_wait.count()) / 1000.0,
+                double(bytes) / kMiB, double(api.bodies.limit()) / kMiB);
+  send_error(res, {"busy", message, "body"});
+  // The body is not read, so the connection cannot carry another request: the answer says
+  // "Connection: close" (a client closes it), and a client that sends its body anyway has it
+  // read as a malformed request, which ends the connection by the read timeout at the latest.
+  auto& headers = const_cast<httplib::Request&>(req).headers;
+  headers.erase("Connection");
+  headers.emplace("Connection", "close");
+  return false;
 }
 
 }  // namespace
@@ -192,7 +225,8 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
       if (std::regex_match(req.path, r.pattern)) {
         matched = true;
         if (("," + r.methods + ",").find("," + req.method + ",") != std::string::npos)
-          return httplib::Server::HandlerResponse::Unhandled;
+          return admit_body(api, req, res) ? httplib::Server::HandlerResponse::Unhandled
+                                           : httplib::Server::HandlerResponse::Handled;
         allowed += (allowed.empty() ? "" : ",") + r.methods;
       }
     if (!matched) {
@@ -208,7 +242,11 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
 
   // Errors httplib raises itself (413 for oversized bodies, 400 for broken requests) get the
   // JSON error body too.
-  server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+  // The body's reservation is given back once its handler has run, or its reading failed.
+  server.set_post_routing_handler(
+      [&api](const httplib::Request&, httplib::Response&) { api.bodies.release(); });
+  server.set_error_handler([&api](const httplib::Request&, httplib::Response& res) {
+    api.bodies.release();
     if (!res.body.empty()) return;
     if (res.status == 413)
       send_error(res, {"body_too_large", "the request body exceeds the daemon's limit", "body"});
@@ -282,6 +320,12 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           double(m.rejected_queue_full), "counter");
     gauge("penumbra_deadline_exceeded_total", "Frames past their deadline.",
           double(m.deadline_exceeded), "counter");
+    gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
+          double(api.bodies.used()));
+    gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",
+          double(api.bodies_waited), "counter");
+    gauge("penumbra_body_budget_refused_total", "Requests refused with 503 (body budget).",
+          double(api.bodies_refused), "counter");
     gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
     gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
           double(api.service.volumes().cached_bytes()));

@@ -20,6 +20,11 @@ struct HttpOptions {
                                       // browser client's static files needs it
   std::vector<std::string> cors_origins;
   std::size_t max_body_bytes = 1ull << 30;
+  // Request bodies being received at once, all threads together (body_budget.h): past it a
+  // request waits before its body is read, and after body_wait is answered 503 with
+  // Retry-After.
+  std::uint64_t max_inflight_body_bytes = 2ull << 30;
+  std::chrono::milliseconds body_wait{20000};  // how long a request waits for room in it
   // Request threads: httplib gives each connection a thread for its whole keep-alive life, so
   // fewer threads than clients starves the rest (p99 of seconds at 64 clients with 16); the
   // render queue, not the threads, bounds the device work and sheds load past it.
