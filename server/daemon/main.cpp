@@ -70,8 +70,25 @@ int main(int argc, char** argv) {
       {"body-wait-ms",
        {"body-wait-ms", "how long a request waits for room in --inflight-body-mib", "20000"}},
       {"threads",
-       {"threads", "HTTP request threads (one per open connection: more than the clients at once)",
+       {"threads",
+        "HTTP request threads: requests handled at once (a connection takes one only once its "
+        "request has arrived)",
         "128"}},
+      {"header-timeout-s",
+       {"header-timeout-s",
+        "a request's line and headers must arrive within this many seconds of its first byte "
+        "(else 408); until they have, it takes no request thread",
+        "10"}},
+      {"keep-alive-s",
+       {"keep-alive-s", "an idle connection is closed after this many seconds", "5"}},
+      {"min-rate-kib",
+       {"min-rate-kib",
+        "KiB/s that request bodies and responses must average after their first 10 s (else "
+        "408 or closed; 0: no minimum)",
+        "4"}},
+      {"max-connections",
+       {"max-connections", "open client connections; beyond, the longest-waiting is closed",
+        "4096"}},
       {"token", {"token", "access token; empty: no token needed", ""}},
       {"cors-origins",
        {"cors-origins", "comma-separated origins allowed by CORS ('*' for any)", ""}},
@@ -165,6 +182,10 @@ int main(int argc, char** argv) {
   http_options.max_inflight_body_bytes = std::uint64_t(number("inflight-body-mib")) << 20;
   http_options.body_wait = std::chrono::milliseconds(number("body-wait-ms"));
   http_options.threads = std::max(1, int(number("threads")));
+  http_options.header_timeout = std::chrono::seconds(std::max(1ll, number("header-timeout-s")));
+  http_options.keep_alive = std::chrono::seconds(std::max(1ll, number("keep-alive-s")));
+  http_options.min_rate = std::uint64_t(number("min-rate-kib")) * 1024;
+  http_options.max_connections = std::size_t(std::max(1ll, number("max-connections")));
   http_options.access_log = flags["access-log"].value == "1";
   http_options.web_root = flags["web-root"].value;
   if (std::error_code ec;

@@ -283,6 +283,42 @@ TEST_F(Slicer, ChunkedLightBuffersGiveTheSameFrame) {
   }
 }
 
+// A frame that may be cancelled is submitted a chunk at a time and asked between: the same
+// bytes when it is not cancelled, Error "cancelled" soon after it is, and the next frame is
+// whole (what the service does with a frame whose deadline passed or whose client left).
+TEST_F(Slicer, CancelledFramesStopBetweenSubmissionsAndLeaveTheNextWhole) {
+  const scene::Volume volume = cloud(40);
+  protocol::Scene s = base_scene(Projection::perspective);
+  light_at(s, 60.0);
+  s.quality.slices = 80;
+  auto setup = scene::make_frame_setup(s, volume);
+  ASSERT_TRUE(setup);
+  auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
+  ASSERT_TRUE(small);
+  render::Renderer& r = **small;
+  auto whole = r.render(*setup, volume);
+  ASSERT_TRUE(whole);
+  ASSERT_GT(whole->stats.plan.chunks, 3);
+
+  int asked = 0;
+  auto never = r.render(*setup, volume, [&] { return ++asked, false; });
+  ASSERT_TRUE(never) << never.error().message;
+  EXPECT_EQ(never->frame.rgba, whole->frame.rgba);  // bit for bit
+  const int submissions = asked;
+  EXPECT_GE(submissions, whole->stats.plan.chunks);  // the estimate's previews, then each chunk
+
+  for (int after : {0, 1, submissions - 2}) {
+    asked = 0;
+    auto cancelled = r.render(*setup, volume, [&] { return ++asked > after; });
+    ASSERT_FALSE(cancelled) << after;
+    EXPECT_EQ(cancelled.error().code, "cancelled");
+    EXPECT_EQ(asked, after + 1) << "asked again after it said cancelled";
+    auto next = r.render(*setup, volume);
+    ASSERT_TRUE(next);
+    EXPECT_EQ(next->frame.rgba, whole->frame.rgba) << "the frame after a cancelled one differs";
+  }
+}
+
 TEST_F(Slicer, Float16BuffersStayClose) {
   const scene::Volume volume = cloud(40);
   protocol::Scene s = base_scene(Projection::perspective);

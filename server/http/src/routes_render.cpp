@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "api.h"
+#include "connections.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/api.h"
 #include "shared_math.h"
@@ -84,7 +85,8 @@ void render_and_send(Api& api, const httplib::Request& req, httplib::Response& r
                               "X-Penumbra-Deadline-Ms"});
     deadline = std::chrono::milliseconds(ms);
   }
-  auto frame = api.service.render(scene, supersede_key, deadline);
+  // A client that closes its connection abandons its frame (connections.h: client_gone).
+  auto frame = api.service.render(scene, supersede_key, deadline, [] { return client_gone(); });
   if (!frame) return send_error(res, frame.error());
   send_frame(req, res, *frame);
 }

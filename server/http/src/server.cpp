@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "api.h"
+#include "connections.h"
 #include "penumbra/protocol/api.h"
 
 namespace penumbra::http {
@@ -33,6 +34,8 @@ int status_for(const Error& e) {
       c == "device_unavailable" || c == "busy")
     return 503;
   if (c == "storage_full") return 507;
+  if (c == "request_timeout") return 408;
+  if (c == "client_closed") return 499;  // nginx's code: the client left before the answer
   return 500;
 }
 
@@ -145,6 +148,17 @@ bool admit_body(Api& api, const httplib::Request& req, httplib::Response& res) {
 
 }  // namespace
 
+static ConnectionOptions connection_options(const HttpOptions& o) {
+  ConnectionOptions c;
+  c.threads = o.threads;
+  c.header_timeout = o.header_timeout;
+  c.keep_alive = o.keep_alive;
+  c.read_timeout = o.read_timeout;
+  c.min_rate = o.min_rate;
+  c.max_connections = o.max_connections;
+  return c;
+}
+
 class HttpServerImpl {
  public:
   HttpServerImpl(service::RenderService& service, const HttpOptions& options)
@@ -152,7 +166,7 @@ class HttpServerImpl {
     api.limits = options.limits;
   }
   Api api;
-  httplib::Server server;
+  ConnectionServer server{connection_options(api.options)};
   int port = 0;
   ::socket_t listen_socket = INVALID_SOCKET;
 };
@@ -161,12 +175,7 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     : impl_(std::make_unique<HttpServerImpl>(service, options)) {
   auto& server = impl_->server;
   Api& api = impl_->api;
-  const int threads = options.threads;
-  server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
   server.set_payload_max_length(options.max_body_bytes);
-  server.set_read_timeout(options.read_timeout.count(), 0);
-  server.set_write_timeout(30, 0);
-  server.set_keep_alive_max_count(100);
   // httplib listens with a backlog of 5 (CPPHTTPLIB_LISTEN_BACKLOG, compiled into the
   // library): a burst of clients overflows it, the kernel falls back to SYN cookies, and some
   // of those connections are reset. bind() listens again on the socket with SOMAXCONN.
@@ -248,6 +257,11 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   server.set_error_handler([&api](const httplib::Request&, httplib::Response& res) {
     api.bodies.release();
     if (!res.body.empty()) return;
+    // A body slower than the minimum rate, or silent for the read timeout (connections.h).
+    if (const std::string why = request_cut_off_reason(); !why.empty()) {
+      send_error(res, {"request_timeout", why + "; the request was cut off", "body"});
+      return;
+    }
     if (res.status == 413)
       send_error(res, {"body_too_large", "the request body exceeds the daemon's limit", "body"});
     else if (res.status == 400)
@@ -290,7 +304,7 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   server.Get("/v1/openapi.json", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(openapi_document(), "application/json");
   });
-  server.Get("/metrics", [&api](const httplib::Request&, httplib::Response& res) {
+  server.Get("/metrics", [&api, &server](const httplib::Request&, httplib::Response& res) {
     auto& m = api.service.metrics();
     std::ostringstream s;
     s << m.requests_text();
@@ -320,12 +334,24 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           double(m.rejected_queue_full), "counter");
     gauge("penumbra_deadline_exceeded_total", "Frames past their deadline.",
           double(m.deadline_exceeded), "counter");
+    gauge("penumbra_frames_abandoned_total",
+          "Frames not rendered or cancelled mid-render: past their deadline, or their client left.",
+          double(m.frames_abandoned), "counter");
     gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
           double(api.bodies.used()));
     gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",
           double(api.bodies_waited), "counter");
     gauge("penumbra_body_budget_refused_total", "Requests refused with 503 (body budget).",
           double(api.bodies_refused), "counter");
+    const ConnectionStats connections = server.stats();
+    gauge("penumbra_http_connections", "Client connections open.", double(connections.open));
+    gauge("penumbra_http_connections_busy", "Connections with a request on a request thread.",
+          double(connections.busy));
+    gauge("penumbra_http_cut_off_total",
+          "Requests cut off: headers late, a body or a response slower than the minimum rate.",
+          double(connections.timed_out), "counter");
+    gauge("penumbra_http_evicted_total", "Connections closed to stay within --max-connections.",
+          double(connections.evicted), "counter");
     gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
     gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
           double(api.service.volumes().cached_bytes()));

@@ -114,6 +114,14 @@ class RendererImpl {
   Status init();
   Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
 
+  // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
+  // each device submission.
+  const std::function<bool()>* cancel = nullptr;
+  bool cancelled() const { return cancel && *cancel && (*cancel)(); }
+  static Error cancelled_error() {
+    return Error{"cancelled", "the frame was abandoned before it was finished", ""};
+  }
+
   ContextImpl& ctx;
   RendererOptions options;
   DeviceMemory memory;
@@ -908,6 +916,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   const int normalization = int(setup.phase.normalization);
   const int g_source = int(setup.phase.g_source);
   stats.light_ms = stats.eye_ms = 0.0;
+  if (cancelled()) return cancelled_error();  // between the estimate's previews and the frame
 
   Status st = ensure_frame(width, height, plan, fp16);
   if (!st) return st.error();
@@ -1029,71 +1038,84 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     vk::Pipeline eye_pipeline = pipeline(
         1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping});
 
-    st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) {
-      using S = vk::PipelineStageFlagBits;
-      using A = vk::AccessFlagBits;
-      vk::BufferImageCopy tf_region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
-                                    .imageExtent = {kTfEntries, 1, 1}};
-      const std::pair<Image*, std::uint64_t> tf_images[] = {{&tf_color, 0},
-                                                            {&tf_anisotropy, kTfEntries * 16},
-                                                            {&tf_integral_a, kTfEntries * 20},
-                                                            {&tf_integral_b, kTfEntries * 36}};
-      for (auto [image, offset] : tf_images) {
-        image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined,
-                      vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
-                      A::eTransferWrite);
-        tf_region.bufferOffset = offset;
-        cmd.copyBufferToImage(*tf_staging.buffer, *image->image,
-                              vk::ImageLayout::eTransferDstOptimal, tf_region);
-        image_barrier(cmd, *image->image, vk::ImageLayout::eTransferDstOptimal, ro, S::eTransfer,
-                      A::eTransferWrite, S::eComputeShader, A::eShaderRead);
-      }
-      upload_image(cmd, vol.occupancy_staging, vol.occupancy);
-      for (Image* image : {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out})
-        image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe, {},
-                      S::eComputeShader, A::eShaderRead | A::eShaderWrite);
-      const std::uint32_t light_groups = (plan.light_resolution + 7) / 8;
-      const bool timed = plan.chunks * 2 + 1 <= int(kMaxTimestamps);
-      std::uint32_t query = 0;
-      if (timed) {
-        cmd.resetQueryPool(*timestamps, 0, kMaxTimestamps);
-        cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
-      }
-      for (int c = 0; c < plan.chunks; ++c) {
-        gpu::PenChunk chunk{};
-        chunk.range.x = c * plan.chunk_slices;
-        chunk.range.y = std::min(plan.slices, (c + 1) * plan.chunk_slices);
-        chunk.range.z = (c == 0 ? gpu::PEN_FLAG_FIRST_CHUNK : 0) |
-                        (c == plan.chunks - 1 ? gpu::PEN_FLAG_LAST_CHUNK : 0);
-        if (light_on) {
-          cmd.bindPipeline(vk::PipelineBindPoint::eCompute, light_pipeline);
-          cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
-          cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,
-                                           chunk);
-          cmd.dispatch(light_groups, light_groups, 1);
-          memory_barrier(cmd, S::eComputeShader, A::eShaderWrite, S::eComputeShader,
-                         A::eShaderRead | A::eShaderWrite);
+    // One submission for the whole frame; where the frame may be cancelled, one per chunk of
+    // slices, asking between them (the barriers at the end of each chunk order the next
+    // chunk's work after it across submissions too: submission order spans them).
+    const std::uint32_t light_groups = (plan.light_resolution + 7) / 8;
+    const bool timed = plan.chunks * 2 + 1 <= int(kMaxTimestamps);
+    std::uint32_t query = 0;
+    const int chunks_per_submission = cancel ? 1 : plan.chunks;
+    for (int first = 0; first < plan.chunks; first += chunks_per_submission) {
+      const int last = std::min(plan.chunks, first + chunks_per_submission);
+      if (first > 0 && cancelled()) return cancelled_error();
+      st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) {
+        using S = vk::PipelineStageFlagBits;
+        using A = vk::AccessFlagBits;
+        if (first == 0) {
+          vk::BufferImageCopy tf_region{
+              .imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+              .imageExtent = {kTfEntries, 1, 1}};
+          const std::pair<Image*, std::uint64_t> tf_images[] = {{&tf_color, 0},
+                                                                {&tf_anisotropy, kTfEntries * 16},
+                                                                {&tf_integral_a, kTfEntries * 20},
+                                                                {&tf_integral_b, kTfEntries * 36}};
+          for (auto [image, offset] : tf_images) {
+            image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined,
+                          vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                          A::eTransferWrite);
+            tf_region.bufferOffset = offset;
+            cmd.copyBufferToImage(*tf_staging.buffer, *image->image,
+                                  vk::ImageLayout::eTransferDstOptimal, tf_region);
+            image_barrier(cmd, *image->image, vk::ImageLayout::eTransferDstOptimal, ro,
+                          S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
+          }
+          upload_image(cmd, vol.occupancy_staging, vol.occupancy);
+          for (Image* image : {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out})
+            image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe,
+                          {}, S::eComputeShader, A::eShaderRead | A::eShaderWrite);
+          if (timed) {
+            cmd.resetQueryPool(*timestamps, 0, kMaxTimestamps);
+            cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+          }
         }
-        if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
-        cmd.bindPipeline(vk::PipelineBindPoint::eCompute, eye_pipeline);
-        cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *eye_layout, 0, *sets[1], {});
-        cmd.pushConstants<gpu::PenChunk>(*eye_layout, vk::ShaderStageFlagBits::eCompute, 0, chunk);
-        cmd.dispatch((width + 7) / 8, (height + 7) / 8, 1);
-        // The next chunk's light pass overwrites the buffers this eye pass read, and its eye
-        // pass reads the state this one wrote.
-        memory_barrier(cmd, S::eComputeShader, A::eShaderRead | A::eShaderWrite, S::eComputeShader,
-                       A::eShaderRead | A::eShaderWrite);
-        if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
-      }
-      image_barrier(cmd, *fr.frame_out.image, general, vk::ImageLayout::eTransferSrcOptimal,
-                    S::eComputeShader, A::eShaderWrite, S::eTransfer, A::eTransferRead);
-      vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
-                                 .imageExtent = {std::uint32_t(width), std::uint32_t(height), 1}};
-      cmd.copyImageToBuffer(*fr.frame_out.image, vk::ImageLayout::eTransferSrcOptimal,
-                            *fr.readback.buffer, region);
-      memory_barrier(cmd, S::eTransfer, A::eTransferWrite, S::eHost, A::eHostRead);
-    });
-    if (!st) return st.error();
+        for (int c = first; c < last; ++c) {
+          gpu::PenChunk chunk{};
+          chunk.range.x = c * plan.chunk_slices;
+          chunk.range.y = std::min(plan.slices, (c + 1) * plan.chunk_slices);
+          chunk.range.z = (c == 0 ? gpu::PEN_FLAG_FIRST_CHUNK : 0) |
+                          (c == plan.chunks - 1 ? gpu::PEN_FLAG_LAST_CHUNK : 0);
+          if (light_on) {
+            cmd.bindPipeline(vk::PipelineBindPoint::eCompute, light_pipeline);
+            cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
+            cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                             chunk);
+            cmd.dispatch(light_groups, light_groups, 1);
+            memory_barrier(cmd, S::eComputeShader, A::eShaderWrite, S::eComputeShader,
+                           A::eShaderRead | A::eShaderWrite);
+          }
+          if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+          cmd.bindPipeline(vk::PipelineBindPoint::eCompute, eye_pipeline);
+          cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *eye_layout, 0, *sets[1], {});
+          cmd.pushConstants<gpu::PenChunk>(*eye_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                           chunk);
+          cmd.dispatch((width + 7) / 8, (height + 7) / 8, 1);
+          // The next chunk's light pass overwrites the buffers this eye pass read, and its eye
+          // pass reads the state this one wrote.
+          memory_barrier(cmd, S::eComputeShader, A::eShaderRead | A::eShaderWrite,
+                         S::eComputeShader, A::eShaderRead | A::eShaderWrite);
+          if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+        }
+        if (last < plan.chunks) return;
+        image_barrier(cmd, *fr.frame_out.image, general, vk::ImageLayout::eTransferSrcOptimal,
+                      S::eComputeShader, A::eShaderWrite, S::eTransfer, A::eTransferRead);
+        vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+                                   .imageExtent = {std::uint32_t(width), std::uint32_t(height), 1}};
+        cmd.copyImageToBuffer(*fr.frame_out.image, vk::ImageLayout::eTransferSrcOptimal,
+                              *fr.readback.buffer, region);
+        memory_barrier(cmd, S::eTransfer, A::eTransferWrite, S::eHost, A::eHostRead);
+      });
+      if (!st) return st.error();
+    }
     const std::uint32_t queries = std::uint32_t(plan.chunks) * 2 + 1;
     if (queries <= kMaxTimestamps) {
       auto [result, ticks] = timestamps.getResults<std::uint64_t>(
@@ -1134,8 +1156,12 @@ Result<std::unique_ptr<Renderer>> Renderer::create(Context& context,
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
 }
 
-Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scene::Volume& volume) {
-  return impl_->render(setup, volume);
+Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scene::Volume& volume,
+                                      const std::function<bool()>& cancelled) {
+  impl_->cancel = cancelled ? &cancelled : nullptr;
+  auto out = impl_->render(setup, volume);
+  impl_->cancel = nullptr;
+  return out;
 }
 
 std::uint64_t Renderer::device_bytes() const { return impl_->memory.used(); }

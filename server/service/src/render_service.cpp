@@ -1,5 +1,6 @@
 #include "penumbra/service/render_service.h"
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <fstream>
@@ -44,6 +45,9 @@ struct Job {
   Clock::time_point enqueued, deadline;
   Clock::time_point started;  // set by the worker when the device takes the job
   std::promise<Result<render::RenderOutput>> promise;
+  // Its request gave up (deadline, or the client left): not rendered if still queued, and
+  // cancelled between device submissions if rendering.
+  std::atomic<bool> abandoned{false};
 };
 
 }  // namespace
@@ -99,14 +103,20 @@ class RenderServiceImpl {
         job = queue.front();
         queue.pop_front();
       }
-      if (Clock::now() > job->deadline) {
-        ++metrics.deadline_exceeded;
+      // Its request already gave up (and counted its deadline_exceeded), or gives up now.
+      if (job->abandoned || Clock::now() > job->deadline) {
+        ++metrics.frames_abandoned;
         job->promise.set_value(Error{"deadline_exceeded",
                                      "the frame waited past its deadline in the render queue", ""});
         continue;
       }
       job->started = Clock::now();
-      job->promise.set_value(renderer->render(job->setup, *job->volume));
+      const std::function<bool()> cancelled = [&job] {
+        return job->abandoned || Clock::now() > job->deadline;
+      };
+      auto output = renderer->render(job->setup, *job->volume, cancelled);
+      if (!output && output.error().code == "cancelled") ++metrics.frames_abandoned;
+      job->promise.set_value(std::move(output));
     }
   }
 
@@ -226,7 +236,8 @@ std::string RenderService::etag_of(const protocol::Scene& scene) {
 
 Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                                            const std::string& supersede_key,
-                                           std::chrono::milliseconds deadline) {
+                                           std::chrono::milliseconds deadline,
+                                           const std::function<bool()>& client_gone) {
   RenderServiceImpl& s = *impl_;
   const auto start = Clock::now();
   std::string etag = etag_of(scene);
@@ -282,12 +293,26 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     s.queue.push_back(job);
   }
   s.queue_cv.notify_one();
-  if (future.wait_until(job->deadline) != std::future_status::ready) {
-    ++s.metrics.deadline_exceeded;
-    return Error{
-        "deadline_exceeded",
-        "the frame was not ready within the " + std::to_string(budget.count()) + " ms deadline",
-        ""};
+  // Waits for the frame, for the deadline, or (asked every 50 ms) for the client to leave: a
+  // frame nobody will read is abandoned, not rendered if still queued, else cancelled.
+  constexpr auto kClientPoll = std::chrono::milliseconds(50);
+  for (;;) {
+    const auto now = Clock::now();
+    const auto until = client_gone ? std::min(job->deadline, now + kClientPoll) : job->deadline;
+    if (future.wait_until(until) == std::future_status::ready) break;
+    if (Clock::now() >= job->deadline) {
+      job->abandoned = true;
+      ++s.metrics.deadline_exceeded;
+      return Error{
+          "deadline_exceeded",
+          "the frame was not ready within the " + std::to_string(budget.count()) + " ms deadline",
+          ""};
+    }
+    if (client_gone()) {
+      job->abandoned = true;
+      return Error{"client_closed", "the client closed its connection before the frame was ready",
+                   ""};
+    }
   }
   auto rendered = future.get();
   if (!rendered) return rendered.error();

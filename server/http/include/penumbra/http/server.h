@@ -25,14 +25,22 @@ struct HttpOptions {
   // Retry-After.
   std::uint64_t max_inflight_body_bytes = 2ull << 30;
   std::chrono::milliseconds body_wait{20000};  // how long a request waits for room in it
-  // Request threads: httplib gives each connection a thread for its whole keep-alive life, so
-  // fewer threads than clients starves the rest (p99 of seconds at 64 clients with 16); the
-  // render queue, not the threads, bounds the device work and sheds load past it.
+  // Request threads: requests handled at once (a connection holds one only while a request of
+  // its own is handled, see below). More threads than render queue slots: the render queue,
+  // not the threads, bounds the device work and sheds load past it.
   int threads = 128;
   std::chrono::seconds read_timeout{10};  // per read: slow clients do not hold a thread long
-  bool access_log = true;                 // one JSON line per request on stderr
-  protocol::Limits limits;                // scene limits (image size, slices, ...)
-  std::string web_root;                   // the browser client's files, served at `/`
+  // Connections (server/http/src/connections.h): a connection waits for its request off the
+  // request threads, which take it only once its headers (and a body of at most 64 KiB) have
+  // arrived, and it goes back between requests. Slow clients are cut off:
+  std::chrono::milliseconds header_timeout{10000};  // request line and headers, whole
+  std::chrono::milliseconds keep_alive{5000};       // idle between two requests
+  std::uint64_t min_rate = 4096;       // bytes/s of larger bodies and of responses (0: none),
+                                       // on average once read_timeout has passed
+  std::size_t max_connections = 4096;  // beyond: the longest-waiting one is closed
+  bool access_log = true;              // one JSON line per request on stderr
+  protocol::Limits limits;             // scene limits (image size, slices, ...)
+  std::string web_root;                // the browser client's files, served at `/`
 };
 
 // The status an Error code maps to.

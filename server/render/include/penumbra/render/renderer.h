@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -81,8 +82,11 @@ class Renderer {
   // that meets the target. Estimates are cached per
   // scene (volume, transfer function, phase, light, quality, view direction to ~7 degrees), so an
   // interactive session pays it once per edit, not per frame. Not thread-safe: one frame at a time
-  // per Renderer.
-  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
+  // per Renderer. `cancelled`, when given, is asked before each device submission (each of the
+  // estimate's previews, each chunk of slices of the frame, then submitted one at a time): once
+  // it answers true the frame is abandoned with Error "cancelled" and the device is free.
+  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume,
+                              const std::function<bool()>& cancelled = {});
 
   std::uint64_t device_bytes() const;
   void set_varying_g(PhaseEvaluation evaluation);

@@ -30,6 +30,9 @@ struct Metrics {
   Histogram render_ms, encode_ms, queue_ms, request_ms, estimate_ms;
   std::atomic<std::uint64_t> frame_cache_hits{0}, frame_cache_misses{0};
   std::atomic<std::uint64_t> superseded{0}, rejected_queue_full{0}, deadline_exceeded{0};
+  // Frames not rendered, or cancelled while rendering, because their request gave up (its
+  // deadline passed or its client left).
+  std::atomic<std::uint64_t> frames_abandoned{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -60,9 +61,13 @@ class RenderService {
   // (volume id), "queue_full", "deadline_exceeded", "superseded", "shutting_down",
   // "out_of_device_memory"/"volume_too_large", "forbidden" (path outside the allowlist), ...
   // `deadline`: this request's own, at most the daemon's (longer ones are capped); zero means
-  // the daemon's.
+  // the daemon's. Past it the frame is abandoned: not rendered if still queued, its device work
+  // cancelled between submissions if rendering (render::Renderer::render). `client_gone`, when
+  // given, is asked every 50 ms while the frame is awaited (on the calling thread): once true
+  // the frame is abandoned the same way and the error is "client_closed".
   Result<EncodedFrame> render(const protocol::Scene& scene, const std::string& supersede_key = {},
-                              std::chrono::milliseconds deadline = {});
+                              std::chrono::milliseconds deadline = {},
+                              const std::function<bool()>& client_gone = {});
 
   // Scene state for interactive clients: whole scene documents by id (random, 32 hex).
   // At most kMaxScenes; beyond, "too_many_scenes". Unknown ids: "not_found" (field "id").
