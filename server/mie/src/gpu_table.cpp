@@ -1,7 +1,10 @@
 // GPU tables from computed spectra and from users' tables; the table cache (gpu_table.h).
 #include "penumbra/mie/gpu_table.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -138,13 +141,22 @@ void PhaseTableCache::store(const std::string& key, const RgbPhaseTable& table) 
   std::error_code ec;
   std::filesystem::create_directories(disk_dir_, ec);
   const std::string path = disk_path(disk_dir_, key);
-  const std::string temporary = path + ".tmp";
+  // A name of its own per write (two requests may compute the same table at once), removed
+  // again when the write fails: on a full disk the cache is only missing, never littered
+  // with partial files, and a file cut short is never renamed into place.
+  static std::atomic<unsigned long> counter{0};
+  const std::string temporary =
+      path + "." + std::to_string(::getpid()) + "-" + std::to_string(++counter) + ".tmp";
+  bool written = false;
   {
     std::ofstream out(temporary, std::ios::trunc);
     out << doc.dump();
-    if (!out) return;  // the disk cache is best effort; the table is still returned
+    out.close();  // flushes: a full disk may only show here
+    written = !out.fail();
   }
-  std::filesystem::rename(temporary, path, ec);  // readers see the old file or the new one
+  // The disk cache is best effort: either way the table is returned.
+  if (written) std::filesystem::rename(temporary, path, ec);  // readers see old or new
+  if (!written || ec) std::filesystem::remove(temporary, ec);
 }
 
 Result<std::shared_ptr<const RgbPhaseTable>> PhaseTableCache::get(const MieParams& params) {
