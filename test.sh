@@ -13,6 +13,12 @@ ctest --test-dir build --output-on-failure -j"$(nproc)" --timeout 900
 # 30 s each on a copy of the seed corpus, and the inputs that once crashed replayed.
 tests/fuzz/run.sh 30
 
+# --- Reliability (tests/reliability/): real daemons under overload, faults (kill -9 during
+# uploads and renders, a full disk, slow and vanishing clients, deadlines) and bad input
+# (tokens, CORS, traversal, overflowing sizes, oversized requests); every check asserts the
+# status, the message and that what was stored is unchanged. It prints the figures it measured.
+/usr/bin/python3 tests/reliability/suite.py build
+
 # --- Deployment (tests/deploy/): the Kubernetes manifests offline; three replicas on one shared
 # store behind nginx, under load, one killed; the container image built with podman, run, and a
 # frame rendered through its port (the base image needs Debian's mirror the first time).
