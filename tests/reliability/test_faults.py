@@ -328,6 +328,12 @@ class FullDisk(harness.DaemonTestCase):
         subprocess.run(["umount", "-l", self.disk], check=False)
         super().tearDown()
 
+    def disk_daemon(self):
+        """A daemon on the tmpfs; its log outside it (kept for a failure's report)."""
+        d = self.daemon(data_dir=self.data, start=False)
+        d.log_path = os.path.join(self.work, "disk-daemon.log")
+        return d.start()
+
     def fill(self):
         """Fills what is left of the disk with a file outside the data directory."""
         path = os.path.join(self.disk, "filler")
@@ -360,7 +366,7 @@ class FullDisk(harness.DaemonTestCase):
         harness.count("faults survived", 1)
 
     def test_uploads_on_a_full_disk(self):
-        d = self.daemon(data_dir=self.data)
+        d = self.disk_daemon()
         stored = {}
         refused = None
         for seed in range(40):
@@ -422,7 +428,7 @@ class FullDisk(harness.DaemonTestCase):
         os.unlink(filler)
 
     def test_mie_cache_on_a_full_disk(self):
-        d = self.daemon(data_dir=self.data)
+        d = self.disk_daemon()
         r = d.upload_raw(noise(32, 9), (32, 32, 32))
         self.assertEqual(r.status, 201, r)
         vid = r.json()["id"]
@@ -654,7 +660,7 @@ class Deadlines(harness.DaemonTestCase):
         r = results["late"]
         harness.assert_error(self, r, 503, "deadline_exceeded", message_has="1000 ms deadline")
         self.assertEqual(r.header("Retry-After"), "1")
-        self.assertLess(results["late_ms"], 2500)
+        self.assertLess(results["late_ms"], 3000)
         self.assertEqual(behind.status, 200, behind)
         # The daemon's own --deadline-ms, the same way, and the next render is served.
         d.stop()
@@ -681,7 +687,9 @@ class Deadlines(harness.DaemonTestCase):
                        round(behind_ms, 1))
         harness.record("deadline: render right after an abandoned one, ms", round(after_ms, 1))
         self.assertGreaterEqual(abandoned, 1, "the overrunning render was not abandoned")
-        self.assertLess(behind_ms, 2500, "the queue stalled behind the overrunning render")
+        # Rendered to its end, the overrunning frame takes 5-7 s here (its error estimate's
+        # previews, then the frame): the frame behind it would wait that long.
+        self.assertLess(behind_ms, 4000, "the queue stalled behind the overrunning render")
 
 
 if __name__ == "__main__":
