@@ -288,8 +288,16 @@ class KillNine(harness.DaemonTestCase):
             self.assertTrue(r.header("Retry-After"))
         self.assertTrue(any(r == "cut" for r in results), "no render was in flight at the kill")
         self.assertEqual(harness.store_state(d.data_dir), before)
+        # What a kill in the middle of a Mie cache write leaves (the window is too narrow to
+        # hit on purpose): the restart removes it.
+        cache = os.path.join(d.data_dir, "mie-cache")
+        os.makedirs(cache, exist_ok=True)
+        cut_short = os.path.join(cache, "mie-0123456789abcdef.json.4242-1.tmp")
+        with open(cut_short, "w") as f:
+            f.write('{"format": "penumbra-mie-table-1", "key": ')
         d.start()
         self.check_after_restart(d, before)
+        self.assertFalse(os.path.exists(cut_short), "a cut-short Mie cache write survived")
         for vid in ids:
             r = d.render(harness.scene(volume=vid, size=32, slices=24))
             self.assertEqual(r.status, 200, r)

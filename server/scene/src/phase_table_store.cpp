@@ -138,6 +138,18 @@ Result<std::unique_ptr<PhaseTableStore>> PhaseTableStore::open(
       new PhaseTableStore(dir, (data_dir / "mie-cache").string(), limits));
   store->shared_ = sharing == Sharing::shared;
   if (Status loaded = store->load_existing(); !loaded) return loaded.error();
+  // A computed Mie table's cache write cut short by a crash (mie-cache/*.tmp, see
+  // mie::PhaseTableCache) is never read: removed, like the partial uploads. In a shared
+  // directory a recent one may be another daemon's write in progress.
+  const auto stale_before = fs::file_time_type::clock::now() - std::chrono::hours(1);
+  for (const auto& file : fs::directory_iterator(data_dir / "mie-cache", ec)) {
+    if (file.path().extension() != ".tmp") continue;
+    std::error_code time_ec;
+    if (store->shared_ && (fs::last_write_time(file.path(), time_ec) > stale_before || time_ec))
+      continue;
+    std::error_code remove_ec;
+    fs::remove(file.path(), remove_ec);
+  }
   return store;
 }
 
