@@ -435,6 +435,31 @@ class FullDisk(harness.DaemonTestCase):
             self.assertEqual(header["payload_sha256"], digest)
         os.unlink(filler)
 
+    def test_uploads_when_the_disk_has_no_inodes_left(self):
+        # Room for bytes but not for one more file: creating the temporary file fails.
+        r = subprocess.run(["mount", "-o", "remount,nr_inodes=48", self.disk],
+                           capture_output=True, text=True)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        d = self.disk_daemon()
+        r = d.upload_raw(noise(16, 1), (16, 16, 16))
+        self.assertEqual(r.status, 201, r)
+        n = 0
+        while True:
+            try:
+                open(os.path.join(self.disk, "inode%d" % n), "w").close()
+                n += 1
+            except OSError:
+                break
+        before = harness.store_state(self.data)
+        r = d.upload_raw(noise(16, 2), (16, 16, 16))
+        self.assert_refused_and_unchanged(r, before, "a volume with no inode left")
+        r = d.request("POST", "/v1/phase-tables", table_csv(2), {"Content-Type": "text/csv"})
+        self.assert_refused_and_unchanged(r, before, "a phase table with no inode left")
+        self.assertServing(d)
+        os.unlink(os.path.join(self.disk, "inode0"))
+        r = d.request("POST", "/v1/phase-tables", table_csv(2), {"Content-Type": "text/csv"})
+        self.assertEqual(r.status, 201, r)
+
     def test_mie_cache_on_a_full_disk(self):
         d = self.disk_daemon()
         r = d.upload_raw(noise(32, 9), (32, 32, 32))

@@ -258,14 +258,14 @@ Status PhaseTableStore::load_existing() {
 Status PhaseTableStore::write_file(const std::string& id, std::string_view text) const {
   const fs::path part = dir_ / (id + "." + random_suffix() + ".part");
   const fs::path final_path = dir_ / (id + kTableExtension);
+  // A full disk may refuse even the file's creation (no inode, no room in the directory).
   const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) return io_error("cannot create", part, errno);
-  int err = write_all(fd, text.data(), text.size());
-  if (err == 0 && ::fsync(fd) != 0) err = errno;
-  if (::close(fd) != 0 && err == 0) err = errno;
+  int err = fd < 0 ? errno : write_all(fd, text.data(), text.size());
+  if (fd >= 0 && err == 0 && ::fsync(fd) != 0) err = errno;
+  if (fd >= 0 && ::close(fd) != 0 && err == 0) err = errno;
   if (err == 0 && ::rename(part.c_str(), final_path.c_str()) != 0) err = errno;
   if (err != 0) {
-    ::unlink(part.c_str());
+    if (fd >= 0) ::unlink(part.c_str());
     if (err == ENOSPC || err == EDQUOT)
       return Error{"storage_full",
                    "the disk is full: storing this phase table needs " +
