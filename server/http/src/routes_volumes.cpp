@@ -9,6 +9,7 @@
 #include "api.h"
 #include "penumbra/protocol/api.h"
 #include "penumbra/scene/loaders.h"
+#include "penumbra/scene/volume_store.h"
 
 namespace penumbra::http {
 namespace {
@@ -82,10 +83,14 @@ void add_volume_routes(httplib::Server& server, Api& api) {
   });
 
   server.Get("/v1/volumes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
-    auto info = api.service.volumes().info(req.matches[1]);
+    const std::string id = req.matches[1];
+    auto info = api.service.volumes().info(id);
+    // Only an id of the store's alphabet is echoed (as the store's own errors do).
     if (!info)
-      return send_error(res,
-                        {"not_found", "no volume with id " + std::string(req.matches[1]), "id"});
+      return send_error(res, {"not_found",
+                              "no volume with id " +
+                                  (scene::is_volume_id(id) ? id : std::string("(malformed id)")),
+                              "id"});
     send_json(res, 200, info_json(*info, true));
   });
 

@@ -1,5 +1,6 @@
 #include "penumbra/service/render_service.h"
 
+#include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <deque>
@@ -19,6 +20,16 @@
 
 namespace penumbra::service {
 namespace {
+
+// Scene ids are 32 lowercase hex digits (create_scene); only such an id is echoed, anything
+// else a client sends could be long or hostile.
+Error scene_not_found(const std::string& id) {
+  const bool well_formed = id.size() == 32 && std::all_of(id.begin(), id.end(), [](char c) {
+                             return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+                           });
+  return Error{"not_found",
+               "no scene with id " + (well_formed ? id : std::string("(malformed id)")), "id"};
+}
 
 using Clock = std::chrono::steady_clock;
 
@@ -354,21 +365,21 @@ Result<std::string> RenderService::create_scene(const protocol::Scene& scene) {
 Result<protocol::Scene> RenderService::get_scene(const std::string& id) const {
   std::lock_guard lock(impl_->scenes_mutex);
   auto it = impl_->scenes.find(id);
-  if (it == impl_->scenes.end()) return Error{"not_found", "no scene with id " + id, "id"};
+  if (it == impl_->scenes.end()) return scene_not_found(id);
   return it->second;
 }
 
 Status RenderService::put_scene(const std::string& id, const protocol::Scene& scene) {
   std::lock_guard lock(impl_->scenes_mutex);
   auto it = impl_->scenes.find(id);
-  if (it == impl_->scenes.end()) return Error{"not_found", "no scene with id " + id, "id"};
+  if (it == impl_->scenes.end()) return scene_not_found(id);
   it->second = scene;
   return Ok{};
 }
 
 Status RenderService::delete_scene(const std::string& id) {
   std::lock_guard lock(impl_->scenes_mutex);
-  if (!impl_->scenes.erase(id)) return Error{"not_found", "no scene with id " + id, "id"};
+  if (!impl_->scenes.erase(id)) return scene_not_found(id);
   return Ok{};
 }
 
