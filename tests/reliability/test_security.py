@@ -679,5 +679,93 @@ class DimsTest(SecurityCase):
         self.assertServing(d)
 
 
+# ---------------------------------------------------------------------------------------------
+# Oversized and malformed requests
+
+
+class TransportTest(SecurityCase):
+    def test_json_bombs_and_sizes(self):
+        d = self.seeded(["--max-body-mib", "1"])
+        r = d.request("POST", "/v1/scenes", harness.scene(volume=self.ids[0], size=32))
+        self.assertEqual(r.status, 201, r)
+        scene_id = r.json()["id"]
+        # Nesting bombs (a merge patch or a copy of 100000 levels overflowed a request
+        # thread's stack), huge arrays and strings, sizes beyond the limits.
+        deep = "[" * 100000
+        deep_object = '{"a":' * 100000 + "1" + "}" * 100000
+        for method, path, text in (("POST", "/v1/render", deep),
+                                   ("POST", "/v1/render", deep + "]" * 100000),
+                                   ("POST", "/v1/render", '{"camera":' + deep_object + "}"),
+                                   ("POST", "/v1/scenes", deep_object),
+                                   ("POST", "/v1/phase", '{"phase":' + deep_object + "}"),
+                                   ("PATCH", "/v1/scenes/" + scene_id,
+                                    '{"camera":' + deep_object + "}"),
+                                   ("PUT", "/v1/scenes/%s/camera" % scene_id, deep_object),
+                                   ("PUT", "/v1/scenes/%s/light" % scene_id, deep)):
+            self.refused(d, method, path, text, 400, "malformed_json", message_has="64 deep",
+                         headers={"Content-Type": "application/json"})
+        self.refused(d, "POST", "/v1/phase-tables", '{"rows": ' + deep + "]" * 100000 + "}",
+                     400, "invalid_table")
+        good = harness.scene(volume=self.ids[0], size=32, slices=32)
+
+        def variant(part, key, value):
+            s = {k: (dict(v) if isinstance(v, dict) else v) for k, v in good.items()}
+            s.setdefault(part, {})[key] = value
+            return s
+
+        points = [{"value": i / 10000.0, "color": [1, 1, 1], "opacity": 0.1}
+                  for i in range(10000)]
+        for part, key, value, status, code in (
+                ("transfer_function", "points", points[:257], 422, "out_of_range"),
+                ("transfer_function", "points", points, 422, "out_of_range"),
+                ("volume", "builtin", "x" * 500000, 422, "invalid_value"),
+                ("image", "width", 4097, 422, "out_of_range"),
+                ("image", "height", 10 ** 9, 422, "out_of_range"),
+                ("image", "width", 2 ** 31, 422, "out_of_range"),
+                ("image", "width", 2 ** 64, 422, "out_of_range"),
+                ("image", "width", -1, 422, "out_of_range"),
+                ("image", "width", 0, 422, "out_of_range"),
+                ("image", "width", 1.5, 400, "invalid_type"),
+                ("image", "width", "64", 400, "invalid_type"),
+                ("quality", "slices", 10 ** 9, 422, "out_of_range"),
+                ("quality", "light_resolution", 10 ** 6, 422, "out_of_range"),
+                ("quality", "max_error", 0, 422, "out_of_range"),
+                ("camera", "position", [1e308, 0, 0], 422, "out_of_range"),
+                ("camera", "position", [0] * 100000, 422, "invalid_value")):
+            with self.subTest(part=part, key=key):
+                doc = variant(part, key, value)
+                if part == "volume":
+                    doc["volume"] = {"builtin": value}
+                field = "%s.%s" % (part, key)
+                r = self.refused(d, "POST", "/v1/render", doc, status, code, None, field)
+                self.assertTrue(r.error()["field"].startswith(field), r)
+        for value in ("abc", "0", "-1", "99999999999999999999", "1e3", "3600001"):
+            self.refused(d, "POST", "/v1/render", good, 422, "invalid_value",
+                         "X-Penumbra-Deadline-Ms", "X-Penumbra-Deadline-Ms",
+                         {"X-Penumbra-Deadline-Ms": value})
+        for samples in ("1", "10001", "1e9", "-1", "99999999999999999999", "x"):
+            self.refused(d, "GET", "/v1/scenes/%s/phase?samples=%s" % (scene_id, samples), None,
+                         422, "out_of_range", "samples", "samples")
+        for samples in (1, 2 ** 63, -2 ** 63, 2 ** 64, 1e9, "181"):
+            self.refused(d, "POST", "/v1/phase", {"phase": {"model": "hg"}, "samples": samples},
+                         422, "out_of_range", "samples", "samples")
+
+        self.assertStoreUnchanged(d)
+        self.assertEqual(d.request("GET", "/v1/scenes/" + scene_id).status, 200)
+        self.assertServing(d)
+
+    def test_json_bodies_are_bounded(self):
+        # With a larger body limit, JSON bodies still stop at 8 MiB (a DOM of a 1 GiB array
+        # would take many times that in memory).
+        d = self.seeded(["--max-body-mib", "16"])
+        padded = b'{"volume": {"builtin": "box"}' + b" " * (9 << 20) + b"}"
+        for path in ("/v1/render", "/v1/scenes", "/v1/phase"):
+            self.refused(d, "POST", path, padded, 413, "body_too_large", "body", "8 MiB",
+                         {"Content-Type": "application/json"})
+        self.refused(d, "POST", "/v1/phase-tables", b"0, 1\n" * (2 << 20), 413, "too_large")
+        self.assertStoreUnchanged(d)
+        self.assertServing(d)
+
+
 if __name__ == "__main__":
     unittest.main()

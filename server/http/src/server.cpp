@@ -9,6 +9,7 @@
 #include "api.h"
 #include "connections.h"
 #include "penumbra/protocol/api.h"
+#include "request_checks.h"
 
 namespace penumbra::http {
 
@@ -56,6 +57,7 @@ void send_error(httplib::Response& res, const Error& error) {
 }
 
 Result<nlohmann::json> parse_body(const httplib::Request& req) {
+  if (auto refused = check_json_body(req.body)) return *refused;
   try {
     return nlohmann::json::parse(req.body);
   } catch (const nlohmann::json::parse_error& e) {
