@@ -292,6 +292,16 @@ class TokenTest(SecurityCase):
                             % TOKEN).encode())
         harness.count("security checks")
         assert_error(self, r, 401, "unauthorized")
+        # A refused body is never read: the answer closes the connection, so that no request
+        # can be read from the middle of it.
+        smuggled = ("GET /v1/volumes HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer %s\r\n\r\n"
+                    % TOKEN).encode()
+        r = raw_request(d, b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Length: %d\r\n\r\n"
+                        % len(smuggled) + smuggled)
+        harness.count("security checks")
+        assert_error(self, r, 401, "unauthorized")
+        self.assertEqual(r.header("Connection"), "close", r.headers)
+
         # Nothing of the refused uploads, deletes, patches or puts happened.
         self.assertStoreUnchanged(d)
         self.assertEqual(tree(self.work, skip={"data0"}), outside)
@@ -684,6 +694,129 @@ class DimsTest(SecurityCase):
 
 
 class TransportTest(SecurityCase):
+    def raw(self, d, data, status, code, field=None, message_has=(), **kw):
+        """A raw request refused with this status and JSON error; returns the answer."""
+        r = raw_request(d, data, **kw)
+        harness.count("bad inputs tried")
+        self.assertIsNotNone(r.status, "no answer to %r" % data[:200])
+        assert_error(self, r, status, code, field=field, message_has=message_has)
+        self.assertEqual(r.header("Content-Type"), "application/json", r.headers)
+        self.assertTrue(d.alive(), "penumbrad exited: " + d.log_tail())
+        return r
+
+    def test_oversized_and_malformed_http(self):
+        d = self.seeded(["--max-body-mib", "1"])
+        r = d.request("POST", "/v1/scenes", harness.scene(volume=self.ids[0], size=32))
+        self.assertEqual(r.status, 201, r)
+        scene_id = r.json()["id"]
+        octet = {"Content-Type": "application/octet-stream"}
+        host = b"Host: 127.0.0.1\r\n"
+
+        # The request line: at most 8192 bytes (httplib), answered in JSON.
+        self.refused(d, "GET", "/v1/volumes/" + "a" * 9000, None, 414, "uri_too_long",
+                     message_has="8192")
+        self.refused(d, "GET", "/v1/volumes?dims=" + "9" * 9000, None, 414, "uri_too_long")
+        self.refused(d, "GET", "/v1/volumes/" + "a" * 8000, None, 404, "not_found")
+        # One header line past 8 KiB; too many header fields; too many bytes of them.
+        self.raw(d, b"GET /v1/volumes HTTP/1.1\r\n" + host + b"X-Big: " + b"a" * 9000 +
+                 b"\r\n\r\n", 400, "malformed_request", message_has="8 KiB")
+        many = b"".join(b"X-H%d: 1\r\n" % i for i in range(150))
+        self.raw(d, b"GET /v1/volumes HTTP/1.1\r\n" + host + many + b"\r\n", 431,
+                 "headers_too_large", message_has="151 header fields")
+        big = b"".join(b"X-H%d: %s\r\n" % (i, b"b" * 4000) for i in range(20))
+        self.raw(d, b"GET /v1/volumes HTTP/1.1\r\n" + host + big + b"\r\n", 431,
+                 "headers_too_large", message_has="64 KiB")
+        fine = b"".join(b"X-H%d: 1\r\n" % i for i in range(60))
+        r = raw_request(d, b"GET /v1/volumes HTTP/1.1\r\n" + host + fine + b"\r\n")
+        self.assertEqual(r.status, 200, r)
+
+        # Bodies past --max-body-mib 1 on every route that takes one.
+        over = bytes((1 << 20) + 1)
+        for method, path in (("POST", "/v1/volumes?dims=1048577,1,1&dtype=uint8"),
+                             ("POST", "/v1/volumes"), ("POST", "/v1/render"),
+                             ("POST", "/v1/phase-tables"), ("POST", "/v1/scenes"),
+                             ("POST", "/v1/phase"), ("PATCH", "/v1/scenes/" + scene_id),
+                             ("PUT", "/v1/scenes/%s/camera" % scene_id)):
+            self.refused(d, method, path, over, 413, "body_too_large", "body", "1 MiB", octet)
+        self.assertStoreUnchanged(d)
+        # Exactly the limit is a body like any other.
+        r = d.upload_raw(bytes(range(256)) * 4096, (128, 128, 64))
+        self.assertEqual(r.status, 201, r)
+        self.assertEqual(d.request("DELETE", "/v1/volumes/" + r.json()["id"]).status, 204)
+        self.assertStoreUnchanged(d)
+
+        # Content-Length: one plain number, and the body must be as long.
+        upload = b"POST /v1/volumes?dims=16,16,16&dtype=uint8 HTTP/1.1\r\n" + host
+        body = harness.random_volume(16, 5)
+        # A body cut short by a client that closes its side: answered 400 or, as nginx does
+        # (connections.h: a half-close counts as gone), not at all; nothing is stored.
+        r = raw_request(d, upload + b"Content-Length: 4096\r\n\r\n" + body[:100],
+                        half_close=True)
+        harness.count("bad inputs tried")
+        if r.status is not None:
+            assert_error(self, r, 400, "malformed_request")
+        self.assertStoreUnchanged(d)
+        for value in (b"abc", b"-5", b"1e3", b"+4096", b"4096 4096", b"0x1000"):
+            self.raw(d, upload + b"Content-Length: " + value + b"\r\nConnection: close\r\n\r\n" +
+                     body, 400, "malformed_request", "Content-Length", "Content-Length")
+        self.raw(d, upload + b"Content-Length: 4096\r\nContent-Length: 10\r\nConnection: close"
+                 b"\r\n\r\n" + body, 400, "malformed_request", "Content-Length", "disagree")
+        # Without a Content-Length a request has no body (httplib would read one until the
+        # client closes, past --max-body-mib): what follows is the next request.
+        r = raw_request(d, upload + b"\r\n" + bytes(2 << 20), half_close=True)
+        harness.count("bad inputs tried")
+        assert_error(self, r, 422, "size_mismatch", "body", "0 bytes")
+        r = raw_request(d, upload + b"Content-Length: \r\nConnection: close\r\n\r\n" + body)
+        harness.count("bad inputs tried")
+        assert_error(self, r, 422, "size_mismatch", "body", "0 bytes")
+        r = raw_request(d, b"POST /v1/render HTTP/1.1\r\n" + host + b"\r\n", timeout=5)
+        harness.count("bad inputs tried")
+        assert_error(self, r, 400, "malformed_json")
+        self.assertStoreUnchanged(d)
+        # Chunked bodies are not limited by httplib: refused unread, whatever their size.
+        chunked = b"%x\r\n%s\r\n0\r\n\r\n" % (len(body), body)
+        for te in (b"chunked", b"gzip, chunked", b"identity", b"CHUNKED"):
+            self.raw(d, upload + b"Transfer-Encoding: " + te + b"\r\n\r\n" + chunked, 411,
+                     "length_required", "Content-Length", "Content-Length")
+        self.raw(d, upload + b"Transfer-Encoding: chunked\r\nContent-Length: 4096\r\n\r\n" +
+                 chunked, 411, "length_required")
+        huge_chunk = b"200000\r\n" + bytes(0x200000) + b"\r\n0\r\n\r\n"
+        self.raw(d, upload + b"Transfer-Encoding: chunked\r\n\r\n" + huge_chunk, 411,
+                 "length_required")
+        # Nor are bodies with a Content-Encoding (httplib inflates them without a bound: 32 KiB
+        # of gzip are 32 MiB of volume).
+        bomb = gzip.compress(bytes(32 << 20))
+        for encoding, data in ((b"gzip", bomb), (b"deflate", bomb), (b"br", body),
+                               (b"x-unknown", body)):
+            self.raw(d, upload.replace(b"16,16,16", b"512,512,128") + b"Content-Encoding: " +
+                     encoding + b"\r\nContent-Length: %d\r\n\r\n" % len(data) + data, 415,
+                     "unsupported_media_type", "Content-Encoding", "Content-Encoding")
+        r = raw_request(d, upload + b"Content-Encoding: identity\r\nContent-Length: 4096\r\n"
+                        b"Connection: close\r\n\r\n" + body)
+        self.assertEqual(r.status, 201, r)
+        self.assertEqual(d.request("DELETE", "/v1/volumes/" + r.json()["id"]).status, 204)
+        self.assertStoreUnchanged(d)
+
+        # A refusal before the body was read closes the connection: what is left of the body
+        # is never read as another request (a proxy keeping connections open would otherwise
+        # hand that request's answer to its next client).
+        smuggled = b"GET /v1/volumes HTTP/1.1\r\n" + host + b"\r\n"
+        for head in (b"POST /v1/nothing HTTP/1.1\r\n", b"PUT /v1/render HTTP/1.1\r\n",
+                     b"POST /v1/volumes HTTP/1.1\r\nTransfer-Encoding: chunked\r\n"):
+            r = raw_request(d, head + host + b"Content-Length: %d\r\n\r\n" % len(smuggled) +
+                            smuggled)
+            harness.count("bad inputs tried")
+            self.assertIn(r.status, (404, 405, 411), r)
+            self.assertEqual(r.header("Connection"), "close", r.headers)
+            self.assertIsNone(r.header("Keep-Alive"), r.headers)
+        # Answers after a body was read keep the connection.
+        r = raw_request(d, b"POST /v1/render HTTP/1.1\r\n" + host + b"Content-Length: 2\r\n\r\n{}")
+        self.assertEqual(r.status, 400, r)
+        self.assertNotEqual(r.header("Connection"), "close", r.headers)
+
+        self.assertStoreUnchanged(d)
+        self.assertServing(d)
+
     def test_json_bombs_and_sizes(self):
         d = self.seeded(["--max-body-mib", "1"])
         r = d.request("POST", "/v1/scenes", harness.scene(volume=self.ids[0], size=32))

@@ -16,7 +16,7 @@ namespace penumbra::http {
 int status_for(const Error& e) {
   const std::string& c = e.code;
   if (c == "malformed_json" || c == "invalid_type" || c == "unknown_field" ||
-      c == "missing_field" || c == "invalid_table")
+      c == "missing_field" || c == "invalid_table" || c == "malformed_request")
     return 400;
   if (c == "unauthorized") return 401;
   if (c == "forbidden") return 403;
@@ -27,6 +27,9 @@ int status_for(const Error& e) {
       c == "body_too_large")
     return 413;
   if (c == "unsupported_media_type") return 415;
+  if (c == "length_required") return 411;
+  if (c == "uri_too_long") return 414;
+  if (c == "headers_too_large") return 431;
   if (c == "invalid_value" || c == "out_of_range" || c == "size_mismatch" || c == "unsupported" ||
       c == "too_expensive")
     return 422;
@@ -210,6 +213,13 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
       res.set_header("Access-Control-Allow-Methods", "GET, POST, PUT, PATCH, DELETE, OPTIONS");
       res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, If-None-Match");
       res.status = 204;
+      close_if_body_unread(req);
+      return httplib::Server::HandlerResponse::Handled;
+    }
+    // Bodies httplib would read without bound, too many headers, a Content-Length that is
+    // not one number (request_checks.h): refused before the body is read.
+    if (auto refused = check_framing(req)) {
+      send_error(res, *refused);
       return httplib::Server::HandlerResponse::Handled;
     }
     const bool static_file =
@@ -256,7 +266,8 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   // The body's reservation is given back once its handler has run, or its reading failed.
   server.set_post_routing_handler(
       [&api](const httplib::Request&, httplib::Response&) { api.bodies.release(); });
-  server.set_error_handler([&api](const httplib::Request&, httplib::Response& res) {
+  server.set_error_handler([&api](const httplib::Request& req, httplib::Response& res) {
+    close_if_body_unread(req);
     api.bodies.release();
     if (!res.body.empty()) return;
     // A body slower than the minimum rate, or silent for the read timeout (connections.h).
@@ -264,13 +275,10 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
       send_error(res, {"request_timeout", why + "; the request was cut off", "body"});
       return;
     }
-    if (res.status == 413)
-      send_error(res, {"body_too_large", "the request body exceeds the daemon's limit", "body"});
-    else if (res.status == 400)
-      send_error(res, {"malformed_request", "the HTTP request could not be parsed", ""}),
-          res.status = 400;
-    else if (res.status == 404)
-      send_error(res, {"not_found", "not found", ""});
+    // 400, 413, 414 and the rest: the status httplib chose, with the JSON error body.
+    const int status = res.status;
+    send_error(res, transport_error(status, api.options.max_body_bytes));
+    res.status = status;
   });
 
   server.set_logger([&api](const httplib::Request& req, const httplib::Response& res) {
