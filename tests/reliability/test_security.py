@@ -216,7 +216,9 @@ class TokenTest(SecurityCase):
         "Bearer\t" + TOKEN,                     # the separator is a space
         "BearerX " + TOKEN,
     ]
-    GOOD_AUTH = ["Bearer " + TOKEN]
+    # Scheme names are case-insensitive (RFC 7235 2.1) and credentials follow one or more
+    # spaces (RFC 6750 2.1: "Bearer" 1*SP b64token): all of these are the token.
+    GOOD_AUTH = ["Bearer " + TOKEN, "bearer " + TOKEN, "BEARER " + TOKEN, "Bearer  " + TOKEN]
 
     def requests(self, d):
         """Every route that needs the token, with bodies that would change the store if the
@@ -309,7 +311,7 @@ class TokenTest(SecurityCase):
         self.assertEqual(d.request("GET", "/v1/scenes/" + self.scene_id).json(), scene_before)
         self.assertEqual(d.request("GET", "/v1/scenes").json(), [self.scene_id])
 
-        # The right token opens every read-only route.
+        # The right token, however the scheme is spelt, opens every read-only route.
         for auth in self.GOOD_AUTH:
             r = d.request("GET", "/v1/volumes", headers={"Authorization": auth}, auth=False)
             harness.count("security checks")

@@ -1,5 +1,5 @@
 // Private to server/http: what server.cpp checks of a request before its body is read (its
-// framing), the JSON errors of the requests httplib refuses by itself, and
+// framing and its credentials), the JSON errors of the requests httplib refuses by itself, and
 // the bounds on JSON request bodies.
 //
 // httplib 0.11.4 enforces the body limit (set_payload_max_length) only for a Content-Length:
@@ -27,6 +27,24 @@ constexpr std::size_t kMaxHeaderFields = 100;        // Apache's LimitRequestFie
 constexpr std::size_t kMaxHeaderBytes = 64u << 10;   // all fields together
 constexpr std::size_t kMaxJsonBodyBytes = 8u << 20;  // scenes are a few KiB
 constexpr int kMaxJsonDepth = 64;                    // a scene document nests 5 deep
+
+// "Authorization: Bearer <token>". The scheme is case-insensitive (RFC 7235 2.1) and is
+// followed by one or more spaces (RFC 6750 2.1); the token compares exactly, in a time that
+// does not depend on where it differs.
+inline bool bearer_matches(std::string_view header, std::string_view token) {
+  constexpr std::string_view scheme = "bearer";
+  if (header.size() <= scheme.size() || header[scheme.size()] != ' ') return false;
+  for (std::size_t i = 0; i < scheme.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(header[i])) != scheme[i]) return false;
+  std::size_t start = scheme.size();
+  while (start < header.size() && header[start] == ' ') ++start;
+  const std::string_view got = header.substr(start);
+  unsigned diff = got.size() == token.size() ? 0u : 1u;
+  for (std::size_t i = 0; i < token.size(); ++i)
+    diff |= unsigned(static_cast<unsigned char>(i < got.size() ? got[i] : 0)) ^
+            unsigned(static_cast<unsigned char>(token[i]));
+  return diff == 0;
+}
 
 // A request whose framing the daemon does not take, judged from its headers alone (the body
 // is not read yet); nullopt when it is fine. A request without a length is given

@@ -225,13 +225,8 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     const bool static_file =
         (req.method == "GET" || req.method == "HEAD") && is_static_path(req.path);
     if (!api.options.token.empty() && req.path != "/healthz" && !static_file) {
-      const std::string expected = "Bearer " + api.options.token;
-      const std::string got = req.get_header_value("Authorization");
       // Constant-time compare: the token is a secret.
-      bool same = got.size() == expected.size();
-      unsigned diff = 0;
-      for (std::size_t i = 0; same && i < got.size(); ++i) diff |= unsigned(got[i] ^ expected[i]);
-      if (!same || diff != 0) {
+      if (!bearer_matches(req.get_header_value("Authorization"), api.options.token)) {
         send_error(res,
                    {"unauthorized", "this endpoint needs 'Authorization: Bearer <token>'", ""});
         res.set_header("WWW-Authenticate", "Bearer");
