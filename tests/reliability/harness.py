@@ -389,6 +389,11 @@ class DaemonTestCase(unittest.TestCase):
     def setUp(self):
         self.work = tempfile.mkdtemp(prefix="penumbra-reliability-")
         self.daemons = []
+        self._problems_before = self._problems()
+
+    def _problems(self):
+        result = getattr(getattr(self, "_outcome", None), "result", None)
+        return len(result.failures) + len(result.errors) if result else 0
 
     def daemon(self, flags=(), token="", data_dir=None, start=True):
         d = Daemon(data_dir or os.path.join(self.work, "data%d" % len(self.daemons)), flags,
@@ -399,8 +404,7 @@ class DaemonTestCase(unittest.TestCase):
         return d
 
     def tearDown(self):
-        failed = any(e for _, e in getattr(self._outcome, "errors", []) if e) or \
-            bool(getattr(getattr(self._outcome, "result", None), "failures", None))
+        failed = self._problems() > self._problems_before  # this test's, not the run's
         for d in self.daemons:
             d.stop()
         if failed or os.environ.get("KEEP") == "1":
