@@ -670,6 +670,15 @@ class Deadlines(harness.DaemonTestCase):
 
     SLOW = dict(size=128, slices=400, builtin_size=64)
 
+    def wait_abandoned(self, d, at_least, timeout=20):
+        """penumbra_frames_abandoned_total once it reaches at_least (or the timeout)."""
+        until = time.monotonic() + timeout
+        while True:
+            n = metric(d, "penumbra_frames_abandoned_total")
+            if n >= at_least or time.monotonic() > until:
+                return n
+            time.sleep(0.02)
+
     def test_overrunning_render_is_abandoned_without_harming_the_next(self):
         d = self.daemon(["--threads", "8"])
         quick = harness.scene(size=48, slices=48)
@@ -695,18 +704,26 @@ class Deadlines(harness.DaemonTestCase):
         self.assertEqual(r.header("Retry-After"), "1")
         self.assertLess(results["late_ms"], 3000)
         self.assertEqual(behind.status, 200, behind)
-        # The daemon's own --deadline-ms, the same way, and the next render is served.
+        self.assertGreaterEqual(self.wait_abandoned(d, 1), 1, "the overrunning render went on")
+        # The daemon's own --deadline-ms, the same way. The next render is sent once the
+        # device has dropped the overrunning one, so that it has the whole 1.5 s to itself.
         d.stop()
         d.start(["--deadline-ms", "1500"])
+        warm = d.render(harness.scene(size=32, slices=16, light=0.5))  # builds the volumes
+        self.assertEqual(warm.status, 200, warm)
+        warm = d.render(harness.scene(size=32, slices=16, builtin_size=64, light=0.5))
+        self.assertEqual(warm.status, 200, warm)
         r = d.render(harness.scene(**self.SLOW))
+        refused_at = time.monotonic()
         harness.assert_error(self, r, 503, "deadline_exceeded", message_has="1500 ms deadline")
         self.assertTrue(r.header("Retry-After"))
+        self.assertGreaterEqual(self.wait_abandoned(d, 1), 1, "the overrunning render went on")
+        freed_ms = (time.monotonic() - refused_at) * 1000.0
         t0 = time.monotonic()
         after = d.render(quick)
         after_ms = (time.monotonic() - t0) * 1000.0
         self.assertEqual(after.status, 200, after)
         self.assertEqual(after.body, behind.body, "a render after an abandoned one differs")
-        abandoned = metric(d, "penumbra_frames_abandoned_total")
         # The same scene on an idle daemon: the same bytes.
         d.stop()
         d.start()
@@ -714,12 +731,12 @@ class Deadlines(harness.DaemonTestCase):
         self.assertEqual(idle.status, 200)
         self.assertEqual(idle.header("X-Penumbra-Cache"), "miss")
         self.assertEqual(behind.body, idle.body)
+        harness.record("deadline: device free again after the 503, ms", round(freed_ms, 1))
         harness.count("faults injected", 2)
         harness.count("faults survived", 2)
         harness.record("deadline: render queued behind an overrunning one, ms",
                        round(behind_ms, 1))
         harness.record("deadline: render right after an abandoned one, ms", round(after_ms, 1))
-        self.assertGreaterEqual(abandoned, 1, "the overrunning render was not abandoned")
         # Rendered to its end, the overrunning frame takes 5-7 s here (its error estimate's
         # previews, then the frame): the frame behind it would wait that long.
         self.assertLess(behind_ms, 4000, "the queue stalled behind the overrunning render")
