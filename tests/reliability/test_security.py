@@ -354,7 +354,10 @@ class CorsTest(SecurityCase):
             self.assertEqual(r.status, 200, r)
             self.assertEqual(r.header("Access-Control-Allow-Origin"), origin)
             self.assertIn("Origin", r.header("Vary", ""))
-            self.assertIn("ETag", r.header("Access-Control-Expose-Headers", ""))
+            exposed = r.header("Access-Control-Expose-Headers", "")
+            for header in ("ETag", "Retry-After", "X-Penumbra-Predicted-Error",
+                           "X-Penumbra-Render-Ms", "X-Penumbra-Cache"):
+                self.assertIn(header, exposed)
         # Origins compare exactly: scheme, host, port, no path, no suffix or case games.
         for origin in ("http://c.test", "null", "http://a.test.evil.example", "http://A.TEST",
                        "https://a.test", "http://a.test:8080", "http://a.test/", "",
@@ -386,8 +389,9 @@ class CorsTest(SecurityCase):
             allowed = r.header("Access-Control-Allow-Headers", "").lower()
             for m in ("GET", "POST", "PUT", "PATCH", "DELETE"):
                 self.assertIn(m, methods)
-            self.assertIn("authorization", allowed)
-            self.assertIn("content-type", allowed)
+            for header in ("authorization", "content-type", "x-penumbra-deadline-ms",
+                           "x-penumbra-volume"):
+                self.assertIn(header, allowed)
             answers.add(tuple(sorted((k, v) for k, v in r.headers.items() if k != "date")))
         self.assertEqual(len(answers), 1, answers)
         r = self.cors(d, "OPTIONS", "/v1/render", "http://c.test", auth=False, headers=preflight)

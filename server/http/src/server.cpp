@@ -118,6 +118,16 @@ std::string route_label(const std::string& path) {
   return "other";
 }
 
+// What a cross-origin client may read of an answer: every header a frame carries (README,
+// "The daemon"), the ETag, where an upload went, and when to retry.
+constexpr const char* kExposedHeaders =
+    "ETag, Location, Retry-After, X-Penumbra-Slices, X-Penumbra-Light-Resolution, "
+    "X-Penumbra-Light-Pass, X-Penumbra-Phase-Path, X-Penumbra-Precision, "
+    "X-Penumbra-Preintegrated, X-Penumbra-Space-Skipping, X-Penumbra-Predicted-Error, "
+    "X-Penumbra-Predicted-Light-Error, X-Penumbra-Chunks, X-Penumbra-Load-Ms, "
+    "X-Penumbra-Queue-Ms, X-Penumbra-Upload-Ms, X-Penumbra-Estimate-Ms, X-Penumbra-Render-Ms, "
+    "X-Penumbra-Encode-Ms, X-Penumbra-Cache";
+
 // Reserves the request's body in the body budget before httplib reads it, waiting for room
 // (false: refused, `res` holds the 503). A chunked body is reserved at the largest size it
 // may reach.
@@ -205,13 +215,14 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
         if (allowed == origin || allowed == "*") {
           res.set_header("Access-Control-Allow-Origin", origin);
           res.set_header("Vary", "Origin");
-          res.set_header("Access-Control-Expose-Headers",
-                         "ETag, X-Penumbra-Slices, X-Penumbra-Render-Ms");
+          res.set_header("Access-Control-Expose-Headers", kExposedHeaders);
         }
     }
     if (req.method == "OPTIONS") {
       res.set_header("Access-Control-Allow-Methods", "GET, POST, PUT, PATCH, DELETE, OPTIONS");
-      res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, If-None-Match");
+      res.set_header("Access-Control-Allow-Headers",
+                     "Authorization, Content-Type, If-None-Match, X-Penumbra-Deadline-Ms, "
+                     "X-Penumbra-Volume");
       res.status = 204;
       close_if_body_unread(req);
       return httplib::Server::HandlerResponse::Handled;
