@@ -268,9 +268,12 @@ class Daemon:
 
 
 def scene(volume=None, size=64, slices=64, light=1.0, builtin="cloud", builtin_size=32,
-          fmt="png"):
+          fmt="png", light_resolution=None):
     """A small, cheap scene: a stored volume by id, else a builtin one."""
     vol = {"id": volume} if volume else {"builtin": builtin, "size": builtin_size}
+    quality = {"slices": slices}
+    if light_resolution:
+        quality["light_resolution"] = light_resolution
     return {
         "volume": vol,
         "camera": {"position": [2.2, 1.4, 2.6], "target": [0, 0, 0], "up": [0, 1, 0],
@@ -280,7 +283,7 @@ def scene(volume=None, size=64, slices=64, light=1.0, builtin="cloud", builtin_s
             {"value": 0.0, "color": [1, 1, 1], "opacity": 0.0},
             {"value": 1.0, "color": [1, 0.9, 0.8], "opacity": 0.6}]},
         "image": {"width": size, "height": size, "format": fmt},
-        "quality": {"slices": slices},
+        "quality": quality,
     }
 
 

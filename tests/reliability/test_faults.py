@@ -668,7 +668,9 @@ class Deadlines(harness.DaemonTestCase):
     """A render past its deadline is answered 503 and its device work abandoned; the renders
     queued behind it are served, correctly."""
 
-    SLOW = dict(size=128, slices=400, builtin_size=64)
+    # ~19 s rendered to its end, in 25 chunks (a 1024^2 light buffer, 16 slices a chunk): a
+    # frame is abandoned between chunks, so the deadline cuts it within one chunk (~0.75 s).
+    SLOW = dict(size=64, slices=400, builtin_size=64, light_resolution=1024)
 
     def wait_abandoned(self, d, at_least, timeout=20):
         """penumbra_frames_abandoned_total once it reaches at_least (or the timeout)."""
@@ -737,8 +739,8 @@ class Deadlines(harness.DaemonTestCase):
         harness.record("deadline: render queued behind an overrunning one, ms",
                        round(behind_ms, 1))
         harness.record("deadline: render right after an abandoned one, ms", round(after_ms, 1))
-        # Rendered to its end, the overrunning frame takes 5-7 s here (its error estimate's
-        # previews, then the frame): the frame behind it would wait that long.
+        # Rendered to its end, the overrunning frame takes ~19 s here: the frame behind it
+        # would wait that long.
         self.assertLess(behind_ms, 4000, "the queue stalled behind the overrunning render")
 
 

@@ -29,7 +29,11 @@ enum class SpaceSkipping { automatic, off, on };
 
 struct RendererOptions {
   std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
-  std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
+  // Bound on one chunk's light-buffer array. A chunk is one device submission where a frame
+  // may be abandoned (render's `cancelled`), so this also bounds how long an abandoned frame
+  // keeps the device: 64 MiB is ~16 M texel-slices, about 0.75 s on lavapipe with 2 cores
+  // (256 MiB held it ~3 s). Frames chunked differently differ by < 1e-5 (ChunkedLightBuffers).
+  std::uint64_t light_buffer_bytes = 64ull << 20;
   PhaseEvaluation varying_g = PhaseEvaluation::analytic;
   int phase_table_theta = 1024;  // rows of the (theta, g) table
   int phase_table_g = 1024;      // columns (4 MiB of float32 with 1024 rows)

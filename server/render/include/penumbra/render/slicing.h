@@ -36,7 +36,7 @@ struct SlicingPlan {
 struct SlicingLimits {
   int max_slices = 4096;
   int max_light_resolution = 2048;
-  std::uint64_t light_buffer_bytes = 256ull << 20;  // bound on one chunk's light-buffer array
+  std::uint64_t light_buffer_bytes = 64ull << 20;  // bound on one chunk's light-buffer array
   int light_texel_bytes = 4;                        // 4 (float32) or 2 (float16)
   int max_array_layers = 2048;                      // the device's maxImageArrayLayers
   // Multiplies the slice spacing the model (or quality.slices) gives: the error estimate's
