@@ -10,6 +10,15 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(PENUMBRA_BUILD_TESTS "Build the test suite and benchmarks" ON)
+# AddressSanitizer + UndefinedBehaviorSanitizer (gcc's runtimes) on every target of the project,
+# compile and link; any UB report aborts. tests/sanitizers/run.sh builds build-asan/ with it.
+option(PENUMBRA_SANITIZE "Build everything with -fsanitize=address,undefined" OFF)
+if(PENUMBRA_SANITIZE)
+  set(penumbra_sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer
+      -fno-sanitize-recover=undefined)
+  add_compile_options(${penumbra_sanitize_flags})
+  add_link_options(${penumbra_sanitize_flags})
+endif()
 
 # Warnings live on an INTERFACE target so that every module opts in the same way.
 add_library(penumbra_warnings INTERFACE)
