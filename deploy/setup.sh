@@ -5,6 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git
+  ninja-build  # tests/sanitizers/run.sh builds its test programs in parallel with it
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers vulkan-tools glslang-tools
   libopenimageio-dev openimageio-tools
   nlohmann-json3-dev libcpp-httplib-dev libglm-dev libssl-dev zlib1g-dev

@@ -8,7 +8,15 @@ function(penumbra_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main penumbra::warnings)
   target_compile_definitions(${name} PRIVATE PENUMBRA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL} DISCOVERY_TIMEOUT 60)
+  if(PENUMBRA_SANITIZE AND ARG_LABEL STREQUAL "unit")
+    # Under the sanitizers (tests/sanitizers/run.sh) a unit-test program runs once, all its tests
+    # in one process: a process that loads OpenImageIO's ~260 libraries takes ~1 s to start under
+    # ASan, which, once per test, would be most of the run.
+    add_test(NAME ${name} COMMAND ${name})
+    set_tests_properties(${name} PROPERTIES LABELS ${ARG_LABEL})
+  else()
+    gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 penumbra_test(test_protocol LABEL unit SOURCES unit/test_protocol.cpp LIBS penumbra::protocol)
@@ -18,6 +26,12 @@ penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbr
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)
 penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::image)
+if(PENUMBRA_SANITIZE)
+  # OpenImageIO leaks a string on a truncated PNG (tests/sanitizers/lsan.supp); the slow unwinder
+  # sees through the libraries without frame pointers to the frame the suppression names.
+  set_tests_properties(test_image PROPERTIES
+    ENVIRONMENT_MODIFICATION "ASAN_OPTIONS=string_append::fast_unwind_on_malloc=0")
+endif()
 penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
 penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)

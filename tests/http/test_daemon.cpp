@@ -63,6 +63,20 @@ std::string read_text(const fs::path& path) {
   return s.str();
 }
 
+// The first line of a sanitizer report (ASan, LSan, UBSan) in a daemon's log, or "". Under
+// tests/sanitizers/run.sh a report ends the daemon with a non-zero status, but not every test
+// sees that status (kill -9, a daemon that was meant to fail): the log is the record.
+std::string sanitizer_report(const std::string& log) {
+  for (const char* marker : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:"}) {
+    const std::size_t at = log.find(marker);
+    if (at == std::string::npos) continue;
+    const std::size_t begin = log.rfind('\n', at);
+    const std::size_t from = begin == std::string::npos ? 0 : begin + 1;
+    return log.substr(from, log.find('\n', at) - from);
+  }
+  return "";
+}
+
 std::vector<std::uint8_t> bytes_of(const std::string& body) {
   return std::vector<std::uint8_t>(body.begin(), body.end());
 }
@@ -123,8 +137,10 @@ class Daemon : public ::testing::Test {
     if (code != -2) {
       EXPECT_EQ(code, 0) << "penumbrad did not exit cleanly on SIGTERM";
     }
+    const std::string log = read_text(log_path());
+    const std::string report = sanitizer_report(log);
+    EXPECT_EQ(report, "") << "a sanitizer reported in penumbrad";
     if (HasFailure()) {
-      const std::string log = read_text(log_path());
       std::cerr << "---- penumbrad log (last 4000 bytes) ----\n"
                 << log.substr(log.size() > 4000 ? log.size() - 4000 : 0) << "\n";
     }

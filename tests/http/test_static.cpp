@@ -42,6 +42,19 @@ void write_file(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
 }
 
+// The first line of a sanitizer report (ASan, LSan, UBSan) in a daemon's log, or "" (see
+// tests/sanitizers/run.sh).
+std::string sanitizer_report(const std::string& log) {
+  for (const char* marker : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:"}) {
+    const std::size_t at = log.find(marker);
+    if (at == std::string::npos) continue;
+    const std::size_t begin = log.rfind('\n', at);
+    const std::size_t from = begin == std::string::npos ? 0 : begin + 1;
+    return log.substr(from, log.find('\n', at) - from);
+  }
+  return "";
+}
+
 const std::string kSecret = "not for the web: 7f3a";
 
 class StaticFiles : public ::testing::Test {
@@ -69,6 +82,7 @@ class StaticFiles : public ::testing::Test {
 
   void TearDown() override {
     stop();
+    EXPECT_EQ(sanitizer_report(slurp(root_ / "log")), "") << "a sanitizer reported in penumbrad";
     if (HasFailure()) std::cerr << "---- penumbrad log ----\n" << slurp(root_ / "log") << "\n";
     fs::remove_all(root_);
   }
