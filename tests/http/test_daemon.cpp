@@ -776,7 +776,9 @@ TEST_F(Daemon, TokenAndCors) {
 // ---- 5. Overload and superseding --------------------------------------------------------------
 
 TEST_F(Daemon, RefusesWith503WhenTheQueueIsFullAndRecovers) {
-  start({"--queue-length", "1", "--threads", "32"});
+  // A deadline far beyond a slow render (seconds here, tens of seconds under the sanitizers on a
+  // busy machine): the accepted frames must finish, only the queue may refuse.
+  start({"--queue-length", "1", "--threads", "32", "--deadline-ms", "100000"});
   json slow = small_scene("cloud", 96);
   slow["image"]["width"] = 256;
   slow["image"]["height"] = 256;
