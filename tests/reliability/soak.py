@@ -7,7 +7,7 @@ frames, and the memory: after the warm-up, the peak, the end, and the growth ove
 half of the phase; then whether the daemon recovered (queue empty, a frame served) after it.
 
     tests/reliability/soak.py [--build build] [--phase 16:60 --phase 64:300] [--json FILE]
-        [--flags "--queue-length 32 ..."]
+        [--flags "--queue-length 32 ..."] [--mix preview=60,...]
 
 The reliability suite (test_overload.py) runs a short version of the same thing in CI; the
 figures in the closing note come from the long one:
@@ -32,9 +32,12 @@ sys.dont_write_bytecode = True
 import harness  # noqa: E402
 import penumbra_load  # noqa: E402
 
-# The memory the daemon is given in a soak: small caches and device budget, so that their
-# bounds, not the machine, decide the resident memory.
-DEFAULT_FLAGS = ["--host-cache-mib", "128", "--device-budget-mib", "512", "--queue-length", "32"]
+# The memory the daemon is given in a soak: small caches and device budget (lavapipe's device
+# memory is host memory), so that they fill within the first minute and their bounds, not the
+# run's length, decide the resident memory. What grows after that is the index of the volumes
+# the uploads keep adding (a few KiB each); a mix without uploads shows none.
+DEFAULT_FLAGS = ["--host-cache-mib", "32", "--device-budget-mib", "64", "--frame-cache-mib", "32",
+                 "--queue-length", "32"]
 # Renders dominate, as in interactive use; uploads keep adding volumes to the store.
 DEFAULT_MIX = "preview=60,final=5,tf=15,upload=5,stateless=15"
 
@@ -155,10 +158,24 @@ def run_phases(daemon, phases, mix=DEFAULT_MIX, warmup_s=10.0, log=print):
                                          min(warmup_s, (t_end - t_start) / 4)),
                 "recovered_s": recovered(daemon),
                 "threads_after": daemon.threads(),
+                "held_mib": held_mib(daemon),
             }
             results.append(phase)
             log(format_phase(phase))
     return results
+
+
+def held_mib(daemon):
+    """What the daemon's bounded stores hold now (MiB), and the volumes stored."""
+    m = {}
+    for line in daemon.request("GET", "/metrics").body.decode().splitlines():
+        if line and not line.startswith("#") and "{" not in line:
+            name, _, value = line.rpartition(" ")
+            m[name] = float(value)
+    mib = 1024.0 * 1024.0
+    return {"host_cache": round(m.get("penumbra_volume_host_cache_bytes", 0) / mib, 1),
+            "device": round(m.get("penumbra_device_memory_used_bytes", 0) / mib, 1),
+            "volumes_stored": int(m.get("penumbra_volumes", 0))}
 
 
 def format_phase(p):
@@ -166,12 +183,14 @@ def format_phase(p):
     return ("%3d clients %5.0f s: %6d requests (%5.1f/s), served %d: p50 %s p95 %s p99 %s ms; "
             "shed %d; failures %d; bad frames %d; mismatched %d\n"
             "                 memory MiB: after warm-up %s, peak %s, end %s, second-half growth "
-            "%s; recovered in %s s; %s threads" % (
+            "%s; recovered in %s s; %s threads\n"
+            "                 held: host cache %s MiB, device %s MiB, %d volumes stored" % (
                 p["concurrency"], p["seconds"], p["requests"], p["throughput_rps"], p["served"],
                 p["served_p50_ms"], p["served_p95_ms"], p["served_p99_ms"], p["shed"],
                 p["failures"], p["bad_frames"], p["mismatches"], m["after_warmup_mib"],
                 m["peak_mib"], m["end_mib"], m["second_half_growth_mib"], p["recovered_s"],
-                p["threads_after"]))
+                p["threads_after"], p["held_mib"]["host_cache"], p["held_mib"]["device"],
+                p["held_mib"]["volumes_stored"]))
 
 
 def main(argv):
