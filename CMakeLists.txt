@@ -12,10 +12,12 @@ endif()
 option(PENUMBRA_BUILD_TESTS "Build the test suite and benchmarks" ON)
 # AddressSanitizer + UndefinedBehaviorSanitizer (gcc's runtimes) on every target of the project,
 # compile and link; any UB report aborts. tests/sanitizers/run.sh builds build-asan/ with it.
+# float-cast-overflow (a float out of an integer's range, or NaN, converted to it) is UB that
+# gcc's -fsanitize=undefined leaves out.
 option(PENUMBRA_SANITIZE "Build everything with -fsanitize=address,undefined" OFF)
 if(PENUMBRA_SANITIZE)
-  set(penumbra_sanitize_flags -fsanitize=address,undefined -fno-omit-frame-pointer
-      -fno-sanitize-recover=undefined)
+  set(penumbra_sanitize_flags -fsanitize=address,undefined,float-cast-overflow
+      -fno-omit-frame-pointer -fno-sanitize-recover=undefined,float-cast-overflow)
   add_compile_options(${penumbra_sanitize_flags})
   add_link_options(${penumbra_sanitize_flags})
 endif()
