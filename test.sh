@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Builds Penumbra and runs the whole test suite (unit tests, GPU tests on lavapipe with the
-# Vulkan validation layer on). Usage: ./test.sh
+# Builds Penumbra and runs the whole test suite: ctest (unit tests, GPU tests on lavapipe with
+# the Vulkan validation layer on, HTTP tests against a real daemon, the browser client in
+# headless Chromium), the unit and HTTP tests again under the sanitizers, the fuzzers, the
+# reliability suite and the deployment tests. Usage: ./test.sh
 set -euo pipefail
 cd "$(dirname "$0")"
 ./deploy/setup.sh
@@ -8,6 +10,10 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=RelWithDebInfo
 cmake --build build -j"$(nproc)"
 export PENUMBRA_VALIDATION=1
 ctest --test-dir build --output-on-failure -j"$(nproc)" --timeout 900
+
+# --- Sanitizers (tests/sanitizers/): the unit and HTTP tests, and the daemon and CLI they start,
+# built with AddressSanitizer, LeakSanitizer and UndefinedBehaviorSanitizer into build-asan/.
+tests/sanitizers/run.sh
 
 # --- Fuzzing (tests/fuzz/): the libFuzzer targets (clang, ASan + UBSan) built into build-fuzz/,
 # 30 s each on a copy of the seed corpus, and the inputs that once crashed replayed.
