@@ -24,6 +24,8 @@
 #include <thread>
 #include <vector>
 
+#include "../support/sanitizer_report.h"
+
 namespace penumbra {
 namespace {
 
@@ -42,18 +44,7 @@ void write_file(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
 }
 
-// The first line of a sanitizer report (ASan, LSan, UBSan) in a daemon's log, or "" (see
-// tests/sanitizers/run.sh).
-std::string sanitizer_report(const std::string& log) {
-  for (const char* marker : {"ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:"}) {
-    const std::size_t at = log.find(marker);
-    if (at == std::string::npos) continue;
-    const std::size_t begin = log.rfind('\n', at);
-    const std::size_t from = begin == std::string::npos ? 0 : begin + 1;
-    return log.substr(from, log.find('\n', at) - from);
-  }
-  return "";
-}
+using testing::sanitizer_report;
 
 const std::string kSecret = "not for the web: 7f3a";
 

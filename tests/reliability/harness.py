@@ -256,6 +256,15 @@ class Daemon:
         return self.request("POST", path, data, {"Content-Type": "application/octet-stream"},
                             timeout)
 
+    def metrics(self):
+        """The daemon's unlabelled /metrics series: {name: value}."""
+        out = {}
+        for line in self.request("GET", "/metrics").body.decode().splitlines():
+            if line and not line.startswith("#") and "{" not in line:
+                name, _, value = line.rpartition(" ")
+                out[name] = float(value)
+        return out
+
     def volume_ids(self):
         r = self.request("GET", "/v1/volumes")
         assert r.status == 200, r

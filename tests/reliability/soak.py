@@ -167,11 +167,7 @@ def run_phases(daemon, phases, mix=DEFAULT_MIX, warmup_s=10.0, log=print):
 
 def held_mib(daemon):
     """What the daemon's bounded stores hold now (MiB), and the volumes stored."""
-    m = {}
-    for line in daemon.request("GET", "/metrics").body.decode().splitlines():
-        if line and not line.startswith("#") and "{" not in line:
-            name, _, value = line.rpartition(" ")
-            m[name] = float(value)
+    m = daemon.metrics()
     mib = 1024.0 * 1024.0
     return {"host_cache": round(m.get("penumbra_volume_host_cache_bytes", 0) / mib, 1),
             "device": round(m.get("penumbra_device_memory_used_bytes", 0) / mib, 1),

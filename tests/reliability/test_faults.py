@@ -97,11 +97,7 @@ def stored_table_ids(data_dir):
 
 
 def metric(d, name):
-    r = d.request("GET", "/metrics")
-    for line in r.body.decode().splitlines():
-        if line.startswith(name + " "):
-            return float(line.split()[1])
-    return None
+    return d.metrics().get(name)
 
 
 def p99(values):

@@ -59,10 +59,9 @@ class Overload(harness.DaemonTestCase):
         self.assertLessEqual(p["threads_after"], 128 + 32, "request threads beyond the pool")
 
         # The metrics agree with what the clients saw.
-        metrics = d.request("GET", "/metrics").body.decode()
-        refused = sum(float(line.split()[-1]) for line in metrics.splitlines()
-                      if line.startswith(("penumbra_queue_full_total ",
-                                          "penumbra_deadline_exceeded_total ")))
+        metrics = d.metrics()
+        refused = (metrics["penumbra_queue_full_total"] +
+                   metrics["penumbra_deadline_exceeded_total"])
         self.assertEqual(refused, p["shed"], "queue_full + deadline_exceeded against the 503s")
 
         # Nothing stored before the load changed (uploads during it only added volumes), and
@@ -132,7 +131,7 @@ class BodyBudget(harness.DaemonTestCase):
         for r in results:
             self.assertEqual(r.status, 201, r)
         stored = [r.json()["id"] for r in results]
-        metrics = metric_values(d)
+        metrics = d.metrics()
         harness.record("body budget: 24 uploads of 4 MiB, 12 at once, 16 MiB budget "
                        "(stored, waited, peak MiB over idle)",
                        [len(stored), metrics["penumbra_body_budget_waits_total"],
@@ -186,20 +185,10 @@ class BodyBudget(harness.DaemonTestCase):
         self.assertEqual(done.status, 201, done)
         r = d.upload_raw(bytes(64 ** 3), (64, 64, 64))
         self.assertEqual(r.status, 201, r)
-        metrics = metric_values(d)
+        metrics = d.metrics()
         self.assertEqual(metrics["penumbra_body_budget_refused_total"], 1)
         self.assertEqual(metrics["penumbra_request_body_bytes"], 0)
         self.assertServing(d)
-
-
-def metric_values(d):
-    """The daemon's unlabelled metrics: {name: value}."""
-    out = {}
-    for line in d.request("GET", "/metrics").body.decode().splitlines():
-        if line and not line.startswith("#") and "{" not in line:
-            name, _, value = line.rpartition(" ")
-            out[name] = float(value)
-    return out
 
 
 def read_response(sock, timeout=30):
