@@ -83,8 +83,10 @@ def raw_request(daemon, data, half_close=False, timeout=20, linger=None):
             s.sendall(data)
             if half_close:
                 s.shutdown(socket.SHUT_WR)
-        except (BrokenPipeError, ConnectionResetError):
-            pass  # answered (and closed) before it read everything: read the answer
+        except (BrokenPipeError, ConnectionResetError, OSError):
+            # Answered (and closed) before it read everything: read the answer. OSError:
+            # shutdown() on a connection the daemon has closed already (ENOTCONN).
+            pass
         buf = b""
         while b"\r\n\r\n" not in buf:
             try:
