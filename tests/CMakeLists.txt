@@ -8,6 +8,11 @@ function(penumbra_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main penumbra::warnings)
   target_compile_definitions(${name} PRIVATE PENUMBRA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(PENUMBRA_SANITIZE)
+    # Under the sanitizers a test program's own source compiles at -O0: instrumented gtest,
+    # httplib and JSON templates at -O1 are 40% of that build. The code under test keeps -O1.
+    target_compile_options(${name} PRIVATE -O0)
+  endif()
   if(PENUMBRA_SANITIZE AND ARG_LABEL STREQUAL "unit")
     # Under the sanitizers (tests/sanitizers/run.sh) a unit-test program runs once, all its tests
     # in one process: a process that loads OpenImageIO's ~260 libraries takes ~1 s to start under

@@ -6,7 +6,9 @@
 # or in a daemon or CLI it starts (the children inherit the options below), fails its test.
 # Leaks are suppressed only inside third-party libraries (tests/sanitizers/lsan.supp).
 # Usage: tests/sanitizers/run.sh   Environment: SANITIZE_BUILD_DIR (default build-asan),
-# SANITIZE_JOBS (build and ctest, default 2), SANITIZE_REGEX (ctest -R, to run some tests).
+# SANITIZE_JOBS (build and ctest, default 2), SANITIZE_REGEX (ctest -R, to run some tests),
+# SANITIZE_CXX_FLAGS (when build-asan/ is configured; default "-O1 -g1 -DNDEBUG": -O0 compiles a
+# third faster but the Mie tests then run ten times slower, and the step takes longer).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 build=${SANITIZE_BUILD_DIR:-build-asan}
@@ -36,7 +38,7 @@ if [ ! -f "$build/CMakeCache.txt" ]; then
   generator=()
   command -v ninja >/dev/null && generator=(-G Ninja)
   "${nice[@]}" cmake -S . -B "$build" "${generator[@]}" -DPENUMBRA_SANITIZE=ON \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="${SANITIZE_CXX_FLAGS:--O1 -g1 -DNDEBUG}" \
     >"$build/configure.log" 2>&1 || {
     cat "$build/configure.log" >&2
     echo "sanitizers: configure failed" >&2
