@@ -129,13 +129,10 @@ constexpr const char* kExposedHeaders =
     "X-Penumbra-Encode-Ms, X-Penumbra-Cache";
 
 // Reserves the request's body in the body budget before httplib reads it, waiting for room
-// (false: refused, `res` holds the 503). A chunked body is reserved at the largest size it
-// may reach.
+// (false: refused, `res` holds the 503).
 bool admit_body(Api& api, const httplib::Request& req, httplib::Response& res) {
   std::uint64_t bytes = 0;
-  if (req.get_header_value("Transfer-Encoding").find("chunked") != std::string::npos) {
-    bytes = api.options.max_body_bytes;
-  } else if (req.has_header("Content-Length")) {
+  if (req.has_header("Content-Length")) {  // chunked bodies were refused (request_checks.h)
     // httplib refuses a malformed or oversized length itself when it reads the body.
     bytes = std::min<std::uint64_t>(
         std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10),
