@@ -1,9 +1,12 @@
 #version 450
 // Eye pass of the half-angle slicer: one invocation per pixel marches its eye ray through the
-// chunk's slice planes (the same planes the light pass used), front to back, compositing each
-// slice's sample lit by that slice's light buffer. Equivalent to compositing slice polygons
+// chunk's slabs (between the same planes the light pass used), front to back, compositing each
+// piece of the ray lit by its slab's light buffer. Equivalent to compositing slice polygons
 // (RTVG 6.1) but the ray is clipped to the non-empty part of the box, so no fragment is spent
-// outside it, and it stops once the ray is opaque.
+// outside it, and it stops once what lies behind cannot change it by a tenth of the target.
+// Each piece's in-scattering is the closed-form slab integral of shaders/common/slab.glsl:
+// the eye's and the light's attenuation inside the slab are exact for its extinction, so opaque
+// media reach the Lommel-Seeliger limit and dense ones converge at a thin medium's slice count.
 #extension GL_GOOGLE_include_directive : require
 #include "glsl_prelude.glsl"
 #include "frame_params.glsl"
@@ -11,9 +14,10 @@
 #include "phase.glsl"
 #include "phase_table.glsl"
 #include "camera.glsl"
+#include "slab.glsl"
 #include "pass_common.glsl"
 
-layout(binding = 4) uniform sampler2DArray light_buffers;  // written by the light pass
+layout(binding = 4) uniform sampler2DArray light_buffers;  // the light pass's mean extinction
 layout(binding = 5) uniform sampler2D phase_table;         // renormalized HG over (theta, g)
 layout(binding = 6, rgba32f) uniform image2D eye_state;    // (C.rgb, T) between chunks
 layout(binding = 7) uniform writeonly image2D frame_out;   // final premultiplied RGBA
@@ -58,37 +62,47 @@ void main() {
   float transmittance = back_to_front ? 1.0 : prev.a;
 
   vec2 span = clip_chord(origin, dir);
-
-  // Slice planes are perpendicular to s; s is chosen so that |sd| is bounded away from 0
-  // inside the view frustum. Guard the degenerate case rather than divide by zero.
-  if (span.x < span.y && abs(sd) > 1e-6 && transmittance > 0.0) {
+  if (span.x < span.y && transmittance > 0.0) {
+    // Positions are taken from the point where the ray enters the clip box, p0 (put exactly
+    // on its face), and the distance tau from it: a camera far away costs no precision in the
+    // slab fractions or the light's exit distances (x = origin + t dir would round to ulp(t)).
+    vec3 centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
+    vec3 half_extent = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
+    vec3 p0 = origin + span.x * dir;
+    if (span.x > 0.0) p0 = centre + pen_snap_to_box(p0 - centre, half_extent);
+    float chord = span.y - span.x;
     float ds = params.slice_step.x;
-    float s0 = params.slice_axis.w;
-    float so = dot(s, origin);
-    // Fractional slice indices where the ray enters and leaves the clip box.
-    float ka = (so + span.x * sd - s0) / ds;
-    float kb = (so + span.y * sd - s0) / ds;
-    int k_lo = max(int(ceil(min(ka, kb))), chunk.range.x);
-    int k_hi = min(int(floor(max(ka, kb))), chunk.range.y - 1);
-    // Front to back along the ray: ascending k when the ray runs along s.
-    int k_step = sd > 0.0 ? 1 : -1;
-    int k = sd > 0.0 ? k_lo : k_hi;
-    int count = k_hi - k_lo + 1;
-    float t = (s0 + float(k) * ds - so) / sd;
-    float dt = float(k_step) * ds / sd;  // > 0
-    // A chord shorter than the plane spacing (grazing a face or an edge) meets no plane: it
-    // still has its optical depth, sampled once at its middle with the nearest plane's light.
-    bool lone = ceil(min(ka, kb)) > floor(max(ka, kb));
-    if (lone) {
-      k = clamp(int(round(0.5 * (ka + kb))), 0, params.slice_count.x - 1);
-      count = k >= chunk.range.x && k < chunk.range.y ? 1 : 0;
-      t = 0.5 * (span.x + span.y);
+    float dl = params.slice_step.y;  // light-ray length between two planes
+    // Slab k lies between the planes q = k and q = k + 1 (q: position along s in slab units;
+    // plane k of the plan sits at its middle, q = k + 1/2).
+    float q0 = (dot(s, p0) - (params.slice_axis.w - 0.5 * ds)) / ds;
+    float dq = sd / ds;
+    int k0 = chunk.range.x, k1 = chunk.range.y;
+    // The part of the chord inside this chunk's slabs, q in [k0, k1]; the first and the last
+    // chunk are open-ended, so an end of the chord rounded just outside the planes' extent
+    // still belongs to them.
+    float q_a = k0 == 0 ? -1e30 : float(k0);
+    float q_b = k1 == params.slice_count.x ? 1e30 : float(k1);
+    float tau_lo = 0.0, tau_hi = chord;
+    if (abs(dq) > 1e-30) {
+      float ta = (q_a - q0) / dq, tb = (q_b - q0) / dq;
+      tau_lo = max(tau_lo, min(ta, tb));
+      tau_hi = min(tau_hi, max(ta, tb));
+    } else if (q0 < q_a || q0 >= q_b) {
+      tau_hi = tau_lo;  // parallel to the planes, inside another chunk's slab
     }
+    int k_step = sd > 0.0 ? 1 : -1;
+    // The slab the march starts in: q a ten-thousandth of a slab ahead of tau_lo.
+    int k = clamp(int(floor(q0 + tau_lo * dq + float(k_step) * 1e-4)), k0, k1 - 1);
+    // Pieces are at most two plane spacings long: a ray nearly parallel to the planes (wide
+    // fields of view, a camera inside the volume) is still sampled at the plane spacing, each
+    // piece lit from its own point of the slab's light buffer.
+    float max_piece = 2.0 * ds;
+
     float inv_u = params.box_half.w;
     vec3 light_dir = params.light_dir.xyz;
     vec3 light_radiance = params.light_radiance.rgb;
     float ambient = params.light_dir.w;
-    float threshold = params.slice_step.z;
 
     vec3 to_light_minus = dir - light_dir;
     vec3 to_light_plus = dir + light_dir;
@@ -113,46 +127,59 @@ void main() {
         lit += light_radiance * hg_share *
                pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
     }
+    // Early termination from the error budget: what the rest of the ray can still add is at
+    // most T * (the largest in-scattered plus ambient radiance, colour <= 1), and what it can
+    // still take from the background T * background; the ray stops once that is below
+    // slice_step.z (a tenth of max_error) of the larger of its own radiance and the frame's
+    // floor (slice_step.w), and T itself (alpha's error) below slice_step.z. params.phase.y
+    // bounds a per-sample phase function.
+    bool per_sample_phase = SPEC_PHASE_PATH == PEN_PHASE_ANALYTIC ||
+                            SPEC_PHASE_PATH == PEN_PHASE_TABLE ||
+                            (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT);
+    vec3 lit_bound = per_sample_phase ? table_lit + light_radiance * params.phase.y : lit;
+    float remaining_bound = SPEC_LIGHT != 0 ? max(max(lit_bound.r, lit_bound.g), lit_bound.b) : 0.0;
+    remaining_bound += ambient;
+    float budget = params.slice_step.z;
+    float max_background = max(max(params.background.r, params.background.g), params.background.b);
+    float radiance_floor = params.slice_step.w;
 
-    // Pre-integration: the cumulative integrals at the current slab's front end, carried from
-    // one slab to the next (its back is the next one's front) and resampled after a skip.
     PenIntegral front;
     bool have_front = false;
-    // The brick the ray is in, looked up once per brick: [brick_enter, brick_exit) in t.
+    vec3 exit_front = vec3(0.0);  // the light's exit distances at the current piece's start
+    bool have_exit = false;
     float brick_enter = 0.0, brick_exit = -1e30;
-    bool brick_empty = false;
-    for (int i = 0; i < count;) {
-      // The slabs of the planes partition the chord exactly: the first starts where the ray
-      // enters, the last ends where it leaves (no error of order ds at hard faces).
-      float lo = lone || t - dt < span.x ? span.x : t - 0.5 * dt;
-      float hi = lone || t + dt > span.y ? span.y : t + 0.5 * dt;
-      vec3 x = origin + t * dir;
-      if (SPEC_SKIPPING != 0) {
-        if (t >= brick_exit) brick_empty = !brick_occupied(x, origin, dir, brick_enter, brick_exit);
-        if (brick_empty) {
-          // Midpoint samples: every plane inside the brick samples a transparent value.
-          // Pre-integrated: only slabs lying wholly inside it (their values between the ends
-          // stay within the brick's range); the straddling one is integrated normally.
-          int skip = SPEC_PREINTEGRATION != 0
-                         ? (lo >= brick_enter && hi <= brick_exit
-                                ? 1 + int(max(floor((brick_exit - hi) / dt), 0.0))
-                                : 0)
-                         : max(int(ceil((brick_exit - t) / dt)), 1);
-          if (skip > 0) {
-            skip = min(skip, count - i);
-            i += skip;
-            k += skip * k_step;
-            t += float(skip) * dt;
-            have_front = false;
-            continue;
-          }
+    float tau = tau_lo;
+    // Each piece ends at a plane, the chunk's end or max_piece: a bounded loop however the
+    // floats round.
+    int limit = 2 * (k1 - k0) + int(min(chord / max_piece, 8192.0)) + 8;
+    for (int it = 0; it < limit && tau < tau_hi && k >= k0 && k < k1; ++it) {
+      if (SPEC_SKIPPING != 0 && tau >= brick_exit) {
+        bool empty = !brick_occupied(p0 + (tau + 1e-4 * ds) * dir, p0, dir, brick_enter, brick_exit);
+        if (empty && brick_exit > tau) {
+          // Every value inside an empty brick is transparent, so are the pieces inside it
+          // (pre-integrated ones too: their end values are the brick's).
+          tau = min(brick_exit, tau_hi);
+          have_front = false;
+          have_exit = false;
+          k = clamp(int(floor(q0 + tau * dq + float(k_step) * 1e-4)), k0, k1 - 1);
+          continue;
         }
       }
+      float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) / dq : 3e38;
+      float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
+      bool crosses = plane_tau <= tau_end;
+      if (tau_end <= tau) {  // rounding put the plane at or behind tau: next slab
+        if (crosses) k += k_step;
+        else break;
+        continue;
+      }
+      float len = tau_end - tau;
+      vec3 x = p0 + (0.5 * (tau + tau_end)) * dir;
       vec4 tf;
       float tc;
       if (SPEC_PREINTEGRATION != 0) {
-        if (!have_front) front = tf_integral(volume_value(origin + lo * dir), true);
-        PenIntegral back = tf_integral(volume_value(origin + hi * dir), true);
+        if (!have_front) front = tf_integral(volume_value(p0 + tau * dir), true);
+        PenIntegral back = tf_integral(volume_value(p0 + tau_end * dir), true);
         tf = tf_slab(front, back, true);
         tc = (0.5 * (front.x + back.x) + 0.5) / float(textureSize(tf_integral_a, 0));
         front = back;
@@ -161,16 +188,31 @@ void main() {
         tc = tf_coordinate(volume_value(x));
         tf = texture(tf_color_opacity, tc);
       }
+      vec3 exit_back = vec3(0.0);
+      if (SPEC_LIGHT != 0) {
+        if (!have_exit) exit_front = pen_light_exits(p0 + tau * dir - centre, light_dir, half_extent);
+        exit_back = pen_light_exits(p0 + tau_end * dir - centre, light_dir, half_extent);
+        have_exit = true;
+      }
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
-        float alpha = pen_od_opacity(tf.a, (hi - lo) * inv_u);
+        float alpha = pen_od_opacity(tf.a, len * inv_u);
         vec3 in_scatter = vec3(0.0);
         if (SPEC_LIGHT != 0) {
-          vec2 luv = vec2((dot(x, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
-                          (dot(x, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
-          float layer = float(k - chunk.range.x);
-          // Light reaching the sample's slice plane (the light pass includes the first half of
-          // the sample's own slab).
-          float light_t = texture(light_buffers, vec3(luv, layer)).r;
+          // Light paths from the slab's front plane to the piece's ends.
+          float f_a = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+          float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
+          float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
+          float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
+          float at = pen_slab_lookup(f_a, f_b, e_a, e_b);
+          float sigma_bar = 0.0;
+          if (at >= 0.0) {  // the light buffer's mean extinction where the plane lights the piece
+            vec3 xl = p0 + (tau + at * len) * dir;
+            vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
+                            (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
+            sigma_bar = texture(light_buffers, vec3(luv, float(k - k0))).r;
+          }
+          float shadowed = pen_piece_scatter(pen_sigma(tf.a, inv_u), sigma_bar, len, f_a, f_b,
+                                             exit_front, exit_back);
           vec3 scatter = lit;
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
@@ -185,15 +227,19 @@ void main() {
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
             scatter *= phase_value(one_minus_cos, one_plus_cos, table_u, g);
           }
-          in_scatter = scatter * light_t;
+          in_scatter = scatter * shadowed;
         }
-        radiance += transmittance * alpha * tf.rgb * (in_scatter + ambient);
+        radiance += transmittance * tf.rgb * (in_scatter + ambient * alpha);
         transmittance *= 1.0 - alpha;
-        if (transmittance < threshold) break;
+        float so_far = max(max(radiance.r, radiance.g), radiance.b);
+        // Alpha, and the background behind, may change by at most T: at most the budget too.
+        if (transmittance <= budget &&
+            transmittance * (remaining_bound + max_background) <= budget * max(so_far, radiance_floor))
+          break;
       }
-      ++i;
-      k += k_step;
-      t += dt;
+      exit_front = exit_back;
+      tau = tau_end;
+      if (crosses) k += k_step;
     }
   }
 

@@ -1,21 +1,23 @@
 #version 450
 // Light pass of the half-angle slicer (RTVG 6.1): one invocation per light-buffer texel walks
-// the light ray through the chunk's slices in light order and stores the transmittance that
-// reaches each slice plane in one layer of the light-buffer array. Slice k stands for the slab
-// [plane - ds/2, plane + ds/2] (midpoint rule), so the light reaching its plane has crossed the
-// slabs before it and the first half of its own. The eye pass then composites
-// each slice with exactly the light buffer the alternating algorithm would hold at that slice.
+// the light ray through the chunk's slabs in light order and stores, in one layer of the
+// light-buffer array per slab, the mean extinction along the light's in-box path to the slab's
+// front plane. From it and the exact length of that path the eye pass knows the light at any
+// point of the slab, and attenuates it in closed form (shaders/common/slab.glsl), so a slab of
+// any optical depth, up to opaque, is integrated exactly rather than sampled at its plane.
 #extension GL_GOOGLE_include_directive : require
 #include "glsl_prelude.glsl"
 #include "frame_params.glsl"
 #include "optics.glsl"
 #include "camera.glsl"
+#include "slab.glsl"
 #include "pass_common.glsl"
 
-// Light buffers of every slice in the chunk; R32F or R16F (written once per texel and layer:
-// the running product stays in float32 registers, so float16 storage does not drift).
+// Light buffers of every slice in the chunk, the mean extinction up to each slab; R32F or R16F
+// (written once per texel and layer: the running optical depth stays in float32 registers, so
+// float16 storage does not drift).
 layout(binding = 4) uniform writeonly image2DArray light_buffers;
-// Transmittance after the chunk's last slice, where the next chunk starts.
+// Optical depth (nepers) after the chunk's last slab, where the next chunk starts.
 layout(binding = 5, r32f) uniform image2D light_carry;
 
 void main() {
@@ -33,52 +35,62 @@ void main() {
   vec3 s = params.slice_axis.xyz;
   vec3 travel = -params.light_dir.xyz;  // light propagation direction
   vec3 on_plane = u * params.light_u.xyz + v * params.light_v.xyz;
-  // Walk along the light ray: plane k sits at s = slice_axis.w + k * ds.
-  float s_k = params.slice_axis.w + float(k0) * params.slice_step.x;
-  float w = (s_k - dot(s, on_plane)) / dot(s, travel);
-  vec3 x = on_plane + w * travel;
-  float dl = params.slice_step.y;
-  vec3 step_vec = dl * travel;
+  float ds = params.slice_step.x;
+  float dl = params.slice_step.y;  // light-ray length between two planes: ds / dot(s, travel)
+  // Slab k lies between the planes at s = b0 + k ds and b0 + (k + 1) ds (plane k of the plan
+  // at its middle); w is the distance along the light ray from on_plane.
+  float b0 = params.slice_axis.w - 0.5 * ds;
+  float w_first = (b0 + float(k0) * ds - dot(s, on_plane)) / dot(s, travel);
   float inv_u = params.box_half.w;
 
-  // The light ray's chord through the clip box, [wa, wb] in the same w. The slabs of the planes
-  // inside partition it exactly: the first slab starts at wa, the last ends at wb, so a face
-  // between two planes costs no error of order ds (hard-edged media).
+  // The light ray's chord through the clip box, [wa, wb] in the same w. Each slab attenuates
+  // the light by its own piece of the chord, whatever its length (a thin volume or the rim of
+  // the box may give a slab a piece that contains no plane).
   const float back = 4.0;  // start outside the box (its half-diagonal is at most 0.87)
   vec2 chord = clip_chord(on_plane - back * travel, travel) - back;
 
-  float transmittance = first ? 1.0 : imageLoad(light_carry, texel).r;
-  // Deep in shadow the light left changes no pixel by more than a fraction of the error
-  // target: it is set to 0 and the rest of the walk skips its samples.
-  float shadow = params.skipping.x;
+  // The light's optical depth (nepers) so far along this texel's ray, carried between chunks.
+  float depth = first ? 0.0 : imageLoad(light_carry, texel).r;
+  float in_box = max(chord.y - chord.x, 0.0);
+  // Before the light enters the box, the layers hold the extinction where it will enter (its
+  // first piece's), so that the mean extinction is continuous across a lit face's edge.
+  // A texel whose ray misses the box holds the extinction at the box point nearest its ray's
+  // middle, so that bilinear lookups near the box's outline in the light's view blend like
+  // extinctions, not with a 0 that no ray inside the box has.
+  vec3 entry = in_box > 0.0 ? on_plane + (chord.x + 0.25 * min(dl, in_box)) * travel
+                            : clamp(on_plane, params.clip_min.xyz, params.clip_max.xyz);
+  float entry_sigma =
+      pen_sigma(texture(tf_color_opacity, tf_coordinate(volume_value(entry))).a, inv_u);
+  // No shadow floor: light deep in shadow is carried to any optical depth, so no radiance
+  // behind a thick medium is lost to a cut-off (samples stop once no light is left: e^-100).
   // No empty-space skipping here: every plane's light buffer is stored anyway, and the brick
   // lookups cost more than the samples they save (bench report: the light pass 10-25% slower
   // with them on every scene, the hollow shell included).
   PenIntegral front;
   bool have_front = false;
-  for (int k = k0; k < k1; ++k, w += dl, x += step_vec) {
-    float to_plane = 1.0, slab = 1.0;
-    if (transmittance < shadow) transmittance = 0.0;
-    if (transmittance > 0.0 && w >= chord.x && w <= chord.y) {
-      float lo = w - dl < chord.x ? chord.x : w - 0.5 * dl;
-      float hi = w + dl > chord.y ? chord.y : w + 0.5 * dl;
+  for (int k = k0; k < k1; ++k) {
+    float w_k = w_first + float(k - k0) * dl;
+    // Layer k holds the mean extinction along the light ray's in-box path up to slab k's front
+    // plane (slab.glsl): its optical depth over the path's length.
+    float path = clamp(w_k - chord.x, 0.0, in_box);
+    float sigma_bar = path > 1e-3 * dl ? depth / path : entry_sigma;
+    imageStore(light_buffers, ivec3(texel, k - k0), vec4(min(sigma_bar, PEN_SIGMA_BAR_MAX)));
+    float lo = max(w_k, chord.x), hi = min(w_k + dl, chord.y);
+    if (depth < 100.0 && lo < hi) {
       float od;
       if (SPEC_PREINTEGRATION != 0) {
         if (!have_front) front = tf_integral(volume_value(on_plane + lo * travel), false);
-        PenIntegral back = tf_integral(volume_value(on_plane + hi * travel), false);
-        od = tf_slab(front, back, false).a;
-        front = back;
-        have_front = true;
+        PenIntegral back_end = tf_integral(volume_value(on_plane + hi * travel), false);
+        od = tf_slab(front, back_end, false).a;
+        front = back_end;
+        have_front = hi == w_k + dl;  // the next slab starts where this one ended
       } else {
-        od = texture(tf_color_opacity, tf_coordinate(volume_value(x))).a;
+        od = texture(tf_color_opacity, tf_coordinate(volume_value(on_plane + (0.5 * (lo + hi)) * travel))).a;
       }
-      to_plane = pen_od_transmittance(od, (w - lo) * inv_u);
-      slab = pen_od_transmittance(od, (hi - lo) * inv_u);
+      depth += pen_sigma(od, inv_u) * (hi - lo);
     } else {
       have_front = false;
     }
-    imageStore(light_buffers, ivec3(texel, k - k0), vec4(transmittance * to_plane));
-    transmittance *= slab;
   }
-  imageStore(light_carry, texel, vec4(transmittance));
+  imageStore(light_carry, texel, vec4(depth));
 }

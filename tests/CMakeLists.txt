@@ -61,6 +61,7 @@ penumbra_test(test_acceleration LABEL gpu SOURCES gpu/test_acceleration.cpp
 penumbra_test(test_mie_render LABEL gpu SOURCES gpu/test_mie_render.cpp
   LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS penumbra::render penumbra::reference penumbra::image)
+penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
   LIBS penumbra::render penumbra::image penumbra::protocol)
 target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")

@@ -5,7 +5,9 @@ struct PenFrameParams {
   vec4 box_half;          // xyz: half extent of the volume box (world); w: 1 / opacity_unit_distance
   vec4 slice_axis;        // xyz: unit slice normal s (light's side first); w: s of slice 0's plane
   vec4 slice_step;        // x: slice spacing ds along s; y: d_light, the light-ray length between
-                          // slices = ds / dot(s, -l); z: eye early-termination transmittance; w: -
+                          // slices = ds / dot(s, -l); z: early termination's share of a ray's
+                          // radiance (what lies behind may add at most z times it); w: the
+                          // frame's radiance floor for that share (0: the ray's own radiance)
   ivec4 slice_count;      // x: slice count N of the frame; y, z, w: -
   vec4 light_dir;         // xyz: unit vector toward the light; w: ambient
   vec4 light_radiance;    // rgb: color * intensity; w: -
@@ -19,14 +21,14 @@ struct PenFrameParams {
   vec4 camera_up;         // xyz; w: -
   vec4 image_size;        // x: width; y: height; z, w: -
   vec4 background;        // premultiplied RGBA added behind the volume (T_eye(end) * background)
-  vec4 phase;             // x: constant g; y, z, w: -
+  vec4 phase;             // x: constant g; y: bound on a per-sample phase function (early
+                          // termination); z, w: -
   vec4 tf_domain;         // x: value at the table's first entry; y, z: value -> table coordinate
                           // scale and offset; w: volume value per sampled texel value
   vec4 clip_min;          // xyz: the part of the box that is not empty under the current
   vec4 clip_max;          //      transfer function (world); rays and slices are clipped to it
   ivec4 volume_dims;      // xyz: voxels per axis; w: voxels per brick side (occupancy grid)
-  vec4 skipping;          // x: light transmittance below which the light pass stops (shadow);
-                          // y, z, w: -
+  vec4 skipping;          // x, y, z, w: - (reserved)
   vec4 phase_table;       // rgb: factor from the RGB table (renormalized) to the scene's
                           // normalization; w: the table's weight in the blend with HG
 };

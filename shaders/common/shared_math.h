@@ -23,6 +23,7 @@ using REAL3 = glm::vec3;
 #include "phase_table.glsl"
 #include "optics.glsl"
 #include "camera.glsl"
+#include "slab.glsl"
 }  // namespace
 }  // namespace f32
 
@@ -36,6 +37,7 @@ using REAL3 = glm::dvec3;
 #include "phase_table.glsl"
 #include "optics.glsl"
 #include "camera.glsl"
+#include "slab.glsl"
 }  // namespace
 }  // namespace f64
 

@@ -187,11 +187,12 @@ TEST_F(HardCases, NearDeltaPhaseFunctions) {
 
 // 2. Opacity 1 and 0 over a non-zero background. Opacity 0: the frame is exactly the
 // background (no slice contributes, the clip box is empty). Opacity 1: orthographic, face on,
-// so every ray enters the box through the z = +0.5 face; the first sample is opaque and its
-// light is blocked by its own slab in both renderers, so each pixel is ambient * c(s) of the
-// first sample, exact up to where the first sample sits (the cloud's value near the face
-// varies slowly): within 1e-3 relative RMSE. The light pass still runs, so light parallel,
-// perpendicular and antiparallel to the view are all tried.
+// so every ray enters the box through the z = +0.5 face, where the medium is opaque: each pixel
+// is ambient * c(s) plus, where the light reaches the face, the Lommel-Seeliger limit
+// c E p mu0 / (mu0 + mu) (slab.glsl; tests/gpu/test_closed_forms checks it against the closed
+// form), in both renderers exact up to the colour of the face's skin (the cloud's value near
+// the face varies slowly): within 1e-3 relative RMSE. Light parallel (the face unlit),
+// perpendicular (grazing: unlit) and antiparallel (mu0 = 1) to the view are all tried.
 TEST_F(HardCases, OpacityZeroAndOne) {
   const scene::Volume volume = cloud(32);
   for (double opacity : {0.0, 1.0}) {

@@ -110,17 +110,16 @@ TEST(Reference, AmbientOnlySlab) {
 
 // 2. Light behind the viewer, direction (0,0,1) (theta = 180 deg), isotropic renormalized p = 1,
 // radiance E. The light crosses depth s to reach the sample: T_light = e^{-sigma s}, so
-// L = c E int_0^D sigma e^{-2 sigma s} ds = c E (1 - e^{-2 tau}) / 2. The midpoint rule gives
-// that divided by cosh(sigma h / 2): relative error (sigma h)^2 / 8 = 8.7e-5 at h = 1/64.
+// L = c E int_0^D sigma e^{-2 sigma s} ds = c E (1 - e^{-2 tau}) / 2. Each step is integrated
+// in closed form for its extinction with the light's optical depth at its ends (slab.glsl),
+// which in a constant medium is exact at any step (a midpoint rule would be off by
+// (sigma h)^2 / 8 = 8.7e-5 at h = 1/64).
 TEST(Reference, LightBehindViewerSlab) {
   scene::FrameSetup f = slab_setup();
   light(f, {0, 0, 1}, 2.0);
   auto expected = [](int) { return 2.0 * (1.0 - std::exp(-2.0 * kTau)) / 2.0; };
-  const double coarse = max_rgb_error(f, {.step_voxels = 0.25}, expected);
-  const double fine = max_rgb_error(f, {.step_voxels = 0.125}, expected);
-  EXPECT_LT(coarse, 1e-4);
-  // Second order: halving the step quarters the error.
-  EXPECT_NEAR(coarse / fine, 4.0, 0.1);
+  for (double step : {0.125, 0.25, 4.0})
+    EXPECT_LT(max_rgb_error(f, {.step_voxels = step}, expected), 1e-12) << "step " << step;
 }
 
 // 3. Light behind the volume, direction (0,0,-1) (theta = 0, forward scattering). The light
@@ -149,11 +148,10 @@ TEST(Reference, LightBehindVolumeSlab) {
     f.phase.normalization = c.normalization;
     f.phase.g = g;
     auto expected = [&](int) { return e * c.p * kTau * std::exp(-kTau); };
-    // Midpoint rule: tau e^{-tau} times sinh(x)/x, x = sigma h / 2: error (sigma h)^2 / 24.
-    const double coarse = max_rgb_error(f, {.step_voxels = 0.25}, expected);
-    const double fine = max_rgb_error(f, {.step_voxels = 0.125}, expected);
-    EXPECT_LT(coarse, 1e-4) << "p = " << c.p;
-    EXPECT_NEAR(coarse / fine, 4.0, 0.1) << "p = " << c.p;
+    // Exact at any step (a midpoint rule: tau e^{-tau} sinh(x)/x, x = sigma h / 2).
+    for (double step : {0.125, 0.25, 4.0})
+      EXPECT_LT(max_rgb_error(f, {.step_voxels = step}, expected), 1e-12 * e * c.p)
+          << "p = " << c.p << " step " << step;
   }
 }
 

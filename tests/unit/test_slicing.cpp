@@ -31,12 +31,12 @@ scene::FrameSetup make_setup(glm::dvec3 view, glm::dvec3 light_direction,
 
 SlicingPlan plan(const scene::FrameSetup& setup, glm::ivec3 dims = glm::ivec3(256),
                  const SlicingLimits& limits = {}) {
-  return plan_slicing(setup, dims, {0.0, 1.0}, -setup.box_half, setup.box_half, limits);
+  return plan_slicing(setup, dims, -setup.box_half, setup.box_half, limits);
 }
 
 SlicingPlan plan_clipped(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
                          glm::dvec3 clip_max, const SlicingLimits& limits = {}) {
-  return plan_slicing(setup, dims, {0.0, 1.0}, clip_min, clip_max, limits);
+  return plan_slicing(setup, dims, clip_min, clip_max, limits);
 }
 
 // The half-angle vector of DESIGN.md 1: between the view direction and the light's travel
@@ -384,16 +384,21 @@ TEST(Slicing, HalvingMaxErrorAddsAboutSqrtTwoSlices) {
   }
 }
 
-TEST(Slicing, DenserMediaGetMoreSlices) {
+// Each slab is integrated in closed form for its extinction (slab.glsl), so a dense medium
+// needs no more slices than a thin one for the same target: the plan follows the volume's
+// resolution, not its density (tests/gpu/test_closed_forms: 5 nepers per voxel within 1% at
+// the thin medium's count).
+TEST(Slicing, DenseMediaGetNoMoreSlicesThanThinOnes) {
   for (const glm::dvec3& view : directions(8)) {
     for (const glm::dvec3& light : directions(8)) {
       for (double max_error : {0.05, 0.01, 0.002}) {
         scene::FrameSetup sparse = make_setup(view, light, 0.05);
-        scene::FrameSetup dense = make_setup(view, light, 0.9);
+        scene::FrameSetup dense = make_setup(view, light, 1.0);
         sparse.quality.max_error = dense.quality.max_error = max_error;
         SCOPED_TRACE("view " + describe(view) + ", light " + describe(light) + ", max_error " +
                      std::to_string(max_error));
-        EXPECT_GT(plan(dense).slices, plan(sparse).slices);
+        EXPECT_EQ(plan(dense).slices, plan(sparse).slices);
+        EXPECT_EQ(plan(dense).light_resolution, plan(sparse).light_resolution);
       }
     }
   }

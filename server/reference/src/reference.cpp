@@ -1,7 +1,7 @@
 // The CPU reference integrator (DESIGN.md section 1, "Radiance"), by direct ray marching in
-// double precision. Every optical formula (camera rays, box clipping, opacity correction, phase
-// functions, g source) comes from the GLSL/C++ shared headers, so this file and the shaders
-// cannot disagree on the model, only on the discretisation.
+// double precision, with steps adaptive in optical depth. Every optical formula (camera rays, box
+// clipping, opacity correction, phase functions, g source) comes from the GLSL/C++ shared headers,
+// so this file and the shaders cannot disagree on the model, only on the discretisation.
 #include "penumbra/reference/reference.h"
 
 #include <algorithm>
@@ -19,26 +19,26 @@ namespace sm = shared::f64;
 
 // Marching stops once the remaining transmittance cannot change a float32 result.
 constexpr double kTransmittanceCutoff = 1e-12;
+// Shadow rays stop once their optical depth (nepers) leaves no light a float32 frame could hold
+// next to anything the eye sees: e^-60 = 9e-27.
+constexpr double kShadowDepthCutoff = 60.0;
+// The largest optical depth of one step (nepers). Each step is integrated in closed form for
+// its extinction (slab.glsl), so constant media are exact at any step; this bounds the error of
+// sampling a varying extinction at the step's middle where the medium is dense.
+constexpr double kMaxStepDepth = 0.25;
+// Opacity 1 is infinite extinction; the reference takes 1e6 bits per opacity_unit_distance, as
+// the GPU does (slab.glsl's PEN_SIGMA_OD_CAP): no light crosses even a millionth of a voxel,
+// and the closed-form steps reach the opaque (Lommel-Seeliger) limit.
+const double kOpaqueDepthPerUnit = sm::PEN_SIGMA_OD_CAP * 0.69314718055994531;
 
 // Clamp-to-edge voxel index.
 int clamp_index(int i, int n) { return std::clamp(i, 0, n - 1); }
-
-// Midpoint-rule step count and length for a ray segment of `length` world units.
-struct Steps {
-  int count = 0;
-  double length = 0.0;  // world units
-};
-Steps midpoint_steps(double length, double target_step) {
-  if (!(length > 0.0)) return {};
-  const int count = std::max(1, int(std::ceil(length / target_step)));
-  return {count, length / count};
-}
 
 // Precomputed per frame: what every ray needs.
 struct Marcher {
   const scene::FrameSetup& setup;
   const scene::Volume& volume;
-  double target_step;  // world units
+  double target_step;  // world units: the longest step, in thin media
   double inv_unit;     // 1 / opacity_unit_distance, per world unit
 
   Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options)
@@ -55,17 +55,43 @@ struct Marcher {
     return setup.tf.evaluate(sample_trilinear(volume, scene::world_to_texture(setup, x)));
   }
 
-  // Transmittance from x toward the light to the box exit: T_light(x) of DESIGN.md.
-  double light_transmittance(glm::dvec3 x) const {
-    const glm::dvec3 l = setup.light.direction;
-    const glm::dvec2 span = sm::pen_ray_box(x, l, setup.box_half);
-    const Steps steps = midpoint_steps(span.y - span.x, target_step);
-    double transmittance = 1.0;
-    for (int j = 0; j < steps.count && transmittance >= kTransmittanceCutoff; ++j) {
-      const glm::dvec3 xj = x + (span.x + (j + 0.5) * steps.length) * l;
-      transmittance *= sm::pen_step_transmittance(classify(xj).opacity, steps.length * inv_unit);
+  // Extinction in nepers per world unit (DESIGN.md: sigma = -ln(1 - a) / u).
+  double sigma(double opacity) const {
+    if (!(opacity > 0.0)) return 0.0;
+    if (opacity >= 1.0) return kOpaqueDepthPerUnit * inv_unit;
+    return std::min(-std::log1p(-opacity), kOpaqueDepthPerUnit) * inv_unit;
+  }
+
+  // One step of at most `longest` from x along dir, short enough that its optical depth,
+  // sampled at its middle, is at most kMaxStepDepth (steps shrink where the medium is dense,
+  // so hard surfaces are resolved in optical depth, not in voxels). `hint`: twice the last
+  // step (steps grow back gradually). Returns the length and the middle's sample.
+  double step_from(glm::dvec3 x, glm::dvec3 dir, double longest, double hint,
+                   scene::TfSample& middle) const {
+    double h = std::min(longest, hint);
+    for (int tries = 0;; ++tries) {
+      middle = classify(x + 0.5 * h * dir);
+      const double depth = sigma(middle.opacity) * h;
+      if (depth <= kMaxStepDepth || tries == 40 || h < 1e-15) return h;
+      h = std::max(0.5 * h * kMaxStepDepth / depth, 1e-3 * h);
     }
-    return transmittance;
+  }
+
+  // Optical depth (nepers) from x toward the light to the box exit: T_light(x) = e^-depth.
+  double light_depth(glm::dvec3 x) const {
+    const glm::dvec3 l = setup.light.direction;
+    // x is inside the box or on it (on a face parallel to the light it is inside: the light
+    // runs along the face).
+    const double exit = sm::pen_light_exit(x, l, setup.box_half);
+    double depth = 0.0, hint = target_step;
+    for (double w = 0.0; w < exit && depth < kShadowDepthCutoff;) {
+      scene::TfSample mid;
+      const double h = step_from(x + w * l, l, std::min(target_step, exit - w), hint, mid);
+      depth += sigma(mid.opacity) * h;
+      w += h;
+      hint = 2.0 * h;
+    }
+    return depth;
   }
 
   // The tabulated part of a mie phase function for one ray (theta is fixed along it): the
@@ -119,21 +145,37 @@ struct Marcher {
     const double omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
     const glm::dvec3 table = setup.phase_table ? table_phase(omc, opc) : glm::dvec3(0.0);
 
+    // Steps of at most target_step and kMaxStepDepth, each integrated in closed form for its
+    // extinction with the light's optical depth at its two ends (slab.glsl: exact where the
+    // medium is constant, the opaque limit included).
     glm::dvec3 radiance(0.0);
     double t_eye = 1.0;
     const glm::dvec2 span = sm::pen_ray_box(origin, d, setup.box_half);
-    const Steps steps = midpoint_steps(span.y - span.x, target_step);
-    for (int i = 0; i < steps.count && t_eye >= kTransmittanceCutoff; ++i) {
-      const glm::dvec3 x = origin + (span.x + (i + 0.5) * steps.length) * d;
-      const scene::TfSample s = classify(x);
-      const double alpha = sm::pen_step_opacity(s.opacity, steps.length * inv_unit);
-      if (!(alpha > 0.0)) continue;
+    // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
+    const glm::dvec3 entry = origin + span.x * d;
+    const double chord = span.y - span.x;
+    double depth_a = lit && chord > 0.0 ? light_depth(entry) : 0.0;
+    for (double t = 0.0, hint = target_step; t < chord && t_eye >= kTransmittanceCutoff;) {
+      scene::TfSample s;
+      const double h = step_from(entry + t * d, d, std::min(target_step, chord - t), hint, s);
+      hint = 2.0 * h;
+      const double sig = sigma(s.opacity);
+      const double depth_b = lit ? light_depth(entry + (t + h) * d) : 0.0;
+      t += h;
+      if (!(sig > 0.0)) {
+        depth_a = depth_b;
+        continue;
+      }
+      const double alpha = -std::expm1(-sig * h);
+      const double scatter = sm::pen_affine_scatter(sig * h, depth_a, sig * h + depth_b);
       const glm::dvec3 direct =
-          lit ? light.radiance * (light_transmittance(x) * phase(omc, opc, s, table))
-              : glm::dvec3(0.0);
-      radiance += (t_eye * alpha) * s.color * (direct + light.ambient);
+          lit ? light.radiance * (scatter * phase(omc, opc, s, table)) : glm::dvec3(0.0);
+      radiance += t_eye * s.color * (direct + alpha * light.ambient);
       t_eye *= 1.0 - alpha;
+      depth_a = depth_b;
     }
+    // Below the cut-off the rest of the ray cannot change a float32 result: it is opaque.
+    if (t_eye < kTransmittanceCutoff) t_eye = 0.0;
 
     const protocol::Vec4& bg = setup.image.background;  // premultiplied
     return {radiance + t_eye * glm::dvec3(bg[0], bg[1], bg[2]), (1.0 - t_eye) + t_eye * bg[3]};

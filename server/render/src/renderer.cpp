@@ -601,8 +601,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     SlicingLimits l = limits;
     l.spacing_scale = spacing_scale;
     l.light_scale = light_scale;
-    SlicingPlan plan = plan_slicing(setup, dims, glm::dvec2(volume.range[0], volume.range[1]),
-                                    in.clip_lo, in.clip_hi, l);
+    SlicingPlan plan = plan_slicing(setup, dims, in.clip_lo, in.clip_hi, l);
     if (!choice.light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
       plan.light_resolution = 8;
       plan.chunk_slices = plan.slices;
@@ -944,7 +943,12 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.image_size = glm::vec4(float(width), float(height), 0.0f, 0.0f);
   const auto& bg = setup.image.background;
   p.background = glm::vec4(float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3]));
-  p.phase = glm::vec4(float(setup.phase.g), 0.0f, 0.0f, 0.0f);
+  // A bound on a per-sample phase function, for early termination: the renormalized forms
+  // peak at 1, the normalized ones at their peak for the largest |g| a sample can have.
+  const double phase_bound = setup.phase.normalization == protocol::Normalization::normalized
+                                 ? shared::f64::pen_hg_peak(shared::f64::PEN_G_MAX)
+                                 : 1.0;
+  p.phase = glm::vec4(float(setup.phase.g), float(phase_bound), 0.0f, 0.0f);
   if (setup.phase_table) {
     const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
     const auto& k = setup.phase_table->to_normalized;
@@ -973,8 +977,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.clip_min = v4(clip_lo, 0.0);
   p.clip_max = v4(clip_hi, 0.0);
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
-  // Light below this transmittance changes a pixel by less than a hundredth of the target.
-  p.skipping = glm::vec4(float(0.01 * setup.quality.max_error), 0.0f, 0.0f, 0.0f);
+  p.skipping = glm::vec4(0.0f);
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
   try {

@@ -6,15 +6,14 @@
 namespace penumbra::render {
 namespace {
 
-// Slice density (slices per voxel of the finest axis) for a relative-RMSE target.
-// The midpoint slab scheme is second order: measured on the demo cloud (bench_slicer --sweep 1)
-// the error falls as ds^2.2, and 0.25 slices per voxel gives 0.3% at an optical depth of 0.16
-// per voxel. The per-slab error grows with the optical depth of a slab, so dense media get
-// proportionally more slices, up to one per voxel (beyond that, thin opaque features are
-// resolved and more slices buy little); ds scales as sqrt(max_error).
-double slices_per_voxel_for(double max_error, double optical_depth_per_voxel) {
-  const double density = std::clamp(1.5 * optical_depth_per_voxel, 0.25, 1.0);
-  return std::clamp(density * std::sqrt(0.01 / max_error), 0.1, 4.0);
+// Slice density (slices per voxel of the finest axis) for a relative-RMSE target. Each slab is
+// integrated in closed form for its extinction, the light's attenuation inside it included
+// (shaders/common/slab.glsl), so a dense or opaque medium costs no more slices than a thin one:
+// the error left is that of sampling the medium's variation, which is the volume's resolution.
+// Measured on the demo cloud (bench_slicer --sweep 1) the error falls as ds^2.2, and 0.25 slices
+// per voxel gives 0.3%; ds scales as sqrt(max_error). The error estimate corrects it per scene.
+double slices_per_voxel_for(double max_error) {
+  return std::clamp(0.25 * std::sqrt(0.01 / max_error), 0.1, 4.0);
 }
 
 // Structure larger than a voxel is what coarse slicing blurs; small volumes carry the same
@@ -38,8 +37,8 @@ void project(const glm::dvec3 c[8], glm::dvec3 axis, double& lo, double& hi) {
 
 }  // namespace
 
-SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec2 value_range,
-                         glm::dvec3 clip_min, glm::dvec3 clip_max, const SlicingLimits& limits) {
+SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
+                         glm::dvec3 clip_max, const SlicingLimits& limits) {
   SlicingPlan plan;
   plan.clip_min = clip_min;
   plan.clip_max = clip_max;
@@ -52,11 +51,7 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
 
   const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(dims);
   const double voxel_size = std::min({voxel.x, voxel.y, voxel.z});
-  // Densest extinction the transfer function gives, as optical depth across one voxel.
-  const double a_max = std::min(setup.tf.max_opacity(value_range.x, value_range.y), 1.0);
-  const double depth_per_voxel =
-      a_max >= 1.0 ? 1e9 : -std::log1p(-a_max) * voxel_size / setup.tf.opacity_unit_distance;
-  plan.slices_per_voxel = slices_per_voxel_for(setup.quality.max_error, depth_per_voxel);
+  plan.slices_per_voxel = slices_per_voxel_for(setup.quality.max_error);
 
   glm::dvec3 box[8], clip[8];
   corners(-setup.box_half, setup.box_half, box);
@@ -116,8 +111,10 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
                                                     std::uint64_t(plan.slices)));
   plan.chunk_slices = std::min(plan.chunk_slices, limits.max_array_layers);
   plan.chunks = (plan.slices + plan.chunk_slices - 1) / plan.chunk_slices;
-  // The light left behind a ray below this transmittance changes it by less than a tenth of
-  // the error target.
+  // A ray stops once what lies behind it can add at most this share of its radiance (the
+  // eye pass bounds the rest by its transmittance times the largest radiance a sample can
+  // scatter), so the cut-off costs at most a tenth of the error target, relative, whatever the
+  // light's intensity.
   plan.early_termination = 0.1 * setup.quality.max_error;
   return plan;
 }

@@ -1,5 +1,5 @@
 // The CPU reference integrator: the DESIGN.md radiance integral computed directly in double
-// precision, by eye-ray marching with a shadow ray toward the light at every sample. It is the
+// precision, by eye-ray marching with a shadow ray toward the light at every step end. It is the
 // ground truth the GPU slicer is tested and benchmarked against; it is slow on purpose.
 #pragma once
 
@@ -11,8 +11,11 @@
 namespace penumbra::reference {
 
 struct Options {
-  // Step along eye and shadow rays, as a fraction of the smallest voxel side. Midpoint rule:
-  // the error falls as step^2; 0.25 converges to ~1e-4 relative on the builtin volumes.
+  // Longest step along eye and shadow rays, as a fraction of the smallest voxel side; steps
+  // also shrink to at most 0.25 nepers of optical depth each, and each is integrated in closed
+  // form for its extinction (exact in constant media, the opaque limit included). The error
+  // of sampling a varying medium falls as step^2; 0.25 converges to ~1e-4 relative on the
+  // builtin volumes.
   double step_voxels = 0.25;
   // Render only pixels with (x % stride == 0 && y % stride == 0); others are left 0. Lets
   // benchmarks compare full-size frames on a sparse pixel grid at 1/stride^2 the cost.

@@ -29,7 +29,7 @@ struct SlicingPlan {
   int chunk_slices = 0;                               // slices per light-buffer array (<= slices)
   int chunks = 0;
   double slices_per_voxel = 1.0;   // the density chosen
-  double early_termination = 0.0;  // eye transmittance below which a ray stops
+  double early_termination = 0.0;  // share of a ray's radiance what is left behind may add
   glm::dvec3 clip_min{-0.5}, clip_max{0.5};
 };
 
@@ -47,11 +47,11 @@ struct SlicingLimits {
   double light_scale = 0.0;
 };
 
-// dims: the volume's voxel counts; value_range: its min and max value; clip_min/clip_max: the
-// non-empty part of the box under the transfer function (world units; the whole box if unknown).
-// Explicit quality.slices / light_resolution are honoured; otherwise both follow from the
-// volume's resolution along s, the densest extinction of the transfer function, and max_error.
-SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec2 value_range,
-                         glm::dvec3 clip_min, glm::dvec3 clip_max, const SlicingLimits& limits);
+// dims: the volume's voxel counts; clip_min/clip_max: the non-empty part of the box under the
+// transfer function (world units; the whole box if unknown). Explicit quality.slices /
+// light_resolution are honoured; otherwise both follow from the volume's resolution along s
+// and max_error, not from the medium's density (each slab is integrated in closed form).
+SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::dvec3 clip_min,
+                         glm::dvec3 clip_max, const SlicingLimits& limits);
 
 }  // namespace penumbra::render

@@ -1,0 +1,414 @@
+// The slicer and the CPU reference against closed forms of the DESIGN.md integral, on the cases
+// where a shared discretisation could hide a shared bias (issue 15): opaque and near-opaque
+// media, several optical depths per voxel, a bright light behind a thick medium, grazing and
+// side light, a camera inside the medium with a wide field of view, a camera far away, and a
+// nearly transparent medium.
+//
+// The ground truth is computed here, independently of shaders/common/slab.glsl: a constant box
+// of extinction sigma seen along a ray is
+//   L = c E p integral_0^D sigma exp(-sigma t) exp(-sigma l(t)) dt,   alpha = 1 - exp(-sigma D),
+// where l(t), the light ray's path inside the box from x(t), is the least of one affine
+// function per box face the light can leave through. The integral is exact piecewise (split
+// where the least one changes), and sigma -> infinity gives the Lommel-Seeliger limit
+// mu0 / (mu0 + mu) on every face the light reaches.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
+#include "../support/compare.h"
+#include "../support/gpu_suite.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+#include "shared_math.h"
+
+namespace penumbra {
+namespace {
+
+namespace sm = shared::f64;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// The integral above divided by c E p, for one ray through the box [-half, half].
+struct BoxRay {
+  double scatter = 0.0;  // integral_0^D sigma exp(-sigma (t + l(t))) dt
+  double alpha = 0.0;
+};
+
+BoxRay box_ray(glm::dvec3 origin, glm::dvec3 d, glm::dvec3 l, glm::dvec3 half, double sigma) {
+  // Entry and exit by slabs, in double (camera.glsl's conventions: t >= 0).
+  double t0 = 0.0, t1 = kInf;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.0) {
+      if (std::abs(origin[a]) > half[a]) return {};
+      continue;
+    }
+    double ta = (-half[a] - origin[a]) / d[a], tb = (half[a] - origin[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (!(t0 < t1)) return {};
+  const double length = t1 - t0;
+  const glm::dvec3 entry = origin + t0 * d;
+  // l(t) = min over faces of (a_i + b_i t), t from the entry.
+  std::vector<std::pair<double, double>> exits;
+  for (int a = 0; a < 3; ++a) {
+    if (l[a] == 0.0) continue;
+    const double face = l[a] > 0.0 ? half[a] : -half[a];
+    exits.push_back({std::max(0.0, (face - entry[a]) / l[a]), -d[a] / l[a]});
+  }
+  auto exit_at = [&](double t, int& which) {
+    double best = kInf;
+    for (int i = 0; i < int(exits.size()); ++i) {
+      const double v = exits[i].first + exits[i].second * t;
+      if (v < best) best = v, which = i;
+    }
+    return best;
+  };
+  BoxRay r;
+  r.alpha = sigma == kInf ? 1.0 : -std::expm1(-sigma * length);
+  if (sigma == kInf) {
+    // Only the skin at the entry sees light: the faces the light leaves through right at the
+    // entry (exit distance 0); past it the least of them, the one growing slowest, is l(t).
+    double least = kInf;
+    for (const auto& e : exits)
+      if (e.first < 1e-12) least = std::min(least, 1.0 + e.second);
+    r.scatter = least < kInf && least > 0.0 ? 1.0 / least : 0.0;
+    return r;
+  }
+  // Breakpoints where two faces' exit distances meet.
+  std::vector<double> cuts = {0.0, length};
+  for (std::size_t i = 0; i < exits.size(); ++i)
+    for (std::size_t j = i + 1; j < exits.size(); ++j) {
+      const double db = exits[i].second - exits[j].second;
+      if (db == 0.0) continue;
+      const double t = (exits[j].first - exits[i].first) / db;
+      if (t > 0.0 && t < length) cuts.push_back(t);
+    }
+  std::sort(cuts.begin(), cuts.end());
+  for (std::size_t k = 0; k + 1 < cuts.size(); ++k) {
+    const double ta = cuts[k], tb = cuts[k + 1];
+    int which = 0;
+    exit_at(0.5 * (ta + tb), which);
+    // exp(-sigma (t + a + b t)) integrated over [ta, tb].
+    const double a = exits[which].first, slope = 1.0 + exits[which].second;
+    const double start = sigma * (a + slope * ta);
+    const double rise = sigma * slope * (tb - ta);
+    r.scatter += std::abs(rise) < 1e-12
+                     ? sigma * (tb - ta) * std::exp(-start)
+                     : sigma * (tb - ta) * std::exp(-start) * (-std::expm1(-rise)) / rise;
+  }
+  return r;
+}
+
+scene::Volume constant_box(int n, const char* id) {
+  scene::Volume v;
+  v.dims = {n, n, n};
+  v.spacing = {1.0, 1.0, 1.0};
+  v.values.assign(v.voxel_count(), 1.0f);
+  v.id = id;
+  scene::update_range(v);
+  return v;
+}
+
+class ClosedForms : public testing::GpuSuite {
+ protected:
+  // A constant box of transfer-function opacity a (colour c), isotropic renormalized phase
+  // (p = 1), light of unit colour, no ambient, black transparent background.
+  static protocol::Scene box_scene(double opacity) {
+    protocol::Scene s;
+    s.transfer_function.points = {{0.0, {0.8, 0.6, 0.4}, opacity, 0.0},
+                                  {1.0, {0.8, 0.6, 0.4}, opacity, 0.0}};
+    s.phase.model = protocol::PhaseModel::isotropic;
+    s.light.ambient = 0.0;
+    s.light.intensity = 1.0;
+    s.image.width = s.image.height = 48;
+    s.image.background = {0.0, 0.0, 0.0, 0.0};
+    return s;
+  }
+
+  static void orthographic_face_on(protocol::Scene& s, double height = 0.9) {
+    s.camera.projection = protocol::Projection::orthographic;
+    s.camera.position = {0.0, 0.0, 3.0};
+    s.camera.target = {0.0, 0.0, 0.0};
+    s.camera.up = {0.0, 1.0, 0.0};
+    s.camera.height = height;
+  }
+
+  // sigma in nepers per world unit of opacity a over the default unit distance (one voxel).
+  static double sigma_of(double opacity, int n) {
+    return opacity >= 1.0 ? kInf : -std::log1p(-opacity) * n;
+  }
+
+  // The closed-form frame of a constant box scene (ambient 0, isotropic renormalized).
+  static image::Frame closed_form(const scene::FrameSetup& f, double sigma) {
+    image::Frame out;
+    out.width = f.image.width;
+    out.height = f.image.height;
+    out.rgba.assign(std::size_t(out.width) * out.height * 4, 0.0f);
+    const auto& cam = f.camera;
+    const int projection = cam.projection == protocol::Projection::orthographic
+                               ? sm::PEN_ORTHOGRAPHIC
+                               : sm::PEN_PERSPECTIVE;
+    const glm::dvec3 colour(0.8, 0.6, 0.4);
+    for (int y = 0; y < out.height; ++y)
+      for (int x = 0; x < out.width; ++x) {
+        glm::dvec3 origin, d;
+        sm::pen_camera_ray(projection, cam.position, cam.forward, cam.right, cam.up, cam.scale,
+                           cam.aspect, sm::pen_pixel_ndc(x, y, out.width, out.height), origin, d);
+        const BoxRay r = box_ray(origin, d, f.light.direction, f.box_half, sigma);
+        float* p = out.pixel(x, y);
+        for (int c = 0; c < 3; ++c) p[c] = float(colour[c] * f.light.radiance[c] * r.scatter);
+        p[3] = float(r.alpha);
+      }
+    return out;
+  }
+
+  static scene::FrameSetup setup_of(const protocol::Scene& s, const scene::Volume& v) {
+    auto setup = scene::make_frame_setup(s, v);
+    EXPECT_TRUE(setup) << setup.error().message;
+    return setup ? *setup : scene::FrameSetup{};
+  }
+
+  static image::Frame gpu(const scene::FrameSetup& setup, const scene::Volume& volume,
+                          render::FrameStats* stats = nullptr) {
+    auto out = renderer_->render(setup, volume);
+    EXPECT_TRUE(out) << out.error().message;
+    if (!out) return {};
+    if (stats) *stats = out->stats;
+    return std::move(out->frame);
+  }
+
+  static testing::FrameError report(const char* label, const std::string& what,
+                                    const image::Frame& test, const image::Frame& against,
+                                    const render::FrameStats* stats = nullptr) {
+    auto e = testing::compare(test, against);
+    std::printf("    %-9s %-46s rel_rmse %.3e max_abs %.3e alpha %.2e", label, what.c_str(),
+                e.relative_rmse, e.max_abs, e.alpha_max_abs);
+    if (stats)
+      std::printf("  slices %d light %d predicted %.2e", stats->plan.slices,
+                  stats->plan.light_resolution, stats->predicted_error);
+    std::printf("\n");
+    return e;
+  }
+};
+
+protocol::Vec3 unit(double x, double y, double z) {
+  const double n = std::sqrt(x * x + y * y + z * z);
+  return {x / n, y / n, z / n};
+}
+
+// The closed form itself, against the limits it must have: a = 1 lit from the viewer's side is
+// 1/2 (Lommel-Seeliger, mu = mu0 = 1), oblique light mu0 / (mu0 + 1), light behind a slab of
+// optical depth tau gives tau e^-tau, and a finite sigma tends to the opaque value.
+TEST(ClosedFormBox, HasTheKnownLimits) {
+  const glm::dvec3 half(0.5), o(0.1, -0.2, 3.0), d(0, 0, -1);
+  EXPECT_NEAR(box_ray(o, d, {0, 0, 1}, half, kInf).scatter, 0.5, 1e-15);
+  EXPECT_NEAR(box_ray(o, d, {0, 0, 1}, half, 1e6).scatter, 0.5, 1e-9);
+  const double mu0 = std::cos(1.0);
+  const glm::dvec3 oblique(std::sin(1.0), 0.0, mu0);
+  EXPECT_NEAR(box_ray({-0.3, 0.0, 3.0}, d, oblique, half, kInf).scatter, mu0 / (mu0 + 1.0), 1e-12);
+  EXPECT_NEAR(box_ray({-0.3, 0.0, 3.0}, d, oblique, half, 1e7).scatter, mu0 / (mu0 + 1.0), 1e-6);
+  const double tau = 14.0;
+  EXPECT_NEAR(box_ray(o, d, {0, 0, -1}, half, tau).scatter, tau * std::exp(-tau), 1e-15);
+  EXPECT_NEAR(box_ray(o, d, {0, 0, -1}, half, tau).alpha, -std::expm1(-tau), 1e-15);
+  // A face the light does not reach is dark.
+  EXPECT_EQ(box_ray(o, d, {1, 0, 0}, half, kInf).scatter, 0.0);
+}
+
+// The CPU reference converges to the closed form where it matters: opaque, dense, back-lit.
+TEST(ClosedFormBox, ReferenceMatches) {
+  const scene::Volume v = constant_box(16, "closed-ref");
+  for (double opacity : {1.0, 1.0 - 1e-12, 0.99, 0.3}) {
+    for (auto l : {unit(0, 0, 1), unit(0.6, 0.2, 0.7), unit(0.1, 0.0, -1.0)}) {
+      protocol::Scene s = []() {
+        protocol::Scene s;
+        s.transfer_function.points = {{0.0, {1, 1, 1}, 0.0, 0.0}, {1.0, {1, 1, 1}, 0.0, 0.0}};
+        s.phase.model = protocol::PhaseModel::isotropic;
+        s.light.ambient = 0.0;
+        s.image.width = s.image.height = 16;
+        s.camera.position = {1.2, 0.9, 2.0};
+        return s;
+      }();
+      for (auto& p : s.transfer_function.points) p.opacity = opacity;
+      s.light.direction = l;
+      auto setup = scene::make_frame_setup(s, v);
+      ASSERT_TRUE(setup);
+      const double sigma = opacity >= 1.0 ? kInf : -std::log1p(-opacity) * 16;
+      image::Frame truth;
+      truth.width = truth.height = 16;
+      truth.rgba.assign(16 * 16 * 4, 0.0f);
+      for (int y = 0; y < 16; ++y)
+        for (int x = 0; x < 16; ++x) {
+          glm::dvec3 origin, d;
+          const auto& c = setup->camera;
+          sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
+                             c.aspect, sm::pen_pixel_ndc(x, y, 16, 16), origin, d);
+          const BoxRay r = box_ray(origin, d, setup->light.direction, setup->box_half, sigma);
+          for (int k = 0; k < 3; ++k) truth.pixel(x, y)[k] = float(r.scatter);
+          truth.pixel(x, y)[3] = float(r.alpha);
+        }
+      const image::Frame ref = reference::render(*setup, v, {.step_voxels = 0.25});
+      const auto e = testing::compare(ref, truth);
+      EXPECT_LT(e.relative_rmse, 2e-3)
+          << "opacity " << opacity << " light " << l[0] << "," << l[1] << "," << l[2];
+      EXPECT_LT(e.alpha_max_abs, 1e-6) << "opacity " << opacity;
+    }
+  }
+}
+
+// Opacity 1 and 1 - 1e-12, face on and orthographic, lit from the viewer's side (mu0 = 1) and
+// obliquely (50 degrees): each within 1% of the Lommel-Seeliger value at default quality, and
+// the two within 1% of each other (no jump as a user drags opacity to the top).
+TEST_F(ClosedForms, OpaqueMediaReachTheLommelSeeligerLimit) {
+  const scene::Volume v = constant_box(32, "closed-opaque");
+  const double angle = glm::radians(50.0);
+  for (auto l : {unit(0, 0, 1), unit(std::sin(angle), 0.0, std::cos(angle))}) {
+    image::Frame frames[2];
+    int i = 0;
+    for (double opacity : {1.0, 1.0 - 1e-12}) {
+      protocol::Scene s = box_scene(opacity);
+      orthographic_face_on(s);
+      s.light.direction = l;
+      const scene::FrameSetup f = setup_of(s, v);
+      render::FrameStats stats;
+      frames[i] = gpu(f, v, &stats);
+      char what[96];
+      std::snprintf(what, sizeof what, "opacity 1-%.0e light (%.2f, 0, %.2f)", 1.0 - opacity, l[0],
+                    l[2]);
+      const auto e = report("gpu", what, frames[i], closed_form(f, kInf), &stats);
+      EXPECT_LT(e.relative_rmse, 0.01) << what;
+      // Rays stop once what lies behind changes them by a tenth of the target: alpha too.
+      EXPECT_LT(e.alpha_max_abs, 1e-3) << what;
+      EXPECT_GT(stats.predicted_error, 0.0) << what;
+      ++i;
+    }
+    const auto between = testing::compare(frames[0], frames[1]);
+    EXPECT_LT(between.relative_rmse, 0.01);
+  }
+}
+
+// The same opaque box in perspective from an oblique position (three faces, edges and
+// silhouettes), lit from the side: every face at its own mu and mu0.
+TEST_F(ClosedForms, OpaqueBoxInPerspective) {
+  const scene::Volume v = constant_box(32, "closed-opaque-persp");
+  protocol::Scene s = box_scene(1.0);
+  s.camera.position = {1.4, 1.1, 2.2};
+  s.light.direction = unit(0.9, 0.5, 0.3);
+  const scene::FrameSetup f = setup_of(s, v);
+  render::FrameStats stats;
+  const image::Frame frame = gpu(f, v, &stats);
+  const image::Frame truth = closed_form(f, kInf);
+  const auto e = report("gpu", "opaque box, perspective, side light", frame, truth, &stats);
+  // Silhouette pixels are point samples of the same rays in both: the bound is the target.
+  EXPECT_LT(e.relative_rmse, 0.01);
+}
+
+// Several optical depths per voxel (5 nepers per voxel): within 1% with no more slices than a
+// thin medium (0.05 nepers per voxel) gets for the same target.
+TEST_F(ClosedForms, DenseMediaConvergeAtTheThinSliceCount) {
+  const scene::Volume v = constant_box(32, "closed-dense");
+  const double angle = glm::radians(35.0);
+  int thin_slices = 0;
+  for (double depth_per_voxel : {0.05, 5.0}) {
+    protocol::Scene s = box_scene(-std::expm1(-depth_per_voxel));
+    s.camera.position = {0.9, 0.6, 2.4};
+    s.light.direction = unit(-std::sin(angle), 0.3, std::cos(angle));
+    const scene::FrameSetup f = setup_of(s, v);
+    render::FrameStats stats;
+    const image::Frame frame = gpu(f, v, &stats);
+    char what[64];
+    std::snprintf(what, sizeof what, "%.2f nepers per voxel", depth_per_voxel);
+    const auto e =
+        report("gpu", what, frame,
+               closed_form(f, sigma_of(s.transfer_function.points[0].opacity, 32)), &stats);
+    EXPECT_LT(e.relative_rmse, 0.01) << what;
+    EXPECT_LT(e.alpha_max_abs, 1e-3) << what;
+    if (depth_per_voxel < 1.0)
+      thin_slices = stats.plan.slices;
+    else
+      EXPECT_LE(stats.plan.slices, thin_slices) << what;
+  }
+}
+
+// A light of intensity 1e4 behind a box of optical depth 14, seen face on through it: every
+// depth contributes alike (tau e^-tau), so a cut-off blind to the radiance behind loses half.
+TEST_F(ClosedForms, BrightLightBehindAThickMedium) {
+  const scene::Volume v = constant_box(32, "closed-thick");
+  protocol::Scene s = box_scene(-std::expm1(-14.0 / 32.0));  // 14 nepers across 32 voxels
+  orthographic_face_on(s);
+  s.light.direction = unit(0.0, 0.0, -1.0);  // behind the volume, shining at the viewer
+  s.light.intensity = 1e4;
+  const scene::FrameSetup f = setup_of(s, v);
+  render::FrameStats stats;
+  const image::Frame frame = gpu(f, v, &stats);
+  const auto e =
+      report("gpu", "intensity 1e4 behind optical depth 14", frame, closed_form(f, 14.0), &stats);
+  EXPECT_LT(e.relative_rmse, 0.01);
+}
+
+// A nearly transparent medium (optical depth 1e-4 across the box): alpha within 0.5%.
+TEST_F(ClosedForms, AlphaOfANearlyTransparentMedium) {
+  const scene::Volume v = constant_box(32, "closed-thin");
+  protocol::Scene s = box_scene(-std::expm1(-1e-4 / 32.0));
+  orthographic_face_on(s);
+  s.light.direction = unit(0.3, 0.2, 0.9);
+  const scene::FrameSetup f = setup_of(s, v);
+  const image::Frame frame = gpu(f, v);
+  const image::Frame truth = closed_form(f, 1e-4);
+  double worst = 0.0;
+  for (int i = 0; i < frame.width * frame.height; ++i)
+    worst = std::max(worst, std::abs(frame.rgba[4 * i + 3] / truth.rgba[4 * i + 3] - 1.0));
+  std::printf("    alpha of optical depth 1e-4: worst relative error %.2e\n", worst);
+  EXPECT_LT(worst, 0.005);
+  EXPECT_LT(report("gpu", "optical depth 1e-4", frame, truth).relative_rmse, 0.01);
+}
+
+// The camera inside the medium with a 110-degree field of view, the light near 90 degrees to
+// the view: rays at the frame's edge run nearly along the slice planes.
+TEST_F(ClosedForms, CameraInsideWithAWideFieldOfView) {
+  const scene::Volume v = constant_box(32, "closed-inside");
+  for (double depth : {0.3, 3.0}) {  // nepers per voxel
+    protocol::Scene s = box_scene(-std::expm1(-depth / 32.0 * 4.0));
+    s.camera.position = {0.05, -0.1, 0.3};
+    s.camera.target = {0.0, 0.0, -1.0};
+    s.camera.fov_y_deg = 110.0;
+    s.light.direction = unit(1.0, 0.2, 0.08);  // about 85 degrees from the view
+    const scene::FrameSetup f = setup_of(s, v);
+    render::FrameStats stats;
+    const image::Frame frame = gpu(f, v, &stats);
+    char what[64];
+    std::snprintf(what, sizeof what, "inside, fov 110, %.1f nepers per 1/8 box", depth);
+    const auto e =
+        report("gpu", what, frame,
+               closed_form(f, sigma_of(s.transfer_function.points[0].opacity, 32)), &stats);
+    EXPECT_LT(e.relative_rmse, 0.01) << what;
+    EXPECT_LT(e.alpha_max_abs, 0.01) << what;
+  }
+}
+
+// A camera 1000 units away with a telephoto field of view (the box fills the frame): float32
+// positions there are 6e-5 apart, so the march must not take them from the camera.
+TEST_F(ClosedForms, CameraFarAwayWithATelephotoLens) {
+  const scene::Volume v = constant_box(32, "closed-far");
+  for (double opacity : {0.2, 1.0}) {
+    protocol::Scene s = box_scene(opacity);
+    s.camera.position = {600.0, 500.0, 624.5};  // |p| = 1000
+    s.camera.fov_y_deg = 0.07;
+    s.light.direction = unit(0.2, 0.9, 0.4);
+    const scene::FrameSetup f = setup_of(s, v);
+    render::FrameStats stats;
+    const image::Frame frame = gpu(f, v, &stats);
+    char what[64];
+    std::snprintf(what, sizeof what, "1000 units away, fov 0.07, opacity %.1f", opacity);
+    const auto e = report("gpu", what, frame, closed_form(f, sigma_of(opacity, 32)), &stats);
+    EXPECT_LT(e.relative_rmse, 0.01) << what;
+    EXPECT_LT(e.alpha_max_abs, 1e-3) << what;
+  }
+}
+
+}  // namespace
+}  // namespace penumbra
