@@ -45,7 +45,10 @@ void main() {
   bool last = (flags & PEN_FLAG_LAST_CHUNK) != 0;
 
   vec3 origin, dir;
-  vec2 ndc = pen_pixel_ndc(float(pixel.x), float(pixel.y), float(size.x), float(size.y));
+  // The frame pixel this invocation renders (a preview renders a window of the frame at its
+  // own resolution: params.viewport).
+  vec2 frame_pixel = params.viewport.xy + (vec2(pixel) + 0.5) * params.viewport.zw - 0.5;
+  vec2 ndc = pen_pixel_ndc(frame_pixel.x, frame_pixel.y, params.image_size.z, params.image_size.w);
   pen_camera_ray(int(params.camera_right.w), params.camera_position.xyz,
                  params.camera_forward.xyz, params.camera_right.xyz, params.camera_up.xyz,
                  params.camera_position.w, params.camera_forward.w, ndc, origin, dir);

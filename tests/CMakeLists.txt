@@ -43,6 +43,8 @@ penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbr
 # The renderer's private CPU-side tables (server/render/src): pure C++, tested without a device.
 penumbra_test(test_tf_tables LABEL unit SOURCES unit/test_tf_tables.cpp LIBS penumbra::render)
 target_include_directories(test_tf_tables PRIVATE ${PROJECT_SOURCE_DIR}/server/render/src)
+penumbra_test(test_error_estimate LABEL unit SOURCES unit/test_error_estimate.cpp LIBS penumbra::render)
+target_include_directories(test_error_estimate PRIVATE ${PROJECT_SOURCE_DIR}/server/render/src)
 penumbra_test(test_loaders LABEL unit SOURCES unit/test_loaders.cpp LIBS penumbra::scene)
 penumbra_test(test_formats LABEL unit SOURCES unit/test_formats.cpp
   LIBS penumbra::scene nlohmann_json::nlohmann_json)
@@ -62,6 +64,7 @@ penumbra_test(test_mie_render LABEL gpu SOURCES gpu/test_mie_render.cpp
   LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
+penumbra_test(test_estimate LABEL gpu SOURCES gpu/test_estimate.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
   LIBS penumbra::render penumbra::image penumbra::protocol)
 target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")

@@ -4,6 +4,7 @@ add_library(penumbra_render
   src/device_memory.cpp
   src/bricks.cpp
   src/slicing.cpp
+  src/error_estimate.cpp
   src/tf_tables.cpp
   src/renderer.cpp)
 add_library(penumbra::render ALIAS penumbra_render)

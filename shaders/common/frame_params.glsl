@@ -19,7 +19,7 @@ struct PenFrameParams {
   vec4 camera_forward;    // xyz; w: aspect (width / height)
   vec4 camera_right;      // xyz; w: -
   vec4 camera_up;         // xyz; w: -
-  vec4 image_size;        // x: width; y: height; z, w: -
+  vec4 image_size;        // x, y: width, height rendered; z, w: the frame's width, height
   vec4 background;        // premultiplied RGBA added behind the volume (T_eye(end) * background)
   vec4 phase;             // x: constant g; y: bound on a per-sample phase function (early
                           // termination); z, w: -
@@ -28,7 +28,8 @@ struct PenFrameParams {
   vec4 clip_min;          // xyz: the part of the box that is not empty under the current
   vec4 clip_max;          //      transfer function (world); rays and slices are clipped to it
   ivec4 volume_dims;      // xyz: voxels per axis; w: voxels per brick side (occupancy grid)
-  vec4 skipping;          // x, y, z, w: - (reserved)
+  vec4 viewport;          // xy: the frame pixel at the corner of what is rendered; zw: frame
+                          // pixels per rendered pixel (the estimate's previews of a window)
   vec4 phase_table;       // rgb: factor from the RGB table (renormalized) to the scene's
                           // normalization; w: the table's weight in the blend with HG
 };

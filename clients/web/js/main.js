@@ -201,7 +201,9 @@ function showStats(headers, wish) {
     if (value === null) continue;
     if (header === 'X-Penumbra-Predicted-Error') {
       const target = wish.scene.quality.max_error;
-      value = Number(value).toPrecision(3) + (target ? ` (target ${target})` : '');
+      // An explicit plan too costly to estimate says so ("not_estimated"), not a number.
+      value = (Number.isFinite(Number(value)) ? Number(value).toPrecision(3) : 'not estimated') +
+        (target ? ` (target ${target})` : '');
     }
     const row = table.insertRow();
     row.dataset.header = header;

@@ -2,6 +2,7 @@
 // function evaluation for plots (/v1/phase, /v1/scenes/{id}/phase; the curves themselves in
 // routes_phase.cpp).
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "api.h"
@@ -25,6 +26,13 @@ std::string fixed(double v) {
   return s.str();
 }
 
+// Three significant digits whatever the size (std::to_string's six decimals print 1e-7 as 0).
+std::string scientific(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", v);
+  return text;
+}
+
 // A frame, or 304 when the client already has it; headers say what was modelled and its cost.
 void send_frame(const httplib::Request& req, httplib::Response& res,
                 const service::EncodedFrame& f) {
@@ -38,8 +46,11 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Precision", st.precision);
   res.set_header("X-Penumbra-Preintegrated", st.preintegrated ? "on" : "off");
   res.set_header("X-Penumbra-Space-Skipping", st.space_skipping ? "on" : "off");
-  res.set_header("X-Penumbra-Predicted-Error", std::to_string(st.predicted_error));
-  res.set_header("X-Penumbra-Predicted-Light-Error", std::to_string(st.predicted_light_error));
+  // An error the renderer did not estimate says so rather than print a number.
+  res.set_header("X-Penumbra-Predicted-Error",
+                 st.error_estimated ? scientific(st.predicted_error) : "not_estimated");
+  res.set_header("X-Penumbra-Predicted-Light-Error",
+                 st.error_estimated ? scientific(st.predicted_light_error) : "not_estimated");
   res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));

@@ -12,7 +12,7 @@ using namespace glm;
 static_assert(sizeof(PenFrameParams) == 22 * 16, "PenFrameParams: every member is one vec4");
 static_assert(offsetof(PenFrameParams, slice_count) == 3 * 16);
 static_assert(offsetof(PenFrameParams, clip_max) == 18 * 16);
-static_assert(offsetof(PenFrameParams, skipping) == 20 * 16);
+static_assert(offsetof(PenFrameParams, viewport) == 20 * 16);
 static_assert(offsetof(PenFrameParams, phase_table) == 21 * 16);
 static_assert(sizeof(PenChunk) == 16);
 }  // namespace penumbra::render::gpu

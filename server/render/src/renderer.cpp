@@ -12,6 +12,7 @@
 
 #include "bricks.h"
 #include "device_memory.h"
+#include "error_estimate.h"
 #include "gpu_structs.h"
 #include "shared_math.h"
 #include "tf_tables.h"
@@ -27,9 +28,6 @@ extern const std::size_t eye_pass_spv_words;
 namespace penumbra::render {
 namespace {
 
-// The target the correction aims at, as a share of quality.max_error: the estimate's own
-// scatter (preview pixels, order) stays inside the target.
-constexpr double kTargetShare = 0.8;
 // Cost of a pre-integrated slab in midpoint slabs (four table fetches instead of one filtered
 // fetch; measured 1.7x on lavapipe, cloud 128^3 at 256^2).
 constexpr double kPreintegrationCost = 1.7;
@@ -169,18 +167,13 @@ class RendererImpl {
     bool fp16 = false, light_on = false, preint = false, skipping = false;
     int phase_path = 0;
   };
-  struct Estimate {
-    double error = 0.0;          // predicted relative RMSE of the frame
-    double spacing_scale = 1.0;  // applied to the model's slice spacing to meet the target
-    double light_scale = 1.0;    // applied to the model's light texel (the slice spacing)
-    double order = 2.0;          // measured order of the error in the slice spacing
-    double light_order = 2.0;    // ... and in the light texel
-    double light_error = 0.0;    // the light buffer's share of `error`
-    double ms = 0.0;             // time spent estimating (0 when cached)
-  };
+
   using PlanFor = std::function<SlicingPlan(double spacing_scale, double light_scale)>;
+  // Renders the frame, or with `window` a preview of that part of it (at width x height, on
+  // a transparent black background).
   Result<image::Frame> dispatch(const FrameInputs& in, const FrameChoice& choice,
-                                const SlicingPlan& plan, int width, int height, FrameStats& stats);
+                                const SlicingPlan& plan, int width, int height, FrameStats& stats,
+                                const PreviewWindow* window = nullptr);
   Result<Estimate> error_estimate(const FrameInputs& in, const FrameChoice& choice,
                                   const PlanFor& plan_for);
   std::map<std::string, Estimate> estimates;  // by scene_key, see error_estimate
@@ -638,6 +631,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
         estimate->ms += alternative->ms;
       }
     }
+    stats.error_estimated = estimate->estimated;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
     stats.estimate_ms = estimate->ms;
@@ -669,240 +663,40 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   return out;
 }
 
-namespace {
-
-// The estimate's preview: about this many pixels with the frame's aspect; enough rays for a
-// relative RMSE within ~10% (the error varies smoothly across the image), and an eye pass 1/64
-// of a 512^2 frame's.
-constexpr double kPreviewPixels = 4096.0;
-// The scheme's order p is measured per scene from three previews (spacings 1, 2 and 4 times
-// the model's): the differences fall as 2^p. Clamped to what the slab scheme shows between
-// hard-edged (1.5) and smooth (2.2) media, with room for noise: a lower measured order means
-// the coarser previews are outside the asymptotic range (the error there grows more slowly
-// than it falls at the finer spacing), and taking it would overstate the fine frame's error
-// 1.5-3x (bench report: the MRI and the shell).
-constexpr double kOrderMin = 1.5, kOrderMax = 2.5;
-// The most slices an error target may ask for (explicit quality.slices may ask for more):
-// beyond it the cost of a frame on a CPU device runs to seconds for little gain.
-constexpr int kMaxAutoSlices = 640;
-// The light buffer's error in its texel size: bilinear reconstruction of a smooth shadow is
-// second order, a shadow edge first order.
-constexpr double kLightOrderMin = 1.2;
-// A correction to a spacing or texel this much finer than the previews' is measured again.
-constexpr double kRemeasureBelow = 0.75;
-// Cost of a light-buffer texel per slice in eye-pass pixels per slice, and the fixed cost of a
-// light slice in texels: measured on lavapipe (bench report, light ms / eye ms at 256^2 to
-// 512^2 frames and 40 to 220 texel light buffers: 2.4-4 per texel without skipping, 5-8 where
-// the eye pass skips empty bricks; ~1500 texels' worth per slice at small buffers).
-constexpr double kLightTexelCost = 4.0;
-constexpr double kLightSliceTexels = 1500.0;
-
-// Richardson extrapolation from three previews F(h), F(kh), F(k^2 h) of a scheme whose error
-// grows as k^(order/step) per step: D1 = F(kh) - F(h), D2 = F(k^2 h) - F(kh). Where the error
-// keeps its pattern (smooth media) D1 = (r - 1) e(h) with r = |D2| / |D1|; where the pattern
-// changes with the spacing (slab seams at other depths: hard edges, thin shells) the errors at
-// two spacings are partly uncorrelated and |D1| = |e(h)| sqrt(r^2 + 1 - 2 rho r) for their
-// correlation rho, which the correlation of D1 and D2 measures:
-//   corr(D1, D2) = (rho r^2 - r - rho^2 r + rho) / (r^2 + 1 - 2 rho r)
-// (errors r^n |e(h)| at the n-th spacing, correlation rho between neighbours, rho^2 two apart).
-struct Extrapolation {
-  double error = 0.0;        // relative RMSE of F(h)
-  double growth = 1.0;       // r = |D2| / |D1|, clamped to the allowed orders
-  double correlation = 1.0;  // rho
-};
-Extrapolation extrapolate(const image::Frame& fine, const image::Frame& coarse,
-                          const image::Frame& coarser, double r_min, double r_max) {
-  double d11 = 0.0, d22 = 0.0, d12 = 0.0, sum = 0.0;
-  for (std::size_t i = 0; i < fine.rgba.size(); ++i) {
-    if (i % 4 == 3) continue;
-    const double a = double(coarse.rgba[i]) - fine.rgba[i];
-    const double b = double(coarser.rgba[i]) - coarse.rgba[i];
-    d11 += a * a;
-    d22 += b * b;
-    d12 += a * b;
-    sum += double(fine.rgba[i]) * fine.rgba[i];
-  }
-  Extrapolation x;
-  if (d11 <= 0.0 || sum <= 0.0) return x;
-  x.growth = d22 > 0.0 ? std::clamp(std::sqrt(d22 / d11), r_min, r_max) : r_min;
-  const double r = x.growth;
-  const double measured = d22 > 0.0 ? d12 / std::sqrt(d11 * d22) : 1.0;
-  auto corr = [r](double rho) {
-    return (rho * r * r - r - rho * rho * r + rho) / (r * r + 1.0 - 2.0 * rho * r);
-  };
-  // corr rises monotonically from -r / (r^2 + 1) at rho = 0 to 1 at rho = 1.
-  double lo = 0.0, hi = 1.0;
-  if (measured <= corr(0.0)) hi = 0.0;
-  for (int i = 0; i < 40 && hi > lo; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (corr(mid) < measured ? lo : hi) = mid;
-  }
-  x.correlation = 0.5 * (lo + hi);
-  x.error = std::sqrt(d11 / sum) / std::sqrt(r * r + 1.0 - 2.0 * x.correlation * r);
-  return x;
-}
-
-void key_number(std::string& key, double v) {
-  char text[32];
-  std::snprintf(text, sizeof(text), "%.6g,", v);
-  key += text;
-}
-
-// Everything the error of a frame depends on, except the view's exact position: the view
-// direction and field of view are rounded (a few degrees), so an orbit reuses estimates.
-std::string scene_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,
-                      bool preint, bool skipping) {
-  std::string key = volume_id + "|";
-  for (const auto& p : s.tf.points) {
-    for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g})
-      key_number(key, v);
-  }
-  key_number(key, s.tf.opacity_unit_distance);
-  for (double v : {s.light.direction.x, s.light.direction.y, s.light.direction.z,
-                   s.light.radiance.x, s.light.radiance.y, s.light.radiance.z, s.light.ambient,
-                   s.phase.g, double(s.phase.normalization), double(s.phase.g_source),
-                   s.image.background[0], s.image.background[1], s.image.background[2],
-                   s.image.background[3], s.camera.aspect, double(s.camera.projection)})
-    key_number(key, v);
-  for (double v : {s.camera.forward.x, s.camera.forward.y, s.camera.forward.z})
-    key_number(key, std::round(v * 8.0));
-  key_number(key, std::round(s.camera.scale * 16.0));
-  key_number(key, s.quality.max_error);
-  if (s.phase_table) {
-    key += s.phase_table->key;
-    key_number(key, s.phase_table_weight);
-  }
-  key_number(key, s.quality.slices.value_or(0));
-  key_number(key, s.quality.light_resolution.value_or(0));
-  for (int v : {int(fp16), int(preint), int(skipping)}) key_number(key, v);
-  return key;
-}
-
-}  // namespace
-
-Result<RendererImpl::Estimate> RendererImpl::error_estimate(const FrameInputs& in,
-                                                            const FrameChoice& choice,
-                                                            const PlanFor& plan_for) {
+Result<Estimate> RendererImpl::error_estimate(const FrameInputs& in, const FrameChoice& choice,
+                                              const PlanFor& plan_for) {
   const scene::FrameSetup& setup = in.setup;
+  const PreviewWindow window = preview_window(setup, in.clip_lo, in.clip_hi);
   // The phase path is not part of the key: a table and the analytic function it samples
   // give the same plan.
-  const std::string key = scene_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping);
+  const std::string key =
+      estimate_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping, window);
   if (auto it = estimates.find(key); it != estimates.end()) {
     Estimate cached = it->second;
     cached.ms = 0.0;
     return cached;
   }
-  auto t0 = Clock::now();
-  const double aspect = double(setup.image.width) / setup.image.height;
-  const int width =
-      std::clamp(int(std::lround(std::sqrt(kPreviewPixels * aspect))), 8, setup.image.width);
-  const int height = std::clamp(int(std::lround(width / aspect)), 8, setup.image.height);
-  // The light buffer's size is a second knob unless the scene fixes it (or there is no light).
-  const bool light_free = choice.light_on && !setup.quality.light_resolution;
-  const double pixels = double(setup.image.width) * setup.image.height;
-  // Work of a frame in eye-pass pixel-slices: every slice is drawn over the frame and, for the
-  // light, over the light buffer (plus a fixed cost per slice).
-  auto cost = [&](const SlicingPlan& p) {
-    const double texels =
-        choice.light_on ? double(p.light_resolution) * p.light_resolution + kLightSliceTexels : 0.0;
-    // Skipping empty bricks halves the eye pass's work per pixel (the shell, bench report).
-    return double(p.slices) * ((choice.skipping ? 0.5 : 1.0) * pixels + kLightTexelCost * texels);
-  };
-  // Richardson in each knob (see extrapolate): the slice spacing is varied at a fixed light
-  // texel, and the texel at a fixed spacing. The cheapest pair of scales (by `cost`) whose
-  // predicted error is under the target is chosen. Where the correction would shrink the
-  // spacing by more than 3x the extrapolation is not trusted: the estimate is repeated there
-  // (at most two rounds, 9x).
   FrameStats scratch;
-  Estimate e;
-  double scale = 1.0, light_scale = 1.0;
-  for (int round = 0; round < 2; ++round) {
-    auto render_at = [&](double s, double l) {
-      return dispatch(in, choice, plan_for(s, l), width, height, scratch);
-    };
-    auto fine = render_at(scale, light_scale);
-    if (!fine) return fine.error();
-    auto coarse = render_at(2.0 * scale, light_scale);
-    if (!coarse) return coarse.error();
-    auto coarser = render_at(4.0 * scale, light_scale);
-    if (!coarser) return coarser.error();
-    const Extrapolation slices =
-        extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax));
-    e.order = std::log2(slices.growth);
-    const double slice_error = slices.error;
-    double light_error = 0.0;
-    if (light_free) {
-      // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
-      // range quickly (the shadow's detail is the volume's), so the steps are smaller.
-      auto blurred = render_at(scale, std::sqrt(2.0) * light_scale);
-      if (!blurred) return blurred.error();
-      auto blurrier = render_at(scale, 2.0 * light_scale);
-      if (!blurrier) return blurrier.error();
-      const Extrapolation light =
-          extrapolate(*fine, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
-                      std::pow(2.0, 0.5 * kOrderMax));
-      e.light_order = 2.0 * std::log2(light.growth);
-      light_error = light.error;
-    }
-    e.spacing_scale = scale;
-    e.light_scale = light_scale;
-    // The two errors have different patterns (slab seams, shadow blur): they add as RMS.
-    e.error = std::hypot(slice_error, light_error);
-    e.light_error = light_error;
-    if (setup.quality.slices) break;  // explicit: the error of the given plan
-
-    const double target = kTargetShare * setup.quality.max_error;
-    struct Candidate {
-      double a = 1.0, b = 1.0, error = 0.0, cost = 0.0;
-      bool clamped = false;
-    };
-    std::optional<Candidate> best, closest;
-    const std::vector<double> light_factors =
-        light_free ? std::vector<double>{0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}
-                   : std::vector<double>{1.0};
-    for (double b : light_factors) {
-      const double light_part = light_error * std::pow(b, e.light_order);
-      const double budget =
-          light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
-      Candidate c;
-      c.b = b;
-      const double wanted = budget <= 0.0       ? 0.0
-                            : slice_error > 0.0 ? std::pow(budget / slice_error, 1.0 / e.order)
-                                                : 3.0;
-      c.a = std::clamp(wanted, 1.0 / 3.0, 3.0);
-      c.clamped = wanted < 1.0 / 3.0;
-      SlicingPlan p = plan_for(scale * c.a, light_scale * b);
-      if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
-        c.a *= double(p.slices) / kMaxAutoSlices;
-        c.clamped = false;
-        p = plan_for(scale * c.a, light_scale * b);
-      }
-      c.error = std::hypot(slice_error * std::pow(c.a, e.order), light_part);
-      c.cost = cost(p);
-      if (c.error <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
-      if (!closest || c.error < closest->error) closest = c;
-    }
-    const Candidate chosen = best ? *best : *closest;
-    e.spacing_scale = scale * chosen.a;
-    e.light_scale = light_scale * chosen.b;
-    e.error = chosen.error;
-    e.light_error = light_error * std::pow(chosen.b, e.light_order);
-    // The first previews of a coarse model plan sit where the error still grows more slowly
-    // than its asymptotic order (the measured order is low), which overstates how many more
-    // slices a tighter target needs: a correction to a finer plan is measured again there.
-    if (!chosen.clamped && chosen.a >= kRemeasureBelow && chosen.b >= kRemeasureBelow) break;
-    scale = e.spacing_scale;
-    light_scale = e.light_scale;
-  }
-  e.ms = ms_since(t0);
+  EstimateProblem problem{setup};
+  problem.light_on = choice.light_on;
+  problem.light_free = choice.light_on && !setup.quality.light_resolution;
+  // Skipping empty bricks halves the eye pass's work per pixel (the shell, bench report).
+  problem.eye_cost = choice.skipping ? 0.5 : 1.0;
+  problem.window = window;
+  problem.plan_for = plan_for;
+  problem.preview = [&](const SlicingPlan& plan) {
+    return dispatch(in, choice, plan, window.width, window.height, scratch, &window);
+  };
+  auto e = estimate_error(problem);
+  if (!e) return e.error();
   if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
-  estimates.emplace(key, e);
-  return e;
+  estimates.emplace(key, *e);
+  return *e;
 }
 
 Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameChoice& choice,
                                             const SlicingPlan& plan, int width, int height,
-                                            FrameStats& stats) {
+                                            FrameStats& stats, const PreviewWindow* window) {
   const scene::FrameSetup& setup = in.setup;
   ResidentVolume& vol = in.vol;
   const TfTables& tables = in.tables;
@@ -940,9 +734,14 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.camera_forward = v4(cam.forward, cam.aspect);
   p.camera_right = v4(cam.right, cam.projection == protocol::Projection::orthographic ? 1.0 : 0.0);
   p.camera_up = v4(cam.up, 0.0);
-  p.image_size = glm::vec4(float(width), float(height), 0.0f, 0.0f);
+  p.image_size =
+      glm::vec4(float(width), float(height), float(setup.image.width), float(setup.image.height));
   const auto& bg = setup.image.background;
-  p.background = glm::vec4(float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3]));
+  p.background =
+      window ? glm::vec4(0.0f) : glm::vec4(float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3]));
+  p.viewport = window ? glm::vec4(float(window->x0), float(window->y0), float(window->scale_x()),
+                                  float(window->scale_y()))
+                      : glm::vec4(0.0f, 0.0f, 1.0f, 1.0f);
   // A bound on a per-sample phase function, for early termination: the renormalized forms
   // peak at 1, the normalized ones at their peak for the largest |g| a sample can have.
   const double phase_bound = setup.phase.normalization == protocol::Normalization::normalized
@@ -977,7 +776,6 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.clip_min = v4(clip_lo, 0.0);
   p.clip_max = v4(clip_hi, 0.0);
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
-  p.skipping = glm::vec4(0.0f);
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
   try {

@@ -94,8 +94,21 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   } else {
     // The model's light buffer has about as many texels across as there are slices (the sweep
     // in bench_slicer); the error estimate then sizes the two apart, each for what it costs.
-    const double texel =
-        limits.light_scale > 0.0 ? model_spacing * limits.light_scale : plan.spacing;
+    // With an explicit slice count the texel follows what the volume and the frame resolve
+    // instead: half the larger of a voxel and a frame pixel at the volume (1024 slices of a
+    // 32^3 box on a 65^2 frame asked for 1024^2 texels before, 64 chunks of light pass).
+    double model_texel = model_spacing;
+    if (setup.quality.slices) {
+      const scene::CameraSetup& cam = setup.camera;
+      const glm::dvec3 centre = 0.5 * (clip_min + clip_max);
+      const double distance = cam.projection == protocol::Projection::perspective
+                                  ? std::max(glm::dot(centre - cam.position, cam.forward), 0.0)
+                                  : 1.0;
+      const double pixel = 2.0 * cam.scale * distance / std::max(1, setup.image.height);
+      model_texel = std::max(model_spacing, 0.5 * std::max(voxel_size, pixel));
+    }
+    const double texel = limits.light_scale > 0.0 ? model_texel * limits.light_scale
+                                                  : model_texel * plan.spacing / model_spacing;
     plan.light_resolution = std::clamp(int(std::ceil(light_extent / texel)), 8, 1024);
   }
   plan.light_resolution = std::min(plan.light_resolution, limits.max_light_resolution);

@@ -49,8 +49,12 @@ struct FrameStats {
   std::string precision;        // "float32" or "float16" light/eye buffers
   bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
-  // Relative RMSE of the frame against the converged integral, estimated from previews (see
-  // Renderer::render), and the light buffer's share of it.
+  // Relative RMSE of the frame's volume radiance against the converged integral, estimated
+  // from previews of the part of the frame the volume covers (see Renderer::render), and the
+  // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
+  // not made (an explicit plan whose previews would cost more than a quarter of the frame),
+  // error_estimated is false and both are NaN: unknown, not 0.
+  bool error_estimated = true;
   double predicted_error = 0.0;
   double predicted_light_error = 0.0;
   double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
@@ -58,6 +62,7 @@ struct FrameStats {
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
   double upload_ms = 0.0;          // volume upload, 0 when resident
   double estimate_ms = 0.0;        // the error estimate (five small previews), 0 when cached
+                                   // or not made
   double error_order = 0.0;        // the measured order of the error in the slice spacing
   double render_ms = 0.0;          // command recording + GPU work + readback
   double light_ms = 0.0;           // GPU time of the light passes (device timestamps)

@@ -1,0 +1,316 @@
+#include "error_estimate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <vector>
+
+namespace penumbra::render {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// The estimate's preview: about this many pixels with the frame's aspect; enough rays for a
+// relative RMSE within ~10% (the error varies smoothly across the image), and an eye pass 1/64
+// of a 512^2 frame's.
+constexpr double kPreviewPixels = 4096.0;
+// The scheme's order p is measured per scene from three previews (spacings 1, 2 and 4 times
+// the model's): the differences fall as 2^p. Clamped to what the slab scheme shows between
+// hard-edged (1.5) and smooth (2.2) media, with room for noise: a lower measured order means
+// the coarser previews are outside the asymptotic range (the error there grows more slowly
+// than it falls at the finer spacing), and taking it would overstate the fine frame's error
+// 1.5-3x (bench report: the MRI and the shell).
+constexpr double kOrderMin = 1.5, kOrderMax = 2.5;
+// The most slices an error target may ask for (explicit quality.slices may ask for more):
+// beyond it the cost of a frame on a CPU device runs to seconds for little gain.
+constexpr int kMaxAutoSlices = 640;
+// The light buffer's error in its texel size: bilinear reconstruction of a smooth shadow is
+// second order, a shadow edge first order.
+constexpr double kLightOrderMin = 1.2;
+// A correction to a spacing or texel this much finer than the previews' is measured again.
+constexpr double kRemeasureBelow = 0.75;
+// Cost of a light-buffer texel per slice in eye-pass pixels per slice, and the fixed cost of a
+// light slice in texels: measured on lavapipe (bench report, light ms / eye ms at 256^2 to
+// 512^2 frames and 40 to 220 texel light buffers: 2.4-4 per texel without skipping, 5-8 where
+// the eye pass skips empty bricks; ~1500 texels' worth per slice at small buffers).
+constexpr double kLightTexelCost = 4.0;
+constexpr double kLightSliceTexels = 1500.0;
+
+// Richardson extrapolation from three previews F(h), F(kh), F(k^2 h) of a scheme whose error
+// grows as k^(order/step) per step: D1 = F(kh) - F(h), D2 = F(k^2 h) - F(kh). Where the error
+// keeps its pattern (smooth media) D1 = (r - 1) e(h) with r = |D2| / |D1|; where the pattern
+// changes with the spacing (slab seams at other depths: hard edges, thin shells) the errors at
+// two spacings are partly uncorrelated and |D1| = |e(h)| sqrt(r^2 + 1 - 2 rho r) for their
+// correlation rho, which the correlation of D1 and D2 measures:
+//   corr(D1, D2) = (rho r^2 - r - rho^2 r + rho) / (r^2 + 1 - 2 rho r)
+// (errors r^n |e(h)| at the n-th spacing, correlation rho between neighbours, rho^2 two apart).
+struct Extrapolation {
+  double error = 0.0;        // relative RMSE of F(h)
+  double growth = 1.0;       // r = |D2| / |D1|, clamped to the allowed orders
+  double correlation = 1.0;  // rho
+};
+// Previews are rendered on a transparent black background: their RGB is the volume's own
+// radiance L, and the frame's is L + (1 - alpha) * background, so a difference of the frame is
+// dL - d(alpha) * background. The relative error is against the volume's radiance, which a
+// bright background would otherwise inflate.
+Extrapolation extrapolate(const image::Frame& fine, const image::Frame& coarse,
+                          const image::Frame& coarser, double r_min, double r_max,
+                          const protocol::Vec4& background) {
+  double d11 = 0.0, d22 = 0.0, d12 = 0.0, sum = 0.0;
+  for (std::size_t i = 0; i + 3 < fine.rgba.size(); i += 4) {
+    const double da = double(coarse.rgba[i + 3]) - fine.rgba[i + 3];
+    const double db = double(coarser.rgba[i + 3]) - coarse.rgba[i + 3];
+    for (int c = 0; c < 3; ++c) {
+      const double a = double(coarse.rgba[i + c]) - fine.rgba[i + c] - da * background[c];
+      const double b = double(coarser.rgba[i + c]) - coarse.rgba[i + c] - db * background[c];
+      d11 += a * a;
+      d22 += b * b;
+      d12 += a * b;
+      sum += double(fine.rgba[i + c]) * fine.rgba[i + c];
+    }
+  }
+  Extrapolation x;
+  if (d11 <= 0.0 || sum <= 0.0) return x;
+  x.growth = d22 > 0.0 ? std::clamp(std::sqrt(d22 / d11), r_min, r_max) : r_min;
+  const double r = x.growth;
+  const double measured = d22 > 0.0 ? d12 / std::sqrt(d11 * d22) : 1.0;
+  auto corr = [r](double rho) {
+    return (rho * r * r - r - rho * rho * r + rho) / (r * r + 1.0 - 2.0 * rho * r);
+  };
+  // corr rises monotonically from -r / (r^2 + 1) at rho = 0 to 1 at rho = 1.
+  double lo = 0.0, hi = 1.0;
+  if (measured <= corr(0.0)) hi = 0.0;
+  for (int i = 0; i < 40 && hi > lo; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (corr(mid) < measured ? lo : hi) = mid;
+  }
+  x.correlation = 0.5 * (lo + hi);
+  x.error = std::sqrt(d11 / sum) / std::sqrt(r * r + 1.0 - 2.0 * x.correlation * r);
+  return x;
+}
+
+void key_number(std::string& key, double v) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.6g,", v);
+  key += text;
+}
+
+}  // namespace
+
+std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,
+                         bool preint, bool skipping, const PreviewWindow& window) {
+  std::string key = volume_id + "|";
+  for (const auto& p : s.tf.points) {
+    for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g})
+      key_number(key, v);
+  }
+  key_number(key, s.tf.opacity_unit_distance);
+  for (double v : {s.light.direction.x, s.light.direction.y, s.light.direction.z,
+                   s.light.radiance.x, s.light.radiance.y, s.light.radiance.z, s.light.ambient,
+                   s.phase.g, double(s.phase.normalization), double(s.phase.g_source),
+                   s.image.background[0], s.image.background[1], s.image.background[2],
+                   s.image.background[3], s.camera.aspect, double(s.camera.projection)})
+    key_number(key, v);
+  for (double v : {s.camera.forward.x, s.camera.forward.y, s.camera.forward.z})
+    key_number(key, std::round(v * 8.0) + 0.0);  // + 0.0: -0 is 0
+  key_number(key, std::round(s.camera.scale * 16.0));
+  key_number(key, s.quality.max_error);
+  if (s.phase_table) {
+    key += s.phase_table->key;
+    key_number(key, s.phase_table_weight);
+  }
+  key_number(key, s.quality.slices.value_or(0));
+  key_number(key, s.quality.light_resolution.value_or(0));
+  for (int v : {int(fp16), int(preint), int(skipping)}) key_number(key, v);
+  // The camera's distance to the box (5% steps) and the window the volume covers (in 1/16ths
+  // of the frame), with the frame's size: a close-up is not a distant view.
+  key_number(key, std::round(std::log(std::max(glm::length(s.camera.position), 1e-6)) / 0.05));
+  for (int v :
+       {window.x0 * 16 / std::max(1, s.image.width), window.x1 * 16 / std::max(1, s.image.width),
+        window.y0 * 16 / std::max(1, s.image.height), window.y1 * 16 / std::max(1, s.image.height),
+        s.image.width, s.image.height})
+    key_number(key, v);
+  return key;
+}
+
+PreviewWindow preview_window(const scene::FrameSetup& setup, glm::dvec3 clip_lo,
+                             glm::dvec3 clip_hi) {
+  const scene::CameraSetup& cam = setup.camera;
+  const int width = setup.image.width, height = setup.image.height;
+  // The clip box's corners in normalized device coordinates; a corner at or behind the eye
+  // (a camera inside or next to the volume) makes the window the whole frame.
+  const double inf = std::numeric_limits<double>::infinity();
+  double x_lo = inf, x_hi = -inf, y_lo = inf, y_hi = -inf;
+  bool whole = false;
+  for (int i = 0; i < 8 && !whole; ++i) {
+    const glm::dvec3 corner(i & 1 ? clip_hi.x : clip_lo.x, i & 2 ? clip_hi.y : clip_lo.y,
+                            i & 4 ? clip_hi.z : clip_lo.z);
+    const glm::dvec3 v = corner - cam.position;
+    double depth = 1.0;
+    if (cam.projection == protocol::Projection::perspective) {
+      depth = glm::dot(v, cam.forward);
+      if (depth <= 1e-9) whole = true;
+    }
+    const double x = glm::dot(v, cam.right) / (depth * cam.scale * cam.aspect);
+    const double y = glm::dot(v, cam.up) / (depth * cam.scale);
+    x_lo = std::min(x_lo, x), x_hi = std::max(x_hi, x);
+    y_lo = std::min(y_lo, y), y_hi = std::max(y_hi, y);
+  }
+  if (whole) x_lo = y_lo = -1.0, x_hi = y_hi = 1.0;
+  PreviewWindow w;
+  if (x_lo > 1.0 || x_hi < -1.0 || y_lo > 1.0 || y_hi < -1.0) return w;  // outside the frame
+  // Frame pixels whose centres may see the box, one pixel of margin; row 0 is the top.
+  w.x0 = std::clamp(int(std::floor(0.5 * (x_lo + 1.0) * width)) - 1, 0, width);
+  w.x1 = std::clamp(int(std::ceil(0.5 * (x_hi + 1.0) * width)) + 1, 0, width);
+  w.y0 = std::clamp(int(std::floor(0.5 * (1.0 - y_hi) * height)) - 1, 0, height);
+  w.y1 = std::clamp(int(std::ceil(0.5 * (1.0 - y_lo) * height)) + 1, 0, height);
+  if (w.empty()) return w;
+  const double pixels = double(w.x1 - w.x0) * (w.y1 - w.y0);
+  if (pixels <= kPreviewPixels) {  // the frame's own pixels: the previews see what it sees
+    w.width = w.x1 - w.x0;
+    w.height = w.y1 - w.y0;
+  } else {
+    const double shrink = std::sqrt(kPreviewPixels / pixels);
+    w.width = std::max(8, int(std::lround((w.x1 - w.x0) * shrink)));
+    w.height = std::max(8, int(std::lround((w.y1 - w.y0) * shrink)));
+  }
+  return w;
+}
+
+double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost) {
+  // Every slice is drawn over the frame and, for the light, over the light buffer (plus a
+  // fixed cost per slice).
+  const double texels =
+      light_on ? double(p.light_resolution) * p.light_resolution + kLightSliceTexels : 0.0;
+  return double(p.slices) * (eye_cost * pixels + kLightTexelCost * texels);
+}
+
+Result<Estimate> estimate_error(const EstimateProblem& problem) {
+  const scene::FrameSetup& setup = problem.setup;
+  const PreviewWindow& window = problem.window;
+  const auto& plan_for = problem.plan_for;
+  auto t0 = Clock::now();
+  Estimate e;
+  if (window.empty()) {  // the volume is outside the frame: nothing to be wrong about
+    e.error = 0.0;
+    return e;
+  }
+  const bool light_free = problem.light_free;
+  const double pixels = double(setup.image.width) * setup.image.height;
+  const double preview_pixels = double(window.width) * window.height;
+  auto cost = [&](const SlicingPlan& p) {
+    return frame_cost(p, pixels, problem.light_on, problem.eye_cost);
+  };
+  if (setup.quality.slices) {
+    // An explicit plan: the previews (1, 1/2 and 1/4 of its slices, and two coarser light
+    // buffers at its slices) must cost a bounded share of the frame.
+    const SlicingPlan plan = plan_for(1.0, 1.0);
+    double previews = 0.0;
+    for (double s : {1.0, 2.0, 4.0})
+      previews += frame_cost(plan_for(s, 1.0), preview_pixels, problem.light_on, problem.eye_cost);
+    if (light_free)
+      for (double l : {std::sqrt(2.0), 2.0})
+        previews +=
+            frame_cost(plan_for(1.0, l), preview_pixels, problem.light_on, problem.eye_cost);
+    if (previews > kExplicitEstimateShare * cost(plan)) {
+      e.estimated = false;
+      e.error = std::numeric_limits<double>::quiet_NaN();
+      e.light_error = std::numeric_limits<double>::quiet_NaN();
+      return e;
+    }
+  }
+  auto render_at = [&](double s, double l) { return problem.preview(plan_for(s, l)); };
+  // Richardson in each knob (see extrapolate): the slice spacing is varied at a fixed light
+  // texel, and the texel at a fixed spacing. The cheapest pair of scales (by `cost`) whose
+  // predicted error is under the target is chosen. Where the correction would shrink the
+  // spacing by more than 3x the extrapolation is not trusted: the estimate is repeated there
+  // (at most two rounds, 9x).
+  double scale = 1.0, light_scale = 1.0;
+  const protocol::Vec4& bg = setup.image.background;
+  for (int round = 0; round < 2; ++round) {
+    auto fine = render_at(scale, light_scale);
+    if (!fine) return fine.error();
+    auto coarse = render_at(2.0 * scale, light_scale);
+    if (!coarse) return coarse.error();
+    auto coarser = render_at(4.0 * scale, light_scale);
+    if (!coarser) return coarser.error();
+    const Extrapolation slices = extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
+                                             std::pow(2.0, kOrderMax), bg);
+    e.order = std::log2(slices.growth);
+    const double slice_error = slices.error;
+    double light_error = 0.0;
+    if (light_free) {
+      // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
+      // range quickly (the shadow's detail is the volume's), so the steps are smaller.
+      auto blurred = render_at(scale, std::sqrt(2.0) * light_scale);
+      if (!blurred) return blurred.error();
+      auto blurrier = render_at(scale, 2.0 * light_scale);
+      if (!blurrier) return blurrier.error();
+      const Extrapolation light =
+          extrapolate(*fine, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
+                      std::pow(2.0, 0.5 * kOrderMax), bg);
+      e.light_order = 2.0 * std::log2(light.growth);
+      light_error = light.error;
+    }
+    e.spacing_scale = scale;
+    e.light_scale = light_scale;
+    // The two errors have different patterns (slab seams, shadow blur): they add as RMS.
+    e.error = std::hypot(slice_error, light_error);
+    e.light_error = light_error;
+    if (setup.quality.slices) break;  // explicit: the error of the given plan
+
+    const double target = kTargetShare * setup.quality.max_error;
+    struct Candidate {
+      double a = 1.0, b = 1.0, error = 0.0, cost = 0.0;
+      bool clamped = false;
+    };
+    std::optional<Candidate> best, closest;
+    const std::vector<double> light_factors =
+        light_free ? std::vector<double>{0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}
+                   : std::vector<double>{1.0};
+    for (double b : light_factors) {
+      const double light_part = light_error * std::pow(b, e.light_order);
+      const double budget =
+          light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
+      Candidate c;
+      c.b = b;
+      const double wanted = budget <= 0.0       ? 0.0
+                            : slice_error > 0.0 ? std::pow(budget / slice_error, 1.0 / e.order)
+                                                : 3.0;
+      c.a = std::clamp(wanted, 1.0 / 3.0, 3.0);
+      c.clamped = wanted < 1.0 / 3.0;
+      SlicingPlan p = plan_for(scale * c.a, light_scale * b);
+      if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
+        c.a *= double(p.slices) / kMaxAutoSlices;
+        c.clamped = false;
+        p = plan_for(scale * c.a, light_scale * b);
+      }
+      c.error = std::hypot(slice_error * std::pow(c.a, e.order), light_part);
+      c.cost = cost(p);
+      if (c.error <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
+      if (!closest || c.error < closest->error) closest = c;
+    }
+    const Candidate chosen = best ? *best : *closest;
+    e.spacing_scale = scale * chosen.a;
+    e.light_scale = light_scale * chosen.b;
+    e.error = chosen.error;
+    e.light_error = light_error * std::pow(chosen.b, e.light_order);
+    // The first previews of a coarse model plan sit where the error still grows more slowly
+    // than its asymptotic order (the measured order is low), which overstates how many more
+    // slices a tighter target needs: a correction to a finer plan is measured again there.
+    if (!chosen.clamped && chosen.a >= kRemeasureBelow && chosen.b >= kRemeasureBelow) break;
+    scale = e.spacing_scale;
+    light_scale = e.light_scale;
+  }
+  // A visible volume is never predicted exact: float32 rounds every frame.
+  e.error = std::max(e.error, kErrorFloor);
+  e.ms = ms_since(t0);
+  return e;
+}
+
+}  // namespace penumbra::render

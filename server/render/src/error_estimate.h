@@ -1,0 +1,81 @@
+// The error estimate and the planner it drives (issue 15): from small previews of the frame at
+// several slice spacings and light-buffer texels, the error of each knob by Richardson
+// extrapolation, and the cheapest plan that meets quality.max_error. No Vulkan: the previews
+// are rendered through a callback, so the math is testable on its own.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "penumbra/image/frame.h"
+#include "penumbra/protocol/result.h"
+#include "penumbra/render/slicing.h"
+#include "penumbra/scene/frame_setup.h"
+
+namespace penumbra::render {
+
+// The target the correction aims at, as a share of quality.max_error: the estimate's own
+// scatter (preview pixels, order) stays inside the target.
+constexpr double kTargetShare = 0.8;
+// The least error a visible volume is predicted to have: float32's rounding of a frame
+// (2^-20 relative), so that a prediction is never 0.
+constexpr double kErrorFloor = 1e-6;
+
+// The part of the frame the previews cover: the frame pixels [x0, x1) x [y0, y1) onto which
+// the clip box projects, rendered at width x height preview pixels (the frame's own pixels
+// where the window holds few enough, else fewer with the window's aspect).
+struct PreviewWindow {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  int width = 0, height = 0;
+  bool empty() const { return x1 <= x0 || y1 <= y0; }
+  // Frame pixels per preview pixel.
+  double scale_x() const { return double(x1 - x0) / width; }
+  double scale_y() const { return double(y1 - y0) / height; }
+};
+PreviewWindow preview_window(const scene::FrameSetup& setup, glm::dvec3 clip_lo,
+                             glm::dvec3 clip_hi);
+
+struct Estimate {
+  double error = 0.0;          // predicted relative RMSE of the frame (volume radiance)
+  double spacing_scale = 1.0;  // applied to the model's slice spacing to meet the target
+  double light_scale = 1.0;    // applied to the model's light texel (the slice spacing)
+  double order = 2.0;          // measured order of the error in the slice spacing
+  double light_order = 2.0;    // ... and in the light texel
+  double light_error = 0.0;    // the light buffer's share of `error`
+  double ms = 0.0;             // time spent estimating (0 when cached)
+  // False when the estimate was not made (an explicit plan whose previews would cost more
+  // than kExplicitEstimateShare of the frame): `error` is then unknown, not 0.
+  bool estimated = true;
+};
+
+// An explicit plan (quality.slices) is estimated only where its previews cost at most this
+// share of the frame itself; beyond, the frame is rendered as asked and says its error is not
+// estimated.
+constexpr double kExplicitEstimateShare = 0.25;
+
+struct EstimateProblem {
+  const scene::FrameSetup& setup;
+  bool light_on = false;
+  bool light_free = false;  // the light buffer's size is a knob (light on, not explicit)
+  double eye_cost = 1.0;    // eye-pass work per pixel and slice (0.5 where bricks are skipped)
+  PreviewWindow window;
+  std::function<SlicingPlan(double spacing_scale, double light_scale)> plan_for;
+  // Renders the window with the plan, on a transparent black background.
+  std::function<Result<image::Frame>(const SlicingPlan&)> preview;
+};
+
+// Work of a frame of `pixels` pixels with plan p, in eye-pass pixel-slices.
+double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost);
+
+// The estimate for one scene and the plan it chooses. Cancellation and device errors of the
+// previews come back as their errors.
+Result<Estimate> estimate_error(const EstimateProblem& problem);
+
+// Everything the error of a frame depends on: the volume, the transfer function, the light,
+// the phase function, the quality, the view direction and field of view (rounded: an orbit
+// reuses estimates), and the camera's distance and the volume's footprint in the frame (a
+// close-up after a distant view in the same direction is estimated anew).
+std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,
+                         bool preint, bool skipping, const PreviewWindow& window);
+
+}  // namespace penumbra::render

@@ -1,0 +1,118 @@
+// The error estimate on real frames (issue 15): it must not be fooled into 0 by a distant view
+// nor reuse a distant view's estimate for a close-up, its prediction must track the error the
+// frame achieves against the CPU reference, and an explicit plan must cost what it needs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "../support/compare.h"
+#include "../support/gpu_suite.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+
+namespace penumbra {
+namespace {
+
+class Estimate : public testing::GpuSuite {
+ protected:
+  static protocol::Scene cloud_scene(protocol::Vec3 position, double fov) {
+    protocol::Scene s;
+    s.camera.position = position;
+    s.camera.fov_y_deg = fov;
+    s.light.direction = {-0.4, 0.8, 0.45};
+    s.light.intensity = 2.0;
+    s.light.ambient = 0.05;
+    s.transfer_function.points = {{0.0, {1.0, 0.95, 0.9}, 0.0, 0.0},
+                                  {1.0, {0.9, 0.95, 1.0}, 0.6, 0.0}};
+    s.phase.model = protocol::PhaseModel::hg;
+    s.phase.g = 0.5;
+    s.image.width = s.image.height = 96;
+    return s;
+  }
+
+  static render::RenderOutput gpu(const scene::FrameSetup& setup, const scene::Volume& volume) {
+    auto out = renderer_->render(setup, volume);
+    EXPECT_TRUE(out) << out.error().message;
+    return out ? std::move(*out) : render::RenderOutput{};
+  }
+};
+
+// A distant view (the cloud 12 pixels across) and then a close-up in the same direction: each
+// meets the 1% target against the reference, each predicts an error within 3x of the one it
+// achieves and never 0, and the close-up is estimated anew (its own plan), not from the cache.
+TEST_F(Estimate, DistantThenCloseUpInTheSameDirection) {
+  auto volume = scene::make_builtin("cloud", 48);
+  ASSERT_TRUE(volume);
+  const glm::dvec3 direction = glm::normalize(glm::dvec3(1.6, 1.0, 2.4));
+  double distant_ms = -1.0;
+  for (double distance : {40.0, 2.2}) {
+    const glm::dvec3 p = direction * distance;
+    protocol::Scene s = cloud_scene({p.x, p.y, p.z}, 30.0);
+    auto setup = scene::make_frame_setup(s, *volume);
+    ASSERT_TRUE(setup) << setup.error().message;
+    const render::RenderOutput out = gpu(*setup, *volume);
+    const image::Frame truth = reference::render(*setup, *volume, {.step_voxels = 0.5});
+    const auto e = testing::compare(out.frame, truth);
+    const auto& st = out.stats;
+    std::printf(
+        "    distance %5.1f: achieved %.3e predicted %.3e (ratio %.2f) slices %d light %d "
+        "estimate %.0f ms\n",
+        distance, e.relative_rmse, st.predicted_error, st.predicted_error / e.relative_rmse,
+        st.plan.slices, st.plan.light_resolution, st.estimate_ms);
+    EXPECT_LT(e.relative_rmse, 0.01) << "distance " << distance;
+    EXPECT_TRUE(st.error_estimated);
+    EXPECT_GT(st.predicted_error, 0.0) << "distance " << distance;
+    EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5) << "distance " << distance;
+    EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0) << "distance " << distance;
+    if (distance < 10.0)
+      EXPECT_GT(st.estimate_ms, 0.0) << "the close-up reused an estimate";
+    else
+      distant_ms = st.estimate_ms;
+  }
+  EXPECT_GT(distant_ms, 0.0);
+}
+
+// quality.slices 1024 on a 65x65 frame of a 32^3 box: the light buffer follows what the volume
+// and the frame resolve, not the slice count, so the frame takes one chunk; its previews would
+// cost more than a quarter of it, so it is not estimated and says so. Still exact against the
+// closed form of a constant box lit from behind the viewer ((1 - e^-2tau) / 2, tau = 4).
+TEST_F(Estimate, ExplicitPlansCostWhatTheyNeed) {
+  scene::Volume v;
+  v.dims = {32, 32, 32};
+  v.spacing = {1, 1, 1};
+  v.values.assign(v.voxel_count(), 1.0f);
+  v.id = "estimate-explicit";
+  scene::update_range(v);
+  protocol::Scene s;
+  s.camera.projection = protocol::Projection::orthographic;
+  s.camera.position = {0, 0, 3};
+  s.camera.height = 0.9;
+  s.light.direction = {0, 0, 1};
+  s.phase.model = protocol::PhaseModel::isotropic;
+  const double tau = 4.0;
+  s.transfer_function.points = {{0.0, {1, 1, 1}, -std::expm1(-tau / 32.0), 0.0},
+                                {1.0, {1, 1, 1}, -std::expm1(-tau / 32.0), 0.0}};
+  s.image.width = s.image.height = 65;
+  s.quality.slices = 1024;
+  auto setup = scene::make_frame_setup(s, v);
+  ASSERT_TRUE(setup);
+  const render::RenderOutput out = gpu(*setup, v);
+  const auto& st = out.stats;
+  std::printf("    slices %d light %d chunks %d estimated %d render %.0f ms\n", st.plan.slices,
+              st.plan.light_resolution, st.plan.chunks, int(st.error_estimated), st.render_ms);
+  EXPECT_EQ(st.plan.slices, 1024);
+  EXPECT_LE(st.plan.light_resolution, 128);
+  EXPECT_EQ(st.plan.chunks, 1);
+  EXPECT_FALSE(st.error_estimated);
+  EXPECT_TRUE(std::isnan(st.predicted_error));
+  EXPECT_EQ(st.estimate_ms, 0.0);
+  const double expected = 0.5 * (1.0 - std::exp(-2.0 * tau));
+  double worst = 0.0;
+  for (int i = 0; i < out.frame.width * out.frame.height; ++i)
+    worst = std::max(worst, std::abs(out.frame.rgba[4 * i] / expected - 1.0));
+  EXPECT_LT(worst, 1e-3);
+}
+
+}  // namespace
+}  // namespace penumbra

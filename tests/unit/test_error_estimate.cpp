@@ -1,0 +1,135 @@
+// The error estimate's CPU side (server/render/src/error_estimate.h): where its previews look,
+// what its cache tells apart, when an explicit plan is not estimated, and that a visible volume
+// is never predicted exact. The previews are synthetic frames here; tests/gpu/test_estimate
+// renders real ones.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "error_estimate.h"
+#include "penumbra/scene/frame_setup.h"
+#include "penumbra/scene/volume.h"
+
+namespace penumbra::render {
+namespace {
+
+scene::FrameSetup setup_at(glm::dvec3 position, double fov_deg, int size = 256) {
+  protocol::Scene s;
+  s.camera.position = {position.x, position.y, position.z};
+  s.camera.fov_y_deg = fov_deg;
+  s.image.width = s.image.height = size;
+  scene::Volume v;
+  v.dims = {32, 32, 32};
+  v.spacing = {1, 1, 1};
+  v.values.assign(v.voxel_count(), 0.5f);
+  scene::update_range(v);
+  auto setup = scene::make_frame_setup(s, v);
+  EXPECT_TRUE(setup) << setup.error().message;
+  return *setup;
+}
+
+// A distant volume covers a few pixels of the frame: the previews are those pixels, at the
+// frame's own resolution, not a 64x64 shrink of the whole frame in which it would vanish.
+TEST(ErrorEstimate, PreviewsCoverTheVolumesFootprint) {
+  const scene::FrameSetup distant = setup_at({0, 0, 60}, 30.0);
+  const PreviewWindow w = preview_window(distant, glm::dvec3(-0.5), glm::dvec3(0.5));
+  ASSERT_FALSE(w.empty());
+  // The box spans 2 * atan(0.5 / 59.5) of 30 degrees: about 8.6 of 256 pixels, plus margins.
+  EXPECT_LE(w.x1 - w.x0, 14);
+  EXPECT_GE(w.x1 - w.x0, 9);
+  EXPECT_EQ(w.width, w.x1 - w.x0);  // the frame's own pixels
+  EXPECT_EQ(w.height, w.y1 - w.y0);
+  EXPECT_LT(w.x0, 128);
+  EXPECT_GT(w.x1, 128);
+
+  // A close-up fills the frame: 4096 preview pixels over it.
+  const scene::FrameSetup close = setup_at({0, 0, 1.2}, 60.0);
+  const PreviewWindow c = preview_window(close, glm::dvec3(-0.5), glm::dvec3(0.5));
+  EXPECT_EQ(c.x0, 0);
+  EXPECT_EQ(c.x1, 256);
+  EXPECT_NEAR(double(c.width) * c.height, 4096.0, 200.0);
+
+  // A camera inside the box sees it everywhere.
+  const scene::FrameSetup inside = setup_at({0.1, 0, 0.2}, 90.0);
+  const PreviewWindow i = preview_window(inside, glm::dvec3(-0.5), glm::dvec3(0.5));
+  EXPECT_EQ(i.x0, 0);
+  EXPECT_EQ(i.y0, 0);
+  EXPECT_EQ(i.x1, 256);
+  EXPECT_EQ(i.y1, 256);
+
+  // A volume beside an orthographic frame is outside it: nothing to preview.
+  scene::FrameSetup away = setup_at({0, 0, 3}, 30.0);
+  away.camera.projection = protocol::Projection::orthographic;
+  away.camera.scale = 0.5;
+  const PreviewWindow o = preview_window(away, glm::dvec3(3.0), glm::dvec3(4.0));
+  EXPECT_TRUE(o.empty()) << o.x0 << " " << o.x1 << " " << o.y0 << " " << o.y1;
+}
+
+// The estimate of a distant view is not reused for a close-up in the same direction.
+TEST(ErrorEstimate, CacheKeyTellsACloseUpFromADistantView) {
+  const scene::FrameSetup distant = setup_at({0, 0, 60}, 30.0);
+  const scene::FrameSetup close = setup_at({0, 0, 2.5}, 30.0);
+  const PreviewWindow wd = preview_window(distant, glm::dvec3(-0.5), glm::dvec3(0.5));
+  const PreviewWindow wc = preview_window(close, glm::dvec3(-0.5), glm::dvec3(0.5));
+  EXPECT_NE(estimate_key(distant, "v", false, false, false, wd),
+            estimate_key(close, "v", false, false, false, wc));
+  // An orbit at the same distance keeps it (the view direction is rounded).
+  const scene::FrameSetup orbit = setup_at({0.01, 0, 2.5}, 30.0);
+  const PreviewWindow wo = preview_window(orbit, glm::dvec3(-0.5), glm::dvec3(0.5));
+  EXPECT_EQ(estimate_key(close, "v", false, false, false, wc),
+            estimate_key(orbit, "v", false, false, false, wo));
+}
+
+SlicingPlan plan_of(int slices, int light) {
+  SlicingPlan p;
+  p.slices = slices;
+  p.light_resolution = light;
+  return p;
+}
+
+// Previews whose differences are given: identical previews (the volume changes nowhere
+// with the spacing) predict the floor, never 0; an explicit plan whose previews would cost more
+// than a quarter of the frame is not estimated, and says so.
+TEST(ErrorEstimate, NeverZeroAndExplicitPlansWithinTheirShare) {
+  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  int previews = 0;
+  EstimateProblem problem{setup};
+  problem.light_on = true;
+  problem.light_free = true;
+  problem.window = window;
+  problem.plan_for = [](double s, double l) {
+    return plan_of(int(std::ceil(100 / s)), int(std::ceil(64 / l)));
+  };
+  problem.preview = [&](const SlicingPlan&) -> Result<image::Frame> {
+    ++previews;
+    image::Frame f;
+    f.width = window.width;
+    f.height = window.height;
+    f.rgba.assign(std::size_t(f.width) * f.height * 4, 0.25f);
+    return f;
+  };
+  auto e = estimate_error(problem);
+  ASSERT_TRUE(e);
+  EXPECT_TRUE(e->estimated);
+  EXPECT_EQ(e->error, kErrorFloor);
+  EXPECT_GT(previews, 0);
+
+  // 1024 slices of a 1024^2 light buffer on a 65^2 frame: the previews' light passes alone
+  // are five frames' worth.
+  setup.quality.slices = 1024;
+  setup.image.width = setup.image.height = 65;
+  problem.plan_for = [](double s, double l) {
+    return plan_of(int(std::ceil(1024 / s)), int(std::ceil(1024 / l)));
+  };
+  problem.window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  previews = 0;
+  e = estimate_error(problem);
+  ASSERT_TRUE(e);
+  EXPECT_FALSE(e->estimated);
+  EXPECT_TRUE(std::isnan(e->error));
+  EXPECT_EQ(previews, 0);
+}
+
+}  // namespace
+}  // namespace penumbra::render
