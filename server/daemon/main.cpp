@@ -4,11 +4,15 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -46,6 +50,38 @@ std::string default_web_root() {
     return PENUMBRA_DEFAULT_WEB_ROOT;
   return PENUMBRA_INSTALLED_WEB_ROOT;
 }
+
+// The shutdown's steps on stderr, each with the seconds since it began (the signal), so that
+// the log of a daemon slow to stop says which step it was in. The first line also has the
+// wall-clock time, to set beside a client's log.
+class ShutdownLog {
+ public:
+  // The first line of the shutdown (its start), with the wall-clock time too.
+  void begin(const std::string& what) {
+    std::lock_guard lock(mutex_);
+    if (!started_) start_ = std::chrono::steady_clock::now(), started_ = true;
+    char stamp[64];
+    timespec now{};
+    ::clock_gettime(CLOCK_REALTIME, &now);
+    tm utc{};
+    ::gmtime_r(&now.tv_sec, &utc);
+    const std::size_t n = std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%S", &utc);
+    std::snprintf(stamp + n, sizeof stamp - n, ".%03ldZ", long(now.tv_nsec / 1000000));
+    std::fprintf(stderr, "penumbrad: %s (at %s)\n", what.c_str(), stamp);
+  }
+  void step(const std::string& what) {
+    std::lock_guard lock(mutex_);
+    if (!started_) start_ = std::chrono::steady_clock::now(), started_ = true;
+    const double s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    std::fprintf(stderr, "penumbrad: +%.3f s: %s\n", s, what.c_str());
+  }
+
+ private:
+  std::mutex mutex_;
+  bool started_ = false;
+  std::chrono::steady_clock::time_point start_;
+};
 
 }  // namespace
 
@@ -192,7 +228,9 @@ int main(int argc, char** argv) {
       !http_options.web_root.empty() && !std::filesystem::is_directory(http_options.web_root, ec))
     std::cerr << "penumbrad: --web-root " << http_options.web_root
               << " is not a directory; the browser client is not served\n";
-  http::HttpServer server(**service, http_options);
+  // Held by pointer so that the shutdown log can say when it and the service are released.
+  auto server_owner = std::make_unique<http::HttpServer>(**service, http_options);
+  http::HttpServer& server = *server_owner;
   if (Status st = server.bind(); !st) {
     std::cerr << "penumbrad: " << st.error().message << "\n";
     return 1;
@@ -211,16 +249,30 @@ int main(int argc, char** argv) {
   std::cout << "penumbrad listening on http://" << http_options.address << ":" << server.port()
             << "/ (" << (*service)->device().chosen << ")" << std::endl;
 
+  ShutdownLog shutdown_log;
+  std::atomic<bool> served{false};
   std::thread stopper([&] {
     int sig = 0;
     sigwait(&signals, &sig);
-    std::cerr << "penumbrad: signal " << sig << ", draining\n";
+    if (served) return;  // woken by main below: serve() ended on its own
+    const auto activity = server.activity();
+    shutdown_log.begin("signal " + std::to_string(sig) +
+                       ", draining: " + std::to_string(activity.requests) +
+                       " requests in flight, " + std::to_string(activity.connections) +
+                       " connections, " + std::to_string((*service)->queue_depth()) +
+                       " frames queued" + ((*service)->rendering() ? ", a frame rendering" : ""));
     server.stop();  // stop accepting; requests in flight finish
   });
   server.serve();
+  served = true;
+  shutdown_log.step("requests in flight answered, connections closed");
   (*service)->shutdown();
+  shutdown_log.step("render worker stopped");
   pthread_kill(stopper.native_handle(), SIGTERM);  // wake the waiter if serve() ended on its own
   stopper.join();
+  server_owner.reset();
+  service->reset();  // the renderer, the Vulkan device, the stores
+  shutdown_log.step("device and stores released");
   std::cerr << "penumbrad: stopped\n";
   return 0;
 }

@@ -175,23 +175,66 @@ class Daemon : public ::testing::Test {
     FAIL() << "penumbrad did not become healthy; log:\n" << read_text(log_path());
   }
 
-  // SIGTERM, then SIGKILL after 10 s. Returns the exit code (-1: killed by a signal, -2: no
-  // daemon was running).
+  // SIGTERM, then waits for the process to exit, at most kStopWait, then SIGKILL. Returns the
+  // exit code (-1: killed by a signal, -2: no daemon was running). A daemon that takes longer
+  // fails the test with the last shutdown step its log reached (server/daemon/main.cpp logs
+  // each, with the seconds since the signal).
   int stop() {
     if (pid_ <= 0) return -2;
+    const auto asked = Clock::now();
     ::kill(pid_, SIGTERM);
     int status = 0;
-    const auto until = Clock::now() + std::chrono::seconds(10);
     pid_t done = 0;
-    while ((done = ::waitpid(pid_, &status, WNOHANG)) == 0 && Clock::now() < until)
+    while ((done = ::waitpid(pid_, &status, WNOHANG)) == 0 && Clock::now() < asked + kStopWait)
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const double took = std::chrono::duration<double>(Clock::now() - asked).count();
     if (done == 0) {
-      ADD_FAILURE() << "penumbrad ignored SIGTERM for 10 s";
+      ADD_FAILURE() << "penumbrad did not exit within " << kStopWait.count() << " s of SIGTERM; "
+                    << shutdown_progress(read_text(log_path()));
       ::kill(pid_, SIGKILL);
       ::waitpid(pid_, &status, 0);
+    } else if (took > 5.0) {  // not a failure, but worth seeing when one comes
+      std::cerr << "note: penumbrad took " << took << " s to exit after SIGTERM; "
+                << shutdown_progress(read_text(log_path())) << "\n";
     }
     pid_ = -1;
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+  // Generous, since what it waits for is the exit itself. SIGTERM lets frames in flight finish,
+  // and the exit is slow under the sanitizers: with two busy loops on 2 cores, main()'s own
+  // shutdown took 0.3-0.5 s of a SIGTERM-to-exit of 3.7-4.0 s, the rest being the process exit
+  // (2.5 s of it LeakSanitizer's leak check: 1.2-1.5 s with detect_leaks=0). run.sh runs the
+  // tests at nice 19, beside builds at nice 0, which stretches that past the 10 s once allowed.
+  static constexpr std::chrono::seconds kStopWait{60};
+
+  // The daemon's shutdown lines from the last signal on, and what the last one means.
+  static std::string shutdown_progress(const std::string& log) {
+    const std::size_t from = log.rfind("penumbrad: signal ");
+    if (from == std::string::npos)
+      return "its log has no \"penumbrad: signal\" line: it never took the signal, or its "
+             "signal thread got no CPU to say so";
+    std::string lines, last;
+    std::istringstream in(log.substr(from));
+    for (std::string line; std::getline(in, line);)
+      if (line.rfind("penumbrad: ", 0) == 0) {
+        lines += "\n  " + line;
+        last = line;
+      }
+    std::string meaning;
+    if (last == "penumbrad: stopped")
+      meaning =
+          "main() returned: the process exit (static destructors, LeakSanitizer's leak "
+          "check) took the rest";
+    else if (last.find("device and stores released") != std::string::npos)
+      meaning = "stalled before main() returned";
+    else if (last.find("render worker stopped") != std::string::npos)
+      meaning = "stalled releasing the HTTP server, the renderer or the Vulkan device";
+    else if (last.find("requests in flight answered") != std::string::npos)
+      meaning = "stalled stopping the render worker (a frame still rendering)";
+    else
+      meaning = "still draining: requests in flight (and frames they wait for) not all answered";
+    return meaning + "; its shutdown lines:" + lines;
   }
 
   void kill9() {

@@ -3,8 +3,10 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <mutex>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 #include "api.h"
 #include "connections.h"
@@ -181,6 +183,9 @@ class HttpServerImpl {
   ConnectionServer server{connection_options(api.options)};
   int port = 0;
   ::socket_t listen_socket = INVALID_SOCKET;
+  std::mutex run_mutex;  // guards the two flags below
+  bool serving = false;  // serve() is in httplib's accept loop, or about to enter it
+  bool stop_asked = false;
 };
 
 HttpServer::HttpServer(service::RenderService& service, const HttpOptions& options)
@@ -403,10 +408,42 @@ Status HttpServer::bind() {
 }
 
 int HttpServer::port() const { return impl_->port; }
-void HttpServer::serve() { impl_->server.listen_after_bind(); }
+void HttpServer::serve() {
+  auto& s = *impl_;
+  {
+    std::lock_guard lock(s.run_mutex);
+    if (s.stop_asked) return;
+    s.serving = true;
+  }
+  s.server.listen_after_bind();
+  std::lock_guard lock(s.run_mutex);
+  s.serving = false;
+}
+
 void HttpServer::stop() {
-  impl_->api.stopping = true;
-  impl_->server.stop();
+  auto& s = *impl_;
+  s.api.stopping = true;
+  {
+    std::lock_guard lock(s.run_mutex);
+    s.stop_asked = true;
+    if (!s.serving) return;  // serve() returns at once when it is called
+  }
+  // httplib's stop() does nothing until listen_after_bind() has marked itself running (a
+  // signal in the first moments after the daemon printed that it listens was lost, and the
+  // daemon then never stopped): wait for that, or for serve() to end on its own.
+  while (!s.server.is_running()) {
+    {
+      std::lock_guard lock(s.run_mutex);
+      if (!s.serving) return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  s.server.stop();
+}
+
+HttpActivity HttpServer::activity() const {
+  const ConnectionStats stats = impl_->server.stats();
+  return {stats.open, stats.busy};
 }
 
 }  // namespace penumbra::http

@@ -76,6 +76,7 @@ class RenderServiceImpl {
   std::condition_variable queue_cv;
   std::deque<std::shared_ptr<Job>> queue;
   bool stopping = false;
+  std::atomic<bool> rendering{false};  // the worker has a frame on the device
   std::thread worker;
 
   std::mutex volumes_mutex;  // builtin and path volumes, loaded once
@@ -125,7 +126,9 @@ class RenderServiceImpl {
       const std::function<bool()> cancelled = [&job] {
         return job->abandoned || Clock::now() > job->deadline;
       };
+      rendering = true;
       auto output = renderer->render(job->setup, *job->volume, cancelled);
+      rendering = false;
       if (!output && output.error().code == "cancelled") ++metrics.frames_abandoned;
       job->promise.set_value(std::move(output));
     }
@@ -398,6 +401,7 @@ int RenderService::queue_depth() const {
   std::lock_guard lock(impl_->queue_mutex);
   return int(impl_->queue.size());
 }
+bool RenderService::rendering() const { return impl_->rendering; }
 std::uint64_t RenderService::device_bytes() const { return impl_->renderer->device_bytes(); }
 std::uint64_t RenderService::device_budget() const { return impl_->options.device_budget; }
 void RenderService::shutdown() { impl_->stop_worker(); }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -43,6 +44,12 @@ struct HttpOptions {
   std::string web_root;                // the browser client's files, served at `/`
 };
 
+// What the server holds now (the daemon logs it when it starts to shut down).
+struct HttpActivity {
+  std::uint64_t connections = 0;  // client connections open
+  std::uint64_t requests = 0;     // requests being handled on request threads
+};
+
 // The status an Error code maps to.
 int status_for(const Error& error);
 
@@ -57,8 +64,10 @@ class HttpServer {
   int port() const;
   // Serves until stop() (blocking).
   void serve();
-  // Stops accepting, lets requests in flight finish.
+  // Stops accepting, lets requests in flight finish: serve() returns once they have. From any
+  // thread, also before serve() has started (serve() then returns at once).
   void stop();
+  HttpActivity activity() const;
 
  private:
   std::unique_ptr<HttpServerImpl> impl_;

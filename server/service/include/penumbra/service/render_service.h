@@ -85,6 +85,7 @@ class RenderService {
   const render::DeviceReport& device() const;
   Metrics& metrics();
   int queue_depth() const;
+  bool rendering() const;  // a frame is on the device now
   std::uint64_t device_bytes() const;
   std::uint64_t device_budget() const;
 
