@@ -5,8 +5,10 @@
 # penumbra, which the HTTP tests launch) and runs them. Any sanitizer report, in a test program
 # or in a daemon or CLI it starts (the children inherit the options below), fails its test.
 # Leaks are suppressed only inside third-party libraries (tests/sanitizers/lsan.supp).
+# The tests run with lavapipe's Vulkan driver preloaded (SANITIZE_PRELOAD, below).
 # Usage: tests/sanitizers/run.sh   Environment: SANITIZE_BUILD_DIR (default build-asan),
 # SANITIZE_JOBS (build and ctest, default 2), SANITIZE_REGEX (ctest -R, to run some tests),
+# SANITIZE_PRELOAD (the libraries the tests run with preloaded; default lavapipe's, "" for none),
 # SANITIZE_CXX_FLAGS (when build-asan/ is configured; default "-O1 -g1 -DNDEBUG": -O0 compiles a
 # third faster but the Mie tests then run ten times slower, and the step takes longer).
 set -uo pipefail
@@ -54,10 +56,34 @@ fi
 built=$((SECONDS - start))
 echo "sanitizers: built in $built s"
 
+# The Vulkan driver stays loaded in every test process and what it starts. The Vulkan loader
+# dlclose()s the driver in vkDestroyInstance; memory that only the driver's globals point to then
+# looks leaked at exit, from "<unknown module>" frames no suppression can name. Mesa 22.3's
+# lavapipe keeps such a block for the life of the process: util_cpu_detect() (once, at
+# vkEnumeratePhysicalDevices) on AMD Zen CPUs realloc()s a 128-byte L3 affinity mask into the
+# global util_cpu_caps and never frees it, so penumbrad and the CLI each "leaked" 128 bytes on
+# Zen hosts (not on Intel ones). Preloaded, the driver is never unmapped: the block is reachable,
+# no report. The preloaded library comes before the ASan runtime in the link order, so ASan's
+# check of that order is off (verify_asan_link_order=0; the driver defines no function ASan
+# intercepts). Set for ctest only: the build's gtest_discover_tests runs without it.
+if [ -z "${SANITIZE_PRELOAD+set}" ]; then
+  SANITIZE_PRELOAD=
+  for icd in /usr/share/vulkan/icd.d/lvp_icd.*.json /etc/vulkan/icd.d/lvp_icd.*.json; do
+    [ -f "$icd" ] || continue
+    lib=$(sed -n 's/.*"library_path": *"\([^"]*\)".*/\1/p' "$icd")
+    [ -f "$lib" ] && SANITIZE_PRELOAD="$lib" && break
+  done
+fi
+ctest_env=()
+if [ -n "$SANITIZE_PRELOAD" ]; then
+  ctest_env=(env "LD_PRELOAD=$SANITIZE_PRELOAD${LD_PRELOAD:+ $LD_PRELOAD}"
+    "ASAN_OPTIONS=$ASAN_OPTIONS:verify_asan_link_order=0")
+fi
+
 t=$SECONDS
 ctest_args=(--test-dir "$build" -L 'unit|http' --output-on-failure -j"$jobs" --timeout 900)
 [ -n "${SANITIZE_REGEX:-}" ] && ctest_args+=(-R "$SANITIZE_REGEX")
-"${nice[@]}" ctest "${ctest_args[@]}" >"$build/ctest.log" 2>&1
+"${nice[@]}" "${ctest_env[@]}" ctest "${ctest_args[@]}" >"$build/ctest.log" 2>&1
 rc=$?
 tail -n 30 "$build/ctest.log" | sed -n '/tests passed\|tests failed\|The following tests\|^\s*[0-9]* - /p'
 if [ $rc -ne 0 ]; then
