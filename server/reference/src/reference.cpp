@@ -62,17 +62,20 @@ struct Marcher {
     return std::min(-std::log1p(-opacity), kOpaqueDepthPerUnit) * inv_unit;
   }
 
-  // One step of at most `longest` from x along dir, short enough that its optical depth,
-  // sampled at its middle, is at most kMaxStepDepth (steps shrink where the medium is dense,
-  // so hard surfaces are resolved in optical depth, not in voxels). `hint`: twice the last
-  // step (steps grow back gradually). Returns the length and the middle's sample.
+  // One step of at most `longest` from x along dir, short enough that its optical depth is
+  // at most kMaxStepDepth by the extinction at its start, middle and end (steps shrink where
+  // the medium is dense, so hard surfaces are resolved in optical depth, not in voxels, whether
+  // the step enters the medium or leaves it). `hint`: twice the last step (steps grow back
+  // gradually). Returns the length and the middle's sample, the step's extinction.
   double step_from(glm::dvec3 x, glm::dvec3 dir, double longest, double hint,
                    scene::TfSample& middle) const {
     double h = std::min(longest, hint);
+    const double at_start = sigma(classify(x).opacity);
     for (int tries = 0;; ++tries) {
       middle = classify(x + 0.5 * h * dir);
-      const double depth = sigma(middle.opacity) * h;
-      if (depth <= kMaxStepDepth || tries == 40 || h < 1e-15) return h;
+      const double at_end = sigma(classify(x + h * dir).opacity);
+      const double depth = std::max({at_start, sigma(middle.opacity), at_end}) * h;
+      if (depth <= kMaxStepDepth || tries == 60 || h < 1e-15) return h;
       h = std::max(0.5 * h * kMaxStepDepth / depth, 1e-3 * h);
     }
   }

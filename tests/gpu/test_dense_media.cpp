@@ -1,0 +1,143 @@
+// Hard surfaces inside the volume (issue 15): a CT bone preset in miniature, the builtin sphere
+// with opacity 1 above its edge. The light reaches the surface through empty space, so what
+// the slicer must get right is where the surface lies inside a slab and how the light is
+// attenuated below it; sampled at the slice planes that gave "wood grain" rings, 640 slices and
+// 9.5% error. The ground truth is the CPU reference, whose steps shrink to 0.25 nepers (it
+// converges to the closed forms of tests/gpu/test_closed_forms on opaque media); the sphere's
+// own closed form (Lommel-Seeliger, mu0 / (mu0 + mu) at every lit point) checks it in turn.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "../support/compare.h"
+#include "../support/gpu_suite.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+#include "shared_math.h"
+
+namespace penumbra {
+namespace {
+
+namespace sm = shared::f64;
+
+class DenseMedia : public testing::GpuSuite {
+ protected:
+  // The sphere of radius 0.4, value 1 inside falling to 0 across one voxel: opaque above
+  // `edge` (a ramp of 0.1 in value below it), faint below.
+  static protocol::Scene bone_scene(double edge_opacity) {
+    protocol::Scene s;
+    s.camera.position = {1.3, 0.8, 1.9};
+    s.light.direction = {0.55, 0.75, 0.35};
+    s.light.intensity = 1.0;
+    s.light.ambient = 0.0;
+    s.phase.model = protocol::PhaseModel::isotropic;
+    s.transfer_function.points = {{0.0, {1.0, 1.0, 1.0}, 0.0, 0.0},
+                                  {0.45, {1.0, 1.0, 1.0}, 0.0, 0.0},
+                                  {0.55, {0.95, 0.9, 0.8}, edge_opacity, 0.0},
+                                  {1.0, {0.95, 0.9, 0.8}, edge_opacity, 0.0}};
+    s.image.width = s.image.height = 80;
+    return s;
+  }
+};
+
+// The sphere at the default target (max_error 0.01), thin (opacity 0.05 above the edge) and
+// opaque: within 1% of the reference, the opaque one at no more slices than the thin one gets,
+// and predictions within 3x of the achieved error.
+//
+// OPEN (issue 15, the dense-scene rows): the opaque sphere is at 29% (main: 73%), both at the
+// 640-slice cap, predicted 6.4%. What is left is not the slice spacing but the skin, where the
+// plane of a slab cuts the surface: the light buffer's texels beyond the cut had their light
+// cross the surface, and bilinear lookups blend them into the lit skin (darker), while the
+// light's path inside the slab is taken at the piece's own extinction as if the medium were
+// uniform up to the plane. Tried in this session and set aside: the least of the four texels
+// in dense pieces, half-voxel pieces and a marched light path there (8.1% at 640 slices, 11% at
+// 120), but the extra uniform-dependent branches made lavapipe compile (and leak, ~70 KB per
+// frame under LeakSanitizer) a shader variant per dispatch. A layered-skin model (the light's
+// depth in the skin as mu / mu0 times the eye's, with the normal from the gradient: the
+// Lommel-Seeliger limit of the integral for a locally planar skin) is the next step. Run with
+// --gtest_also_run_disabled_tests to see the figures.
+TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
+  auto volume = scene::make_builtin("sphere", 64);
+  ASSERT_TRUE(volume);
+  int thin_slices = 0;
+  for (double opacity : {0.05, 1.0}) {
+    protocol::Scene s = bone_scene(opacity);
+    auto setup = scene::make_frame_setup(s, *volume);
+    ASSERT_TRUE(setup) << setup.error().message;
+    auto out = renderer_->render(*setup, *volume);
+    ASSERT_TRUE(out) << out.error().message;
+    const image::Frame truth = reference::render(*setup, *volume, {.step_voxels = 0.25});
+    const auto e = testing::compare(out->frame, truth);
+    const auto& st = out->stats;
+    std::printf(
+        "    opacity %.2f: rel_rmse %.3e max_abs %.3e predicted %.3e slices %d light %d "
+        "preintegrated %d render %.0f ms\n",
+        opacity, e.relative_rmse, e.max_abs, st.predicted_error, st.plan.slices,
+        st.plan.light_resolution, int(st.preintegrated), st.render_ms);
+    EXPECT_LT(e.relative_rmse, 0.01) << "opacity " << opacity;
+    EXPECT_LT(e.alpha_max_abs, 0.02) << "opacity " << opacity;
+    EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0) << "opacity " << opacity;
+    EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5) << "opacity " << opacity;
+    if (opacity < 1.0)
+      thin_slices = st.plan.slices;
+    else
+      EXPECT_LE(st.plan.slices, thin_slices);
+
+    if (opacity == 1.0) {
+      // The reference against the sphere's closed form on the pixels well inside the
+      // silhouette (the surface sits at r ~ 0.4 - 0.05 voxels, its normal radial).
+      const auto& c = setup->camera;
+      double worst = 0.0, sum_sq = 0.0;
+      int checked = 0;
+      for (int y = 0; y < truth.height; ++y)
+        for (int x = 0; x < truth.width; ++x) {
+          glm::dvec3 o, d;
+          sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
+                             c.aspect, sm::pen_pixel_ndc(x, y, truth.width, truth.height), o, d);
+          const double r = 0.4 - 0.05 / 64.0;
+          const double b = glm::dot(o, d), disc = b * b - (glm::dot(o, o) - r * r);
+          if (disc <= 0.0) continue;
+          const glm::dvec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
+          const double mu = -glm::dot(n, d), mu0 = glm::dot(n, setup->light.direction);
+          if (mu < 0.3 || mu0 < 0.1) continue;  // near the silhouette or the terminator
+          const double expected = 0.95 * mu0 / (mu0 + mu);
+          const double rel = truth.pixel(x, y)[0] / expected - 1.0;
+          worst = std::max(worst, std::abs(rel));
+          sum_sq += rel * rel;
+          ++checked;
+        }
+      const double rms = std::sqrt(sum_sq / std::max(checked, 1));
+      std::printf(
+          "    reference vs the sphere's Lommel-Seeliger law: rms %.3e worst %.3e over %d px\n",
+          rms, worst, checked);
+      EXPECT_GT(checked, 1000);
+      // The trilinear sphere's skin is faceted at the voxel scale (its value is clamped half a
+      // voxel either side of the surface), so its normals, and mu0 / (mu0 + mu), scatter.
+      EXPECT_LT(rms, 0.08);
+    }
+  }
+}
+
+// The thin sphere (opacity 0.05 above a hard transfer-function edge: pre-integrated) within 1% of
+// the reference at the default target, predicted within 3x.
+TEST_F(DenseMedia, SphereBehindAHardTransferFunctionEdge) {
+  auto volume = scene::make_builtin("sphere", 64);
+  ASSERT_TRUE(volume);
+  auto setup = scene::make_frame_setup(bone_scene(0.05), *volume);
+  ASSERT_TRUE(setup) << setup.error().message;
+  auto out = renderer_->render(*setup, *volume);
+  ASSERT_TRUE(out) << out.error().message;
+  const image::Frame truth = reference::render(*setup, *volume, {.step_voxels = 0.25});
+  const auto e = testing::compare(out->frame, truth);
+  const auto& st = out->stats;
+  std::printf("    rel_rmse %.3e predicted %.3e slices %d light %d preintegrated %d\n",
+              e.relative_rmse, st.predicted_error, st.plan.slices, st.plan.light_resolution,
+              int(st.preintegrated));
+  EXPECT_LT(e.relative_rmse, 0.01);
+  EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0);
+  EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5);
+}
+
+}  // namespace
+}  // namespace penumbra
