@@ -95,6 +95,7 @@ void main() {
       tau_hi = tau_lo;  // parallel to the planes, inside another chunk's slab
     }
     int k_step = sd > 0.0 ? 1 : -1;
+    float inv_dq = abs(dq) > 1e-30 ? 1.0 / dq : 0.0;
     // The slab the march starts in: q a ten-thousandth of a slab ahead of tau_lo.
     int k = clamp(int(floor(q0 + tau_lo * dq + float(k_step) * 1e-4)), k0, k1 - 1);
     // Pieces are at most two plane spacings long: a ray nearly parallel to the planes (wide
@@ -104,6 +105,11 @@ void main() {
 
     float inv_u = params.box_half.w;
     vec3 light_dir = params.light_dir.xyz;
+    // pen_light_exits (slab.glsl) as one multiply per piece end: (face - x) / l per axis, the
+    // faces the light points at, 3e38 on axes the light is parallel to.
+    vec3 exit_face = mix(-half_extent, half_extent, greaterThan(light_dir, vec3(0.0)));
+    vec3 exit_scale = mix(vec3(0.0), 1.0 / light_dir, notEqual(light_dir, vec3(0.0)));
+    vec3 exit_parallel = mix(vec3(0.0), vec3(3.0e38), equal(light_dir, vec3(0.0)));
     vec3 light_radiance = params.light_radiance.rgb;
     float ambient = params.light_dir.w;
 
@@ -168,7 +174,7 @@ void main() {
           continue;
         }
       }
-      float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) / dq : 3e38;
+      float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
       bool crosses = plane_tau <= tau_end;
       if (tau_end <= tau) {  // rounding put the plane at or behind tau: next slab
@@ -193,8 +199,11 @@ void main() {
       }
       vec3 exit_back = vec3(0.0);
       if (SPEC_LIGHT != 0) {
-        if (!have_exit) exit_front = pen_light_exits(p0 + tau * dir - centre, light_dir, half_extent);
-        exit_back = pen_light_exits(p0 + tau_end * dir - centre, light_dir, half_extent);
+        if (!have_exit)
+          exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
+                       exit_parallel;
+        exit_back = max((exit_face - (p0 + tau_end * dir - centre)) * exit_scale, vec3(0.0)) +
+                    exit_parallel;
         have_exit = true;
       }
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
@@ -206,7 +215,13 @@ void main() {
           float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
           float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
           float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
-          float at = pen_slab_lookup(f_a, f_b, e_a, e_b);
+          float sigma = pen_sigma(tf.a, inv_u);
+          // Most pieces are lit one way throughout, through one face or the plane: one affine
+          // part (pen_piece_scatter's general case cuts the others).
+          bool face_a = e_a < f_a, face_b = e_b < f_b;
+          bool one_part = face_a == face_b &&
+                          dot(vec3(equal(exit_front, vec3(e_a))), vec3(equal(exit_back, vec3(e_b)))) > 0.0;
+          float at = one_part ? (face_a ? -1.0 : 0.5) : pen_slab_lookup(f_a, f_b, e_a, e_b);
           float sigma_bar = 0.0;
           if (at >= 0.0) {  // the light buffer's mean extinction where the plane lights the piece
             vec3 xl = p0 + (tau + at * len) * dir;
@@ -214,8 +229,13 @@ void main() {
                             (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
             sigma_bar = texture(light_buffers, vec3(luv, float(k - k0))).r;
           }
-          float shadowed = pen_piece_scatter(pen_sigma(tf.a, inv_u), sigma_bar, len, f_a, f_b,
-                                             exit_front, exit_back);
+          float shadowed =
+              one_part
+                  ? pen_affine_scatter(
+                        sigma * len, face_a ? sigma * e_a : sigma_bar * (e_a - f_a) + sigma * f_a,
+                        sigma * len +
+                            (face_b ? sigma * e_b : sigma_bar * (e_b - f_b) + sigma * f_b))
+                  : pen_piece_scatter(sigma, sigma_bar, len, f_a, f_b, exit_front, exit_back);
           vec3 scatter = lit;
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;

@@ -44,8 +44,15 @@ REAL pen_phi(REAL x) {
 }
 
 // S of one affine part: sigma_len = sigma * (its length), p_a / p_b the exponents at its ends.
+// Where the exponent changes little along the part (|p_b - p_a| < 0.05: thin media), the same
+// value is exp(-(p_a + p_b) / 2) sinh(d / 2) / (d / 2) with d = |p_b - p_a|, whose series
+// 1 + d^2 / 24 + d^4 / 1920 is exact to 5e-14 there (double too): one exponential, not two.
 REAL pen_affine_scatter(REAL sigma_len, REAL p_a, REAL p_b) {
-  return sigma_len * exp(-min(p_a, p_b)) * pen_phi(abs(p_b - p_a));
+  REAL d = abs(p_b - p_a);
+  if (d < REAL(0.05))
+    return sigma_len * exp(REAL(-0.5) * (p_a + p_b)) *
+           (REAL(1) + d * d * (REAL(1) / REAL(24) + d * d / REAL(1920)));
+  return sigma_len * exp(-min(p_a, p_b)) * pen_phi(d);
 }
 
 // Extinction in nepers per world unit from the tables' optical depth in bits per

@@ -235,6 +235,16 @@ Result<Estimate> estimate_error(const EstimateProblem& problem) {
   for (int round = 0; round < 2; ++round) {
     auto fine = render_at(scale, light_scale);
     if (!fine) return fine.error();
+    if (round == 0) {
+      double sum = 0.0;
+      for (std::size_t i = 0; i + 3 < fine->rgba.size(); i += 4) {
+        const double m = std::max({fine->rgba[i], fine->rgba[i + 1], fine->rgba[i + 2]});
+        sum += m * m;
+      }
+      // Mean over the window's preview pixels, scaled to the frame (outside the window: 0).
+      const double covered = double(window.x1 - window.x0) * (window.y1 - window.y0) / pixels;
+      e.radiance_rms = std::sqrt(sum / std::max(preview_pixels, 1.0) * covered);
+    }
     auto coarse = render_at(2.0 * scale, light_scale);
     if (!coarse) return coarse.error();
     auto coarser = render_at(4.0 * scale, light_scale);

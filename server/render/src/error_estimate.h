@@ -43,6 +43,10 @@ struct Estimate {
   double light_order = 2.0;    // ... and in the light texel
   double light_error = 0.0;    // the light buffer's share of `error`
   double ms = 0.0;             // time spent estimating (0 when cached)
+  // RMS over the frame of each pixel's largest channel of volume radiance, from the first
+  // preview: the floor of early termination's relative share (a ray whose own radiance is
+  // small stops once what is left behind is a tenth of max_error of the frame's, not its own).
+  double radiance_rms = 0.0;
   // False when the estimate was not made (an explicit plan whose previews would cost more
   // than kExplicitEstimateShare of the frame): `error` is then unknown, not 0.
   bool estimated = true;

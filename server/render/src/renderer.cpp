@@ -162,6 +162,8 @@ class RendererImpl {
     TfTables tables;
     std::vector<std::uint8_t> occupancy;
     glm::dvec3 clip_lo{0.0}, clip_hi{0.0};
+    // The frame's RMS volume radiance (the estimate's), early termination's floor; 0: unknown.
+    double radiance_floor = 0.0;
   };
   struct FrameChoice {
     bool fp16 = false, light_on = false, preint = false, skipping = false;
@@ -632,6 +634,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
       }
     }
     stats.error_estimated = estimate->estimated;
+    in.radiance_floor = estimate->radiance_rms;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
     stats.estimate_ms = estimate->ms;
@@ -719,8 +722,8 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   gpu::PenFrameParams p{};
   p.box_half = v4(setup.box_half, 1.0 / setup.tf.opacity_unit_distance);
   p.slice_axis = v4(plan.axis, plan.first_plane);
-  p.slice_step =
-      glm::vec4(float(plan.spacing), float(plan.light_step), float(plan.early_termination), 0.0f);
+  p.slice_step = glm::vec4(float(plan.spacing), float(plan.light_step),
+                           float(plan.early_termination), float(window ? 0.0 : in.radiance_floor));
   p.slice_count = glm::ivec4(plan.slices, 0, 0, 0);
   p.light_dir = v4(setup.light.direction, setup.light.ambient);
   p.light_radiance = v4(setup.light.radiance, 0.0);
