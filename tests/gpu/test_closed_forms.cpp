@@ -167,21 +167,6 @@ class ClosedForms : public testing::GpuSuite {
     return out;
   }
 
-  static scene::FrameSetup setup_of(const protocol::Scene& s, const scene::Volume& v) {
-    auto setup = scene::make_frame_setup(s, v);
-    EXPECT_TRUE(setup) << setup.error().message;
-    return setup ? *setup : scene::FrameSetup{};
-  }
-
-  static image::Frame gpu(const scene::FrameSetup& setup, const scene::Volume& volume,
-                          render::FrameStats* stats = nullptr) {
-    auto out = renderer_->render(setup, volume);
-    EXPECT_TRUE(out) << out.error().message;
-    if (!out) return {};
-    if (stats) *stats = out->stats;
-    return std::move(out->frame);
-  }
-
   static testing::FrameError report(const char* label, const std::string& what,
                                     const image::Frame& test, const image::Frame& against,
                                     const render::FrameStats* stats = nullptr) {

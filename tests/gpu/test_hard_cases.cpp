@@ -71,21 +71,6 @@ class HardCases : public testing::GpuSuite {
     return {d.x, d.y, d.z};
   }
 
-  static scene::FrameSetup setup_of(const protocol::Scene& s, const scene::Volume& volume) {
-    auto setup = scene::make_frame_setup(s, volume);
-    EXPECT_TRUE(setup) << setup.error().message;
-    return setup ? *setup : scene::FrameSetup{};
-  }
-
-  static image::Frame gpu(const scene::FrameSetup& setup, const scene::Volume& volume,
-                          render::FrameStats* stats = nullptr) {
-    auto out = renderer_->render(setup, volume);
-    EXPECT_TRUE(out) << out.error().message;
-    if (!out) return {};
-    if (stats) *stats = out->stats;
-    return std::move(out->frame);
-  }
-
   static image::Frame ref(const scene::FrameSetup& setup, const scene::Volume& volume,
                           double step_voxels = 0.5) {
     return reference::render(setup, volume, {.step_voxels = step_voxels});
