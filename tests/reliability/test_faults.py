@@ -274,7 +274,11 @@ class KillNine(harness.DaemonTestCase):
         threads = [threading.Thread(target=render, args=(i,), daemon=True) for i in range(14)]
         for t in threads:
             t.start()
-        time.sleep(0.8)
+        # Kill once frames wait behind the one rendering (an event, not a fixed sleep: explicit
+        # plans render in tens of milliseconds since issue 15, so 0.8 s could find them done).
+        until = time.monotonic() + 20.0
+        while time.monotonic() < until and d.metrics().get("penumbra_queue_depth", 0.0) < 1.0:
+            time.sleep(0.005)
         d.kill9()
         for t in threads:
             t.join(30)
@@ -633,7 +637,9 @@ class SlowClients(harness.DaemonTestCase):
         # Requests whose client closes before the answer: slow renders, then close.
         for i in range(8):
             s = d.connect()
-            scene = harness.scene(volume=vid, size=128, slices=300)
+            # Slow by their explicit 1024^2 light buffer (seconds each): explicit plans no
+            # longer size the light buffer from the slice count, nor pay for an estimate.
+            scene = harness.scene(volume=vid, size=128, slices=300, light_resolution=1024)
             scene["light"]["intensity"] = 2.0 + i
             s.sendall(request_bytes(d, "POST", "/v1/render", json.dumps(scene).encode(),
                                     {"Content-Type": "application/json"}))
