@@ -191,7 +191,7 @@ ReferenceFrame reference_frame(const BenchScene& b, const scene::FrameSetup& set
   protocol::Scene keyed = b.scene;
   keyed.quality = {};  // the reference ignores quality
   const std::string key = protocol::to_json(keyed).dump() + "|" + b.volume.id + "|" +
-                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v1";
+                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v2";
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a(key)));
   const fs::path exr = fs::path(out_dir) / ("reference-" + b.name + "-" + hex + ".exr");
