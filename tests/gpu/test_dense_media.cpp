@@ -39,6 +39,24 @@ class DenseMedia : public testing::GpuSuite {
     s.image.width = s.image.height = 80;
     return s;
   }
+
+  // The sphere's frame at this opacity on the GPU and from the reference, and their error.
+  struct Measured {
+    scene::FrameSetup setup;
+    render::RenderOutput out;
+    image::Frame truth;
+    testing::FrameError e;
+  };
+  static Measured measure(const scene::Volume& volume, double opacity) {
+    Measured m;
+    m.setup = setup_of(bone_scene(opacity), volume);
+    auto out = renderer_->render(m.setup, volume);
+    EXPECT_TRUE(out) << out.error().message;
+    if (out) m.out = std::move(*out);
+    m.truth = reference::render(m.setup, volume, {.step_voxels = 0.25});
+    m.e = testing::compare(m.out.frame, m.truth);
+    return m;
+  }
 };
 
 // The sphere at the default target (max_error 0.01), thin (opacity 0.05 above the edge) and
@@ -62,13 +80,10 @@ TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
   ASSERT_TRUE(volume);
   int thin_slices = 0;
   for (double opacity : {0.05, 1.0}) {
-    protocol::Scene s = bone_scene(opacity);
-    auto setup = scene::make_frame_setup(s, *volume);
-    ASSERT_TRUE(setup) << setup.error().message;
-    auto out = renderer_->render(*setup, *volume);
-    ASSERT_TRUE(out) << out.error().message;
-    const image::Frame truth = reference::render(*setup, *volume, {.step_voxels = 0.25});
-    const auto e = testing::compare(out->frame, truth);
+    const Measured m = measure(*volume, opacity);
+    const auto& [setup_value, out_value, truth, e] = m;
+    const auto* setup = &setup_value;
+    const auto* out = &out_value;
     const auto& st = out->stats;
     std::printf(
         "    opacity %.2f: rel_rmse %.3e max_abs %.3e predicted %.3e slices %d light %d "
@@ -124,13 +139,9 @@ TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
 TEST_F(DenseMedia, SphereBehindAHardTransferFunctionEdge) {
   auto volume = scene::make_builtin("sphere", 64);
   ASSERT_TRUE(volume);
-  auto setup = scene::make_frame_setup(bone_scene(0.05), *volume);
-  ASSERT_TRUE(setup) << setup.error().message;
-  auto out = renderer_->render(*setup, *volume);
-  ASSERT_TRUE(out) << out.error().message;
-  const image::Frame truth = reference::render(*setup, *volume, {.step_voxels = 0.25});
-  const auto e = testing::compare(out->frame, truth);
-  const auto& st = out->stats;
+  const Measured m = measure(*volume, 0.05);
+  const auto& e = m.e;
+  const auto& st = m.out.stats;
   std::printf("    rel_rmse %.3e predicted %.3e slices %d light %d preintegrated %d\n",
               e.relative_rmse, st.predicted_error, st.plan.slices, st.plan.light_resolution,
               int(st.preintegrated));
