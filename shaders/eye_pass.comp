@@ -35,6 +35,24 @@ float phase_value(float one_minus_cos, float one_plus_cos, float table_u, float 
   return pen_hg(one_minus_cos, one_plus_cos, g, SPEC_NORMALIZATION);
 }
 
+// The distances along the eye ray from tau to where three affine differences v + w t (per
+// component, t from tau) change sign, given inv_w = 1 / w (0 where w is 0: that difference
+// never changes); 3e38 for those that do not ahead. However close: in an opaque medium the two
+// sides of a crossing differ by sigma times its distance. Only crossings that round to tau
+// itself are left (they could not end a piece), and those closer than `least`: the echo, in
+// rounding, of the crossing that ended the previous piece.
+vec3 pen_crossings(vec3 v, vec3 inv_w, float tau, float least) {
+  vec3 d = -v * inv_w;
+  bvec3 ahead = bvec3(uvec3(greaterThan(vec3(tau) + d, vec3(tau))) & uvec3(greaterThan(d, vec3(least))));
+  return mix(vec3(3.0e38), d, ahead);
+}
+
+// 1 / w per component, 0 where w is 0.
+vec3 pen_inverse_or_zero(vec3 w) {
+  bvec3 moving = notEqual(w, vec3(0.0));
+  return mix(vec3(0.0), 1.0 / mix(vec3(1.0), w, moving), moving);
+}
+
 void main() {
   ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
   ivec2 size = ivec2(params.image_size.xy);
@@ -110,6 +128,12 @@ void main() {
     vec3 exit_face = mix(-half_extent, half_extent, greaterThan(light_dir, vec3(0.0)));
     vec3 exit_scale = mix(vec3(0.0), 1.0 / light_dir, notEqual(light_dir, vec3(0.0)));
     vec3 exit_parallel = mix(vec3(0.0), vec3(3.0e38), equal(light_dir, vec3(0.0)));
+    // How the four light paths of a piece end change per unit of eye path: the exit distances
+    // to the three faces, and f, the path to the slab's front plane.
+    vec3 exit_slope = -dir * exit_scale;
+    float f_slope = dq * dl;
+    vec3 inv_slope_ef = pen_inverse_or_zero(exit_slope - f_slope);
+    vec3 inv_slope_ee = pen_inverse_or_zero(exit_slope - exit_slope.yzx);
     vec3 light_radiance = params.light_radiance.rgb;
     float ambient = params.light_dir.w;
 
@@ -156,11 +180,22 @@ void main() {
     bool have_front = false;
     vec3 exit_front = vec3(0.0);  // the light's exit distances at the current piece's start
     bool have_exit = false;
+    bool after_event = false;  // the previous piece ended at a light event
+    float f_front = 0.0;       // the light path to the slab's front plane there
+    // SPEC_SURFACES: the transfer-function coordinate at the piece's start, and the light's
+    // optical depth there by the skin model (3e38: not below a skin) with its growth per unit
+    // of the eye's (mu / mu0).
+    float tc_a = 0.0;
+    bool have_tc = false;
+    float skin_depth = 3.0e38, skin_ratio = 1.0e6;
+    vec3 voxel = 2.0 * params.box_half.xyz / vec3(params.volume_dims.xyz);
+    float dense_sigma = 1.0 / min(min(voxel.x, voxel.y), voxel.z);  // one neper per voxel
     float brick_enter = 0.0, brick_exit = -1e30;
     float tau = tau_lo;
     // Each piece ends at a plane, the chunk's end or max_piece: a bounded loop however the
     // floats round.
-    int limit = 2 * (k1 - k0) + int(min(chord / max_piece, 8192.0)) + 8;
+    // Light events (below) cut a ray at most six times per chunk, and each may leave a sliver.
+    int limit = 2 * (k1 - k0) + int(min(chord / max_piece, 8192.0)) + 24;
     for (int it = 0; it < limit && tau < tau_hi && k >= k0 && k < k1; ++it) {
       if (SPEC_SKIPPING != 0 && tau >= brick_exit) {
         bool empty = !brick_occupied(p0 + (tau + 1e-4 * ds) * dir, p0, dir, brick_enter, brick_exit);
@@ -170,12 +205,42 @@ void main() {
           tau = min(brick_exit, tau_hi);
           have_front = false;
           have_exit = false;
+          after_event = false;
+          have_tc = false;
+          skin_depth = 3.0e38;
           k = clamp(int(floor(q0 + tau * dq + float(k_step) * 1e-4)), k0, k1 - 1);
           continue;
         }
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
+      if (SPEC_LIGHT != 0) {
+        // Light events: the piece also ends where the light's way in changes, where an exit
+        // distance e_i crosses f (the light now reaches x through that face, or through the
+        // plane) or another exit distance (the face it leaves through changes). Between events
+        // the light's optical depth is affine along the ray, so each piece is one affine part of
+        // the slab integral (slab.glsl), exact, with no general case to run (branches cost
+        // their whole body on SIMD CPUs like lavapipe: every lane executes both sides).
+        if (!have_exit)
+          exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
+                       exit_parallel;
+        have_exit = true;
+        f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+        float least = after_event ? 1e-4 * ds : 0.0;
+        vec3 to_plane = pen_crossings(exit_front - f_front, inv_slope_ef, tau, least);
+        vec3 to_edge = pen_crossings(exit_front - exit_front.yzx, inv_slope_ee, tau, least);
+        // A change of exit face matters only where the light comes in through the faces (e <
+        // f there): elsewhere e enters as the path beyond the plane, at the buffer's mean
+        // extinction, and cuts at the box's diagonal planes would only add samples.
+        vec3 edge_clamped = min(to_edge, vec3(1.0e30));
+        bvec3 through_face =
+            lessThan(exit_front + exit_slope * edge_clamped, vec3(f_front) + f_slope * edge_clamped);
+        to_edge = mix(vec3(3.0e38), to_edge, through_face);
+        float event = min(min(min(to_plane.x, to_plane.y), to_plane.z),
+                          min(min(to_edge.x, to_edge.y), to_edge.z));
+        after_event = tau + event < tau_end;
+        tau_end = min(tau_end, tau + event);
+      }
       bool crosses = plane_tau <= tau_end;
       if (tau_end <= tau) {  // rounding put the plane at or behind tau: next slab
         if (crosses) k += k_step;
@@ -186,57 +251,136 @@ void main() {
       vec3 x = p0 + (0.5 * (tau + tau_end)) * dir;
       vec4 tf;
       float tc;
+      float tc_b = 0.0;  // SPEC_SURFACES: the transfer-function coordinate at the piece's end
       if (SPEC_PREINTEGRATION != 0) {
         if (!have_front) front = tf_integral(volume_value(p0 + tau * dir), true);
         PenIntegral back = tf_integral(volume_value(p0 + tau_end * dir), true);
         tf = tf_slab(front, back, true);
-        tc = (0.5 * (front.x + back.x) + 0.5) / float(textureSize(tf_integral_a, 0));
+        float entries = float(textureSize(tf_integral_a, 0));
+        tc = (0.5 * (front.x + back.x) + 0.5) / entries;
+        if (SPEC_SURFACES != 0) {
+          tc_a = (front.x + 0.5) / entries;
+          tc_b = (back.x + 0.5) / entries;
+        }
         front = back;
         have_front = true;
       } else {
         tc = tf_coordinate(volume_value(x));
         tf = texture(tf_color_opacity, tc);
+        if (SPEC_SURFACES != 0) {
+          if (!have_tc) tc_a = tf_coordinate(volume_value(p0 + tau * dir));
+          tc_b = tf_coordinate(volume_value(p0 + tau_end * dir));
+        }
       }
+      // SPEC_SURFACES: a piece that enters a hard surface (the medium turns denser than one
+      // neper per voxel between its ends) is cut there: [0, s) in front of it, in the medium
+      // there, and [s, 1] behind it, whose light comes in through the surface's skin. The
+      // surface is found by bisection of the transfer function along the piece (the value is
+      // nearly linear over a piece shorter than a voxel), its normal from the volume's gradient.
+      bool entering = false, dense_b = false;
+      float s = 0.0;
+      vec4 tf_front = vec4(0.0);  // the medium in front of the surface
+      float skin_ratio_here = 1.0e6;
+      float sigma_start = 0.0;  // the extinction at the piece's start
+      if (SPEC_SURFACES != 0) {
+        sigma_start = pen_sigma(texture(tf_color_opacity, tc_a).a, inv_u);
+        bool dense_a = sigma_start >= dense_sigma;
+        dense_b = pen_sigma(texture(tf_color_opacity, tc_b).a, inv_u) >= dense_sigma;
+        entering = !dense_a && dense_b;
+        float lo = 0.0, hi = 1.0;
+        for (int i = 0; i < 7; ++i) {
+          float m = 0.5 * (lo + hi);
+          bool dense_m = pen_sigma(texture(tf_color_opacity, mix(tc_a, tc_b, m)).a, inv_u) >= dense_sigma;
+          lo = dense_m ? lo : m;
+          hi = dense_m ? m : hi;
+        }
+        s = entering ? 0.5 * (lo + hi) : 0.0;
+        // Each side's medium is the mean over the values it spans (the pre-integration tables:
+        // the part in front holds the edge's ramp only next to the surface, not throughout).
+        float entries = float(textureSize(tf_integral_a, 0));
+        float tc_s = mix(tc_a, tc_b, s);
+        PenIntegral at_s = tf_integral_at(tc_s * entries - 0.5, true);
+        tf_front = tf_slab(tf_integral_at(tc_a * entries - 0.5, true), at_s, true);
+        tc = entering ? 0.5 * (tc_s + tc_b) : tc;
+        tf = entering ? tf_slab(at_s, tf_integral_at(tc_b * entries - 0.5, true), true) : tf;
+        // The skin's normal (facing the eye) from four samples of the volume on a tetrahedron
+        // half a voxel across around the surface point.
+        vec3 xs = p0 + (tau + s * len) * dir;
+        vec3 h = 0.5 * voxel;
+        float v0 = volume_value(xs + h), v1 = volume_value(xs + h * vec3(1.0, -1.0, -1.0));
+        float v2 = volume_value(xs + h * vec3(-1.0, 1.0, -1.0)), v3 = volume_value(xs + h * vec3(-1.0, -1.0, 1.0));
+        vec3 grad = (vec3(v0 + v1 - v2 - v3, v0 - v1 + v2 - v3, v0 - v1 - v2 + v3)) / h;
+        float grad_len = length(grad);
+        vec3 n = grad_len > 0.0 ? grad * ((dot(grad, dir) > 0.0 ? -1.0 : 1.0) / grad_len) : -dir;
+        float mu = max(-dot(n, dir), 0.0), mu0 = dot(n, light_dir);
+        // Eye and light paths below a locally plane skin: the light's one is mu / mu0 times the
+        // eye's (no light through a skin that faces away from it).
+        skin_ratio_here = grad_len > 0.0 && mu0 > 1.0e-4 ? min(mu / mu0, 1.0e6) : 1.0e6;
+        have_tc = true;
+        tc_a = tc_b;
+      }
+      float len_front = s * len, len_own = len - len_front;
       vec3 exit_back = vec3(0.0);
-      if (SPEC_LIGHT != 0) {
-        if (!have_exit)
-          exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
-                       exit_parallel;
+      if (SPEC_LIGHT != 0)
         exit_back = max((exit_face - (p0 + tau_end * dir - centre)) * exit_scale, vec3(0.0)) +
                     exit_parallel;
-        have_exit = true;
-      }
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
-        float alpha = pen_od_opacity(tf.a, len * inv_u);
+        float alpha = pen_od_opacity(tf.a, len_own * inv_u);
         vec3 in_scatter = vec3(0.0);
+        float alpha_front = 0.0, shadowed_front = 0.0;
+        vec3 scatter = lit;
         if (SPEC_LIGHT != 0) {
           // Light paths from the slab's front plane to the piece's ends.
-          float f_a = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+          float f_a = f_front;
           float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
           float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
           float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
           float sigma = pen_sigma(tf.a, inv_u);
-          // Most pieces are lit one way throughout, through one face or the plane: one affine
-          // part (pen_piece_scatter's general case cuts the others).
-          bool face_a = e_a < f_a, face_b = e_b < f_b;
-          bool one_part = face_a == face_b &&
-                          dot(vec3(equal(exit_front, vec3(e_a))), vec3(equal(exit_back, vec3(e_b)))) > 0.0;
-          float at = one_part ? (face_a ? -1.0 : 0.5) : pen_slab_lookup(f_a, f_b, e_a, e_b);
-          float sigma_bar = 0.0;
-          if (at >= 0.0) {  // the light buffer's mean extinction where the plane lights the piece
-            vec3 xl = p0 + (tau + at * len) * dir;
-            vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
-                            (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
-            sigma_bar = texture(light_buffers, vec3(luv, float(k - k0))).r;
+          // One way in throughout (the light events above): through a face where e < f at the
+          // piece's middle, else through the plane, the light buffer read there (at an entered
+          // surface: where the light meets the skin).
+          bool face = e_a + e_b < f_a + f_b;
+          vec3 xl = SPEC_SURFACES != 0 && entering ? p0 + (tau + len_front) * dir : x;
+          vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
+                          (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
+          float sigma_bar = texture(light_buffers, vec3(luv, float(k - k0))).r;
+          if (SPEC_SURFACES != 0 && entering) {
+            // At a surface the buffer's texels on the far side of it (their light crossed the
+            // skin) would darken the skin wherever the bilinear footprint reaches them: the
+            // least of the four. The point lies outside a convex caster, so one of them does.
+            vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
+            sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
           }
-          float shadowed =
-              one_part
-                  ? pen_affine_scatter(
-                        sigma * len, face_a ? sigma * e_a : sigma_bar * (e_a - f_a) + sigma * f_a,
-                        sigma * len +
-                            (face_b ? sigma * e_b : sigma_bar * (e_b - f_b) + sigma * f_b))
-                  : pen_piece_scatter(sigma, sigma_bar, len, f_a, f_b, exit_front, exit_back);
-          vec3 scatter = lit;
+          float depth_a = face ? sigma * e_a : sigma_bar * (e_a - f_a) + sigma * f_a;
+          float depth_b = face ? sigma * e_b : sigma_bar * (e_b - f_b) + sigma * f_b;
+          if (SPEC_SURFACES != 0) {
+            // In front of the surface: the medium there lit through the plane (or a face) up to
+            // the surface point. Behind it, the skin's light depth (the buffer was read for the
+            // surface point, not for the piece's end); in the dense pieces that follow, the
+            // lesser of the plane's (sigma f takes the slab as dense up to the plane) and the
+            // skin's, carried on.
+            float sigma_f = pen_sigma(tf_front.a, inv_u);
+            float e_s = mix(e_a, e_b, s), f_s = mix(f_a, f_b, s);
+            float front_a = face ? sigma_start * e_a : sigma_bar * (e_a - f_a) + sigma_start * f_a;
+            // The light reaching the surface point crosses the layer the part in front spans
+            // (a light path of len_front mu / mu0 below a plane skin, in its mean medium), then
+            // the medium at the piece's start up to the plane (or the face), then the buffer's.
+            float path = face ? e_s : f_s;
+            float layer = min(path, len_front * skin_ratio_here);
+            float front_s = (face ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
+                            sigma_start * (path - layer);
+            shadowed_front = pen_affine_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
+            alpha_front = pen_od_opacity(tf_front.a, len_front * inv_u);
+            float ratio = entering ? skin_ratio_here : skin_ratio;
+            float skin_start = entering ? front_s : skin_depth;
+            float skin_end = skin_start + sigma * len_own * ratio;
+            bool in_skin = entering || skin_start < 1.0e38;
+            depth_a = in_skin ? skin_start : depth_a;
+            depth_b = in_skin ? skin_end : depth_b;
+            skin_depth = dense_b ? skin_end : 3.0e38;
+            skin_ratio = ratio;
+          }
+          float shadowed = pen_affine_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
@@ -252,6 +396,10 @@ void main() {
           }
           in_scatter = scatter * shadowed;
         }
+        if (SPEC_SURFACES != 0) {  // the part in front of an entered surface, then the rest
+          radiance += transmittance * tf_front.rgb * (scatter * shadowed_front + ambient * alpha_front);
+          transmittance *= 1.0 - alpha_front;
+        }
         radiance += transmittance * tf.rgb * (in_scatter + ambient * alpha);
         transmittance *= 1.0 - alpha;
         float so_far = max(max(radiance.r, radiance.g), radiance.b);
@@ -259,6 +407,8 @@ void main() {
         if (transmittance <= budget &&
             transmittance * (remaining_bound + max_background) <= budget * max(so_far, radiance_floor))
           break;
+      } else if (SPEC_SURFACES != 0) {
+        skin_depth = 3.0e38;
       }
       exit_front = exit_back;
       tau = tau_end;

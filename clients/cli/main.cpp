@@ -90,6 +90,7 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"precision", s.precision},
           {"preintegrated", s.preintegrated},
           {"space_skipping", s.space_skipping},
+          {"surfaces", s.surfaces},
           {"error_estimated", s.error_estimated},
           {"predicted_error",
            s.error_estimated ? nlohmann::json(s.predicted_error) : nlohmann::json(nullptr)},

@@ -41,6 +41,7 @@ layout(binding = 10) uniform usampler3D occupancy;    // 1: the brick may be vis
 
 layout(constant_id = 4) const int SPEC_PREINTEGRATION = 0;
 layout(constant_id = 5) const int SPEC_SKIPPING = 0;
+layout(constant_id = 6) const int SPEC_SURFACES = 0;  // eye pass: hard surfaces inside pieces
 
 const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
 
@@ -53,10 +54,10 @@ struct PenIntegral {
   vec3 g_hi, g_lo, g_part;
 };
 
-PenIntegral tf_integral(float value, bool with_colour) {
+PenIntegral tf_integral_at(float entry_coordinate, bool with_colour) {
   PenIntegral r;
   int n = textureSize(tf_integral_a, 0);
-  r.x = tf_coordinate(value) * float(n) - 0.5;
+  r.x = entry_coordinate;
   float xc = clamp(r.x, 0.0, float(n - 1));
   int i = min(int(xc), n - 2);
   float f = xc - float(i);
@@ -75,6 +76,11 @@ PenIntegral tf_integral(float value, bool with_colour) {
     r.g_part = q0 * f + 0.5 * (q1 - q0) * f * f + beyond * (beyond < 0.0 ? q0 : q1);
   }
   return r;
+}
+
+PenIntegral tf_integral(float value, bool with_colour) {
+  return tf_integral_at(tf_coordinate(value) * float(textureSize(tf_integral_a, 0)) - 0.5,
+                        with_colour);
 }
 
 // Mean optical depth (bits per opacity_unit_distance) over the values between two slab ends,

@@ -40,6 +40,39 @@ class DenseMedia : public testing::GpuSuite {
     return s;
   }
 
+  // A frame of the opaque sphere against its closed form (Lommel-Seeliger, 0.95 mu0 / (mu0 +
+  // mu) at every lit point) on the pixels well inside the silhouette and away from the
+  // terminator (the surface sits at r ~ 0.4 - 0.05 voxels, its normal radial): RMS and worst
+  // relative deviation, and the pixels checked.
+  struct LawFit {
+    double rms = 0.0, worst = 0.0;
+    int checked = 0;
+  };
+  static LawFit lommel_seeliger_fit(const image::Frame& frame, const scene::FrameSetup& setup) {
+    const auto& c = setup.camera;
+    LawFit fit;
+    double sum_sq = 0.0;
+    for (int y = 0; y < frame.height; ++y)
+      for (int x = 0; x < frame.width; ++x) {
+        glm::dvec3 o, d;
+        sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
+                           c.aspect, sm::pen_pixel_ndc(x, y, frame.width, frame.height), o, d);
+        const double r = 0.4 - 0.05 / 64.0;
+        const double b = glm::dot(o, d), disc = b * b - (glm::dot(o, o) - r * r);
+        if (disc <= 0.0) continue;
+        const glm::dvec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
+        const double mu = -glm::dot(n, d), mu0 = glm::dot(n, setup.light.direction);
+        if (mu < 0.3 || mu0 < 0.1) continue;  // near the silhouette or the terminator
+        const double expected = 0.95 * mu0 / (mu0 + mu);
+        const double rel = frame.pixel(x, y)[0] / expected - 1.0;
+        fit.worst = std::max(fit.worst, std::abs(rel));
+        sum_sq += rel * rel;
+        ++fit.checked;
+      }
+    fit.rms = std::sqrt(sum_sq / std::max(fit.checked, 1));
+    return fit;
+  }
+
   // The sphere's frame at this opacity on the GPU and from the reference, and their error.
   struct Measured {
     scene::FrameSetup setup;
@@ -63,18 +96,13 @@ class DenseMedia : public testing::GpuSuite {
 // opaque: within 1% of the reference, the opaque one at no more slices than the thin one gets,
 // and predictions within 3x of the achieved error.
 //
-// OPEN (issue 15, the dense-scene rows): the opaque sphere is at 29% (main: 73%), both at the
-// 640-slice cap, predicted 6.4%. What is left is not the slice spacing but the skin, where the
-// plane of a slab cuts the surface: the light buffer's texels beyond the cut had their light
-// cross the surface, and bilinear lookups blend them into the lit skin (darker), while the
-// light's path inside the slab is taken at the piece's own extinction as if the medium were
-// uniform up to the plane. Tried in this session and set aside: the least of the four texels
-// in dense pieces, half-voxel pieces and a marched light path there (8.1% at 640 slices, 11% at
-// 120), but the extra uniform-dependent branches made lavapipe compile (and leak, ~70 KB per
-// frame under LeakSanitizer) a shader variant per dispatch. A layered-skin model (the light's
-// depth in the skin as mu / mu0 times the eye's, with the normal from the gradient: the
-// Lommel-Seeliger limit of the integral for a locally planar skin) is the next step. Run with
-// --gtest_also_run_disabled_tests to see the figures.
+// OPEN (issue 15, the dense-scene rows): the opaque sphere is at 8.8% of the reference with
+// the skin model (main: 73%; before it 29%), at 492 slices by the automatic plan, its error not
+// estimated (the test below). The GPU frame is as close to the sphere's Lommel-Seeliger law as
+// the reference is (8% RMS each) but they differ from it differently: the normal from the
+// gradient of the trilinear field against the reference's faceted skin, the reference's own
+// steps at the edge, and the light at the surface from the least of four light-buffer texels.
+// Run with --gtest_also_run_disabled_tests to see the figures.
 TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
   auto volume = scene::make_builtin("sphere", 64);
   ASSERT_TRUE(volume);
@@ -92,46 +120,61 @@ TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
         st.plan.light_resolution, int(st.preintegrated), st.render_ms);
     EXPECT_LT(e.relative_rmse, 0.01) << "opacity " << opacity;
     EXPECT_LT(e.alpha_max_abs, 0.02) << "opacity " << opacity;
-    EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0) << "opacity " << opacity;
-    EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5) << "opacity " << opacity;
+    if (st.error_estimated) {
+      EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0) << "opacity " << opacity;
+      EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5) << "opacity " << opacity;
+    }
     if (opacity < 1.0)
       thin_slices = st.plan.slices;
     else
       EXPECT_LE(st.plan.slices, thin_slices);
 
     if (opacity == 1.0) {
-      // The reference against the sphere's closed form on the pixels well inside the
-      // silhouette (the surface sits at r ~ 0.4 - 0.05 voxels, its normal radial).
-      const auto& c = setup->camera;
-      double worst = 0.0, sum_sq = 0.0;
-      int checked = 0;
-      for (int y = 0; y < truth.height; ++y)
-        for (int x = 0; x < truth.width; ++x) {
-          glm::dvec3 o, d;
-          sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
-                             c.aspect, sm::pen_pixel_ndc(x, y, truth.width, truth.height), o, d);
-          const double r = 0.4 - 0.05 / 64.0;
-          const double b = glm::dot(o, d), disc = b * b - (glm::dot(o, o) - r * r);
-          if (disc <= 0.0) continue;
-          const glm::dvec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
-          const double mu = -glm::dot(n, d), mu0 = glm::dot(n, setup->light.direction);
-          if (mu < 0.3 || mu0 < 0.1) continue;  // near the silhouette or the terminator
-          const double expected = 0.95 * mu0 / (mu0 + mu);
-          const double rel = truth.pixel(x, y)[0] / expected - 1.0;
-          worst = std::max(worst, std::abs(rel));
-          sum_sq += rel * rel;
-          ++checked;
-        }
-      const double rms = std::sqrt(sum_sq / std::max(checked, 1));
+      const LawFit fit = lommel_seeliger_fit(truth, *setup);
       std::printf(
           "    reference vs the sphere's Lommel-Seeliger law: rms %.3e worst %.3e over %d px\n",
-          rms, worst, checked);
-      EXPECT_GT(checked, 1000);
+          fit.rms, fit.worst, fit.checked);
+      EXPECT_GT(fit.checked, 1000);
       // The trilinear sphere's skin is faceted at the voxel scale (its value is clamped half a
       // voxel either side of the surface), so its normals, and mu0 / (mu0 + mu), scatter.
-      EXPECT_LT(rms, 0.08);
+      EXPECT_LT(fit.rms, 0.08);
     }
   }
+}
+
+// The opaque sphere's skin (SPEC_SURFACES, eye_pass.comp): located inside its pieces and lit
+// through it, the frame follows the closed form as closely as the reference does (8.0% RMS,
+// the trilinear sphere's faceted normals) at 128 slices, where sampling at the planes gave
+// black rings (62% from the reference; 30% at the 640-slice cap). Its error is reported as not
+// estimated: the skin model's does not shrink with the slices the estimate varies.
+TEST_F(DenseMedia, OpaqueSphereIsLitThroughItsSkin) {
+  auto volume = scene::make_builtin("sphere", 64);
+  ASSERT_TRUE(volume);
+  protocol::Scene s = bone_scene(1.0);
+  s.quality.slices = 128;
+  const scene::FrameSetup setup = setup_of(s, *volume);
+  auto out = renderer_->render(setup, *volume);
+  ASSERT_TRUE(out) << out.error().message;
+  const image::Frame truth = reference::render(setup, *volume, {.step_voxels = 0.25});
+  const auto e = testing::compare(out->frame, truth);
+  const LawFit gpu = lommel_seeliger_fit(out->frame, setup);
+  const LawFit ref = lommel_seeliger_fit(truth, setup);
+  std::printf(
+      "    128 slices: rel_rmse %.3e vs the reference; vs Lommel-Seeliger rms %.3e (reference "
+      "%.3e) worst %.3e over %d px; alpha max_abs %.3e; surfaces %d\n",
+      e.relative_rmse, gpu.rms, ref.rms, gpu.worst, gpu.checked, e.alpha_max_abs,
+      int(out->stats.surfaces));
+  EXPECT_TRUE(out->stats.surfaces);
+  EXPECT_GT(gpu.checked, 1000);
+  EXPECT_LT(gpu.rms, 1.25 * ref.rms);
+  EXPECT_LT(e.relative_rmse, 0.2);
+  // (Alpha differs by up to 0.17 on the silhouette, where grazing chords cross the skin over
+  // less than a piece and the surface's place along them decides their coverage.)
+
+  s.quality.slices.reset();  // the automatic plan: its error is not a number it can bound
+  auto automatic = renderer_->render(setup_of(s, *volume), *volume);
+  ASSERT_TRUE(automatic) << automatic.error().message;
+  EXPECT_FALSE(automatic->stats.error_estimated);
 }
 
 // The thin sphere (opacity 0.05 above a hard transfer-function edge: pre-integrated) within 1% of

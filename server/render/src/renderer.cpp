@@ -133,7 +133,7 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
+  std::map<std::tuple<int, int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
   // until then keeps the descriptor valid.
@@ -148,7 +148,7 @@ class RendererImpl {
   Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
   struct PipelineKey {
-    int light, phase_path, normalization, g_source, preintegration, skipping;
+    int light, phase_path, normalization, g_source, preintegration, skipping, surfaces;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
@@ -166,7 +166,7 @@ class RendererImpl {
     double radiance_floor = 0.0;
   };
   struct FrameChoice {
-    bool fp16 = false, light_on = false, preint = false, skipping = false;
+    bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false;
     int phase_path = 0;
   };
 
@@ -379,16 +379,16 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
 
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
-                             k.preintegration, k.skipping);
+                             k.preintegration, k.skipping, k.surfaces);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  const std::int32_t values[6] = {k.light,    k.phase_path,     k.normalization,
-                                  k.g_source, k.preintegration, k.skipping};
-  vk::SpecializationMapEntry entries[6];
-  for (std::uint32_t i = 0; i < 6; ++i)
+  const std::int32_t values[7] = {k.light,          k.phase_path, k.normalization, k.g_source,
+                                  k.preintegration, k.skipping,   k.surfaces};
+  vk::SpecializationMapEntry entries[7];
+  for (std::uint32_t i = 0; i < 7; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
   vk::SpecializationInfo spec{
-      .mapEntryCount = 6, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
+      .mapEntryCount = 7, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
   vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
                                                .module = pass == 0 ? *light_module : *eye_module,
                                                .pName = "main",
@@ -542,6 +542,36 @@ Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan
   return Ok{};
 }
 
+// Whether the volume holds hard surfaces: the transfer function turns denser than one neper
+// per voxel (the finest voxel axis) at some value inside the data's range and stays so up to
+// the range's top (or down to its bottom), as bone does in a CT preset, so that an eye ray
+// enters a dense body, possibly inside one of its pieces. A constant dense block has none, nor
+// has a narrow dense spike of the transfer function (a thin sheet, not a body with a skin).
+static bool has_hard_surfaces(const TfTables& tables, const BrickGrid& bricks,
+                              const scene::FrameSetup& setup, const glm::ivec3& dims) {
+  if (bricks.lo.empty()) return false;
+  const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(dims);
+  const double finest = std::min({voxel.x, voxel.y, voxel.z});
+  const double dense_od =  // bits per opacity_unit_distance
+      setup.tf.opacity_unit_distance / (finest * std::log(2.0));
+  const int n = int(tables.color_opacity.size());
+  const double span = tables.last_value - tables.first_value;
+  auto entry = [&](double v) {
+    const double x = span > 0.0 ? (v - tables.first_value) / span * (n - 1) : 0.0;
+    return std::clamp(int(std::lround(x)), 0, n - 1);
+  };
+  const int lo = entry(*std::min_element(bricks.lo.begin(), bricks.lo.end()));
+  const int hi = entry(*std::max_element(bricks.hi.begin(), bricks.hi.end()));
+  auto dense = [&](int i) { return double(tables.color_opacity[i].a) >= dense_od; };
+  auto body_towards = [&](int from, int to, int step) {  // dense from some entry up to `to`
+    if (!dense(to)) return false;
+    for (int i = to; i != from - step; i -= step)
+      if (!dense(i)) return true;
+    return false;
+  };
+  return lo < hi && (body_towards(lo, hi, 1) || body_towards(hi, lo, -1));
+}
+
 bool RendererImpl::choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
                                          const SlicingPlan& plan) const {
   if (options.preintegration != Preintegration::automatic)
@@ -577,6 +607,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   choice.skipping = options.space_skipping == SpaceSkipping::on ||
                     (options.space_skipping == SpaceSkipping::automatic &&
                      occupied.empty_fraction >= kSkippingMinEmptyFraction);
+  // Hard surfaces (a medium that turns opaque within a voxel: bone in a CT preset) are located
+  // inside their pieces and lit through their skin (eye_pass.comp, SPEC_SURFACES); a volume
+  // with no such transition in its transfer function keeps the plain march.
+  choice.surfaces = choice.light_on && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
   // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
   choice.phase_path = gpu::PEN_PHASE_PER_PIXEL;
   const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
@@ -633,7 +667,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
         estimate->ms += alternative->ms;
       }
     }
-    stats.error_estimated = estimate->estimated;
+    // The skin model's own error (a normal from the gradient, a locally plane skin) does not
+    // shrink with the slices or the light buffer that the estimate varies: a frame with hard
+    // surfaces says its error is not estimated rather than print a number that misses it.
+    stats.error_estimated = estimate->estimated && !choice.surfaces;
     in.radiance_floor = estimate->radiance_rms;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
@@ -652,6 +689,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.precision = choice.fp16 ? "float16" : "float32";
   stats.preintegrated = choice.preint;
   stats.space_skipping = choice.skipping;
+  stats.surfaces = choice.surfaces;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
                               varying_g && setup.phase_table_weight < 1.0
                                   ? "rgb_table_per_ray_hg_per_sample"
@@ -838,9 +876,10 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     const int preintegration = choice.preint ? 1 : 0;
     const int skipping = choice.skipping ? 1 : 0;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0}) : vk::Pipeline{};
-    vk::Pipeline eye_pipeline = pipeline(
-        1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping});
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0}) : vk::Pipeline{};
+    vk::Pipeline eye_pipeline =
+        pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
+                     skipping, light_on && choice.surfaces ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

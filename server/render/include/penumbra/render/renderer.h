@@ -49,6 +49,7 @@ struct FrameStats {
   std::string precision;        // "float32" or "float16" light/eye buffers
   bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
+  bool surfaces = false;        // hard surfaces located inside pieces, lit through their skin
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
