@@ -290,7 +290,7 @@ int main(int argc, char** argv) {
       renderer.set_space_skipping(c.space_skipping);
       const Timing t = time_frames(renderer, *point_setup, b.volume, options.frames);
       const auto& st = t.last.stats;
-      const auto e = testing::compare(t.last.frame, ref.frame, ref.stride);
+      const auto e = testing::compare(t.last.frame, ref.frame, ref.stride, &ref.volume);
       const double psnr = png_psnr(t.last.frame, ref.frame, ref.stride, image.exposure);
       std::printf(
           "%-34s %6d %5d %5s %-19s %4s %4s %9.1f %8.1f %8.1f %8.1f %9.5f %8.5f %7.2f %8.5f\n",

@@ -140,6 +140,41 @@ BenchScene mri(bool quick, const std::string& out_dir) {
   return b;
 }
 
+// The dense scene (issue 15): the same MRI under a CT bone-style preset, faint soft tissue and
+// opacity 1 above the dense band (bone in every CT preset): an opaque body with a hard skin.
+BenchScene mri_bone(bool quick, const std::string& out_dir) {
+  BenchScene b = mri(quick, out_dir);
+  b.name = "mri_bone";
+  auto& s = b.scene;
+  s.transfer_function.points = {{4500, {0.8, 0.5, 0.4}, 0.0, 0.0},
+                                {7000, {0.85, 0.6, 0.5}, 0.01, 0.0},
+                                {10000, {0.9, 0.7, 0.6}, 0.01, 0.0},
+                                {10500, {1.0, 0.95, 0.85}, 1.0, 0.0},
+                                {20000, {1.0, 1.0, 0.95}, 1.0, 0.0}};
+  b.description =
+      "MRI (anatomical.nii) under a CT bone-style preset: faint soft tissue, opacity 1 above 10500";
+  return b;
+}
+
+// Inside the volume (issue 15): the camera inside the demo cloud with a 110-degree field of
+// view, the light about 90 degrees off the view: rays run along the slice planes at the
+// frame's edges.
+BenchScene inside_cloud(bool quick) {
+  BenchScene b = builtin_scene("inside_cloud", "cloud", quick ? 48 : 128, quick ? 96 : 256);
+  auto& s = b.scene;
+  s.camera.position = {0.12, 0.05, 0.18};
+  s.camera.target = {-0.3, -0.05, -0.35};
+  s.camera.fov_y_deg = 110.0;
+  s.light.direction = {0.78, 0.2, -0.6};
+  s.light.intensity = 3.0;
+  s.light.ambient = 0.05;
+  s.transfer_function.points = {{0.0, {1, 1, 1}, 0.0, 0.0}, {1.0, {1, 1, 1}, 0.15, 0.0}};
+  s.phase.g = 0.6;
+  b.description =
+      "camera inside the builtin cloud, 110-degree field of view, light ~90 degrees off";
+  return b;
+}
+
 std::uint64_t fnv1a(const std::string& text) {
   std::uint64_t h = 1469598103934665603ull;
   for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
@@ -160,8 +195,8 @@ std::vector<std::uint8_t> read_bytes(const fs::path& path) {
 }  // namespace
 
 const std::vector<std::string>& scene_names() {
-  static const std::vector<std::string> names = {"demo_cloud", "mri", "box", "shell",
-                                                 "backlit_g09"};
+  static const std::vector<std::string> names = {"demo_cloud",  "mri",      "box",         "shell",
+                                                 "backlit_g09", "mri_bone", "inside_cloud"};
   return names;
 }
 
@@ -170,11 +205,13 @@ std::vector<BenchScene> make_scenes(const std::vector<std::string>& names, bool 
   std::vector<BenchScene> scenes;
   for (const auto& name : scene_names()) {
     if (std::find(names.begin(), names.end(), name) == names.end()) continue;
-    BenchScene b = name == "demo_cloud" ? demo_cloud(quick)
-                   : name == "mri"      ? mri(quick, out_dir)
-                   : name == "box"      ? constant_box(quick)
-                   : name == "shell"    ? thin_shell(quick)
-                                        : backlit_cloud(quick, 0.9);
+    BenchScene b = name == "demo_cloud"     ? demo_cloud(quick)
+                   : name == "mri"          ? mri(quick, out_dir)
+                   : name == "mri_bone"     ? mri_bone(quick, out_dir)
+                   : name == "box"          ? constant_box(quick)
+                   : name == "shell"        ? thin_shell(quick)
+                   : name == "inside_cloud" ? inside_cloud(quick)
+                                            : backlit_cloud(quick, 0.9);
     if (b.volume.values.empty()) continue;
     // About 16k reference pixels per scene: a stable RMSE at a few seconds to a minute each.
     b.reference_stride = std::max(1, b.scene.image.width / 128);
@@ -191,17 +228,29 @@ ReferenceFrame reference_frame(const BenchScene& b, const scene::FrameSetup& set
   protocol::Scene keyed = b.scene;
   keyed.quality = {};  // the reference ignores quality
   const std::string key = protocol::to_json(keyed).dump() + "|" + b.volume.id + "|" +
-                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v2";
+                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v3";
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a(key)));
   const fs::path exr = fs::path(out_dir) / ("reference-" + b.name + "-" + hex + ".exr");
   const fs::path meta = fs::path(exr).replace_extension(".json");
+  // The reference is rendered over a transparent black background (cached so: the volume's
+  // own radiance, r.volume) and composited over the scene's for r.frame.
+  const protocol::Vec4 bg = setup.image.background;
+  auto composite = [&](const image::Frame& volume) {
+    image::Frame f = volume;
+    for (std::size_t i = 0; i + 3 < f.rgba.size(); i += 4) {
+      const float t = 1.0f - volume.rgba[i + 3];
+      for (int c = 0; c < 4; ++c) f.rgba[i + c] += t * float(bg[c]);
+    }
+    return f;
+  };
   if (use_cache && fs::exists(exr) && fs::exists(meta)) {
     auto frame = image::decode(read_bytes(exr));
     if (frame && frame->width == b.scene.image.width && frame->height == b.scene.image.height) {
       auto m = nlohmann::json::parse(std::ifstream(meta), nullptr, false);
       if (!m.is_discarded()) {
-        r.frame = std::move(*frame);
+        r.volume = std::move(*frame);
+        r.frame = composite(r.volume);
         r.self_check_rel_rmse = m.value("self_check_rel_rmse", 0.0);
         r.self_check_pixels = m.value("self_check_pixels", 0);
         r.cached = true;
@@ -210,17 +259,20 @@ ReferenceFrame reference_frame(const BenchScene& b, const scene::FrameSetup& set
     }
   }
   const auto start = std::chrono::steady_clock::now();
-  r.frame =
-      reference::render(setup, b.volume, {.step_voxels = step_voxels, .pixel_stride = r.stride});
+  scene::FrameSetup transparent = setup;
+  transparent.image.background = {0.0, 0.0, 0.0, 0.0};
+  r.volume = reference::render(transparent, b.volume,
+                               {.step_voxels = step_voxels, .pixel_stride = r.stride});
+  r.frame = composite(r.volume);
   // The reference's own error: half the step on a 4x sparser grid (a subset of r.stride's).
   const int check_stride = r.stride * 4;
   image::Frame fine = reference::render(
-      setup, b.volume, {.step_voxels = step_voxels / 2, .pixel_stride = check_stride});
-  const auto e = testing::compare(r.frame, fine, check_stride);
+      transparent, b.volume, {.step_voxels = step_voxels / 2, .pixel_stride = check_stride});
+  const auto e = testing::compare(r.volume, fine, check_stride);
   r.self_check_rel_rmse = e.relative_rmse;
   r.self_check_pixels = e.pixels;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (auto bytes = image::encode(r.frame, protocol::ImageFormat::exr, 1.0)) {
+  if (auto bytes = image::encode(r.volume, protocol::ImageFormat::exr, 1.0)) {
     write_bytes(exr, *bytes);
     std::ofstream(meta) << nlohmann::json{
         {"scene", b.name},

@@ -32,6 +32,9 @@ std::vector<BenchScene> make_scenes(const std::vector<std::string>& names, bool 
 
 struct ReferenceFrame {
   image::Frame frame;  // full size; only the pixels on the stride grid are filled
+  // The same over a transparent black background: the volume's own radiance, the relative
+  // error's denominator (testing::compare).
+  image::Frame volume;
   int stride = 1;
   double step_voxels = 0.5;
   // The reference's own error: step_voxels against step_voxels / 2 on a 4x sparser grid.

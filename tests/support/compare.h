@@ -9,7 +9,7 @@
 namespace penumbra::testing {
 
 struct FrameError {
-  double relative_rmse = 0.0;  // RMSE of linear RGB / RMS of the reference RGB
+  double relative_rmse = 0.0;  // RMSE of linear RGB / RMS of the volume's own radiance
   double max_abs = 0.0;        // largest |difference| of any RGB channel
   double alpha_max_abs = 0.0;  // largest |difference| of alpha
   bool finite = true;          // every value of `test` is finite
@@ -17,7 +17,12 @@ struct FrameError {
 };
 
 // Compares `test` with `reference` on the pixels where (x % stride == 0 && y % stride == 0).
-inline FrameError compare(const image::Frame& test, const image::Frame& reference, int stride = 1) {
+// The relative error's denominator is the RMS of the volume's own radiance (issue 15), not of a
+// frame that a bright background inflates: `volume` is the reference rendered over a
+// transparent black background where the frames have another one (nullptr: `reference` is).
+inline FrameError compare(const image::Frame& test, const image::Frame& reference, int stride = 1,
+                          const image::Frame* volume = nullptr) {
+  const image::Frame& own = volume ? *volume : reference;
   FrameError e;
   double sum_sq = 0.0, ref_sq = 0.0;
   for (int y = 0; y < reference.height; y += stride)
@@ -29,7 +34,7 @@ inline FrameError compare(const image::Frame& test, const image::Frame& referenc
       for (int c = 0; c < 3; ++c) {
         double d = double(t[c]) - double(r[c]);
         sum_sq += d * d;
-        ref_sq += double(r[c]) * r[c];
+        ref_sq += double(own.pixel(x, y)[c]) * own.pixel(x, y)[c];
         e.max_abs = std::max(e.max_abs, std::abs(d));
       }
       e.alpha_max_abs = std::max(e.alpha_max_abs, std::abs(double(t[3]) - double(r[3])));
