@@ -1,14 +1,9 @@
 // penumbrad as a client sees it: a real daemon process on a loopback port with its own data
 // directory, driven over HTTP (DESIGN.md 2a). Every error is checked for its status, its JSON
-// body ({"error": {"code", "message", "field"}}) and that the daemon goes on serving.
-#include <arpa/inet.h>
-#include <fcntl.h>
+// body ({"error": {"code", "message", "field"}}) and that the daemon goes on serving. The
+// daemon process and the HTTP helpers are tests/support/daemon_process.h.
 #include <gtest/gtest.h>
 #include <httplib.h>
-#include <netinet/in.h>
-#include <signal.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -29,7 +24,7 @@
 #include <thread>
 #include <vector>
 
-#include "../support/sanitizer_report.h"
+#include "../support/daemon_process.h"
 #include "penumbra/image/frame.h"
 
 namespace penumbra {
@@ -37,329 +32,14 @@ namespace {
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
-using Clock = std::chrono::steady_clock;
+using testing::connect_loopback;
+using testing::decode_body;
+using testing::raw_exchange;
+using testing::read_text;
+using testing::send_all;
 
-// A port nobody listens on now: bind port 0, read what the kernel chose, close. Another
-// process may take it before the daemon does; start() then retries with a new one.
-int free_port() {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t len = sizeof addr;
-  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) {
-    if (fd >= 0) ::close(fd);
-    return -1;
-  }
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
-
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-using testing::sanitizer_report;
-
-std::vector<std::uint8_t> bytes_of(const std::string& body) {
-  return std::vector<std::uint8_t>(body.begin(), body.end());
-}
-
-// A raw TCP connection to the daemon, for requests httplib::Client would not send as they are
-// (undecodable paths, bodies cut short). -1 if it cannot connect.
-int connect_loopback(int port) {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return -1;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = htons(std::uint16_t(port));
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  return fd;
-}
-
-bool send_all(int fd, const std::string& bytes) {
-  for (std::size_t sent = 0; sent < bytes.size();) {
-    const ssize_t n = ::send(fd, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
-    if (n <= 0) return false;
-    sent += std::size_t(n);
-  }
-  return true;
-}
-
-// Sends one request ("Connection: close" in it) and returns the whole response.
-std::string raw_exchange(int port, const std::string& request) {
-  const int fd = connect_loopback(port);
-  if (fd < 0 || !send_all(fd, request)) {
-    if (fd >= 0) ::close(fd);
-    return "";
-  }
-  std::string response;
-  char buf[4096];
-  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;) response.append(buf, std::size_t(n));
-  ::close(fd);
-  return response;
-}
-
-// The test fixture: one penumbrad process at a time, started with start(flags), on a fresh
-// temporary data directory that restarts keep.
-class Daemon : public ::testing::Test {
- protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    root_ = fs::temp_directory_path() /
-            ("penumbra_daemon_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-
-  void TearDown() override {
-    const int code = stop();
-    if (code != -2) {
-      EXPECT_EQ(code, 0) << "penumbrad did not exit cleanly on SIGTERM";
-    }
-    const std::string log = read_text(log_path());
-    const std::string report = sanitizer_report(log);
-    EXPECT_EQ(report, "") << "a sanitizer reported in penumbrad";
-    if (HasFailure()) {
-      std::cerr << "---- penumbrad log (last 4000 bytes) ----\n"
-                << log.substr(log.size() > 4000 ? log.size() - 4000 : 0) << "\n";
-    }
-    fs::remove_all(root_);
-  }
-
-  fs::path data_dir() const { return root_ / "data"; }
-  fs::path log_path() const { return root_ / "daemon.log"; }
-  fs::path path(const std::string& name) const { return root_ / name; }
-
-  // Starts penumbrad with these extra flags and waits until /healthz answers (30 s).
-  void start(std::vector<std::string> flags = {}) {
-    flags_ = std::move(flags);
-    for (int attempt = 0; attempt < 5; ++attempt) {
-      port_ = free_port();
-      ASSERT_GT(port_, 0);
-      std::vector<std::string> args = {PENUMBRAD, "--port", std::to_string(port_), "--data-dir",
-                                       data_dir().string()};
-      args.insert(args.end(), flags_.begin(), flags_.end());
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      const std::string log = log_path().string();
-      pid_ = ::fork();
-      ASSERT_GE(pid_, 0);
-      if (pid_ == 0) {
-        // Only async-signal-safe calls between fork and exec.
-        int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-        if (fd >= 0) {
-          ::dup2(fd, 1);
-          ::dup2(fd, 2);
-        }
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
-      }
-      if (wait_healthy()) return;
-      if (pid_ > 0) {  // alive but not answering: give up on it
-        ::kill(pid_, SIGKILL);
-        ::waitpid(pid_, nullptr, 0);
-        pid_ = -1;
-      }
-    }
-    FAIL() << "penumbrad did not become healthy; log:\n" << read_text(log_path());
-  }
-
-  // SIGTERM, then waits for the process to exit, at most kStopWait, then SIGKILL. Returns the
-  // exit code (-1: killed by a signal, -2: no daemon was running). A daemon that takes longer
-  // fails the test with the last shutdown step its log reached (server/daemon/main.cpp logs
-  // each, with the seconds since the signal).
-  int stop() {
-    if (pid_ <= 0) return -2;
-    const auto asked = Clock::now();
-    ::kill(pid_, SIGTERM);
-    int status = 0;
-    pid_t done = 0;
-    while ((done = ::waitpid(pid_, &status, WNOHANG)) == 0 && Clock::now() < asked + kStopWait)
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    const double took = std::chrono::duration<double>(Clock::now() - asked).count();
-    if (done == 0) {
-      ADD_FAILURE() << "penumbrad did not exit within " << kStopWait.count() << " s of SIGTERM; "
-                    << shutdown_progress(read_text(log_path()));
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, &status, 0);
-    } else if (took > 5.0) {  // not a failure, but worth seeing when one comes
-      std::cerr << "note: penumbrad took " << took << " s to exit after SIGTERM; "
-                << shutdown_progress(read_text(log_path())) << "\n";
-    }
-    pid_ = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-
-  // Generous, since what it waits for is the exit itself. SIGTERM lets frames in flight finish,
-  // and the exit is slow under the sanitizers: with two busy loops on 2 cores, main()'s own
-  // shutdown took 0.3-0.5 s of a SIGTERM-to-exit of 3.7-4.0 s, the rest being the process exit
-  // (2.5 s of it LeakSanitizer's leak check: 1.2-1.5 s with detect_leaks=0). run.sh runs the
-  // tests at nice 19, beside builds at nice 0, which stretches that past the 10 s once allowed.
-  static constexpr std::chrono::seconds kStopWait{60};
-
-  // The daemon's shutdown lines from the last signal on, and what the last one means.
-  static std::string shutdown_progress(const std::string& log) {
-    const std::size_t from = log.rfind("penumbrad: signal ");
-    if (from == std::string::npos)
-      return "its log has no \"penumbrad: signal\" line: it never took the signal, or its "
-             "signal thread got no CPU to say so";
-    std::string lines, last;
-    std::istringstream in(log.substr(from));
-    for (std::string line; std::getline(in, line);)
-      if (line.rfind("penumbrad: ", 0) == 0) {
-        lines += "\n  " + line;
-        last = line;
-      }
-    std::string meaning;
-    if (last == "penumbrad: stopped")
-      meaning =
-          "main() returned: the process exit (static destructors, LeakSanitizer's leak "
-          "check) took the rest";
-    else if (last.find("device and stores released") != std::string::npos)
-      meaning = "stalled before main() returned";
-    else if (last.find("render worker stopped") != std::string::npos)
-      meaning = "stalled releasing the HTTP server, the renderer or the Vulkan device";
-    else if (last.find("requests in flight answered") != std::string::npos)
-      meaning = "stalled stopping the render worker (a frame still rendering)";
-    else
-      meaning = "still draining: requests in flight (and frames they wait for) not all answered";
-    return meaning + "; its shutdown lines:" + lines;
-  }
-
-  void kill9() {
-    ASSERT_GT(pid_, 0);
-    ::kill(pid_, SIGKILL);
-    ::waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-  }
-
-  // Same data directory, same flags.
-  void restart() {
-    EXPECT_EQ(stop(), 0);
-    start(flags_);
-  }
-
-  int port() const { return port_; }
-
-  // Renders take 0.05-2 s on lavapipe, and many more when queued: generous timeouts.
-  httplib::Client client() const {
-    httplib::Client c("127.0.0.1", port_);
-    c.set_connection_timeout(5, 0);
-    c.set_read_timeout(120, 0);
-    c.set_write_timeout(60, 0);
-    return c;
-  }
-
-  // The daemon still answers after whatever the test did to it.
-  void expect_serving() {
-    auto c = client();
-    auto r = c.Get("/healthz");
-    ASSERT_TRUE(r) << "penumbrad stopped answering: " << httplib::to_string(r.error());
-    EXPECT_EQ(r->status, 200);
-    auto list = c.Get("/v1/volumes");
-    ASSERT_TRUE(list);
-    EXPECT_EQ(list->status, 200);
-  }
-
-  json volume_list() {
-    auto c = client();
-    auto r = c.Get("/v1/volumes");
-    EXPECT_TRUE(r);
-    if (!r || r->status != 200) return json::array();
-    return json::parse(r->body);
-  }
-
-  std::set<std::string> volume_ids() {
-    std::set<std::string> ids;
-    for (const auto& v : volume_list()) ids.insert(v.at("id").get<std::string>());
-    return ids;
-  }
-
-  // POST /v1/volumes of raw samples; returns the id (empty on failure).
-  std::string upload_raw(const std::string& bytes, const std::string& dims,
-                         const std::string& dtype, int expected_status = 201) {
-    auto c = client();
-    auto r =
-        c.Post("/v1/volumes?dims=" + dims + "&dtype=" + dtype, bytes, "application/octet-stream");
-    EXPECT_TRUE(r);
-    if (!r) return "";
-    EXPECT_EQ(r->status, expected_status) << r->body;
-    if (r->status != 200 && r->status != 201) return "";
-    return json::parse(r->body).at("id").get<std::string>();
-  }
-
-  httplib::Result render(const json& scene, const httplib::Headers& headers = {}) {
-    auto c = client();
-    return c.Post("/v1/render", headers, scene.dump(), "application/json");
-  }
-
-  bool wait_healthy() {
-    httplib::Client c("127.0.0.1", port_);
-    c.set_connection_timeout(0, 200000);
-    c.set_read_timeout(1, 0);
-    const auto until = Clock::now() + std::chrono::seconds(30);
-    while (Clock::now() < until) {
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {  // exited (port taken, bad flag, ...)
-        pid_ = -1;
-        return false;
-      }
-      if (auto r = c.Get("/healthz"); r && r->status == 200) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    return false;
-  }
-
-  fs::path root_;
-  pid_t pid_ = -1;
-  int port_ = -1;
-  std::vector<std::string> flags_;
-};
-
-// The response is the JSON error of DESIGN.md 2a with this status, code and field (an empty
-// field: JSON null).
-void expect_error(const httplib::Result& r, int status, const std::string& code,
-                  std::optional<std::string> field = std::nullopt) {
-  ASSERT_TRUE(r) << httplib::to_string(r.error());
-  EXPECT_EQ(r->status, status) << r->body;
-  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json");
-  json body;
-  try {
-    body = json::parse(r->body);
-  } catch (const json::exception& e) {
-    FAIL() << "error body is not JSON: " << r->body;
-  }
-  ASSERT_TRUE(body.is_object() && body.contains("error")) << r->body;
-  const json& e = body["error"];
-  ASSERT_TRUE(e.is_object()) << r->body;
-  EXPECT_EQ(e.value("code", ""), code) << r->body;
-  ASSERT_TRUE(e.contains("message") && e["message"].is_string()) << r->body;
-  EXPECT_FALSE(e["message"].get<std::string>().empty());
-  ASSERT_TRUE(e.contains("field")) << r->body;
-  if (field) {
-    if (field->empty())
-      EXPECT_TRUE(e["field"].is_null()) << r->body;
-    else
-      EXPECT_EQ(e["field"], *field) << r->body;
-  }
-}
-
-#define EXPECT_API_ERROR(result, ...)  \
-  do {                                 \
-    SCOPED_TRACE(#result);             \
-    expect_error(result, __VA_ARGS__); \
-  } while (0)
+// One penumbrad per test (tests/support/daemon_process.h).
+class Daemon : public testing::DaemonProcess {};
 
 json small_scene(const std::string& builtin = "cloud", int size = 32,
                  const std::string& format = "png") {
@@ -398,12 +78,6 @@ std::string float_ball(int n, double radius) {
 }
 
 bool is_hex64(const std::string& s) { return std::regex_match(s, std::regex("[0-9a-f]{64}")); }
-
-image::Frame decode_body(const std::string& body) {
-  auto frame = image::decode(bytes_of(body));
-  EXPECT_TRUE(frame) << frame.error().message;
-  return frame ? *frame : image::Frame{};
-}
 
 double max_abs_difference(const image::Frame& a, const image::Frame& b) {
   if (a.width != b.width || a.height != b.height || a.rgba.size() != b.rgba.size()) return INFINITY;
