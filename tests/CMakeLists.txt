@@ -75,6 +75,15 @@ penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_daemon penumbrad penumbra)
+# Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
+# truth computed in the test for the same scene and volume (the CPU reference, a closed form).
+# Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes
+# fewer rays under the sanitizers), for the daemon's planner and estimate under ASan and UBSan.
+penumbra_test(test_accuracy LABEL http SOURCES http/test_accuracy.cpp
+  LIBS penumbra::reference penumbra::scene penumbra::image penumbra::protocol
+  penumbra::shared_math PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_accuracy PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_accuracy penumbrad)
 # The browser client's files at / (server/http/src/routes_static.cpp).
 penumbra_test(test_static LABEL http SOURCES http/test_static.cpp
   LIBS PkgConfig::httplib_client nlohmann_json::nlohmann_json)
