@@ -189,7 +189,7 @@ void main() {
     bool have_tc = false;
     float skin_depth = 3.0e38, skin_ratio = 1.0e6;
     vec3 voxel = 2.0 * params.box_half.xyz / vec3(params.volume_dims.xyz);
-    float dense_sigma = 1.0 / min(min(voxel.x, voxel.y), voxel.z);  // one neper per voxel
+    float dense_sigma = PEN_SKIN_NEPERS_PER_VOXEL / min(min(voxel.x, voxel.y), voxel.z);
     float brick_enter = 0.0, brick_exit = -1e30;
     float tau = tau_lo;
     // Each piece ends at a plane, the chunk's end or max_piece: a bounded loop however the
@@ -272,8 +272,8 @@ void main() {
           tc_b = tf_coordinate(volume_value(p0 + tau_end * dir));
         }
       }
-      // SPEC_SURFACES: a piece that enters a hard surface (the medium turns denser than one
-      // neper per voxel between its ends) is cut there: [0, s) in front of it, in the medium
+      // SPEC_SURFACES: a piece that enters a hard surface (the medium turns denser than
+      // PEN_SKIN_NEPERS_PER_VOXEL between its ends) is cut there: [0, s) in front of it, in the medium
       // there, and [s, 1] behind it, whose light comes in through the surface's skin. The
       // surface is found by bisection of the transfer function along the piece (the value is
       // nearly linear over a piece shorter than a voxel), its normal from the volume's gradient.

@@ -98,3 +98,11 @@ REAL pen_light_exit(REAL3 x, REAL3 l, REAL3 half_extent) {
 // The light buffer's mean extinction (nepers per world unit) is stored at most this large:
 // float16's range, and still opaque (e^-60000) over a thousandth of a world unit.
 const REAL PEN_SIGMA_BAR_MAX = REAL(6.0e4);
+
+// A hard surface (eye_pass.comp, SPEC_SURFACES): its skin begins where the medium turns denser
+// than PEN_SKIN_NEPERS_PER_VOXEL (per voxel of the finest axis), and the model is used for
+// bodies that are opaque within a voxel, PEN_OPAQUE_NEPERS_PER_VOXEL (bone under a CT preset's
+// opacity 1). Less dense media, dense sheets of a few nepers included, are integrated piece by
+// piece as they are (their light through the slab's plane is accurate there).
+const REAL PEN_SKIN_NEPERS_PER_VOXEL = REAL(1.0);
+const REAL PEN_OPAQUE_NEPERS_PER_VOXEL = REAL(16.0);
