@@ -93,4 +93,37 @@ double narrowest_opacity_feature(const scene::TransferFunctionSetup& tf) {
   return narrowest;
 }
 
+// Whether the volume holds hard surfaces: the transfer function turns denser than
+// PEN_SKIN_NEPERS_PER_VOXEL (slab.glsl) at some value inside the data's range and stays so up to
+// the range's top (or down to its bottom), where it is opaque (PEN_OPAQUE_NEPERS_PER_VOXEL), as
+// bone is under a CT preset, so that an eye ray enters an opaque body, possibly inside one of
+// its pieces. A constant dense block has none, nor has a narrow dense spike of the transfer
+// function, nor a body of a few nepers per voxel.
+bool has_hard_surfaces(const TfTables& tables, const BrickGrid& bricks,
+                       const scene::FrameSetup& setup, const glm::ivec3& dims) {
+  if (bricks.lo.empty()) return false;
+  const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(dims);
+  const double finest = std::min({voxel.x, voxel.y, voxel.z});
+  // Bits per opacity_unit_distance for n nepers per voxel.
+  const double per_neper = setup.tf.opacity_unit_distance / (finest * std::log(2.0));
+  const double skin_od = shared::f64::PEN_SKIN_NEPERS_PER_VOXEL * per_neper;
+  const double opaque_od = shared::f64::PEN_OPAQUE_NEPERS_PER_VOXEL * per_neper;
+  const int n = int(tables.color_opacity.size());
+  const double span = tables.last_value - tables.first_value;
+  auto entry = [&](double v) {
+    const double x = span > 0.0 ? (v - tables.first_value) / span * (n - 1) : 0.0;
+    return std::clamp(int(std::lround(x)), 0, n - 1);
+  };
+  const int lo = entry(*std::min_element(bricks.lo.begin(), bricks.lo.end()));
+  const int hi = entry(*std::max_element(bricks.hi.begin(), bricks.hi.end()));
+  auto od = [&](int i) { return double(tables.color_opacity[i].a); };
+  auto body_towards = [&](int from, int to, int step) {  // an opaque end with a skin before it
+    if (od(to) < opaque_od) return false;
+    for (int i = to; i != from - step; i -= step)
+      if (od(i) < skin_od) return true;
+    return false;
+  };
+  return lo < hi && (body_towards(lo, hi, 1) || body_towards(hi, lo, -1));
+}
+
 }  // namespace penumbra::render

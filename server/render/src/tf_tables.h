@@ -44,4 +44,11 @@ std::vector<std::uint8_t> brick_occupancy(const BrickGrid& grid, const TfTables&
 // opacity changes (infinity for a constant opacity): the feature size pre-integration resolves.
 double narrowest_opacity_feature(const scene::TransferFunctionSetup& tf);
 
+// Whether the volume's data range holds the skin of an opaque body under the transfer function
+// (eye_pass.comp SPEC_SURFACES; PEN_SKIN_ and PEN_OPAQUE_NEPERS_PER_VOXEL in slab.glsl): the
+// medium turns denser than the first inside the range and is as opaque as the second at its
+// top (or bottom). dims: the volume's voxels per axis.
+bool has_hard_surfaces(const TfTables& tables, const BrickGrid& bricks,
+                       const scene::FrameSetup& setup, const glm::ivec3& dims);
+
 }  // namespace penumbra::render
