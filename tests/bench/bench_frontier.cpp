@@ -297,7 +297,8 @@ int main(int argc, char** argv) {
           c.label.c_str(), st.plan.slices, st.plan.light_resolution,
           st.precision == "float16" ? "f16" : "f32", st.phase_path.c_str(),
           st.preintegrated ? "on" : "off", st.space_skipping ? "on" : "off", t.median_ms, t.min_ms,
-          st.light_ms, st.eye_ms, e.relative_rmse, e.max_abs, psnr, st.predicted_error);
+          st.light_ms, st.eye_ms, e.relative_rmse, e.max_abs, psnr,
+          st.error_estimated ? st.predicted_error : std::nan(""));
       json point = {
           {"scene", b.name},
           {"kind", c.kind},
@@ -325,7 +326,8 @@ int main(int argc, char** argv) {
           {"alpha_max_abs", e.alpha_max_abs},
           {"psnr", std::isfinite(psnr) ? json(psnr) : json(nullptr)},
           {"target", c.max_error ? json(*c.max_error) : json(nullptr)},
-          {"predicted_error", c.max_error ? json(st.predicted_error) : json(nullptr)}};
+          {"predicted_error",  // null where the frame says its error is not estimated
+           c.max_error && st.error_estimated ? json(st.predicted_error) : json(nullptr)}};
       results["points"].push_back(point);
       save();
       if (c.kind == "baseline") {  // what the scene looks like, for whoever reads the report

@@ -56,6 +56,11 @@ def fmt_err(e):
     return "inf" if e is None or not math.isfinite(e) else f"{e:.4f}" if e >= 1e-3 else f"{e:.2e}"
 
 
+def fmt_pred(e):
+    """A predicted error; None where the frame said it was not estimated."""
+    return "not estimated" if e is None else fmt_err(e)
+
+
 def fmt_psnr(p):
     return "inf" if p is None else f"{p:.1f}"
 
@@ -153,7 +158,7 @@ def headline(scenes, by_scene, results):
             lines.append(
                 f"  With `quality.max_error = 0.01` the renderer chose {target['slices']} slices, "
                 f"light {target['light_resolution']}: {fmt_ms(target['median_ms'])} ms at rel RMSE "
-                f"{fmt_err(target['rel_rmse'])} (predicted {fmt_err(target['predicted_error'])})."
+                f"{fmt_err(target['rel_rmse'])} (predicted {fmt_pred(target['predicted_error'])})."
             )
     lines.append(
         f"- **Frontier against the plain configuration at the same error** (aim: {AIM_SPEEDUP:.0f}x "
@@ -294,7 +299,8 @@ def main():
         "- Time: `render_ms` (command recording, GPU work and readback), median and min. Error: "
         "against the double-precision CPU reference (`server/reference`, step "
         f"{results['reference_step_voxels']} voxel) on a strided pixel grid: relative RMSE of "
-        "linear HDR RGB, max absolute error of any channel, PSNR of the 8-bit sRGB PNGs (the "
+        "linear HDR RGB (over the RMS of the volume's own radiance: the reference rendered on a "
+        "transparent background, then composited), max absolute error of any channel, PSNR of the 8-bit sRGB PNGs (the "
         "project's encoder) on the same pixels.",
         "- Timings on a shared 2-core machine are noisy: compare ratios within one run.",
     ]
@@ -333,7 +339,7 @@ def main():
     for name, target, p, best, ratio, error_ok, time_ok in checks:
         md.append(
             f"| {name} | {target:g} | {p['slices']} | {p['light_resolution']} | "
-            f"{fmt_err(p['rel_rmse'])} | {fmt_err(p['predicted_error'])} | "
+            f"{fmt_err(p['rel_rmse'])} | {fmt_pred(p['predicted_error'])} | "
             f"{'PASS' if error_ok else 'FAIL'} | {fmt_ms(p['median_ms'])} | "
             f"{pooled_label(best) if best else 'no point meets it'} | "
             f"{fmt_ms(best['median_ms']) if best else '-'} | {f'{ratio:.2f}' if ratio else '-'} | "
