@@ -351,8 +351,8 @@ void main() {
             vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
             sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
           }
-          float depth_a = face ? sigma * e_a : sigma_bar * (e_a - f_a) + sigma * f_a;
-          float depth_b = face ? sigma * e_b : sigma_bar * (e_b - f_b) + sigma * f_b;
+          float depth_a = pen_light_depth(face, sigma, sigma_bar, e_a, f_a);
+          float depth_b = pen_light_depth(face, sigma, sigma_bar, e_b, f_b);
           if (SPEC_SURFACES != 0) {
             // In front of the surface: the medium there lit through the plane (or a face) up to
             // the surface point. Behind it, the skin's light depth (the buffer was read for the
@@ -361,7 +361,7 @@ void main() {
             // skin's, carried on.
             float sigma_f = pen_sigma(tf_front.a, inv_u);
             float e_s = mix(e_a, e_b, s), f_s = mix(f_a, f_b, s);
-            float front_a = face ? sigma_start * e_a : sigma_bar * (e_a - f_a) + sigma_start * f_a;
+            float front_a = pen_light_depth(face, sigma_start, sigma_bar, e_a, f_a);
             // The light reaching the surface point crosses the layer the part in front spans
             // (a light path of len_front mu / mu0 below a plane skin, in its mean medium), then
             // the medium at the piece's start up to the plane (or the face), then the buffer's.

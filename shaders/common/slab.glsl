@@ -51,6 +51,12 @@ REAL pen_affine_scatter(REAL sigma_len, REAL p_a, REAL p_b) {
   return sigma_len * exp(-min(p_a, p_b)) * phi;
 }
 
+// The light's optical depth at a point of a piece (the derivation above): sigma e through a
+// face (e < f), sigma_bar (e - f) + sigma f through the slab's front plane.
+REAL pen_light_depth(bool face, REAL sigma, REAL sigma_bar, REAL e, REAL f) {
+  return face ? sigma * e : sigma_bar * (e - f) + sigma * f;
+}
+
 // Extinction in nepers per world unit from the tables' optical depth in bits per
 // opacity_unit_distance, capped so that sigma * len stays finite for a = 1 (stored as the
 // largest float): 1e6 bits per unit distance leaves a transmittance of 2^-1e6 = 0 across any
