@@ -227,8 +227,9 @@ int main(int argc, char** argv) {
     std::printf("\n== %s: %s; volume %dx%dx%d, frame %dx%d\n", b.name.c_str(),
                 b.description.c_str(), b.volume.dims[0], b.volume.dims[1], b.volume.dims[2],
                 image.width, image.height);
-    const bench::ReferenceFrame ref =
-        bench::reference_frame(b, *setup, options.reference_step, options.out, options.use_cache);
+    const bench::ReferenceFrame ref = bench::reference_frame(
+        b, *setup, b.reference_step_voxels > 0.0 ? b.reference_step_voxels : options.reference_step,
+        options.out, options.use_cache);
     std::printf(
         "reference: CPU, step %.2g voxel, pixel stride %d; %s; self-check vs half step: "
         "rel_rmse %.5f (%d px)\n",
@@ -260,6 +261,7 @@ int main(int argc, char** argv) {
          {"baseline_slices", base_slices},
          {"baseline_light_resolution", base_light},
          {"reference_stride", ref.stride},
+         {"reference_step_voxels", ref.step_voxels},
          {"reference_pixels", ((image.width + ref.stride - 1) / ref.stride) *
                                   ((image.height + ref.stride - 1) / ref.stride)},
          {"reference_seconds", ref.seconds},

@@ -153,6 +153,9 @@ BenchScene mri_bone(bool quick, const std::string& out_dir) {
                                 {20000, {1.0, 1.0, 0.95}, 1.0, 0.0}};
   b.description =
       "MRI (anatomical.nii) under a CT bone-style preset: faint soft tissue, opacity 1 above 10500";
+  // The skin where the opacity ramps to 1 converges to first order in the reference's step:
+  // 1.3e-2 between 1/2 and 1/4 voxel, 2.9e-3 between 1/8 and 1/16.
+  b.reference_step_voxels = 0.0625;
   return b;
 }
 
@@ -228,7 +231,7 @@ ReferenceFrame reference_frame(const BenchScene& b, const scene::FrameSetup& set
   protocol::Scene keyed = b.scene;
   keyed.quality = {};  // the reference ignores quality
   const std::string key = protocol::to_json(keyed).dump() + "|" + b.volume.id + "|" +
-                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v3";
+                          std::to_string(step_voxels) + "|" + std::to_string(r.stride) + "|v4";
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a(key)));
   const fs::path exr = fs::path(out_dir) / ("reference-" + b.name + "-" + hex + ".exr");

@@ -19,6 +19,9 @@ struct BenchScene {
   scene::Volume volume;
   bool varying_g = false;    // g comes from the transfer function: the phase-table axis applies
   int reference_stride = 1;  // CPU reference on every n-th pixel in x and y
+  // The reference's step in voxels where the run's (--reference-step, 0.5) is too coarse: a
+  // scene whose error converges only to first order (a graded skin) needs a finer one.
+  double reference_step_voxels = 0.0;  // 0: the run's
 };
 
 // Every scene name bench_frontier knows, in report order.

@@ -2,9 +2,10 @@
 // with opacity 1 above its edge. The light reaches the surface through empty space, so what
 // the slicer must get right is where the surface lies inside a slab and how the light is
 // attenuated below it; sampled at the slice planes that gave "wood grain" rings, 640 slices and
-// 9.5% error. The ground truth is the CPU reference, whose steps shrink to 0.25 nepers (it
-// converges to the closed forms of tests/gpu/test_closed_forms on opaque media); the sphere's
-// own closed form (Lommel-Seeliger, mu0 / (mu0 + mu) at every lit point) checks it in turn.
+// 9.5% error. The ground truth is the CPU reference, whose steps shrink to 0.25 nepers at its
+// default step, Simpson's rule in each (it converges to the closed forms of
+// tests/gpu/test_closed_forms on opaque media, and to Lommel-Seeliger below a graded plane
+// skin: tests/unit/test_reference); the sphere's own closed form (Lommel-Seeliger, mu0 / (mu0 + mu) at every lit point) checks it in turn.
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -194,6 +194,50 @@ TEST(Reference, PerspectiveCentreRayMatchesSlab) {
   EXPECT_NEAR(c.a, 1.0 - std::exp(-kTau), 1e-12);
 }
 
+// 6. A graded skin: empty above, then over four voxels the opacity ramps from 0 to 1 (the
+// extinction grows without bound, as at a CT preset's bone edge), opaque below. The medium is
+// plane-parallel, so below any depth the light's optical depth is mu / mu0 times the eye's
+// whatever the profile sigma(z): L = c E int e^{-tau} e^{-tau mu / mu0} dtau = c E mu0 /
+// (mu0 + mu), the Lommel-Seeliger limit, for an eye looking straight down (mu = 1) and a
+// light at mu0 = 0.8. In the skin the extinction changes by orders of magnitude within one
+// step of bounded optical depth, and an eye ray and the shadow rays from its steps cross it in
+// differently placed steps. Each step's depth by its middle sample was off by 2.6e-3 at half a
+// voxel (4.0e-4 at a quarter); by Simpson's rule over its three samples, 2.3e-4, 6.5e-5 and
+// 1.2e-5 at 1/2, 1/4 and 1/8 voxel. (On the MRI under a bone preset, whose skin is not plane,
+// the middle sample's error did not shrink with the step at all: pixels moved by +-5% from one
+// step to the next, down to 1/64 voxel.)
+TEST(Reference, GradedSkinMeetsTheLommelSeeligerLimit) {
+  const int n = 32;
+  scene::Volume v;
+  v.dims = {n, n, n};
+  v.values.resize(v.voxel_count());
+  for (int z = 0; z < n; ++z)
+    for (int i = 0; i < n * n; ++i) v.values[std::size_t(z) * n * n + i] = float(n - 1 - z);
+  v.range = {0.0f, float(n - 1)};
+  scene::FrameSetup f = slab_setup();
+  f.tf.points = {protocol::TfPoint{8.0, {kColor.r, kColor.g, kColor.b}, 0.0, 0.0},
+                 protocol::TfPoint{12.0, {kColor.r, kColor.g, kColor.b}, 1.0, 0.0}};
+  f.tf.opacity_unit_distance = 1.0 / n;
+  light(f, {0.6, 0.0, 0.8}, 1.5);
+  const double expected = 1.5 * 0.8 / (0.8 + 1.0);
+  double previous = 1.0;
+  for (double step : {0.5, 0.25, 0.125}) {
+    double worst = 0.0;
+    // Columns whose shadow rays leave through the top face (x + 0.75 depth < 0.5).
+    for (int px : {0, 2, 4})
+      for (int py : {0, 4, 8}) {
+        const glm::dvec4 c = ref::trace_pixel(f, v, px, py, {.step_voxels = step});
+        for (int k = 0; k < 3; ++k)
+          worst = std::max(worst, relative_error(c[k], expected * kColor[k]));
+        EXPECT_NEAR(c.a, 1.0, 1e-9);
+      }
+    std::printf("    step %.3f voxel: worst relative error %.2e\n", step, worst);
+    EXPECT_LT(worst, 5e-4) << "step " << step;
+    EXPECT_LT(worst, previous * 0.75 + 1e-6) << "step " << step << ": no convergence";
+    previous = worst;
+  }
+}
+
 // Opacity 1 is infinite extinction: alpha exactly 1, finite radiance, whatever the light.
 // Opacity 0 is empty: the background, exactly. Light along +-view with |g| at the clamp.
 TEST(Reference, LimitsStayFinite) {

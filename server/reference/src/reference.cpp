@@ -22,9 +22,10 @@ constexpr double kTransmittanceCutoff = 1e-12;
 // Shadow rays stop once their optical depth (nepers) leaves no light a float32 frame could hold
 // next to anything the eye sees: e^-60 = 9e-27.
 constexpr double kShadowDepthCutoff = 60.0;
-// The largest optical depth of one step (nepers). Each step is integrated in closed form for
-// its extinction (slab.glsl), so constant media are exact at any step; this bounds the error of
-// sampling a varying extinction at the step's middle where the medium is dense.
+// The largest optical depth of one step (nepers) at the default step_voxels, in proportion to
+// it otherwise. Each step is integrated in closed form for its extinction (slab.glsl), so
+// constant media are exact at any step; this bounds the error of Simpson's rule for a varying
+// extinction where the medium is dense.
 constexpr double kMaxStepDepth = 0.25;
 // Opacity 1 is infinite extinction; the reference takes 1e6 bits per opacity_unit_distance, as
 // the GPU does (slab.glsl's PEN_SIGMA_OD_CAP): no light crosses even a millionth of a voxel,
@@ -40,6 +41,9 @@ struct Marcher {
   const scene::Volume& volume;
   double target_step;  // world units: the longest step, in thin media
   double inv_unit;     // 1 / opacity_unit_distance, per world unit
+  // The largest optical depth of one step: kMaxStepDepth at the default step, in proportion
+  // to step_voxels otherwise, so that a finer reference is finer in dense media too.
+  double max_step_depth;
 
   Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options)
       : setup(s), volume(v) {
@@ -49,6 +53,7 @@ struct Marcher {
     voxel = std::min(voxel, 2.0 * s.box_half.z / v.dims[2]);
     target_step = options.step_voxels * voxel;
     inv_unit = 1.0 / s.tf.opacity_unit_distance;
+    max_step_depth = kMaxStepDepth * options.step_voxels / Options{}.step_voxels;
   }
 
   scene::TfSample classify(glm::dvec3 x) const {
@@ -63,20 +68,35 @@ struct Marcher {
   }
 
   // One step of at most `longest` from x along dir, short enough that its optical depth is
-  // at most kMaxStepDepth by the extinction at its start, middle and end (steps shrink where
+  // at most max_step_depth by the extinction at its start, middle and end (steps shrink where
   // the medium is dense, so hard surfaces are resolved in optical depth, not in voxels, whether
   // the step enters the medium or leaves it). `hint`: twice the last step (steps grow back
-  // gradually). Returns the length and the middle's sample, the step's extinction.
+  // gradually). Returns the length; `middle` is the middle's sample (the step's colour) and
+  // `depth` the step's optical depth by Simpson's rule over the three extinctions: in a skin,
+  // where the extinction grows by orders of magnitude within one step, the midpoint rule's
+  // error is a fixed fraction of each step's depth, and a shadow ray and an eye ray that cross
+  // the same skin in differently placed steps would disagree by several percent.
   double step_from(glm::dvec3 x, glm::dvec3 dir, double longest, double hint,
-                   scene::TfSample& middle) const {
+                   scene::TfSample& middle, double& depth) const {
     double h = std::min(longest, hint);
-    const double at_start = sigma(classify(x).opacity);
+    const scene::TfSample start = classify(x);
+    const double at_start = sigma(start.opacity);
     for (int tries = 0;; ++tries) {
       middle = classify(x + 0.5 * h * dir);
-      const double at_end = sigma(classify(x + h * dir).opacity);
-      const double depth = std::max({at_start, sigma(middle.opacity), at_end}) * h;
-      if (depth <= kMaxStepDepth || tries == 60 || h < 1e-15) return h;
-      h = std::max(0.5 * h * kMaxStepDepth / depth, 1e-3 * h);
+      const scene::TfSample end = classify(x + h * dir);
+      const double at_middle = sigma(middle.opacity), at_end = sigma(end.opacity);
+      const double most = std::max({at_start, at_middle, at_end}) * h;
+      if (most <= max_step_depth || tries == 60 || h < 1e-15) {
+        const double weight = at_start + 4.0 * at_middle + at_end;
+        depth = h * weight / 6.0;
+        // The colour that the step's scattering sees, by the same rule: weighted by extinction.
+        if (weight > 0.0)
+          middle.color =
+              (at_start * start.color + 4.0 * at_middle * middle.color + at_end * end.color) /
+              weight;
+        return h;
+      }
+      h = std::max(0.5 * h * max_step_depth / most, 1e-3 * h);
     }
   }
 
@@ -89,8 +109,10 @@ struct Marcher {
     double depth = 0.0, hint = target_step;
     for (double w = 0.0; w < exit && depth < kShadowDepthCutoff;) {
       scene::TfSample mid;
-      const double h = step_from(x + w * l, l, std::min(target_step, exit - w), hint, mid);
-      depth += sigma(mid.opacity) * h;
+      double step_depth = 0.0;
+      const double h =
+          step_from(x + w * l, l, std::min(target_step, exit - w), hint, mid, step_depth);
+      depth += step_depth;
       w += h;
       hint = 2.0 * h;
     }
@@ -148,7 +170,7 @@ struct Marcher {
     const double omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
     const glm::dvec3 table = setup.phase_table ? table_phase(omc, opc) : glm::dvec3(0.0);
 
-    // Steps of at most target_step and kMaxStepDepth, each integrated in closed form for its
+    // Steps of at most target_step and max_step_depth, each integrated in closed form for its
     // extinction with the light's optical depth at its two ends (slab.glsl: exact where the
     // medium is constant, the opaque limit included).
     glm::dvec3 radiance(0.0);
@@ -160,17 +182,18 @@ struct Marcher {
     double depth_a = lit && chord > 0.0 ? light_depth(entry) : 0.0;
     for (double t = 0.0, hint = target_step; t < chord && t_eye >= kTransmittanceCutoff;) {
       scene::TfSample s;
-      const double h = step_from(entry + t * d, d, std::min(target_step, chord - t), hint, s);
+      double step_depth = 0.0;
+      const double h =
+          step_from(entry + t * d, d, std::min(target_step, chord - t), hint, s, step_depth);
       hint = 2.0 * h;
-      const double sig = sigma(s.opacity);
       const double depth_b = lit ? light_depth(entry + (t + h) * d) : 0.0;
       t += h;
-      if (!(sig > 0.0)) {
+      if (!(step_depth > 0.0)) {
         depth_a = depth_b;
         continue;
       }
-      const double alpha = -std::expm1(-sig * h);
-      const double scatter = sm::pen_affine_scatter(sig * h, depth_a, sig * h + depth_b);
+      const double alpha = -std::expm1(-step_depth);
+      const double scatter = sm::pen_affine_scatter(step_depth, depth_a, step_depth + depth_b);
       const glm::dvec3 direct =
           lit ? light.radiance * (scatter * phase(omc, opc, s, table)) : glm::dvec3(0.0);
       radiance += t_eye * s.color * (direct + alpha * light.ambient);

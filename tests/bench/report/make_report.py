@@ -358,7 +358,8 @@ def main():
             f"{s['description']}. Volume {'x'.join(map(str, s['dims']))}, frame "
             f"{s['width']}x{s['height']}. Plain baseline: {s['baseline_slices']} slices, light "
             f"{s['baseline_light_resolution']}. Reference: every {s['reference_stride']}-th pixel "
-            f"({s['reference_pixels']} px); its own error (half step, 4x sparser grid) "
+            f"({s['reference_pixels']} px), step {s.get('reference_step_voxels', results['reference_step_voxels'])} voxel; "
+            "its own error (half step, 4x sparser grid) "
             f"{fmt_err(s['reference_self_check_rel_rmse'])}, below which differences are not "
             "meaningful. **F** marks the Pareto frontier; sorted by time.",
             "",

@@ -12,8 +12,9 @@ namespace penumbra::reference {
 
 struct Options {
   // Longest step along eye and shadow rays, as a fraction of the smallest voxel side; steps
-  // also shrink to at most 0.25 nepers of optical depth each, and each is integrated in closed
-  // form for its extinction (exact in constant media, the opaque limit included). The error
+  // also shrink to at most step_voxels nepers of optical depth each (0.25 at the default), and
+  // each is integrated in closed form for its extinction (exact in constant media, the opaque
+  // limit included), its optical depth and colour by Simpson's rule. The error
   // of sampling a varying medium falls as step^2; 0.25 converges to ~1e-4 relative on the
   // builtin volumes.
   double step_voxels = 0.25;
