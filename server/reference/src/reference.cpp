@@ -71,19 +71,20 @@ struct Marcher {
   // at most max_step_depth by the extinction at its start, middle and end (steps shrink where
   // the medium is dense, so hard surfaces are resolved in optical depth, not in voxels, whether
   // the step enters the medium or leaves it). `hint`: twice the last step (steps grow back
-  // gradually). Returns the length; `middle` is the middle's sample (the step's colour) and
+  // gradually). `start` is the sample at x, the previous step's `end`. Returns the length;
+  // `middle` is the middle's sample (the step's colour), `end` the sample at its end, and
   // `depth` the step's optical depth by Simpson's rule over the three extinctions: in a skin,
   // where the extinction grows by orders of magnitude within one step, the midpoint rule's
   // error is a fixed fraction of each step's depth, and a shadow ray and an eye ray that cross
   // the same skin in differently placed steps would disagree by several percent.
   double step_from(glm::dvec3 x, glm::dvec3 dir, double longest, double hint,
-                   scene::TfSample& middle, double& depth) const {
+                   const scene::TfSample& start, scene::TfSample& middle, scene::TfSample& end,
+                   double& depth) const {
     double h = std::min(longest, hint);
-    const scene::TfSample start = classify(x);
     const double at_start = sigma(start.opacity);
     for (int tries = 0;; ++tries) {
       middle = classify(x + 0.5 * h * dir);
-      const scene::TfSample end = classify(x + h * dir);
+      end = classify(x + h * dir);
       const double at_middle = sigma(middle.opacity), at_end = sigma(end.opacity);
       const double most = std::max({at_start, at_middle, at_end}) * h;
       if (most <= max_step_depth || tries == 60 || h < 1e-15) {
@@ -107,11 +108,12 @@ struct Marcher {
     // runs along the face).
     const double exit = sm::pen_light_exit(x, l, setup.box_half);
     double depth = 0.0, hint = target_step;
+    scene::TfSample at = classify(x), mid, end;
     for (double w = 0.0; w < exit && depth < kShadowDepthCutoff;) {
-      scene::TfSample mid;
       double step_depth = 0.0;
       const double h =
-          step_from(x + w * l, l, std::min(target_step, exit - w), hint, mid, step_depth);
+          step_from(x + w * l, l, std::min(target_step, exit - w), hint, at, mid, end, step_depth);
+      at = end;
       depth += step_depth;
       w += h;
       hint = 2.0 * h;
@@ -180,11 +182,12 @@ struct Marcher {
     const glm::dvec3 entry = origin + span.x * d;
     const double chord = span.y - span.x;
     double depth_a = lit && chord > 0.0 ? light_depth(entry) : 0.0;
+    scene::TfSample at = classify(entry), s, end;
     for (double t = 0.0, hint = target_step; t < chord && t_eye >= kTransmittanceCutoff;) {
-      scene::TfSample s;
       double step_depth = 0.0;
-      const double h =
-          step_from(entry + t * d, d, std::min(target_step, chord - t), hint, s, step_depth);
+      const double h = step_from(entry + t * d, d, std::min(target_step, chord - t), hint, at, s,
+                                 end, step_depth);
+      at = end;
       hint = 2.0 * h;
       const double depth_b = lit ? light_depth(entry + (t + h) * d) : 0.0;
       t += h;

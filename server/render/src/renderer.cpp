@@ -849,7 +849,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
         light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0}) : vk::Pipeline{};
     vk::Pipeline eye_pipeline =
         pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
-                     skipping, light_on && choice.surfaces ? 1 : 0});
+                     skipping, choice.surfaces ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next
