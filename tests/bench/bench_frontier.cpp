@@ -240,8 +240,13 @@ int main(int argc, char** argv) {
 
     // The plain baseline's counts, from the plan of a default frame (bench_slicer's approach):
     // one slice per voxel along the slicing axis, the light buffer one texel per voxel.
+    // An explicit plan: the axis and the light plane's extent do not depend on the slice
+    // count, and the max_error points then pay for (and report) their own error estimates.
     render::Renderer& probe_renderer = renderer_for(1024);
-    auto probe = probe_renderer.render(*setup, b.volume);
+    scene::FrameSetup probe_setup = *setup;
+    probe_setup.quality.slices = 16;
+    probe_setup.quality.light_resolution = 16;
+    auto probe = probe_renderer.render(probe_setup, b.volume);
     if (!probe) die(b.name + ": " + probe.error().message);
     const auto& plan = probe->stats.plan;
     const glm::dvec3 box = 2.0 * setup->box_half;
@@ -267,9 +272,9 @@ int main(int argc, char** argv) {
          {"reference_seconds", ref.seconds},
          {"reference_cached", ref.cached},
          {"reference_self_check_rel_rmse", ref.self_check_rel_rmse}});
-    std::printf("%-34s %6s %5s %5s %-19s %4s %4s %9s %8s %8s %8s %9s %8s %7s %8s\n", "config",
+    std::printf("%-34s %6s %5s %5s %-19s %4s %4s %9s %8s %8s %8s %9s %8s %7s %8s %8s\n", "config",
                 "slices", "light", "prec", "phase", "pre", "skip", "median_ms", "min_ms",
-                "light_ms", "eye_ms", "rel_rmse", "max_abs", "psnr", "pred");
+                "light_ms", "eye_ms", "rel_rmse", "max_abs", "psnr", "pred", "est_ms");
 
     for (const bench::Config& c : bench::make_configs(options.quick, b.varying_g)) {
       if (!options.kinds.empty() &&
@@ -295,12 +300,12 @@ int main(int argc, char** argv) {
       const auto e = testing::compare(t.last.frame, ref.frame, ref.stride, &ref.volume);
       const double psnr = png_psnr(t.last.frame, ref.frame, ref.stride, image.exposure);
       std::printf(
-          "%-34s %6d %5d %5s %-19s %4s %4s %9.1f %8.1f %8.1f %8.1f %9.5f %8.5f %7.2f %8.5f\n",
+          "%-34s %6d %5d %5s %-19s %4s %4s %9.1f %8.1f %8.1f %8.1f %9.5f %8.5f %7.2f %8.5f %8.1f\n",
           c.label.c_str(), st.plan.slices, st.plan.light_resolution,
           st.precision == "float16" ? "f16" : "f32", st.phase_path.c_str(),
           st.preintegrated ? "on" : "off", st.space_skipping ? "on" : "off", t.median_ms, t.min_ms,
           st.light_ms, st.eye_ms, e.relative_rmse, e.max_abs, psnr,
-          st.error_estimated ? st.predicted_error : std::nan(""));
+          st.error_estimated ? st.predicted_error : std::nan(""), t.estimate_ms);
       json point = {
           {"scene", b.name},
           {"kind", c.kind},
@@ -321,6 +326,8 @@ int main(int argc, char** argv) {
           {"space_skipping", st.space_skipping},
           {"median_ms", t.median_ms},
           {"min_ms", t.min_ms},
+          {"first_ms", t.first_ms},        // the untimed first frame, its estimate included
+          {"estimate_ms", t.estimate_ms},  // that frame's error estimate (0: none made)
           {"light_ms", st.light_ms},
           {"eye_ms", st.eye_ms},
           {"rel_rmse", e.relative_rmse},

@@ -14,6 +14,7 @@ namespace penumbra::bench {
 
 struct Timing {
   double median_ms = 0, min_ms = 0;
+  double first_ms = 0, estimate_ms = 0;  // the untimed first frame, and its error estimate
   render::RenderOutput last;
 };
 
@@ -28,6 +29,7 @@ inline Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& s
       std::exit(1);
     }
     if (i > 0) ms.push_back(out->stats.render_ms);
+    if (i == 0) t.first_ms = out->stats.render_ms, t.estimate_ms = out->stats.estimate_ms;
     t.last = std::move(*out);
   }
   std::sort(ms.begin(), ms.end());

@@ -110,16 +110,14 @@ TEST_F(Acceleration, SkippingLeavesTheFrameUnchanged) {
 // by more than that between slices: the midpoint samples alias the spike into bands, the
 // pre-integrated slabs integrate it. The reference steps 0.04 voxel (its own error against
 // 0.02: printed). At 96 slices pre-integration must be at least 3x more accurate than the
-// midpoint rule; at the default quality the automatic choice must pick it, with a predicted
-// error within 2x of the achieved one.
+// midpoint rule; at the default quality the automatic choice must pick it and meet the 1%
+// target (to within the reference's own error), with a predicted error within 2x of the
+// achieved one.
 //
-// OPEN (issue 15): the 1% target itself is missed here, 1.2e-2 achieved for 8.0e-3 predicted
-// at 470 slices (run the disabled test below). This test passed it while the reference's own
-// error was 4.9e-3 (the middle sample of each step); with Simpson's rule it is 5.8e-4 and the
-// miss shows. The estimate extrapolates its second round 2.2x finer at the order its previews
-// show (1.7), where the error falls at about 1.2; a third round of previews measures the right
-// error there (8.6e-3 achieved), but on the HTTP thin sheet it chose a 474-texel light buffer
-// whose previews took 21 s of a 22 s frame, so it is not on.
+// The target is met: 7.8e-3 achieved for 8.0e-3 predicted at 501 slices (the reference's own
+// error 5.8e-4). Before the estimate verified its choice at the chosen plan it extrapolated a
+// second round 2.2x finer at the order its coarse previews showed (1.7), where the error falls
+// at about 1.2: 1.2e-2 achieved for 8.0e-3 predicted at 470 slices.
 TEST_F(Acceleration, PreintegrationResolvesNarrowFeatures) {
   const scene::Volume volume = builtin("cloud", 48);
   protocol::Scene s = narrow_feature_scene();
@@ -145,23 +143,9 @@ TEST_F(Acceleration, PreintegrationResolvesNarrowFeatures) {
               chosen.stats.plan.slices, int(chosen.stats.preintegrated),
               chosen.stats.predicted_error, e.relative_rmse);
   EXPECT_TRUE(chosen.stats.preintegrated);
-  EXPECT_LT(e.relative_rmse, 0.02);
+  EXPECT_LT(e.relative_rmse, 0.01 + ref_error);
   EXPECT_GT(chosen.stats.predicted_error, 0.5 * e.relative_rmse);
   EXPECT_LT(chosen.stats.predicted_error, 2.0 * e.relative_rmse);
-}
-
-// The default quality on the narrow feature above meets its 1% target (OPEN, see above).
-TEST_F(Acceleration, DISABLED_NarrowFeatureMeetsTheTarget) {
-  const scene::Volume volume = builtin("cloud", 48);
-  protocol::Scene s = narrow_feature_scene();
-  const image::Frame ref = reference(s, volume, 0.04);
-  const double ref_error = testing::compare(ref, reference(s, volume, 0.02)).relative_rmse;
-  auto chosen = render(s, volume);
-  auto e = testing::compare(chosen.frame, ref);
-  std::printf("    %d slices, light %d: predicted %.2e, achieved %.2e (reference's own %.2e)\n",
-              chosen.stats.plan.slices, chosen.stats.plan.light_resolution,
-              chosen.stats.predicted_error, e.relative_rmse, ref_error);
-  EXPECT_LT(e.relative_rmse, 0.01 + ref_error);
 }
 
 // On a smooth ramp pre-integration must agree with the midpoint rule and the reference (both

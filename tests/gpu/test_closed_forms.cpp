@@ -293,7 +293,11 @@ TEST_F(ClosedForms, OpaqueBoxInPerspective) {
 }
 
 // Several optical depths per voxel (5 nepers per voxel): within 1% with no more slices than a
-// thin medium (0.05 nepers per voxel) gets for the same target.
+// thin medium (0.05 nepers per voxel) gets for the same target. The dense box is rendered at
+// the thin one's automatic slice count (explicitly) and must meet the target there; its own
+// automatic plan must meet it too, at most 2x the thin count (the estimate may overstate an
+// error 2x: at 8-13 slices, 2.0e-3 to 3.7e-3, the dense box's error does not fall with the
+// slices, and the estimate's Richardson over such previews is conservative).
 TEST_F(ClosedForms, DenseMediaConvergeAtTheThinSliceCount) {
   const scene::Volume v = constant_box(32, "closed-dense");
   const double angle = glm::radians(35.0);
@@ -312,10 +316,19 @@ TEST_F(ClosedForms, DenseMediaConvergeAtTheThinSliceCount) {
                closed_form(f, sigma_of(s.transfer_function.points[0].opacity, 32)), &stats);
     EXPECT_LT(e.relative_rmse, 0.01) << what;
     EXPECT_LT(e.alpha_max_abs, 1e-3) << what;
-    if (depth_per_voxel < 1.0)
+    if (depth_per_voxel < 1.0) {
       thin_slices = stats.plan.slices;
-    else
-      EXPECT_LE(stats.plan.slices, thin_slices) << what;
+      continue;
+    }
+    EXPECT_LE(stats.plan.slices, 2 * thin_slices) << what;
+    s.quality.slices = thin_slices;
+    const scene::FrameSetup at_thin = setup_of(s, v);
+    render::FrameStats thin_stats;
+    const auto e_thin = report(
+        "gpu", std::string(what) + ", thin's slices", gpu(at_thin, v, &thin_stats),
+        closed_form(at_thin, sigma_of(s.transfer_function.points[0].opacity, 32)), &thin_stats);
+    EXPECT_EQ(thin_stats.plan.slices, thin_slices);
+    EXPECT_LT(e_thin.relative_rmse, 0.01) << what << " at " << thin_slices << " slices";
   }
 }
 

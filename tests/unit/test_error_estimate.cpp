@@ -4,7 +4,10 @@
 // renders real ones.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 #include "error_estimate.h"
 #include "penumbra/scene/frame_setup.h"
@@ -129,6 +132,61 @@ TEST(ErrorEstimate, NeverZeroAndExplicitPlansWithinTheirShare) {
   EXPECT_FALSE(e->estimated);
   EXPECT_TRUE(std::isnan(e->error));
   EXPECT_EQ(previews, 0);
+}
+
+// An error that is the sum of two power laws of the slice spacing h, E(h) = 30 h^1.5 +
+// 1e5 h^4, the second dominating at the model's plan (100 slices) and coarser: the previews
+// there show an order above the asymptotic one, and a correction extrapolated from them to a
+// finer plan lands where the error falls more slowly than they say (in the scalar model of the
+// estimate, 2.1x over a 1% target). The error measured again at the chosen plan (its Richardson
+// over 1/2, 1 and 2 times its spacing) must be within 1.3x of the truth, and the plan within
+// the target. The previews differ by E(h) times a fixed +-1 pattern on a unit radiance.
+TEST(ErrorEstimate, VerifiesAtTheChosenPlanWhereCoarsePreviewsMislead) {
+  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  setup.quality.max_error = 0.01;
+  const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  auto truth = [](int slices) {
+    const double h = 1.0 / slices;
+    return 30.0 * std::pow(h, 1.5) + 1e5 * std::pow(h, 4.0);
+  };
+  EstimateProblem problem{setup};
+  problem.window = window;
+  problem.plan_for = [](double s, double) { return plan_of(int(std::ceil(100 / s)), 8); };
+  std::vector<int> rendered;
+  problem.preview = [&](const SlicingPlan& p) -> Result<image::Frame> {
+    rendered.push_back(p.slices);
+    image::Frame f;
+    f.width = window.width;
+    f.height = window.height;
+    f.rgba.resize(std::size_t(f.width) * f.height * 4);
+    const double e = truth(p.slices);
+    for (std::size_t i = 0; i < f.rgba.size(); i += 4) {
+      const double sign = (i / 4) % 2 ? 1.0 : -1.0;
+      for (int c = 0; c < 3; ++c) f.rgba[i + c] = float(1.0 + sign * e);
+      f.rgba[i + 3] = 1.0f;
+    }
+    return f;
+  };
+  Estimator estimator(problem);
+  auto first = estimator.first();
+  ASSERT_TRUE(first);
+  const int first_slices = problem.plan_for(first->spacing_scale, 1.0).slices;
+  auto e = estimator.verify();
+  ASSERT_TRUE(e);
+  const int slices = problem.plan_for(e->spacing_scale, 1.0).slices;
+  const double achieved = truth(slices);
+  std::printf("    round 0 chose %d slices (true error %.4f, predicted %.4f); verified: %d slices, "
+              "true %.4f, predicted %.4f, %d verification(s), %zu previews\n",
+              first_slices, truth(first_slices), first->error, slices, achieved, e->error,
+              e->verifications, rendered.size());
+  EXPECT_GT(truth(first_slices), 0.01);  // the case this test is about
+  EXPECT_GE(e->verifications, 1);
+  EXPECT_LE(achieved, 0.01);
+  EXPECT_LT(e->error, 1.3 * achieved);
+  EXPECT_GT(e->error, achieved / 1.3);
+  // No plan is rendered twice.
+  std::sort(rendered.begin(), rendered.end());
+  EXPECT_EQ(std::adjacent_find(rendered.begin(), rendered.end()), rendered.end());
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <optional>
 #include <vector>
 
@@ -34,6 +35,8 @@ constexpr int kMaxAutoSlices = 640;
 constexpr double kLightOrderMin = 1.2;
 // A correction to a spacing or texel this much finer than the previews' is measured again.
 constexpr double kRemeasureBelow = 0.75;
+// Verifications of the chosen plan at most (see estimate_error).
+constexpr int kVerifications = 2;
 // Cost of a light-buffer texel per slice in eye-pass pixels per slice, and the fixed cost of a
 // light slice in texels: measured on lavapipe (bench report, light ms / eye ms at 256^2 to
 // 512^2 frames and 40 to 220 texel light buffers: 2.4-4 per texel without skipping, 5-8 where
@@ -190,137 +193,202 @@ double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye
   return double(p.slices) * (eye_cost * pixels + kLightTexelCost * texels);
 }
 
-Result<Estimate> estimate_error(const EstimateProblem& problem) {
-  const scene::FrameSetup& setup = problem.setup;
-  const PreviewWindow& window = problem.window;
-  const auto& plan_for = problem.plan_for;
-  auto t0 = Clock::now();
-  Estimate e;
-  if (window.empty()) {  // the volume is outside the frame: nothing to be wrong about
-    e.error = 0.0;
-    return e;
+Estimator::Estimator(EstimateProblem problem) : problem_(std::move(problem)) {}
+
+Result<image::Frame> Estimator::render_at(double spacing_scale, double light_scale) {
+  const SlicingPlan p = problem_.plan_for(spacing_scale, light_scale);
+  const std::pair<int, int> id(p.slices, p.light_resolution);
+  if (auto it = rendered_.find(id); it != rendered_.end()) return it->second;
+  auto f = problem_.preview(p);
+  if (f) rendered_.emplace(id, *f);
+  return f;
+}
+
+double Estimator::cost(const SlicingPlan& p) const {
+  const double pixels = double(problem_.setup.image.width) * problem_.setup.image.height;
+  return frame_cost(p, pixels, problem_.light_on, problem_.eye_cost);
+}
+
+Estimator::Choice Estimator::choose(double scale, double light_scale, bool last) const {
+  // The cheapest pair of factors (by `cost`) whose error, extrapolated from the errors at
+  // (scale, light_scale), is under the target; after the last verification a spacing and texel
+  // at most 1/kRemeasureBelow times the verified ones.
+  const double coarsest = last ? 1.0 / kRemeasureBelow : 3.0;
+  const double target = kTargetShare * problem_.setup.quality.max_error;
+  std::optional<Choice> best, closest;
+  const std::vector<double> light_factors =
+      problem_.light_free ? std::vector<double>{0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}
+                          : std::vector<double>{1.0};
+  for (double b : light_factors) {
+    if (last && b > coarsest) continue;
+    const double light_part = light_error_ * std::pow(b, e_.light_order);
+    const double budget =
+        light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
+    Choice c;
+    c.b = b;
+    const double wanted = budget <= 0.0        ? 0.0
+                          : slice_error_ > 0.0 ? std::pow(budget / slice_error_, 1.0 / e_.order)
+                                               : coarsest;
+    c.a = std::clamp(wanted, 1.0 / 3.0, coarsest);
+    SlicingPlan p = problem_.plan_for(scale * c.a, light_scale * b);
+    if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
+      c.a *= double(p.slices) / kMaxAutoSlices;
+      p = problem_.plan_for(scale * c.a, light_scale * b);
+    }
+    c.error = std::hypot(slice_error_ * std::pow(c.a, e_.order), light_part);
+    c.cost = cost(p);
+    if (c.error <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
+    if (!closest || c.error < closest->error) closest = c;
   }
-  const bool light_free = problem.light_free;
+  return best ? *best : *closest;
+}
+
+void Estimator::apply(const Choice& c) {
+  e_.spacing_scale *= c.a;
+  e_.light_scale *= c.b;
+  slice_error_ *= std::pow(c.a, e_.order);
+  light_error_ *= std::pow(c.b, e_.light_order);
+  e_.error = std::max(c.error, kErrorFloor);  // never exact: float32 rounds every frame
+  e_.light_error = light_error_;
+}
+
+Result<Estimate> Estimator::first() {
+  const scene::FrameSetup& setup = problem_.setup;
+  const PreviewWindow& window = problem_.window;
+  auto t0 = Clock::now();
+  e_ = Estimate{};
+  if (window.empty()) {  // the volume is outside the frame: nothing to be wrong about
+    done_ = true;
+    return e_;
+  }
   const double pixels = double(setup.image.width) * setup.image.height;
   const double preview_pixels = double(window.width) * window.height;
-  auto cost = [&](const SlicingPlan& p) {
-    return frame_cost(p, pixels, problem.light_on, problem.eye_cost);
-  };
   if (setup.quality.slices) {
     // An explicit plan: the previews (1, 1/2 and 1/4 of its slices, and two coarser light
     // buffers at its slices) must cost a bounded share of the frame.
-    const SlicingPlan plan = plan_for(1.0, 1.0);
+    const SlicingPlan plan = problem_.plan_for(1.0, 1.0);
     double previews = 0.0;
     for (double s : {1.0, 2.0, 4.0})
-      previews += frame_cost(plan_for(s, 1.0), preview_pixels, problem.light_on, problem.eye_cost);
-    if (light_free)
+      previews += frame_cost(problem_.plan_for(s, 1.0), preview_pixels, problem_.light_on,
+                             problem_.eye_cost);
+    if (problem_.light_free)
       for (double l : {std::sqrt(2.0), 2.0})
-        previews +=
-            frame_cost(plan_for(1.0, l), preview_pixels, problem.light_on, problem.eye_cost);
+        previews += frame_cost(problem_.plan_for(1.0, l), preview_pixels, problem_.light_on,
+                               problem_.eye_cost);
     if (previews > kExplicitEstimateShare * cost(plan)) {
-      e.estimated = false;
-      e.error = std::numeric_limits<double>::quiet_NaN();
-      e.light_error = std::numeric_limits<double>::quiet_NaN();
-      return e;
+      e_.estimated = false;
+      e_.error = std::numeric_limits<double>::quiet_NaN();
+      e_.light_error = std::numeric_limits<double>::quiet_NaN();
+      done_ = true;
+      return e_;
     }
   }
-  auto render_at = [&](double s, double l) { return problem.preview(plan_for(s, l)); };
-  // Richardson in each knob (see extrapolate): the slice spacing is varied at a fixed light
-  // texel, and the texel at a fixed spacing. The cheapest pair of scales (by `cost`) whose
-  // predicted error is under the target is chosen. Where the correction would shrink the
-  // spacing by more than 3x the extrapolation is not trusted: the estimate is repeated there
-  // (at most two rounds, 9x).
-  double scale = 1.0, light_scale = 1.0;
   const protocol::Vec4& bg = setup.image.background;
-  for (int round = 0; round < 2; ++round) {
-    auto fine = render_at(scale, light_scale);
-    if (!fine) return fine.error();
-    if (round == 0) {
-      double sum = 0.0;
-      for (std::size_t i = 0; i + 3 < fine->rgba.size(); i += 4) {
-        const double m = std::max({fine->rgba[i], fine->rgba[i + 1], fine->rgba[i + 2]});
-        sum += m * m;
-      }
-      // Mean over the window's preview pixels, scaled to the frame (outside the window: 0).
-      const double covered = double(window.x1 - window.x0) * (window.y1 - window.y0) / pixels;
-      e.radiance_rms = std::sqrt(sum / std::max(preview_pixels, 1.0) * covered);
-    }
-    auto coarse = render_at(2.0 * scale, light_scale);
-    if (!coarse) return coarse.error();
-    auto coarser = render_at(4.0 * scale, light_scale);
-    if (!coarser) return coarser.error();
-    const Extrapolation slices = extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
-                                             std::pow(2.0, kOrderMax), bg);
-    e.order = std::log2(slices.growth);
-    const double slice_error = slices.error;
-    double light_error = 0.0;
-    if (light_free) {
-      // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
-      // range quickly (the shadow's detail is the volume's), so the steps are smaller.
-      auto blurred = render_at(scale, std::sqrt(2.0) * light_scale);
-      if (!blurred) return blurred.error();
-      auto blurrier = render_at(scale, 2.0 * light_scale);
-      if (!blurrier) return blurrier.error();
-      const Extrapolation light =
-          extrapolate(*fine, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
-                      std::pow(2.0, 0.5 * kOrderMax), bg);
-      e.light_order = 2.0 * std::log2(light.growth);
-      light_error = light.error;
-    }
-    e.spacing_scale = scale;
-    e.light_scale = light_scale;
-    // The two errors have different patterns (slab seams, shadow blur): they add as RMS.
-    e.error = std::hypot(slice_error, light_error);
-    e.light_error = light_error;
-    if (setup.quality.slices) break;  // explicit: the error of the given plan
 
-    const double target = kTargetShare * setup.quality.max_error;
-    struct Candidate {
-      double a = 1.0, b = 1.0, error = 0.0, cost = 0.0;
-      bool clamped = false;
-    };
-    std::optional<Candidate> best, closest;
-    const std::vector<double> light_factors =
-        light_free ? std::vector<double>{0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}
-                   : std::vector<double>{1.0};
-    for (double b : light_factors) {
-      const double light_part = light_error * std::pow(b, e.light_order);
-      const double budget =
-          light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
-      Candidate c;
-      c.b = b;
-      const double wanted = budget <= 0.0       ? 0.0
-                            : slice_error > 0.0 ? std::pow(budget / slice_error, 1.0 / e.order)
-                                                : 3.0;
-      c.a = std::clamp(wanted, 1.0 / 3.0, 3.0);
-      c.clamped = wanted < 1.0 / 3.0;
-      SlicingPlan p = plan_for(scale * c.a, light_scale * b);
-      if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
-        c.a *= double(p.slices) / kMaxAutoSlices;
-        c.clamped = false;
-        p = plan_for(scale * c.a, light_scale * b);
-      }
-      c.error = std::hypot(slice_error * std::pow(c.a, e.order), light_part);
-      c.cost = cost(p);
-      if (c.error <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
-      if (!closest || c.error < closest->error) closest = c;
+  // Round 0, at the model's plan: Richardson in each knob (see extrapolate), the slice
+  // spacing varied at a fixed light texel, the texel at a fixed spacing. It gives each
+  // knob's order and the correlation of its errors across spacings, and a first choice.
+  auto fine = render_at(1.0, 1.0);
+  if (!fine) return fine.error();
+  {
+    double sum = 0.0;
+    for (std::size_t i = 0; i + 3 < fine->rgba.size(); i += 4) {
+      const double m = std::max({fine->rgba[i], fine->rgba[i + 1], fine->rgba[i + 2]});
+      sum += m * m;
     }
-    const Candidate chosen = best ? *best : *closest;
-    e.spacing_scale = scale * chosen.a;
-    e.light_scale = light_scale * chosen.b;
-    e.error = chosen.error;
-    e.light_error = light_error * std::pow(chosen.b, e.light_order);
-    // The first previews of a coarse model plan sit where the error still grows more slowly
-    // than its asymptotic order (the measured order is low), which overstates how many more
-    // slices a tighter target needs: a correction to a finer plan is measured again there.
-    if (!chosen.clamped && chosen.a >= kRemeasureBelow && chosen.b >= kRemeasureBelow) break;
-    scale = e.spacing_scale;
-    light_scale = e.light_scale;
+    // Mean over the window's preview pixels, scaled to the frame (outside the window: 0).
+    const double covered = double(window.x1 - window.x0) * (window.y1 - window.y0) / pixels;
+    e_.radiance_rms = std::sqrt(sum / std::max(preview_pixels, 1.0) * covered);
   }
-  // A visible volume is never predicted exact: float32 rounds every frame.
-  e.error = std::max(e.error, kErrorFloor);
-  e.ms = ms_since(t0);
-  return e;
+  auto coarse = render_at(2.0, 1.0);
+  if (!coarse) return coarse.error();
+  auto coarser = render_at(4.0, 1.0);
+  if (!coarser) return coarser.error();
+  const Extrapolation slices = extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
+                                           std::pow(2.0, kOrderMax), bg);
+  e_.order = std::log2(slices.growth);
+  slice_error_ = slices.error;
+  light_error_ = 0.0;
+  if (problem_.light_free) {
+    // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
+    // range quickly (the shadow's detail is the volume's), so the steps are smaller.
+    auto blurred = render_at(1.0, std::sqrt(2.0));
+    if (!blurred) return blurred.error();
+    auto blurrier = render_at(1.0, 2.0);
+    if (!blurrier) return blurrier.error();
+    const Extrapolation light =
+        extrapolate(*fine, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
+                    std::pow(2.0, 0.5 * kOrderMax), bg);
+    e_.light_order = 2.0 * std::log2(light.growth);
+    light_error_ = light.error;
+  }
+  // The two errors have different patterns (slab seams, shadow blur): they add as RMS.
+  e_.error = std::max(std::hypot(slice_error_, light_error_), kErrorFloor);
+  e_.light_error = light_error_;
+  if (setup.quality.slices) {
+    done_ = true;  // explicit: the error of the given plan
+  } else {
+    apply(choose(1.0, 1.0, false));
+  }
+  e_.ms += ms_since(t0);
+  return e_;
+}
+
+// Round 0's previews are at the model's plan and coarser: where they lie outside the
+// asymptotic range (a thin dense shell, whose slab seams move with the spacing) the error
+// there grows faster than it falls towards a finer chosen plan, and the extrapolation missed
+// the frame's error 1.6-2.3x (bench report of e0d01d5: the shell at 0.04 and 0.02). So each
+// knob is measured again where the frame will be, by Richardson over spacings 1/2, 1 and 2
+// times the chosen one (texels 1/sqrt(2), 1 and sqrt(2) times): the difference to the finer
+// preview, with the order and correlation these three show, is the chosen plan's error. The
+// choice is then made again from the measured errors, with a second verification where it
+// moved by more than kRemeasureBelow; after the last, the spacing and texel may grow by at
+// most 1/kRemeasureBelow beyond the verified ones (finer is safe: the errors fall).
+Result<Estimate> Estimator::verify() {
+  if (done_) return e_;
+  done_ = true;
+  auto t0 = Clock::now();
+  const protocol::Vec4& bg = problem_.setup.image.background;
+  for (int verification = 0; verification < kVerifications; ++verification) {
+    const double scale = e_.spacing_scale, light_scale = e_.light_scale;
+    auto at = render_at(scale, light_scale);
+    if (!at) return at.error();
+    auto finer = render_at(0.5 * scale, light_scale);
+    if (!finer) return finer.error();
+    auto wider = render_at(2.0 * scale, light_scale);
+    if (!wider) return wider.error();
+    const Extrapolation here = extrapolate(*finer, *at, *wider, std::pow(2.0, kOrderMin),
+                                           std::pow(2.0, kOrderMax), bg);
+    e_.order = std::log2(here.growth);
+    slice_error_ = here.error * here.growth;  // the error of `at`, from that of `finer`
+    if (problem_.light_free) {
+      auto sharper = render_at(scale, light_scale / std::sqrt(2.0));
+      if (!sharper) return sharper.error();
+      auto blurred = render_at(scale, light_scale * std::sqrt(2.0));
+      if (!blurred) return blurred.error();
+      const Extrapolation light =
+          extrapolate(*sharper, *at, *blurred, std::pow(2.0, 0.5 * kLightOrderMin),
+                      std::pow(2.0, 0.5 * kOrderMax), bg);
+      e_.light_order = 2.0 * std::log2(light.growth);
+      light_error_ = light.error * light.growth;
+    }
+    const bool last = verification + 1 == kVerifications;
+    const Choice c = choose(scale, light_scale, last);
+    apply(c);
+    e_.verifications = verification + 1;
+    if (c.a >= kRemeasureBelow && c.a <= 1.0 / kRemeasureBelow && c.b >= kRemeasureBelow &&
+        c.b <= 1.0 / kRemeasureBelow)
+      break;
+  }
+  e_.ms += ms_since(t0);
+  return e_;
+}
+
+Result<Estimate> estimate_error(const EstimateProblem& problem) {
+  Estimator estimator(problem);
+  auto e = estimator.first();
+  if (!e) return e;
+  return estimator.verify();
 }
 
 }  // namespace penumbra::render

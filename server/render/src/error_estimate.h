@@ -5,7 +5,9 @@
 #pragma once
 
 #include <functional>
+#include <map>
 #include <string>
+#include <utility>
 
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/result.h"
@@ -43,6 +45,7 @@ struct Estimate {
   double light_order = 2.0;    // ... and in the light texel
   double light_error = 0.0;    // the light buffer's share of `error`
   double ms = 0.0;             // time spent estimating (0 when cached)
+  int verifications = 0;       // rounds of previews at the chosen plan (see Estimator::verify)
   // RMS over the frame of each pixel's largest channel of volume radiance, from the first
   // preview: the floor of early termination's relative share (a ray whose own radiance is
   // small stops once what is left behind is a tenth of max_error of the frame's, not its own).
@@ -71,8 +74,35 @@ struct EstimateProblem {
 // Work of a frame of `pixels` pixels with plan p, in eye-pass pixel-slices.
 double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost);
 
-// The estimate for one scene and the plan it chooses. Cancellation and device errors of the
-// previews come back as their errors.
+// The estimate for one scene and the plan it chooses, in two steps: first() measures the error
+// at the model's plan (and, for an explicit plan, is the estimate); verify() measures it again
+// at the plan first() chose and chooses again. A caller comparing two ways of rendering a scene
+// (pre-integrated or not) verifies only the one it keeps. The previews are kept between the
+// two steps (a verification may land on a plan already rendered). Cancellation and device
+// errors of the previews come back as their errors.
+class Estimator {
+ public:
+  explicit Estimator(EstimateProblem problem);
+  Result<Estimate> first();
+  Result<Estimate> verify();  // after first(); first()'s estimate where it was final
+
+ private:
+  struct Choice {
+    double a = 1.0, b = 1.0, error = 0.0, cost = 0.0;
+  };
+  Result<image::Frame> render_at(double spacing_scale, double light_scale);
+  double cost(const SlicingPlan& p) const;
+  Choice choose(double scale, double light_scale, bool last) const;
+  void apply(const Choice& c);
+
+  EstimateProblem problem_;
+  std::map<std::pair<int, int>, image::Frame> rendered_;  // by (slices, light texels)
+  Estimate e_;
+  double slice_error_ = 0.0, light_error_ = 0.0;  // at e_'s scales
+  bool done_ = false;
+};
+
+// first() and verify() in one.
 Result<Estimate> estimate_error(const EstimateProblem& problem);
 
 // Everything the error of a frame depends on: the volume, the transfer function, the light,

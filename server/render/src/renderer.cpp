@@ -176,9 +176,14 @@ class RendererImpl {
   Result<image::Frame> dispatch(const FrameInputs& in, const FrameChoice& choice,
                                 const SlicingPlan& plan, int width, int height, FrameStats& stats,
                                 const PreviewWindow* window = nullptr);
-  Result<Estimate> error_estimate(const FrameInputs& in, const FrameChoice& choice,
-                                  const PlanFor& plan_for);
-  std::map<std::string, Estimate> estimates;  // by scene_key, see error_estimate
+  // The error estimate and the plan it chooses, with whether the frame is pre-integrated.
+  struct Planned {
+    Estimate estimate;
+    bool preint = false;
+  };
+  Result<Planned> plan_frame(const FrameInputs& in, const FrameChoice& choice,
+                             const PlanFor& plan_for);
+  std::map<std::string, Planned> estimates;  // by estimate_key, see plan_frame
 };
 
 Status RendererImpl::init() {
@@ -612,31 +617,11 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   choice.preint = choose_preintegration(setup, vol, plan);
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
   if (occupied.visible) {
-    auto estimate = error_estimate(in, choice, plan_for);
-    if (!estimate) return estimate.error();
-    SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
-    // Where pre-integration was chosen automatically, the midpoint rule may still meet the
-    // target with fewer slabs' worth of work: estimate it too and keep the cheaper (a
-    // pre-integrated slab costs kPreintegrationCost midpoint slabs).
-    if (choice.preint && options.preintegration == Preintegration::automatic &&
-        !setup.quality.slices) {
-      FrameChoice midpoint = choice;
-      midpoint.preint = false;
-      auto alternative = error_estimate(in, midpoint, plan_for);
-      if (!alternative) return alternative.error();
-      SlicingPlan other = plan_for(alternative->spacing_scale, alternative->light_scale);
-      const double reachable =
-          1.05 * std::max(estimate->error, kTargetShare * setup.quality.max_error);
-      if (other.slices <= kPreintegrationCost * chosen.slices && alternative->error <= reachable) {
-        choice.preint = false;
-        estimate->ms += alternative->ms;
-        alternative->ms = estimate->ms;
-        estimate = alternative;
-        chosen = other;
-      } else {
-        estimate->ms += alternative->ms;
-      }
-    }
+    auto planned = plan_frame(in, choice, plan_for);
+    if (!planned) return planned.error();
+    choice.preint = planned->preint;
+    const Estimate* estimate = &planned->estimate;
+    const SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
     // The skin model's own error (a normal from the gradient, a locally plane skin) does not
     // shrink with the slices or the light buffer that the estimate varies: a frame with hard
     // surfaces says its error is not estimated rather than print a number that misses it.
@@ -674,35 +659,71 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   return out;
 }
 
-Result<Estimate> RendererImpl::error_estimate(const FrameInputs& in, const FrameChoice& choice,
-                                              const PlanFor& plan_for) {
+Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
+                                                      const FrameChoice& choice,
+                                                      const PlanFor& plan_for) {
   const scene::FrameSetup& setup = in.setup;
   const PreviewWindow window = preview_window(setup, in.clip_lo, in.clip_hi);
+  // Where pre-integration was chosen automatically, the midpoint rule may still meet the
+  // target with fewer slabs' worth of work: both are estimated and the cheaper kept (a
+  // pre-integrated slab costs kPreintegrationCost midpoint slabs); only that one is verified.
+  const bool either = choice.preint && options.preintegration == Preintegration::automatic &&
+                      !setup.quality.slices;
   // The phase path is not part of the key: a table and the analytic function it samples
   // give the same plan.
   const std::string key =
-      estimate_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping, window);
+      estimate_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping, window) +
+      (either ? "|or-midpoint" : "");
   if (auto it = estimates.find(key); it != estimates.end()) {
-    Estimate cached = it->second;
-    cached.ms = 0.0;
+    Planned cached = it->second;
+    cached.estimate.ms = 0.0;
     return cached;
   }
   FrameStats scratch;
-  EstimateProblem problem{setup};
-  problem.light_on = choice.light_on;
-  problem.light_free = choice.light_on && !setup.quality.light_resolution;
-  // Skipping empty bricks halves the eye pass's work per pixel (the shell, bench report).
-  problem.eye_cost = choice.skipping ? 0.5 : 1.0;
-  problem.window = window;
-  problem.plan_for = plan_for;
-  problem.preview = [&](const SlicingPlan& plan) {
-    return dispatch(in, choice, plan, window.width, window.height, scratch, &window);
+  auto estimator = [&](const FrameChoice& c) {
+    EstimateProblem problem{setup};
+    problem.light_on = c.light_on;
+    problem.light_free = c.light_on && !setup.quality.light_resolution;
+    // Skipping empty bricks halves the eye pass's work per pixel (the shell, bench report).
+    problem.eye_cost = c.skipping ? 0.5 : 1.0;
+    problem.window = window;
+    problem.plan_for = plan_for;
+    problem.preview = [this, &in, c, window, &scratch](const SlicingPlan& plan) {
+      return dispatch(in, c, plan, window.width, window.height, scratch, &window);
+    };
+    return Estimator(std::move(problem));
   };
-  auto e = estimate_error(problem);
-  if (!e) return e.error();
+  Estimator integrated = estimator(choice);
+  auto first = integrated.first();
+  if (!first) return first.error();
+  Estimator* kept = &integrated;
+  Planned planned{*first, choice.preint};
+  std::optional<Estimator> midpoint;
+  double other_ms = 0.0;  // round 0 of the one not kept
+  if (either) {
+    FrameChoice c = choice;
+    c.preint = false;
+    midpoint.emplace(estimator(c));
+    auto alternative = midpoint->first();
+    if (!alternative) return alternative.error();
+    const SlicingPlan mine = plan_for(first->spacing_scale, first->light_scale);
+    const SlicingPlan other = plan_for(alternative->spacing_scale, alternative->light_scale);
+    const double reachable =
+        1.05 * std::max(first->error, kTargetShare * setup.quality.max_error);
+    other_ms = alternative->ms;
+    if (other.slices <= kPreintegrationCost * mine.slices && alternative->error <= reachable) {
+      kept = &*midpoint;
+      planned.preint = false;
+      other_ms = first->ms;
+    }
+  }
+  auto verified = kept->verify();
+  if (!verified) return verified.error();
+  planned.estimate = *verified;
+  planned.estimate.ms += other_ms;  // round 0 of both, and the verification (0: none made)
   if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
-  estimates.emplace(key, *e);
-  return *e;
+  estimates.emplace(key, planned);
+  return planned;
 }
 
 Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameChoice& choice,

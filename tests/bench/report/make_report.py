@@ -331,16 +331,21 @@ def main():
         "configuration measured several times, at the median of their times (`xN` after the "
         "label); the fastest of N noisy repeats would be biased low.",
         "",
-        "| scene | target | slices | light | rel RMSE | predicted | error | ms | best meeting target "
-        "| ms | ratio | time |",
-        "|---|---:|---:|---:|---:|---:|---|---:|---|---:|---:|---|",
+        "The estimate's own cost is paid by the first frame of a scene and view (cached after): "
+        "`est ms`, and as frames' worth (`est / frame`).",
+        "",
+        "| scene | target | slices | light | rel RMSE | predicted | error | ms | est ms | est / frame "
+        "| best meeting target | ms | ratio | time |",
+        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---|---:|---:|---|",
     ]
     checks = max_error_checks(scenes, by_scene)
     for name, target, p, best, ratio, error_ok, time_ok in checks:
+        est = p.get("estimate_ms") or 0.0
+        est_cells = f"{fmt_ms(est)} | {est / p['median_ms']:.1f}" if est > 0 else "- | -"
         md.append(
             f"| {name} | {target:g} | {p['slices']} | {p['light_resolution']} | "
             f"{fmt_err(p['rel_rmse'])} | {fmt_pred(p['predicted_error'])} | "
-            f"{'PASS' if error_ok else 'FAIL'} | {fmt_ms(p['median_ms'])} | "
+            f"{'PASS' if error_ok else 'FAIL'} | {fmt_ms(p['median_ms'])} | {est_cells} | "
             f"{pooled_label(best) if best else 'no point meets it'} | "
             f"{fmt_ms(best['median_ms']) if best else '-'} | {f'{ratio:.2f}' if ratio else '-'} | "
             f"{'PASS' if time_ok else 'FAIL' if best else 'n/a'} |"

@@ -62,7 +62,7 @@ struct FrameStats {
   double tf_feature = 0.0;         // narrowest transfer-function opacity segment (value units)
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
   double upload_ms = 0.0;          // volume upload, 0 when resident
-  double estimate_ms = 0.0;        // the error estimate (five small previews), 0 when cached
+  double estimate_ms = 0.0;        // the error estimate (its small previews), 0 when cached
                                    // or not made
   double error_order = 0.0;        // the measured order of the error in the slice spacing
   double render_ms = 0.0;          // command recording + GPU work + readback
