@@ -6,7 +6,8 @@ add_library(penumbra_render
   src/slicing.cpp
   src/error_estimate.cpp
   src/tf_tables.cpp
-  src/renderer.cpp)
+  src/renderer.cpp
+  src/render_frame.cpp)
 add_library(penumbra::render ALIAS penumbra_render)
 target_include_directories(penumbra_render PUBLIC include)
 target_link_libraries(penumbra_render

@@ -175,10 +175,11 @@ TEST(ErrorEstimate, VerifiesAtTheChosenPlanWhereCoarsePreviewsMislead) {
   ASSERT_TRUE(e);
   const int slices = problem.plan_for(e->spacing_scale, 1.0).slices;
   const double achieved = truth(slices);
-  std::printf("    round 0 chose %d slices (true error %.4f, predicted %.4f); verified: %d slices, "
-              "true %.4f, predicted %.4f, %d verification(s), %zu previews\n",
-              first_slices, truth(first_slices), first->error, slices, achieved, e->error,
-              e->verifications, rendered.size());
+  std::printf(
+      "    round 0 chose %d slices (true error %.4f, predicted %.4f); verified: %d slices, "
+      "true %.4f, predicted %.4f, %d verification(s), %zu previews\n",
+      first_slices, truth(first_slices), first->error, slices, achieved, e->error, e->verifications,
+      rendered.size());
   EXPECT_GT(truth(first_slices), 0.01);  // the case this test is about
   EXPECT_GE(e->verifications, 1);
   EXPECT_LE(achieved, 0.01);

@@ -304,8 +304,8 @@ Result<Estimate> Estimator::first() {
   if (!coarse) return coarse.error();
   auto coarser = render_at(4.0, 1.0);
   if (!coarser) return coarser.error();
-  const Extrapolation slices = extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
-                                           std::pow(2.0, kOrderMax), bg);
+  const Extrapolation slices =
+      extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
   e_.order = std::log2(slices.growth);
   slice_error_ = slices.error;
   light_error_ = 0.0;
@@ -357,8 +357,8 @@ Result<Estimate> Estimator::verify() {
     if (!finer) return finer.error();
     auto wider = render_at(2.0 * scale, light_scale);
     if (!wider) return wider.error();
-    const Extrapolation here = extrapolate(*finer, *at, *wider, std::pow(2.0, kOrderMin),
-                                           std::pow(2.0, kOrderMax), bg);
+    const Extrapolation here =
+        extrapolate(*finer, *at, *wider, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
     e_.order = std::log2(here.growth);
     slice_error_ = here.error * here.growth;  // the error of `at`, from that of `finer`
     if (problem_.light_free) {

@@ -1,0 +1,436 @@
+#include "renderer_impl.h"
+
+namespace penumbra::render {
+
+bool RendererImpl::choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
+                                         const SlicingPlan& plan) const {
+  if (options.preintegration != Preintegration::automatic)
+    return options.preintegration == Preintegration::on;
+  // The midpoint sample misses a transfer-function feature narrower than the value change
+  // between two samples; pre-integration integrates it. Where every feature is wider, the
+  // midpoint rule is as accurate and cheaper (one table fetch per sample instead of four).
+  const double value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
+  return narrowest_opacity_feature(setup.tf) < value_per_slab;
+}
+
+Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
+                                          const scene::Volume& volume) {
+  RenderOutput out;
+  FrameStats& stats = out.stats;
+  auto resident_volume = resident(volume, stats.upload_ms);
+  if (!resident_volume) return resident_volume.error();
+  ResidentVolume& vol = **resident_volume;
+  auto t0 = Clock::now();
+
+  const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
+  FrameInputs in{setup, vol, build_tf_tables(setup.tf), {}, {}};
+  in.occupancy = brick_occupancy(vol.bricks, in.tables);
+  const OccupiedBox occupied = occupied_box(vol.bricks, in.occupancy, volume, setup);
+  in.clip_lo = occupied.lo;
+  in.clip_hi = occupied.hi;
+
+  FrameChoice choice;
+  choice.fp16 = setup.quality.precision == protocol::Precision::float16;
+  choice.light_on = setup.light.enabled() && occupied.visible;
+  // Skipping costs an occupancy lookup per brick crossed and pays where most of the clip box
+  // is empty (hollow shells); a solid or mostly full block keeps the plain march.
+  choice.skipping = options.space_skipping == SpaceSkipping::on ||
+                    (options.space_skipping == SpaceSkipping::automatic &&
+                     occupied.empty_fraction >= kSkippingMinEmptyFraction);
+  // Hard surfaces (a medium that turns opaque within a voxel: bone in a CT preset) are located
+  // inside their pieces and lit through their skin (eye_pass.comp, SPEC_SURFACES); a volume
+  // with no such transition in its transfer function keeps the plain march.
+  choice.surfaces = choice.light_on && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
+  // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
+  choice.phase_path = gpu::PEN_PHASE_PER_PIXEL;
+  const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
+  if (setup.phase.model == protocol::PhaseModel::isotropic)
+    choice.phase_path = gpu::PEN_PHASE_ISOTROPIC;
+  else if (setup.phase_table)
+    choice.phase_path = gpu::PEN_PHASE_MIE;
+  else if (varying_g)
+    choice.phase_path = options.varying_g == PhaseEvaluation::table ? gpu::PEN_PHASE_TABLE
+                                                                    : gpu::PEN_PHASE_ANALYTIC;
+
+  SlicingLimits limits;
+  limits.light_buffer_bytes = options.light_buffer_bytes;
+  limits.light_texel_bytes = choice.fp16 ? 2 : 4;
+  limits.max_array_layers = int(std::min<std::uint32_t>(ctx.limits.maxImageArrayLayers, 1u << 16));
+  auto plan_for = [&](double spacing_scale, double light_scale) {
+    SlicingLimits l = limits;
+    l.spacing_scale = spacing_scale;
+    l.light_scale = light_scale;
+    SlicingPlan plan = plan_slicing(setup, dims, in.clip_lo, in.clip_hi, l);
+    if (!choice.light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
+      plan.light_resolution = 8;
+      plan.chunk_slices = plan.slices;
+      plan.chunks = 1;
+    }
+    return plan;
+  };
+  SlicingPlan plan = plan_for(1.0, 1.0);
+  choice.preint = choose_preintegration(setup, vol, plan);
+  stats.tf_feature = narrowest_opacity_feature(setup.tf);
+  if (occupied.visible) {
+    auto planned = plan_frame(in, choice, plan_for);
+    if (!planned) return planned.error();
+    choice.preint = planned->preint;
+    const Estimate* estimate = &planned->estimate;
+    const SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
+    // The skin model's own error (a normal from the gradient, a locally plane skin) does not
+    // shrink with the slices or the light buffer that the estimate varies: a frame with hard
+    // surfaces says its error is not estimated rather than print a number that misses it.
+    stats.error_estimated = estimate->estimated && !choice.surfaces;
+    in.radiance_floor = estimate->radiance_rms;
+    stats.predicted_error = estimate->error;
+    stats.predicted_light_error = estimate->light_error;
+    stats.estimate_ms = estimate->ms;
+    stats.error_order = estimate->order;
+    plan = chosen;
+  }
+
+  stats.plan = plan;
+  stats.value_per_slab = vol.bricks.value_step / plan.slices_per_voxel;
+  const glm::dvec3 extent = 2.0 * setup.box_half;
+  const glm::dvec3 clip = in.clip_hi - in.clip_lo;
+  stats.occupied_fraction =
+      occupied.visible ? clip.x * clip.y * clip.z / (extent.x * extent.y * extent.z) : 0.0;
+  stats.light_pass = choice.light_on;
+  stats.precision = choice.fp16 ? "float16" : "float32";
+  stats.preintegrated = choice.preint;
+  stats.space_skipping = choice.skipping;
+  stats.surfaces = choice.surfaces;
+  const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
+                              varying_g && setup.phase_table_weight < 1.0
+                                  ? "rgb_table_per_ray_hg_per_sample"
+                                  : "rgb_table_per_ray"};
+  stats.phase_path = choice.light_on ? path_names[choice.phase_path] : "none";
+
+  auto frame_out = dispatch(in, choice, plan, setup.image.width, setup.image.height, stats);
+  if (!frame_out) return frame_out.error();
+  out.frame = std::move(*frame_out);
+  stats.render_ms = ms_since(t0);
+  stats.device_bytes = memory.used();
+  return out;
+}
+
+Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
+                                                       const FrameChoice& choice,
+                                                       const PlanFor& plan_for) {
+  const scene::FrameSetup& setup = in.setup;
+  const PreviewWindow window = preview_window(setup, in.clip_lo, in.clip_hi);
+  // Where pre-integration was chosen automatically, the midpoint rule may still meet the
+  // target with fewer slabs' worth of work: both are estimated and the cheaper kept (a
+  // pre-integrated slab costs kPreintegrationCost midpoint slabs); only that one is verified.
+  const bool either =
+      choice.preint && options.preintegration == Preintegration::automatic && !setup.quality.slices;
+  // The phase path is not part of the key: a table and the analytic function it samples
+  // give the same plan.
+  const std::string key =
+      estimate_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping, window) +
+      (either ? "|or-midpoint" : "");
+  if (auto it = estimates.find(key); it != estimates.end()) {
+    Planned cached = it->second;
+    cached.estimate.ms = 0.0;
+    return cached;
+  }
+  FrameStats scratch;
+  auto estimator = [&](const FrameChoice& c) {
+    EstimateProblem problem{setup};
+    problem.light_on = c.light_on;
+    problem.light_free = c.light_on && !setup.quality.light_resolution;
+    // Skipping empty bricks halves the eye pass's work per pixel (the shell, bench report).
+    problem.eye_cost = c.skipping ? 0.5 : 1.0;
+    problem.window = window;
+    problem.plan_for = plan_for;
+    problem.preview = [this, &in, c, window, &scratch](const SlicingPlan& plan) {
+      return dispatch(in, c, plan, window.width, window.height, scratch, &window);
+    };
+    return Estimator(std::move(problem));
+  };
+  Estimator integrated = estimator(choice);
+  auto first = integrated.first();
+  if (!first) return first.error();
+  Estimator* kept = &integrated;
+  Planned planned{*first, choice.preint};
+  std::optional<Estimator> midpoint;
+  double other_ms = 0.0;  // round 0 of the one not kept
+  if (either) {
+    FrameChoice c = choice;
+    c.preint = false;
+    midpoint.emplace(estimator(c));
+    auto alternative = midpoint->first();
+    if (!alternative) return alternative.error();
+    const SlicingPlan mine = plan_for(first->spacing_scale, first->light_scale);
+    const SlicingPlan other = plan_for(alternative->spacing_scale, alternative->light_scale);
+    const double reachable = 1.05 * std::max(first->error, kTargetShare * setup.quality.max_error);
+    other_ms = alternative->ms;
+    if (other.slices <= kPreintegrationCost * mine.slices && alternative->error <= reachable) {
+      kept = &*midpoint;
+      planned.preint = false;
+      other_ms = first->ms;
+    }
+  }
+  auto verified = kept->verify();
+  if (!verified) return verified.error();
+  planned.estimate = *verified;
+  planned.estimate.ms += other_ms;  // round 0 of both, and the verification (0: none made)
+  if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
+  estimates.emplace(key, planned);
+  return planned;
+}
+
+Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameChoice& choice,
+                                            const SlicingPlan& plan, int width, int height,
+                                            FrameStats& stats, const PreviewWindow* window) {
+  const scene::FrameSetup& setup = in.setup;
+  ResidentVolume& vol = in.vol;
+  const TfTables& tables = in.tables;
+  const std::vector<std::uint8_t>& occupancy = in.occupancy;
+  const glm::dvec3 clip_lo = in.clip_lo, clip_hi = in.clip_hi;
+  const glm::ivec3 dims(vol.image.desc.extent.width, vol.image.desc.extent.height,
+                        vol.image.desc.extent.depth);
+  const bool fp16 = choice.fp16, light_on = choice.light_on;
+  const int phase_path = choice.phase_path;
+  const int normalization = int(setup.phase.normalization);
+  const int g_source = int(setup.phase.g_source);
+  stats.light_ms = stats.eye_ms = 0.0;
+  if (cancelled()) return cancelled_error();  // between the estimate's previews and the frame
+
+  Status st = ensure_frame(width, height, plan, fp16);
+  if (!st) return st.error();
+  FrameResources& fr = *frame;
+
+  // Frame parameters.
+  gpu::PenFrameParams p{};
+  p.box_half = v4(setup.box_half, 1.0 / setup.tf.opacity_unit_distance);
+  p.slice_axis = v4(plan.axis, plan.first_plane);
+  p.slice_step = glm::vec4(float(plan.spacing), float(plan.light_step),
+                           float(plan.early_termination), float(window ? 0.0 : in.radiance_floor));
+  p.slice_count = glm::ivec4(plan.slices, 0, 0, 0);
+  p.light_dir = v4(setup.light.direction, setup.light.ambient);
+  p.light_radiance = v4(setup.light.radiance, 0.0);
+  p.light_u = v4(plan.light_u, plan.u_min);
+  p.light_v = v4(plan.light_v, plan.v_min);
+  p.light_extent =
+      glm::vec4(float(1.0 / (plan.u_max - plan.u_min)), float(1.0 / (plan.v_max - plan.v_min)),
+                float(plan.light_resolution), 0.0f);
+  const auto& cam = setup.camera;
+  p.camera_position = v4(cam.position, cam.scale);
+  p.camera_forward = v4(cam.forward, cam.aspect);
+  p.camera_right = v4(cam.right, cam.projection == protocol::Projection::orthographic ? 1.0 : 0.0);
+  p.camera_up = v4(cam.up, 0.0);
+  p.image_size =
+      glm::vec4(float(width), float(height), float(setup.image.width), float(setup.image.height));
+  const auto& bg = setup.image.background;
+  p.background =
+      window ? glm::vec4(0.0f) : glm::vec4(float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3]));
+  p.viewport = window ? glm::vec4(float(window->x0), float(window->y0), float(window->scale_x()),
+                                  float(window->scale_y()))
+                      : glm::vec4(0.0f, 0.0f, 1.0f, 1.0f);
+  // A bound on a per-sample phase function, for early termination: the renormalized forms
+  // peak at 1, the normalized ones at their peak for the largest |g| a sample can have.
+  const double phase_bound = setup.phase.normalization == protocol::Normalization::normalized
+                                 ? shared::f64::pen_hg_peak(shared::f64::PEN_G_MAX)
+                                 : 1.0;
+  p.phase = glm::vec4(float(setup.phase.g), float(phase_bound), 0.0f, 0.0f);
+  if (setup.phase_table) {
+    const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
+    const auto& k = setup.phase_table->to_normalized;
+    p.phase_table = normalized ? glm::vec4(float(k[0]), float(k[1]), float(k[2]), 0.0f)
+                               : glm::vec4(1.0f, 1.0f, 1.0f, 0.0f);
+    p.phase_table.w = float(setup.phase_table_weight);
+    Status table = ensure_rgb_table(*setup.phase_table);
+    if (!table) return table.error();
+  }
+
+  // Transfer-function tables over [first point, last point] (constant beyond, clamp-to-edge).
+  const double v0 = tables.first_value, v1 = tables.last_value;
+  p.tf_domain = glm::vec4(float(v0), float((kTfEntries - 1) / ((v1 - v0) * kTfEntries)),
+                          0.5f / kTfEntries, float(vol.value_scale));
+  {
+    auto* staging = static_cast<float*>(tf_staging.mapped);
+    std::memcpy(staging, tables.color_opacity.data(), kTfEntries * sizeof(glm::vec4));
+    staging += kTfEntries * 4;
+    std::memcpy(staging, tables.anisotropy.data(), kTfEntries * sizeof(float));
+    staging += kTfEntries;
+    std::memcpy(staging, tables.integral_a.data(), kTfEntries * sizeof(glm::vec4));
+    staging += kTfEntries * 4;
+    std::memcpy(staging, tables.integral_b.data(), kTfEntries * sizeof(glm::vec4));
+    std::memcpy(vol.occupancy_staging.mapped, occupancy.data(), occupancy.size());
+  }
+  p.clip_min = v4(clip_lo, 0.0);
+  p.clip_max = v4(clip_hi, 0.0);
+  p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
+  std::memcpy(params_buffer.mapped, &p, sizeof(p));
+
+  try {
+    auto& device = ctx.device;
+    pool.reset();
+    vk::DescriptorSetLayout set_layouts[] = {*light_set_layout, *eye_set_layout};
+    vk::raii::DescriptorSets sets(
+        device, vk::DescriptorSetAllocateInfo{
+                    .descriptorPool = *pool, .descriptorSetCount = 2, .pSetLayouts = set_layouts});
+    vk::DescriptorBufferInfo ubo{*params_buffer.buffer, 0, sizeof(gpu::PenFrameParams)};
+    auto sampled = [&](const Image& image, vk::ImageLayout layout) {
+      return vk::DescriptorImageInfo{*sampler, *image.view, layout};
+    };
+    const auto ro = vk::ImageLayout::eShaderReadOnlyOptimal, general = vk::ImageLayout::eGeneral;
+    // Bindings 8, 9, 10 of both sets.
+    vk::DescriptorImageInfo shared_infos[] = {sampled(tf_integral_a, ro),
+                                              sampled(tf_integral_b, ro),
+                                              {*nearest, *vol.occupancy.view, ro}};
+    vk::DescriptorImageInfo light_infos[] = {sampled(vol.image, ro),
+                                             sampled(tf_color, ro),
+                                             sampled(tf_anisotropy, ro),
+                                             {nullptr, *fr.light_buffers.view, general},
+                                             {nullptr, *fr.light_carry.view, general}};
+    vk::DescriptorImageInfo eye_infos[] = {sampled(vol.image, ro),
+                                           sampled(tf_color, ro),
+                                           sampled(tf_anisotropy, ro),
+                                           sampled(fr.light_buffers, general),
+                                           sampled(phase_table, ro),
+                                           {nullptr, *fr.eye_state.view, general},
+                                           {nullptr, *fr.frame_out.view, general}};
+    std::vector<vk::WriteDescriptorSet> writes;
+    auto add = [&](vk::DescriptorSet set, std::uint32_t binding, vk::DescriptorType type,
+                   const vk::DescriptorImageInfo* image, const vk::DescriptorBufferInfo* buffer) {
+      writes.push_back({.dstSet = set,
+                        .dstBinding = binding,
+                        .descriptorCount = 1,
+                        .descriptorType = type,
+                        .pImageInfo = image,
+                        .pBufferInfo = buffer});
+    };
+    using T = vk::DescriptorType;
+    add(*sets[0], 0, T::eUniformBuffer, nullptr, &ubo);
+    add(*sets[1], 0, T::eUniformBuffer, nullptr, &ubo);
+    for (std::uint32_t b = 1; b <= 5; ++b)
+      add(*sets[0], b, b <= 3 ? T::eCombinedImageSampler : T::eStorageImage, &light_infos[b - 1],
+          nullptr);
+    for (std::uint32_t b = 1; b <= 7; ++b)
+      add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1],
+          nullptr);
+    for (std::uint32_t b = 8; b <= 10; ++b)
+      for (int set = b <= 9 ? 0 : 1; set < 2; ++set)
+        add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
+    const vk::DescriptorImageInfo rgb_table_info = sampled(rgb_table, ro);
+    add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
+    device.updateDescriptorSets(writes, {});
+
+    const int preintegration = choice.preint ? 1 : 0;
+    const int skipping = choice.skipping ? 1 : 0;
+    vk::Pipeline light_pipeline =
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0}) : vk::Pipeline{};
+    vk::Pipeline eye_pipeline =
+        pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
+                     skipping, choice.surfaces ? 1 : 0});
+
+    // One submission for the whole frame; where the frame may be cancelled, one per chunk of
+    // slices, asking between them (the barriers at the end of each chunk order the next
+    // chunk's work after it across submissions too: submission order spans them).
+    const std::uint32_t light_groups = (plan.light_resolution + 7) / 8;
+    const bool timed = plan.chunks * 2 + 1 <= int(kMaxTimestamps);
+    std::uint32_t query = 0;
+    const int chunks_per_submission = cancel ? 1 : plan.chunks;
+    for (int first = 0; first < plan.chunks; first += chunks_per_submission) {
+      const int last = std::min(plan.chunks, first + chunks_per_submission);
+      if (first > 0 && cancelled()) return cancelled_error();
+      st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) {
+        using S = vk::PipelineStageFlagBits;
+        using A = vk::AccessFlagBits;
+        if (first == 0) {
+          vk::BufferImageCopy tf_region{
+              .imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+              .imageExtent = {kTfEntries, 1, 1}};
+          const std::pair<Image*, std::uint64_t> tf_images[] = {{&tf_color, 0},
+                                                                {&tf_anisotropy, kTfEntries * 16},
+                                                                {&tf_integral_a, kTfEntries * 20},
+                                                                {&tf_integral_b, kTfEntries * 36}};
+          for (auto [image, offset] : tf_images) {
+            image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined,
+                          vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                          A::eTransferWrite);
+            tf_region.bufferOffset = offset;
+            cmd.copyBufferToImage(*tf_staging.buffer, *image->image,
+                                  vk::ImageLayout::eTransferDstOptimal, tf_region);
+            image_barrier(cmd, *image->image, vk::ImageLayout::eTransferDstOptimal, ro,
+                          S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
+          }
+          upload_image(cmd, vol.occupancy_staging, vol.occupancy);
+          for (Image* image : {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out})
+            image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe,
+                          {}, S::eComputeShader, A::eShaderRead | A::eShaderWrite);
+          if (timed) {
+            cmd.resetQueryPool(*timestamps, 0, kMaxTimestamps);
+            cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+          }
+        }
+        for (int c = first; c < last; ++c) {
+          gpu::PenChunk chunk{};
+          chunk.range.x = c * plan.chunk_slices;
+          chunk.range.y = std::min(plan.slices, (c + 1) * plan.chunk_slices);
+          chunk.range.z = (c == 0 ? gpu::PEN_FLAG_FIRST_CHUNK : 0) |
+                          (c == plan.chunks - 1 ? gpu::PEN_FLAG_LAST_CHUNK : 0);
+          if (light_on) {
+            cmd.bindPipeline(vk::PipelineBindPoint::eCompute, light_pipeline);
+            cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
+            cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                             chunk);
+            cmd.dispatch(light_groups, light_groups, 1);
+            memory_barrier(cmd, S::eComputeShader, A::eShaderWrite, S::eComputeShader,
+                           A::eShaderRead | A::eShaderWrite);
+          }
+          if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+          cmd.bindPipeline(vk::PipelineBindPoint::eCompute, eye_pipeline);
+          cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *eye_layout, 0, *sets[1], {});
+          cmd.pushConstants<gpu::PenChunk>(*eye_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                           chunk);
+          cmd.dispatch((width + 7) / 8, (height + 7) / 8, 1);
+          // The next chunk's light pass overwrites the buffers this eye pass read, and its eye
+          // pass reads the state this one wrote.
+          memory_barrier(cmd, S::eComputeShader, A::eShaderRead | A::eShaderWrite,
+                         S::eComputeShader, A::eShaderRead | A::eShaderWrite);
+          if (timed) cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+        }
+        if (last < plan.chunks) return;
+        image_barrier(cmd, *fr.frame_out.image, general, vk::ImageLayout::eTransferSrcOptimal,
+                      S::eComputeShader, A::eShaderWrite, S::eTransfer, A::eTransferRead);
+        vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+                                   .imageExtent = {std::uint32_t(width), std::uint32_t(height), 1}};
+        cmd.copyImageToBuffer(*fr.frame_out.image, vk::ImageLayout::eTransferSrcOptimal,
+                              *fr.readback.buffer, region);
+        memory_barrier(cmd, S::eTransfer, A::eTransferWrite, S::eHost, A::eHostRead);
+      });
+      if (!st) return st.error();
+    }
+    const std::uint32_t queries = std::uint32_t(plan.chunks) * 2 + 1;
+    if (queries <= kMaxTimestamps) {
+      auto [result, ticks] = timestamps.getResults<std::uint64_t>(
+          0, queries, queries * sizeof(std::uint64_t), sizeof(std::uint64_t),
+          vk::QueryResultFlagBits::e64 | vk::QueryResultFlagBits::eWait);
+      const double period_ms = ctx.limits.timestampPeriod * 1e-6;
+      for (int c = 0; c < plan.chunks; ++c) {
+        stats.light_ms += double(ticks[2 * c + 1] - ticks[2 * c]) * period_ms;
+        stats.eye_ms += double(ticks[2 * c + 2] - ticks[2 * c + 1]) * period_ms;
+      }
+    }
+  } catch (const std::exception& e) {
+    return vulkan_error("rendering a frame", e);
+  }
+
+  image::Frame frame_out;
+  frame_out.width = width;
+  frame_out.height = height;
+  frame_out.rgba.resize(std::size_t(width) * height * 4);
+  if (fp16) {
+    const auto* half = static_cast<const std::uint16_t*>(fr.readback.mapped);
+    for (std::size_t i = 0; i < frame_out.rgba.size(); ++i)
+      frame_out.rgba[i] = glm::unpackHalf1x16(half[i]);
+  } else {
+    std::memcpy(frame_out.rgba.data(), fr.readback.mapped, frame_out.rgba.size() * sizeof(float));
+  }
+  return frame_out;
+}
+
+}  // namespace penumbra::render

@@ -1,0 +1,184 @@
+// The renderer's internals, shared by its two halves: renderer.cpp (device resources,
+// pipelines, residency, frame resources, the public API) and render_frame.cpp (one frame: the
+// choice of machinery, the plan and its error estimate, the dispatch of the light and eye passes).
+#pragma once
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <glm/gtc/packing.hpp>
+#include <map>
+#include <optional>
+#include <tuple>
+
+#include "bricks.h"
+#include "device_memory.h"
+#include "error_estimate.h"
+#include "gpu_structs.h"
+#include "penumbra/render/renderer.h"
+#include "shared_math.h"
+#include "tf_tables.h"
+#include "vk.h"
+
+namespace penumbra::render {
+
+// Cost of a pre-integrated slab in midpoint slabs (four table fetches instead of one filtered
+// fetch; measured 1.7x on lavapipe, cloud 128^3 at 256^2).
+constexpr double kPreintegrationCost = 1.7;
+
+// Empty-space skipping (eye pass) pays once this share of the clip box's bricks is empty: on
+// the hollow shell (most bricks empty) the eye pass is 1.2-1.5x faster at 174-348 slices; where
+// a third of the bricks are empty (the cloud's corners, the air around the MRI) the lookups
+// cost about what they save (bench report, skip on/off rows).
+constexpr double kSkippingMinEmptyFraction = 0.5;
+
+// Transfer-function staging per entry: colour + od (4), g (1), two pre-integration texels (8).
+constexpr int kTfStagingFloats = 13;
+
+using Clock = std::chrono::steady_clock;
+inline double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+inline glm::vec4 v4(glm::dvec3 v, double w) { return glm::vec4(glm::vec3(v), float(w)); }
+
+inline void image_barrier(vk::raii::CommandBuffer& cmd, vk::Image image, vk::ImageLayout from,
+                          vk::ImageLayout to, vk::PipelineStageFlags src_stage, vk::AccessFlags src,
+                          vk::PipelineStageFlags dst_stage, vk::AccessFlags dst) {
+  vk::ImageMemoryBarrier barrier{
+      .srcAccessMask = src,
+      .dstAccessMask = dst,
+      .oldLayout = from,
+      .newLayout = to,
+      .srcQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED,
+      .image = image,
+      .subresourceRange = {vk::ImageAspectFlagBits::eColor, 0, 1, 0, VK_REMAINING_ARRAY_LAYERS}};
+  cmd.pipelineBarrier(src_stage, dst_stage, {}, {}, {}, barrier);
+}
+
+inline void memory_barrier(vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags src_stage,
+                           vk::AccessFlags src, vk::PipelineStageFlags dst_stage,
+                           vk::AccessFlags dst) {
+  vk::MemoryBarrier barrier{.srcAccessMask = src, .dstAccessMask = dst};
+  cmd.pipelineBarrier(src_stage, dst_stage, {}, barrier, {}, {});
+}
+
+// Copies a staging buffer into a whole image and leaves it ready for sampling.
+inline void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Image& image) {
+  using S = vk::PipelineStageFlagBits;
+  using A = vk::AccessFlagBits;
+  image_barrier(cmd, *image.image, vk::ImageLayout::eUndefined,
+                vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                A::eTransferWrite);
+  vk::BufferImageCopy region{.imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+                             .imageExtent = image.desc.extent};
+  cmd.copyBufferToImage(*staging.buffer, *image.image, vk::ImageLayout::eTransferDstOptimal,
+                        region);
+  image_barrier(cmd, *image.image, vk::ImageLayout::eTransferDstOptimal,
+                vk::ImageLayout::eShaderReadOnlyOptimal, S::eTransfer, A::eTransferWrite,
+                S::eComputeShader, A::eShaderRead);
+}
+
+struct ResidentVolume {
+  std::string id;
+  Image image;
+  BrickGrid bricks;
+  Image occupancy;  // one byte per brick, rewritten each frame for its transfer function
+  Buffer occupancy_staging;
+  double value_scale = 1.0;  // volume value = sampled texel * value_scale
+  std::uint64_t last_used = 0;
+};
+
+// Images and buffers of one frame size, kept between frames of the same size.
+struct FrameResources {
+  std::tuple<int, int, int, int, bool, bool> key;  // w, h, light side, layers, fp16, chunked
+  Image light_buffers, light_carry, eye_state, frame_out;
+  Buffer readback;
+};
+
+class RendererImpl {
+ public:
+  RendererImpl(Context& context, const RendererOptions& options)
+      : ctx(context.impl()), options(options), memory(ctx, options.memory_budget) {}
+
+  Status init();
+  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
+
+  // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
+  // each device submission.
+  const std::function<bool()>* cancel = nullptr;
+  bool cancelled() const { return cancel && *cancel && (*cancel)(); }
+  static Error cancelled_error() {
+    return Error{"cancelled", "the frame was abandoned before it was finished", ""};
+  }
+
+  ContextImpl& ctx;
+  RendererOptions options;
+  DeviceMemory memory;
+  vk::raii::Sampler sampler{nullptr};
+  vk::raii::Sampler nearest{nullptr};  // integer textures (occupancy) cannot be filtered
+  vk::raii::DescriptorSetLayout light_set_layout{nullptr}, eye_set_layout{nullptr};
+  vk::raii::PipelineLayout light_layout{nullptr}, eye_layout{nullptr};
+  vk::raii::ShaderModule light_module{nullptr}, eye_module{nullptr};
+  vk::raii::DescriptorPool pool{nullptr};
+  // Timestamps around the light and eye passes: [0] start, [1] after light passes of chunk 0..,
+  // written as light/eye pairs per chunk; only the totals are reported.
+  vk::raii::QueryPool timestamps{nullptr};
+  static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
+  std::map<std::tuple<int, int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
+  Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
+  // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
+  // until then keeps the descriptor valid.
+  Image rgb_table;
+  std::string rgb_table_key;
+  Buffer params_buffer, tf_staging;
+  std::map<std::string, ResidentVolume> volumes;
+  std::uint64_t use_counter = 0;
+  std::optional<FrameResources> frame;
+
+ private:
+  Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
+  Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
+  struct PipelineKey {
+    int light, phase_path, normalization, g_source, preintegration, skipping, surfaces;
+  };
+  vk::Pipeline pipeline(int pass, const PipelineKey& key);
+  Status ensure_rgb_table(const mie::GpuPhaseTable& table);
+  bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
+                             const SlicingPlan& plan) const;
+
+  // What one frame needs besides its plan, shared by the frame and its error estimate.
+  struct FrameInputs {
+    const scene::FrameSetup& setup;
+    ResidentVolume& vol;
+    TfTables tables;
+    std::vector<std::uint8_t> occupancy;
+    glm::dvec3 clip_lo{0.0}, clip_hi{0.0};
+    // The frame's RMS volume radiance (the estimate's), early termination's floor; 0: unknown.
+    double radiance_floor = 0.0;
+  };
+  struct FrameChoice {
+    bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false;
+    int phase_path = 0;
+  };
+
+  using PlanFor = std::function<SlicingPlan(double spacing_scale, double light_scale)>;
+  // Renders the frame, or with `window` a preview of that part of it (at width x height, on
+  // a transparent black background).
+  Result<image::Frame> dispatch(const FrameInputs& in, const FrameChoice& choice,
+                                const SlicingPlan& plan, int width, int height, FrameStats& stats,
+                                const PreviewWindow* window = nullptr);
+  // The error estimate and the plan it chooses, with whether the frame is pre-integrated.
+  struct Planned {
+    Estimate estimate;
+    bool preint = false;
+  };
+  Result<Planned> plan_frame(const FrameInputs& in, const FrameChoice& choice,
+                             const PlanFor& plan_for);
+  std::map<std::string, Planned> estimates;  // by estimate_key, see plan_frame
+};
+
+}  // namespace penumbra::render
