@@ -91,8 +91,8 @@ class HardCases : public testing::GpuSuite {
   static testing::FrameError report(const char* label, const std::string& what,
                                     const image::Frame& test, const image::Frame& against) {
     auto e = testing::compare(test, against);
-    std::printf("    %-10s %-52s rel_rmse %.3e max_abs %.3e alpha %.2e\n", label, what.c_str(),
-                e.relative_rmse, e.max_abs, e.alpha_max_abs);
+    std::printf("    %-10s %-52s rel_rmse %.3e max_abs %.3e alpha %.2e (rel %.2e)\n", label,
+                what.c_str(), e.relative_rmse, e.max_abs, e.alpha_max_abs, e.alpha_relative_rmse);
     return e;
   }
 };
@@ -161,14 +161,11 @@ TEST_F(HardCases, NearDeltaPhaseFunctions) {
             const bool peaked = normalization == Normalization::normalized && magnitude > 0.9995;
             EXPECT_LT(e.relative_rmse, peaked ? 0.05 : 0.02)
                 << what << " peak pixel " << peak_value;
-            // Known gap (issue 15): quality.max_error bounds the radiance's relative RMSE,
-            // which one peak pixel carries here, and the estimate does not measure alpha: the
-            // plan it verifies leaves alpha at one pixel 5.2e-2 (g = -0.999) to 5.6e-2
-            // (g = -0.9999) off where the normalized peak is 1.6e3-1.3e7 (4.4e-2 before the
-            // verification, by a more conservative plan).
-            const bool alpha_unbounded =
-                normalization == Normalization::normalized && magnitude > 0.9985;
-            EXPECT_LT(e.alpha_max_abs, alpha_unbounded ? 0.06 : 0.05) << what;
+            // Alpha is within the target too: the estimate measures it apart from the
+            // radiance, which one peak pixel carries here (without it, 5.6e-2 off at one pixel
+            // for g = -0.9999 normalized).
+            EXPECT_LT(e.alpha_max_abs, 0.05) << what;
+            EXPECT_LT(e.alpha_relative_rmse, 0.01) << what;
           }
           std::printf("      peak pixel radiance (reference) %.4g\n", peak_value);
         }

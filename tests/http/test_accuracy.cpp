@@ -294,9 +294,10 @@ class Accuracy : public testing::DaemonProcess {
     } catch (const std::exception&) {
     }
     std::printf(
-        "    %-20s achieved %.3e predicted %-13s (predicted/achieved %.2f) slices %s light %s "
-        "chunks %s estimate %s ms of render %s ms (truth %.0f ms)\n",
-        label.c_str(), achieved, text.c_str(), predicted / achieved,
+        "    %-20s achieved %.3e predicted %-13s (predicted/achieved %.2f) alpha %.3e predicted "
+        "%s slices %s light %s chunks %s estimate %s ms of render %s ms (truth %.0f ms)\n",
+        label.c_str(), achieved, text.c_str(), predicted / achieved, e.alpha_relative_rmse,
+        r->get_header_value("X-Penumbra-Predicted-Alpha-Error").c_str(),
         r->get_header_value("X-Penumbra-Slices").c_str(),
         r->get_header_value("X-Penumbra-Light-Resolution").c_str(),
         r->get_header_value("X-Penumbra-Chunks").c_str(),
@@ -306,6 +307,7 @@ class Accuracy : public testing::DaemonProcess {
 
     EXPECT_TRUE(e.finite) << "the frame holds NaN or Inf";
     EXPECT_LE(achieved, kMaxError) << "the frame misses its max_error";
+    EXPECT_LE(e.alpha_relative_rmse, kMaxError) << "the frame's alpha misses its max_error";
     EXPECT_TRUE(std::isfinite(predicted) && predicted > 0.0)
         << "X-Penumbra-Predicted-Error is \"" << text << "\": a frame at max_error " << kMaxError
         << " must say how far off it is, and a visible volume is never exact";

@@ -232,7 +232,7 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
          {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
           "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Predicted-Error",
-          "X-Penumbra-Estimate-Ms", "ETag"})
+          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.
     const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));

@@ -9,10 +9,11 @@
 namespace penumbra::testing {
 
 struct FrameError {
-  double relative_rmse = 0.0;  // RMSE of linear RGB / RMS of the volume's own radiance
-  double max_abs = 0.0;        // largest |difference| of any RGB channel
-  double alpha_max_abs = 0.0;  // largest |difference| of alpha
-  bool finite = true;          // every value of `test` is finite
+  double relative_rmse = 0.0;        // RMSE of linear RGB / RMS of the volume's own radiance
+  double max_abs = 0.0;              // largest |difference| of any RGB channel
+  double alpha_max_abs = 0.0;        // largest |difference| of alpha
+  double alpha_relative_rmse = 0.0;  // RMSE of alpha / RMS of the reference's alpha
+  bool finite = true;                // every value of `test` is finite
   int pixels = 0;
 };
 
@@ -24,7 +25,7 @@ inline FrameError compare(const image::Frame& test, const image::Frame& referenc
                           const image::Frame* volume = nullptr) {
   const image::Frame& own = volume ? *volume : reference;
   FrameError e;
-  double sum_sq = 0.0, ref_sq = 0.0;
+  double sum_sq = 0.0, ref_sq = 0.0, alpha_sq = 0.0, alpha_ref_sq = 0.0;
   for (int y = 0; y < reference.height; y += stride)
     for (int x = 0; x < reference.width; x += stride) {
       const float* t = test.pixel(x, y);
@@ -37,10 +38,15 @@ inline FrameError compare(const image::Frame& test, const image::Frame& referenc
         ref_sq += double(own.pixel(x, y)[c]) * own.pixel(x, y)[c];
         e.max_abs = std::max(e.max_abs, std::abs(d));
       }
-      e.alpha_max_abs = std::max(e.alpha_max_abs, std::abs(double(t[3]) - double(r[3])));
+      const double da = double(t[3]) - double(r[3]);
+      e.alpha_max_abs = std::max(e.alpha_max_abs, std::abs(da));
+      alpha_sq += da * da;
+      alpha_ref_sq += double(r[3]) * r[3];
       ++e.pixels;
     }
   e.relative_rmse = ref_sq > 0 ? std::sqrt(sum_sq / ref_sq) : std::sqrt(sum_sq);
+  e.alpha_relative_rmse =
+      alpha_ref_sq > 0 ? std::sqrt(alpha_sq / alpha_ref_sq) : std::sqrt(alpha_sq);
   if (!e.finite) e.relative_rmse = e.max_abs = std::numeric_limits<double>::infinity();
   return e;
 }

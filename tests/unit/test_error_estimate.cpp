@@ -134,6 +134,21 @@ TEST(ErrorEstimate, NeverZeroAndExplicitPlansWithinTheirShare) {
   EXPECT_EQ(previews, 0);
 }
 
+// A preview of `window`: radiance and alpha (base.x, base.y) times 1 +- a relative error
+// (error.x on the radiance, error.y on alpha) in a fixed +-1 pattern over the pixels.
+image::Frame patterned(const PreviewWindow& window, glm::dvec2 base, glm::dvec2 error) {
+  image::Frame f;
+  f.width = window.width;
+  f.height = window.height;
+  f.rgba.resize(std::size_t(f.width) * f.height * 4);
+  for (std::size_t i = 0; i < f.rgba.size(); i += 4) {
+    const double sign = (i / 4) % 2 ? 1.0 : -1.0;
+    for (int c = 0; c < 3; ++c) f.rgba[i + c] = float(base.x * (1.0 + sign * error.x));
+    f.rgba[i + 3] = float(base.y * (1.0 + sign * error.y));
+  }
+  return f;
+}
+
 // An error that is the sum of two power laws of the slice spacing h, E(h) = 30 h^1.5 +
 // 1e5 h^4, the second dominating at the model's plan (100 slices) and coarser: the previews
 // there show an order above the asymptotic one, and a correction extrapolated from them to a
@@ -155,17 +170,7 @@ TEST(ErrorEstimate, VerifiesAtTheChosenPlanWhereCoarsePreviewsMislead) {
   std::vector<int> rendered;
   problem.preview = [&](const SlicingPlan& p) -> Result<image::Frame> {
     rendered.push_back(p.slices);
-    image::Frame f;
-    f.width = window.width;
-    f.height = window.height;
-    f.rgba.resize(std::size_t(f.width) * f.height * 4);
-    const double e = truth(p.slices);
-    for (std::size_t i = 0; i < f.rgba.size(); i += 4) {
-      const double sign = (i / 4) % 2 ? 1.0 : -1.0;
-      for (int c = 0; c < 3; ++c) f.rgba[i + c] = float(1.0 + sign * e);
-      f.rgba[i + 3] = 1.0f;
-    }
-    return f;
+    return patterned(window, {1.0, 1.0}, {truth(p.slices), 0.0});
   };
   Estimator estimator(problem);
   auto first = estimator.first();
@@ -188,6 +193,33 @@ TEST(ErrorEstimate, VerifiesAtTheChosenPlanWhereCoarsePreviewsMislead) {
   // No plan is rendered twice.
   std::sort(rendered.begin(), rendered.end());
   EXPECT_EQ(std::adjacent_find(rendered.begin(), rendered.end()), rendered.end());
+}
+
+// Previews whose radiance is the same at every spacing while their alpha is not (alpha error
+// 20 h^2 on an alpha of 0.5, relative): the radiance alone would take the coarsest plan; the
+// plan must bring alpha within the target, and predict it.
+TEST(ErrorEstimate, AlphaMeetsTheTargetToo) {
+  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  setup.quality.max_error = 0.01;
+  const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  auto truth = [](int slices) { return 20.0 * std::pow(1.0 / slices, 2.0); };
+  EstimateProblem problem{setup};
+  problem.window = window;
+  problem.plan_for = [](double s, double) { return plan_of(int(std::ceil(100 / s)), 8); };
+  problem.preview = [&](const SlicingPlan& p) -> Result<image::Frame> {
+    return patterned(window, {0.25, 0.5}, {0.0, truth(p.slices)});
+  };
+  auto e = estimate_error(problem);
+  ASSERT_TRUE(e);
+  const int slices = problem.plan_for(e->spacing_scale, 1.0).slices;
+  const double achieved = truth(slices);
+  std::printf("    %d slices: alpha's true error %.4f, predicted %.4f; radiance predicted %.2e\n",
+              slices, achieved, e->alpha_error, e->error);
+  EXPECT_LE(achieved, 0.01);
+  EXPECT_GT(achieved, 0.004);  // not far finer than it needs
+  EXPECT_LT(e->alpha_error, 1.3 * achieved);
+  EXPECT_GT(e->alpha_error, achieved / 1.3);
+  EXPECT_EQ(e->error, kErrorFloor);  // the radiance does not change
 }
 
 }  // namespace

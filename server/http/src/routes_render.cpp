@@ -52,6 +52,8 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
                  st.error_estimated ? scientific(st.predicted_error) : "not_estimated");
   res.set_header("X-Penumbra-Predicted-Light-Error",
                  st.error_estimated ? scientific(st.predicted_light_error) : "not_estimated");
+  res.set_header("X-Penumbra-Predicted-Alpha-Error",
+                 st.error_estimated ? scientific(st.predicted_alpha_error) : "not_estimated");
   res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));

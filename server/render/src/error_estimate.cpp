@@ -57,6 +57,30 @@ struct Extrapolation {
   double growth = 1.0;       // r = |D2| / |D1|, clamped to the allowed orders
   double correlation = 1.0;  // rho
 };
+// The extrapolation from the sums of squared differences D1 . D1, D2 . D2, D1 . D2 and of the
+// finest preview's squares.
+Extrapolation richardson(double d11, double d22, double d12, double sum, double r_min,
+                         double r_max) {
+  Extrapolation x;
+  if (d11 <= 0.0 || sum <= 0.0) return x;
+  x.growth = d22 > 0.0 ? std::clamp(std::sqrt(d22 / d11), r_min, r_max) : r_min;
+  const double r = x.growth;
+  const double measured = d22 > 0.0 ? d12 / std::sqrt(d11 * d22) : 1.0;
+  auto corr = [r](double rho) {
+    return (rho * r * r - r - rho * rho * r + rho) / (r * r + 1.0 - 2.0 * rho * r);
+  };
+  // corr rises monotonically from -r / (r^2 + 1) at rho = 0 to 1 at rho = 1.
+  double lo = 0.0, hi = 1.0;
+  if (measured <= corr(0.0)) hi = 0.0;
+  for (int i = 0; i < 40 && hi > lo; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (corr(mid) < measured ? lo : hi) = mid;
+  }
+  x.correlation = 0.5 * (lo + hi);
+  x.error = std::sqrt(d11 / sum) / std::sqrt(r * r + 1.0 - 2.0 * x.correlation * r);
+  return x;
+}
+
 // Previews are rendered on a transparent black background: their RGB is the volume's own
 // radiance L, and the frame's is L + (1 - alpha) * background, so a difference of the frame is
 // dL - d(alpha) * background. The relative error is against the volume's radiance, which a
@@ -77,24 +101,25 @@ Extrapolation extrapolate(const image::Frame& fine, const image::Frame& coarse,
       sum += double(fine.rgba[i + c]) * fine.rgba[i + c];
     }
   }
-  Extrapolation x;
-  if (d11 <= 0.0 || sum <= 0.0) return x;
-  x.growth = d22 > 0.0 ? std::clamp(std::sqrt(d22 / d11), r_min, r_max) : r_min;
-  const double r = x.growth;
-  const double measured = d22 > 0.0 ? d12 / std::sqrt(d11 * d22) : 1.0;
-  auto corr = [r](double rho) {
-    return (rho * r * r - r - rho * rho * r + rho) / (r * r + 1.0 - 2.0 * rho * r);
-  };
-  // corr rises monotonically from -r / (r^2 + 1) at rho = 0 to 1 at rho = 1.
-  double lo = 0.0, hi = 1.0;
-  if (measured <= corr(0.0)) hi = 0.0;
-  for (int i = 0; i < 40 && hi > lo; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (corr(mid) < measured ? lo : hi) = mid;
+  return richardson(d11, d22, d12, sum, r_min, r_max);
+}
+
+// The same for alpha, relative to the RMS alpha: what a frame on a transparent background is
+// composited with later. It does not depend on the light, only on the eye's quadrature of the
+// extinction, and the radiance's RMSE does not bound it where a few pixels carry the radiance
+// (a near-delta phase function aimed at one pixel: alpha there was 5.6e-2 off at one pixel).
+Extrapolation extrapolate_alpha(const image::Frame& fine, const image::Frame& coarse,
+                                const image::Frame& coarser, double r_min, double r_max) {
+  double d11 = 0.0, d22 = 0.0, d12 = 0.0, sum = 0.0;
+  for (std::size_t i = 3; i < fine.rgba.size(); i += 4) {
+    const double a = double(coarse.rgba[i]) - fine.rgba[i];
+    const double b = double(coarser.rgba[i]) - coarse.rgba[i];
+    d11 += a * a;
+    d22 += b * b;
+    d12 += a * b;
+    sum += double(fine.rgba[i]) * fine.rgba[i];
   }
-  x.correlation = 0.5 * (lo + hi);
-  x.error = std::sqrt(d11 / sum) / std::sqrt(r * r + 1.0 - 2.0 * x.correlation * r);
-  return x;
+  return richardson(d11, d22, d12, sum, r_min, r_max);
 }
 
 void key_number(std::string& key, double v) {
@@ -226,9 +251,11 @@ Estimator::Choice Estimator::choose(double scale, double light_scale, bool last)
         light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
     Choice c;
     c.b = b;
-    const double wanted = budget <= 0.0        ? 0.0
-                          : slice_error_ > 0.0 ? std::pow(budget / slice_error_, 1.0 / e_.order)
-                                               : coarsest;
+    double wanted = budget <= 0.0        ? 0.0
+                    : slice_error_ > 0.0 ? std::pow(budget / slice_error_, 1.0 / e_.order)
+                                         : coarsest;
+    if (alpha_error_ > 0.0)  // alpha within the target too (it needs no share of the light's)
+      wanted = std::min(wanted, std::pow(target / alpha_error_, 1.0 / e_.alpha_order));
     c.a = std::clamp(wanted, 1.0 / 3.0, coarsest);
     SlicingPlan p = problem_.plan_for(scale * c.a, light_scale * b);
     if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
@@ -236,9 +263,11 @@ Estimator::Choice Estimator::choose(double scale, double light_scale, bool last)
       p = problem_.plan_for(scale * c.a, light_scale * b);
     }
     c.error = std::hypot(slice_error_ * std::pow(c.a, e_.order), light_part);
+    c.alpha_error = alpha_error_ * std::pow(c.a, e_.alpha_order);
     c.cost = cost(p);
-    if (c.error <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
-    if (!closest || c.error < closest->error) closest = c;
+    const double worst = std::max(c.error, c.alpha_error);
+    if (worst <= target * 1.0001 && (!best || c.cost < best->cost)) best = c;
+    if (!closest || worst < std::max(closest->error, closest->alpha_error)) closest = c;
   }
   return best ? *best : *closest;
 }
@@ -248,6 +277,8 @@ void Estimator::apply(const Choice& c) {
   e_.light_scale *= c.b;
   slice_error_ *= std::pow(c.a, e_.order);
   light_error_ *= std::pow(c.b, e_.light_order);
+  alpha_error_ *= std::pow(c.a, e_.alpha_order);
+  e_.alpha_error = std::max(alpha_error_, kErrorFloor);
   e_.error = std::max(c.error, kErrorFloor);  // never exact: float32 rounds every frame
   e_.light_error = light_error_;
 }
@@ -279,6 +310,7 @@ Result<Estimate> Estimator::first() {
       e_.estimated = false;
       e_.error = std::numeric_limits<double>::quiet_NaN();
       e_.light_error = std::numeric_limits<double>::quiet_NaN();
+      e_.alpha_error = std::numeric_limits<double>::quiet_NaN();
       done_ = true;
       return e_;
     }
@@ -308,6 +340,11 @@ Result<Estimate> Estimator::first() {
       extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
   e_.order = std::log2(slices.growth);
   slice_error_ = slices.error;
+  const Extrapolation alpha = extrapolate_alpha(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
+                                                std::pow(2.0, kOrderMax));
+  e_.alpha_order = std::log2(alpha.growth);
+  alpha_error_ = alpha.error;
+  e_.alpha_error = std::max(alpha_error_, kErrorFloor);
   light_error_ = 0.0;
   if (problem_.light_free) {
     // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
@@ -361,6 +398,10 @@ Result<Estimate> Estimator::verify() {
         extrapolate(*finer, *at, *wider, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
     e_.order = std::log2(here.growth);
     slice_error_ = here.error * here.growth;  // the error of `at`, from that of `finer`
+    const Extrapolation alpha =
+        extrapolate_alpha(*finer, *at, *wider, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax));
+    e_.alpha_order = std::log2(alpha.growth);
+    alpha_error_ = alpha.error * alpha.growth;
     if (problem_.light_free) {
       auto sharper = render_at(scale, light_scale / std::sqrt(2.0));
       if (!sharper) return sharper.error();

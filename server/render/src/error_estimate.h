@@ -44,6 +44,10 @@ struct Estimate {
   double order = 2.0;          // measured order of the error in the slice spacing
   double light_order = 2.0;    // ... and in the light texel
   double light_error = 0.0;    // the light buffer's share of `error`
+  // Predicted relative RMSE of alpha (over the RMS alpha where the volume is): the plan meets
+  // the target in it too. It falls with the slice spacing only, at its own order.
+  double alpha_error = 0.0;
+  double alpha_order = 2.0;
   double ms = 0.0;             // time spent estimating (0 when cached)
   int verifications = 0;       // rounds of previews at the chosen plan (see Estimator::verify)
   // RMS over the frame of each pixel's largest channel of volume radiance, from the first
@@ -88,7 +92,7 @@ class Estimator {
 
  private:
   struct Choice {
-    double a = 1.0, b = 1.0, error = 0.0, cost = 0.0;
+    double a = 1.0, b = 1.0, error = 0.0, alpha_error = 0.0, cost = 0.0;
   };
   Result<image::Frame> render_at(double spacing_scale, double light_scale);
   double cost(const SlicingPlan& p) const;
@@ -98,7 +102,7 @@ class Estimator {
   EstimateProblem problem_;
   std::map<std::pair<int, int>, image::Frame> rendered_;  // by (slices, light texels)
   Estimate e_;
-  double slice_error_ = 0.0, light_error_ = 0.0;  // at e_'s scales
+  double slice_error_ = 0.0, light_error_ = 0.0, alpha_error_ = 0.0;  // at e_'s scales
   bool done_ = false;
 };
 

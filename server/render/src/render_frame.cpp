@@ -84,6 +84,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     in.radiance_floor = estimate->radiance_rms;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
+    stats.predicted_alpha_error = estimate->alpha_error;
     stats.estimate_ms = estimate->ms;
     stats.error_order = estimate->order;
     plan = chosen;

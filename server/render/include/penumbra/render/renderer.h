@@ -54,10 +54,12 @@ struct FrameStats {
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
   // not made (an explicit plan whose previews would cost more than a quarter of the frame),
-  // error_estimated is false and both are NaN: unknown, not 0.
+  // error_estimated is false and both are NaN: unknown, not 0. The alpha channel's predicted
+  // relative RMSE (over the RMS alpha where the volume is), which the plan meets too.
   bool error_estimated = true;
   double predicted_error = 0.0;
   double predicted_light_error = 0.0;
+  double predicted_alpha_error = 0.0;
   double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
   double tf_feature = 0.0;         // narrowest transfer-function opacity segment (value units)
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
