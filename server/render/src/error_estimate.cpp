@@ -283,6 +283,50 @@ void Estimator::apply(const Choice& c) {
   e_.light_error = light_error_;
 }
 
+// Each knob's error at the plan (scale, light_scale = e_'s), by Richardson (see extrapolate):
+// the slice spacing varied at the fixed texel (spacings 1, 2, 4 times `finest`), the texel at
+// the fixed spacing (1, sqrt(2), 2 times its finest: coarser light buffers leave the
+// asymptotic range quickly, the shadow's detail being the volume's, so the steps are
+// smaller). Round 0 measures from the plan itself and coarser (`around` false); a
+// verification from half the spacing and 1/sqrt(2) the texel (`around` true), its plan in the
+// middle, whose error is then the finest's times the growth of one step.
+Status Estimator::measure(double scale, bool around) {
+  const double light_scale = e_.light_scale;
+  const protocol::Vec4& bg = problem_.setup.image.background;
+  const double s0 = around ? 0.5 * scale : scale;
+  auto fine = render_at(s0, light_scale);
+  if (!fine) return fine.error();
+  auto coarse = render_at(2.0 * s0, light_scale);
+  if (!coarse) return coarse.error();
+  auto coarser = render_at(4.0 * s0, light_scale);
+  if (!coarser) return coarser.error();
+  const double r_min = std::pow(2.0, kOrderMin), r_max = std::pow(2.0, kOrderMax);
+  const Extrapolation slices = extrapolate(*fine, *coarse, *coarser, r_min, r_max, bg);
+  const Extrapolation alpha = extrapolate_alpha(*fine, *coarse, *coarser, r_min, r_max);
+  e_.order = std::log2(slices.growth);
+  e_.alpha_order = std::log2(alpha.growth);
+  slice_error_ = slices.error * (around ? slices.growth : 1.0);
+  alpha_error_ = alpha.error * (around ? alpha.growth : 1.0);
+  e_.alpha_error = std::max(alpha_error_, kErrorFloor);
+  if (!problem_.light_free) {
+    light_error_ = 0.0;
+    return Ok{};
+  }
+  const double root2 = std::sqrt(2.0);
+  auto sharp = render_at(scale, around ? light_scale / root2 : light_scale);
+  if (!sharp) return sharp.error();
+  auto blurred = render_at(scale, around ? light_scale : root2 * light_scale);
+  if (!blurred) return blurred.error();
+  auto blurrier = render_at(scale, around ? root2 * light_scale : 2.0 * light_scale);
+  if (!blurrier) return blurrier.error();
+  const Extrapolation light =
+      extrapolate(*sharp, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
+                  std::pow(2.0, 0.5 * kOrderMax), bg);
+  e_.light_order = 2.0 * std::log2(light.growth);
+  light_error_ = light.error * (around ? light.growth : 1.0);
+  return Ok{};
+}
+
 Result<Estimate> Estimator::first() {
   const scene::FrameSetup& setup = problem_.setup;
   const PreviewWindow& window = problem_.window;
@@ -315,8 +359,6 @@ Result<Estimate> Estimator::first() {
       return e_;
     }
   }
-  const protocol::Vec4& bg = setup.image.background;
-
   // Round 0, at the model's plan: Richardson in each knob (see extrapolate), the slice
   // spacing varied at a fixed light texel, the texel at a fixed spacing. It gives each
   // knob's order and the correlation of its errors across spacings, and a first choice.
@@ -332,33 +374,7 @@ Result<Estimate> Estimator::first() {
     const double covered = double(window.x1 - window.x0) * (window.y1 - window.y0) / pixels;
     e_.radiance_rms = std::sqrt(sum / std::max(preview_pixels, 1.0) * covered);
   }
-  auto coarse = render_at(2.0, 1.0);
-  if (!coarse) return coarse.error();
-  auto coarser = render_at(4.0, 1.0);
-  if (!coarser) return coarser.error();
-  const Extrapolation slices =
-      extrapolate(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
-  e_.order = std::log2(slices.growth);
-  slice_error_ = slices.error;
-  const Extrapolation alpha = extrapolate_alpha(*fine, *coarse, *coarser, std::pow(2.0, kOrderMin),
-                                                std::pow(2.0, kOrderMax));
-  e_.alpha_order = std::log2(alpha.growth);
-  alpha_error_ = alpha.error;
-  e_.alpha_error = std::max(alpha_error_, kErrorFloor);
-  light_error_ = 0.0;
-  if (problem_.light_free) {
-    // Texels sqrt(2) and 2 times as large: coarser light buffers leave the asymptotic
-    // range quickly (the shadow's detail is the volume's), so the steps are smaller.
-    auto blurred = render_at(1.0, std::sqrt(2.0));
-    if (!blurred) return blurred.error();
-    auto blurrier = render_at(1.0, 2.0);
-    if (!blurrier) return blurrier.error();
-    const Extrapolation light =
-        extrapolate(*fine, *blurred, *blurrier, std::pow(2.0, 0.5 * kLightOrderMin),
-                    std::pow(2.0, 0.5 * kOrderMax), bg);
-    e_.light_order = 2.0 * std::log2(light.growth);
-    light_error_ = light.error;
-  }
+  if (Status st = measure(1.0, false); !st) return st.error();
   // The two errors have different patterns (slab seams, shadow blur): they add as RMS.
   e_.error = std::max(std::hypot(slice_error_, light_error_), kErrorFloor);
   e_.light_error = light_error_;
@@ -385,34 +401,9 @@ Result<Estimate> Estimator::verify() {
   if (done_) return e_;
   done_ = true;
   auto t0 = Clock::now();
-  const protocol::Vec4& bg = problem_.setup.image.background;
   for (int verification = 0; verification < kVerifications; ++verification) {
     const double scale = e_.spacing_scale, light_scale = e_.light_scale;
-    auto at = render_at(scale, light_scale);
-    if (!at) return at.error();
-    auto finer = render_at(0.5 * scale, light_scale);
-    if (!finer) return finer.error();
-    auto wider = render_at(2.0 * scale, light_scale);
-    if (!wider) return wider.error();
-    const Extrapolation here =
-        extrapolate(*finer, *at, *wider, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax), bg);
-    e_.order = std::log2(here.growth);
-    slice_error_ = here.error * here.growth;  // the error of `at`, from that of `finer`
-    const Extrapolation alpha =
-        extrapolate_alpha(*finer, *at, *wider, std::pow(2.0, kOrderMin), std::pow(2.0, kOrderMax));
-    e_.alpha_order = std::log2(alpha.growth);
-    alpha_error_ = alpha.error * alpha.growth;
-    if (problem_.light_free) {
-      auto sharper = render_at(scale, light_scale / std::sqrt(2.0));
-      if (!sharper) return sharper.error();
-      auto blurred = render_at(scale, light_scale * std::sqrt(2.0));
-      if (!blurred) return blurred.error();
-      const Extrapolation light =
-          extrapolate(*sharper, *at, *blurred, std::pow(2.0, 0.5 * kLightOrderMin),
-                      std::pow(2.0, 0.5 * kOrderMax), bg);
-      e_.light_order = 2.0 * std::log2(light.growth);
-      light_error_ = light.error * light.growth;
-    }
+    if (Status st = measure(scale, true); !st) return st.error();
     const bool last = verification + 1 == kVerifications;
     const Choice c = choose(scale, light_scale, last);
     apply(c);

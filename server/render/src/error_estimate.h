@@ -48,8 +48,8 @@ struct Estimate {
   // the target in it too. It falls with the slice spacing only, at its own order.
   double alpha_error = 0.0;
   double alpha_order = 2.0;
-  double ms = 0.0;             // time spent estimating (0 when cached)
-  int verifications = 0;       // rounds of previews at the chosen plan (see Estimator::verify)
+  double ms = 0.0;        // time spent estimating (0 when cached)
+  int verifications = 0;  // rounds of previews at the chosen plan (see Estimator::verify)
   // RMS over the frame of each pixel's largest channel of volume radiance, from the first
   // preview: the floor of early termination's relative share (a ray whose own radiance is
   // small stops once what is left behind is a tenth of max_error of the frame's, not its own).
@@ -95,6 +95,7 @@ class Estimator {
     double a = 1.0, b = 1.0, error = 0.0, alpha_error = 0.0, cost = 0.0;
   };
   Result<image::Frame> render_at(double spacing_scale, double light_scale);
+  Status measure(double scale, bool around);
   double cost(const SlicingPlan& p) const;
   Choice choose(double scale, double light_scale, bool last) const;
   void apply(const Choice& c);
