@@ -630,6 +630,43 @@ TEST_F(Daemon, RestartKeepsVolumes) {
   }
 }
 
+// A second daemon on a port already served must refuse to start, not share it: with
+// SO_REUSEPORT (httplib's default) both bound it and the kernel split the connections between
+// two stores, so a volume uploaded to one was missing from every other request.
+TEST_F(Daemon, ASecondDaemonOnAServedPortRefusesToStart) {
+  start();
+  const std::string id = upload_raw(uint8_volume(), "32,32,32", "uint8");
+  const std::string other_dir = path("other-data").string(), other_log = path("other.log").string();
+  const std::string port_text = std::to_string(port());
+  pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    int fd = ::open(other_log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) ::dup2(fd, 1), ::dup2(fd, 2);
+    ::execl(PENUMBRAD, PENUMBRAD, "--port", port_text.c_str(), "--data-dir", other_dir.c_str(),
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // Its exit is the event; bounded for a loaded machine under the sanitizers.
+  int status = 0;
+  pid_t done = 0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  if (done == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL() << "a second penumbrad on port " << port_text << " kept running; its log:\n"
+           << read_text(other_log);
+  }
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0) << read_text(other_log);
+  EXPECT_NE(read_text(other_log).find("cannot listen on 127.0.0.1:" + port_text), std::string::npos)
+      << read_text(other_log);
+  // Every request still reaches the first daemon and its store.
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(volume_ids(), (std::set<std::string>{id}));
+  expect_serving();
+}
+
 TEST_F(Daemon, EvictsVolumesToStayWithinTheDeviceBudget) {
   start({"--device-budget-mib", "40"});
   std::vector<std::string> ids;

@@ -20,6 +20,7 @@ import hashlib
 import http.client
 import json
 import os
+import re
 import signal
 import socket
 import struct
@@ -37,12 +38,6 @@ def daemon_binary():
         return os.environ["PENUMBRAD"]
     build = os.environ.get("PENUMBRA_BUILD_DIR", os.path.join(ROOT, "build"))
     return os.path.join(build, "penumbrad")
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -131,39 +126,52 @@ class Daemon:
     # -- lifecycle
 
     def start(self, extra_flags=(), wait=True, timeout=60):
+        """Starts penumbrad on --port 0 and reads the port it prints: the kernel picks it at
+        the daemon's own bind, so suites running side by side never race for one. With
+        wait=False returns once the port is known, before /healthz is asked."""
         assert self.process is None, "already running"
         self._close_log()
         self._log = open(self.log_path, "ab")
-        for attempt in range(5):
-            self.port = free_port()
-            args = [daemon_binary(), "--port", str(self.port), "--data-dir", self.data_dir,
-                    "--access-log", "0"] + self.flags + list(extra_flags)
-            if self.token:
-                args += ["--token", self.token]
-            self._log.write(("\n==== start: %s\n" % " ".join(args)).encode())
-            self._log.flush()
-            self.process = subprocess.Popen(args, stdout=self._log, stderr=self._log,
-                                            stdin=subprocess.DEVNULL)
-            if not wait:
-                return self
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                if self.process.poll() is not None:
-                    break
-                try:
-                    if self.request("GET", "/healthz", timeout=2).status == 200:
-                        return self
-                except OSError:
-                    pass
-                time.sleep(0.05)
+        args = [daemon_binary(), "--port", "0", "--data-dir", self.data_dir,
+                "--access-log", "0"] + self.flags + list(extra_flags)
+        if self.token:
+            args += ["--token", self.token]
+        self._log.write(("\n==== start: %s\n" % " ".join(args)).encode())
+        self._log.flush()
+        start_at = self._log.tell()
+        self.port = None
+        self.process = subprocess.Popen(args, stdout=self._log, stderr=self._log,
+                                        stdin=subprocess.DEVNULL)
+        listening = re.compile(rb"penumbrad listening on http://[0-9.]+:([0-9]+)/")
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and self.process.poll() is None:
+            m = listening.search(self.log_bytes()[start_at:])
+            if m:
+                self.port = int(m.group(1))
+                break
+            time.sleep(0.05)
+        if self.port is None:
             if self.process.poll() is None:
                 self.kill9()
-                raise RuntimeError("penumbrad did not answer /healthz in %d s; log: %s"
+                raise RuntimeError("penumbrad printed no port in %d s; log: %s"
                                    % (timeout, self.log_tail()))
             self.process = None
-            if b"cannot listen" not in self.log_bytes()[-2000:]:
-                break  # not a port race: give up
-        raise RuntimeError("penumbrad exited at start; log: %s" % self.log_tail())
+            raise RuntimeError("penumbrad exited at start; log: %s" % self.log_tail())
+        if not wait:
+            return self
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                self.process = None
+                raise RuntimeError("penumbrad exited at start; log: %s" % self.log_tail())
+            try:
+                if self.request("GET", "/healthz", timeout=2).status == 200:
+                    return self
+            except OSError:
+                pass
+            time.sleep(0.05)
+        self.kill9()
+        raise RuntimeError("penumbrad did not answer /healthz in %d s; log: %s"
+                           % (timeout, self.log_tail()))
 
     def stop(self, timeout=30):
         """SIGTERM and wait; returns the exit status."""

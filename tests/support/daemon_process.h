@@ -27,6 +27,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -37,24 +38,6 @@
 #include "sanitizer_report.h"
 
 namespace penumbra::testing {
-
-// A port nobody listens on now: bind port 0, read what the kernel chose, close. Another
-// process may take it before the daemon does; DaemonProcess::start() then retries with a new one.
-inline int free_port() {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  socklen_t len = sizeof addr;
-  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) {
-    if (fd >= 0) ::close(fd);
-    return -1;
-  }
-  ::close(fd);
-  return ntohs(addr.sin_port);
-}
 
 inline std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -183,39 +166,52 @@ class DaemonProcess : public ::testing::Test {
   std::filesystem::path log_path() const { return root_ / "daemon.log"; }
   std::filesystem::path path(const std::string& name) const { return root_ / name; }
 
-  // Starts penumbrad with these extra flags and waits until /healthz answers (30 s).
+  // Starts penumbrad with these extra flags on --port 0, reads the port it prints, and waits
+  // until /healthz answers (30 s each). The kernel picks the port at the daemon's own bind, so
+  // two tests running side by side can never share one: a port picked here and handed over
+  // could be taken by another test's daemon in between.
   void start(std::vector<std::string> flags = {}) {
     flags_ = std::move(flags);
-    for (int attempt = 0; attempt < 5; ++attempt) {
-      port_ = free_port();
-      ASSERT_GT(port_, 0);
-      std::vector<std::string> args = {PENUMBRAD, "--port", std::to_string(port_), "--data-dir",
-                                       data_dir().string()};
-      args.insert(args.end(), flags_.begin(), flags_.end());
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      const std::string log = log_path().string();
-      pid_ = ::fork();
-      ASSERT_GE(pid_, 0);
-      if (pid_ == 0) {
-        // Only async-signal-safe calls between fork and exec.
-        int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-        if (fd >= 0) {
-          ::dup2(fd, 1);
-          ::dup2(fd, 2);
-        }
-        ::execv(argv[0], argv.data());
-        ::_exit(127);
+    port_ = -1;
+    std::vector<std::string> args = {PENUMBRAD, "--port", "0", "--data-dir", data_dir().string()};
+    args.insert(args.end(), flags_.begin(), flags_.end());
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    const std::string log = log_path().string();
+    // The log is appended to across restarts: this start's lines begin here.
+    std::error_code ec;
+    const auto from =
+        std::filesystem::exists(log_path()) ? std::filesystem::file_size(log_path(), ec) : 0;
+    pid_ = ::fork();
+    ASSERT_GE(pid_, 0);
+    if (pid_ == 0) {
+      // Only async-signal-safe calls between fork and exec.
+      int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (fd >= 0) {
+        ::dup2(fd, 1);
+        ::dup2(fd, 2);
       }
-      if (wait_healthy()) return;
-      if (pid_ > 0) {  // alive but not answering: give up on it
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    if (!wait_listening(from)) {
+      if (pid_ > 0) {  // alive but silent: give up on it
         ::kill(pid_, SIGKILL);
         ::waitpid(pid_, nullptr, 0);
         pid_ = -1;
       }
+      FAIL() << "penumbrad printed no port it listens on; log:\n" << read_text(log_path());
     }
-    FAIL() << "penumbrad did not become healthy; log:\n" << read_text(log_path());
+    if (!wait_healthy()) {
+      if (pid_ > 0) {
+        ::kill(pid_, SIGKILL);
+        ::waitpid(pid_, nullptr, 0);
+        pid_ = -1;
+      }
+      FAIL() << "penumbrad did not become healthy on port " << port_ << "; log:\n"
+             << read_text(log_path());
+    }
   }
 
   // SIGTERM, then waits for the process to exit, at most kStopWait, then SIGKILL. Returns the
@@ -347,8 +343,30 @@ class DaemonProcess : public ::testing::Test {
     return c.Post("/v1/render", headers, scene.dump(), "application/json");
   }
 
-  // Polls /healthz (the event start() waits for) until it answers 200, for at most 30 s; false
-  // at once if the process exits first (port taken, bad flag, ...).
+  // Reads this start's "penumbrad listening on http://ADDR:PORT/" line (the log from byte
+  // `from` on) into port_, for at most 30 s; false at once if the process exits first.
+  bool wait_listening(std::uintmax_t from) {
+    static const std::regex listening(R"(penumbrad listening on http://[0-9.]+:([0-9]+)/)");
+    const auto until = Clock::now() + std::chrono::seconds(30);
+    while (Clock::now() < until) {
+      const std::string text = read_text(log_path());
+      std::smatch m;
+      const std::string mine = from < text.size() ? text.substr(from) : std::string();
+      if (std::regex_search(mine, m, listening)) {
+        port_ = std::stoi(m[1]);
+        return port_ > 0;
+      }
+      if (int status = 0; ::waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return false;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  }
+
+  // Polls /healthz until it answers 200, for at most 30 s; false at once if the process exits
+  // first.
   bool wait_healthy() {
     httplib::Client c("127.0.0.1", port_);
     c.set_connection_timeout(0, 200000);

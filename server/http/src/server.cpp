@@ -197,8 +197,14 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
   // httplib listens with a backlog of 5 (CPPHTTPLIB_LISTEN_BACKLOG, compiled into the
   // library): a burst of clients overflows it, the kernel falls back to SYN cookies, and some
   // of those connections are reset. bind() listens again on the socket with SOMAXCONN.
+  //
+  // Not httplib::default_socket_options: it sets SO_REUSEPORT, under which a second penumbrad
+  // started on a port already served binds it too, and the kernel splits the connections
+  // between two daemons with different stores (seen as a test whose volume came and went).
+  // SO_REUSEADDR alone rebinds over TIME_WAIT after a restart and refuses a live listener.
   server.set_socket_options([impl = impl_.get()](::socket_t sock) {
-    httplib::default_socket_options(sock);
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
     impl->listen_socket = sock;
   });
 
