@@ -214,18 +214,20 @@ void main() {
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
-      if (SPEC_LIGHT != 0) {
+      if (SPEC_LIGHT != 0 && !have_exit) {
+        exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
+                     exit_parallel;
+        have_exit = true;
+      }
+      if (SPEC_LIGHT != 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+      if (SPEC_LIGHT != 0 && SPEC_LIGHT_EVENTS != 0) {
         // Light events: the piece also ends where the light's way in changes, where an exit
         // distance e_i crosses f (the light now reaches x through that face, or through the
         // plane) or another exit distance (the face it leaves through changes). Between events
         // the light's optical depth is affine along the ray, so each piece is one affine part of
         // the slab integral (slab.glsl), exact, with no general case to run (branches cost
-        // their whole body on SIMD CPUs like lavapipe: every lane executes both sides).
-        if (!have_exit)
-          exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
-                       exit_parallel;
-        have_exit = true;
-        f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+        // their whole body on SIMD CPUs like lavapipe: every lane executes both sides). Compiled
+        // out (SPEC_LIGHT_EVENTS 0) where the medium near those faces is too thin to matter.
         float least = after_event ? 1e-4 * ds : 0.0;
         vec3 to_plane = pen_crossings(exit_front - f_front, inv_slope_ef, tau, least);
         vec3 to_edge = pen_crossings(exit_front - exit_front.yzx, inv_slope_ee, tau, least);

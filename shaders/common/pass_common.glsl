@@ -42,6 +42,9 @@ layout(binding = 10) uniform usampler3D occupancy;    // 1: the brick may be vis
 layout(constant_id = 4) const int SPEC_PREINTEGRATION = 0;
 layout(constant_id = 5) const int SPEC_SKIPPING = 0;
 layout(constant_id = 6) const int SPEC_SURFACES = 0;  // eye pass: hard surfaces inside pieces
+// Eye pass: pieces end at light events (eye_pass.comp); 0 where the medium at the faces the
+// light enters is too thin for them to matter (server/render/src/render_frame.cpp).
+layout(constant_id = 7) const int SPEC_LIGHT_EVENTS = 1;
 
 const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
 

@@ -272,9 +272,9 @@ int main(int argc, char** argv) {
          {"reference_seconds", ref.seconds},
          {"reference_cached", ref.cached},
          {"reference_self_check_rel_rmse", ref.self_check_rel_rmse}});
-    std::printf("%-34s %6s %5s %5s %-19s %4s %4s %9s %8s %8s %8s %9s %8s %7s %8s %8s\n", "config",
-                "slices", "light", "prec", "phase", "pre", "skip", "median_ms", "min_ms",
-                "light_ms", "eye_ms", "rel_rmse", "max_abs", "psnr", "pred", "est_ms");
+    std::printf("%-34s %6s %5s %5s %-19s %4s %4s %4s %9s %8s %8s %8s %9s %8s %7s %8s %8s\n",
+                "config", "slices", "light", "prec", "phase", "pre", "skip", "evts", "median_ms",
+                "min_ms", "light_ms", "eye_ms", "rel_rmse", "max_abs", "psnr", "pred", "est_ms");
 
     for (const bench::Config& c : bench::make_configs(options.quick, b.varying_g)) {
       if (!options.kinds.empty() &&
@@ -295,17 +295,20 @@ int main(int argc, char** argv) {
       renderer.set_varying_g(c.phase);
       renderer.set_preintegration(c.preintegration);
       renderer.set_space_skipping(c.space_skipping);
+      renderer.set_light_events(c.light_events);
       const Timing t = time_frames(renderer, *point_setup, b.volume, options.frames);
       const auto& st = t.last.stats;
       const auto e = testing::compare(t.last.frame, ref.frame, ref.stride, &ref.volume);
       const double psnr = png_psnr(t.last.frame, ref.frame, ref.stride, image.exposure);
       std::printf(
-          "%-34s %6d %5d %5s %-19s %4s %4s %9.1f %8.1f %8.1f %8.1f %9.5f %8.5f %7.2f %8.5f %8.1f\n",
+          "%-34s %6d %5d %5s %-19s %4s %4s %4s %9.1f %8.1f %8.1f %8.1f %9.5f %8.5f %7.2f %8.5f "
+          "%8.1f\n",
           c.label.c_str(), st.plan.slices, st.plan.light_resolution,
           st.precision == "float16" ? "f16" : "f32", st.phase_path.c_str(),
-          st.preintegrated ? "on" : "off", st.space_skipping ? "on" : "off", t.median_ms, t.min_ms,
-          st.light_ms, st.eye_ms, e.relative_rmse, e.max_abs, psnr,
-          st.error_estimated ? st.predicted_error : std::nan(""), t.estimate_ms);
+          st.preintegrated ? "on" : "off", st.space_skipping ? "on" : "off",
+          st.light_events ? "on" : "off", t.median_ms, t.min_ms, st.light_ms, st.eye_ms,
+          e.relative_rmse, e.max_abs, psnr, st.error_estimated ? st.predicted_error : std::nan(""),
+          t.estimate_ms);
       json point = {
           {"scene", b.name},
           {"kind", c.kind},
@@ -324,6 +327,7 @@ int main(int argc, char** argv) {
           {"phase_path", st.phase_path},
           {"preintegrated", st.preintegrated},
           {"space_skipping", st.space_skipping},
+          {"light_events", st.light_events},
           {"median_ms", t.median_ms},
           {"min_ms", t.min_ms},
           {"first_ms", t.first_ms},        // the untimed first frame, its estimate included
@@ -367,6 +371,7 @@ int main(int argc, char** argv) {
           r.set_varying_g(evaluation);
           r.set_preintegration(render::Preintegration::automatic);
           r.set_space_skipping(render::SpaceSkipping::automatic);
+          r.set_light_events(render::LightEvents::automatic);
           auto out = r.render(*gs, b.volume);
           if (!out) die(out.error().message);
           return std::move(out->frame);

@@ -103,6 +103,17 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
       c.label = factor_label(sf, axis_light) + " skip " + to_string(mode);
       configs.push_back(c);
     }
+  // Light events kept where the renderer would compile them out (a medium that vanishes
+  // before the faces the light enters): what they cost, and that they change nothing there.
+  for (double sf : quick ? std::vector<double>{0.5} : std::vector<double>{0.35, 1.0}) {
+    Config c;
+    c.kind = "light_events";
+    c.slice_factor = sf;
+    c.light_factor = axis_light;
+    c.light_events = render::LightEvents::on;
+    c.label = factor_label(sf, axis_light) + " events on";
+    configs.push_back(c);
+  }
   if (varying_g) {
     const std::vector<int> resolutions =
         quick ? std::vector<int>{64} : std::vector<int>{64, 256, 1024};

@@ -14,13 +14,16 @@
 namespace penumbra::bench {
 
 struct Config {
-  std::string kind;  // baseline | grid | precision | preintegration | phase_table | max_error
+  // baseline | grid | precision | preintegration | skipping | light_events | phase_table |
+  // max_error
+  std::string kind;
   std::string label;
   double slice_factor = 0.0;  // slices = slice_factor * baseline slices (0: chosen by max_error)
   double light_factor = 0.0;  // light_resolution = light_factor * baseline light resolution
   protocol::Precision precision = protocol::Precision::float32;
   render::Preintegration preintegration = render::Preintegration::automatic;
   render::SpaceSkipping space_skipping = render::SpaceSkipping::automatic;
+  render::LightEvents light_events = render::LightEvents::automatic;
   render::PhaseEvaluation phase = render::PhaseEvaluation::analytic;
   int table_resolution = 1024;  // rows = columns of the (theta, g) table
   std::optional<double> max_error;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 
 #include "../support/compare.h"
@@ -112,6 +113,79 @@ TEST_F(Estimate, ExplicitPlansCostWhatTheyNeed) {
   for (int i = 0; i < out.frame.width * out.frame.height; ++i)
     worst = std::max(worst, std::abs(out.frame.rgba[4 * i] / expected - 1.0));
   EXPECT_LT(worst, 1e-3);
+}
+
+// White noise, one value per voxel up to the box's faces (x fastest), from a fixed seed: a
+// medium that changes from voxel to voxel where the light enters it.
+scene::Volume noise_volume(int n) {
+  scene::Volume v;
+  v.dims = {n, n, n};
+  v.spacing = {1.0, 1.0, 1.0};
+  v.values.resize(v.voxel_count());
+  std::uint32_t state = 12345u;
+  for (float& x : v.values) {
+    state = state * 1664525u + 1013904223u;
+    x = float(state >> 8) / float(1u << 24);
+  }
+  v.id = "test:estimate:noise";
+  scene::update_range(v);
+  return v;
+}
+
+// Light events (eye_pass.comp) are left out where the medium at the faces the light enters
+// is too thin for them to matter, and kept where it changes there. The cloud fades out before
+// its box: left out, the frame is the events' frame to a small share of the target at the same
+// plan, and meets the target against the reference. Voxel noise up to the box's faces, lit
+// obliquely: kept, and the frame meets the target too.
+TEST_F(Estimate, LightEventsOnlyWhereTheLitFacesNeedThem) {
+  auto cloud = scene::make_builtin("cloud", 48);
+  ASSERT_TRUE(cloud);
+  const scene::Volume noise = noise_volume(24);
+  const glm::dvec3 direction = glm::normalize(glm::dvec3(1.6, 1.0, 2.4));
+  const scene::Volume& cloud_volume = *cloud;
+  for (const scene::Volume* volume : {&cloud_volume, &noise}) {
+    const bool is_cloud = volume == &cloud_volume;
+    const glm::dvec3 p = direction * 2.6;
+    protocol::Scene s = cloud_scene({p.x, p.y, p.z}, 40.0);
+    if (!is_cloud) {
+      s.transfer_function.points = {{0.0, {1.0, 0.95, 0.9}, 0.0, 0.0},
+                                    {1.0, {0.9, 0.95, 1.0}, 0.9, 0.0}};
+      s.light.direction = {-0.8, 0.5, -0.3};
+    }
+    s.quality.max_error = 0.01;
+    const scene::FrameSetup setup = setup_of(s, *volume);
+    const render::RenderOutput out = gpu(setup, *volume);
+    const auto& st = out.stats;
+    const image::Frame truth = reference::render(setup, *volume, {.step_voxels = 0.25});
+    const double achieved = testing::compare(out.frame, truth).relative_rmse;
+    // The same plan with the events kept and left out.
+    scene::FrameSetup same = setup;
+    same.quality.slices = st.plan.slices;
+    same.quality.light_resolution = st.plan.light_resolution;
+    renderer_->set_light_events(render::LightEvents::on);
+    const render::RenderOutput with = gpu(same, *volume);
+    renderer_->set_light_events(render::LightEvents::off);
+    const render::RenderOutput without = gpu(same, *volume);
+    renderer_->set_light_events(render::LightEvents::automatic);
+    EXPECT_TRUE(with.stats.light_events);
+    EXPECT_FALSE(without.stats.light_events);
+    const double d = testing::compare(without.frame, with.frame).relative_rmse;
+    std::printf(
+        "    %s: light events %s, slices %d light %d, achieved %.3e predicted %.3e; "
+        "without the events against with them at that plan %.2e\n",
+        is_cloud ? "cloud" : "noise", st.light_events ? "on" : "off", st.plan.slices,
+        st.plan.light_resolution, achieved, st.predicted_error, d);
+    EXPECT_LT(achieved, 0.01);
+    EXPECT_LT(st.predicted_error, 2.0 * achieved + 1e-5);
+    EXPECT_GT(st.predicted_error, achieved / 2.0);
+    if (is_cloud) {
+      EXPECT_FALSE(st.light_events) << "the cloud fades out before its box";
+      EXPECT_LT(d, 0.25 * s.quality.max_error);
+    } else {
+      EXPECT_TRUE(st.light_events) << "the noise changes at the faces the light enters";
+      EXPECT_GT(d, 0.1 * s.quality.max_error);
+    }
+  }
 }
 
 }  // namespace

@@ -231,7 +231,8 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
     for (const char* h :
          {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
-          "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Predicted-Error",
+          "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
+          "X-Penumbra-Light-Events", "X-Penumbra-Predicted-Error",
           "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.

@@ -222,5 +222,27 @@ TEST(ErrorEstimate, AlphaMeetsTheTargetToo) {
   EXPECT_EQ(e->error, kErrorFloor);  // the radiance does not change
 }
 
+// The light events' test (render_frame.cpp) compares two previews: the relative RMS
+// difference of the radiance over the first's RMS (all channels), and of alpha over its RMS
+// alpha; 0 for identical previews and for an empty one.
+TEST(ErrorEstimate, PreviewDifferenceIsRelativeToTheFirst) {
+  image::Frame a, b;
+  a.width = b.width = 2;
+  a.height = b.height = 1;
+  a.rgba = {0.5f, 0.5f, 0.5f, 0.5f, 0.0f, 0.0f, 0.0f, 0.0f};
+  b.rgba = {0.5f, 0.5f, 0.8f, 0.5f, 0.0f, 0.4f, 0.0f, 0.25f};
+  const PreviewDifference same = preview_difference(a, a);
+  EXPECT_EQ(same.radiance, 0.0);
+  EXPECT_EQ(same.alpha, 0.0);
+  const PreviewDifference d = preview_difference(a, b);
+  // Radiance: (0.3^2 + 0.4^2) over 3 * 0.5^2; alpha: 0.25^2 over 0.5^2.
+  EXPECT_NEAR(d.radiance, std::sqrt((0.09 + 0.16) / 0.75), 1e-6);
+  EXPECT_NEAR(d.alpha, 0.5, 1e-6);
+  image::Frame empty = a;
+  empty.rgba.assign(8, 0.0f);
+  EXPECT_EQ(preview_difference(empty, b).radiance, 0.0);
+  EXPECT_EQ(preview_difference(empty, b).alpha, 0.0);
+}
+
 }  // namespace
 }  // namespace penumbra::render

@@ -181,6 +181,8 @@ const STATS = [
   ['X-Penumbra-Precision', 'precision'],
   ['X-Penumbra-Preintegrated', 'pre-integration'],
   ['X-Penumbra-Space-Skipping', 'space skipping'],
+  ['X-Penumbra-Surfaces', 'hard surfaces'],
+  ['X-Penumbra-Light-Events', 'light events'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Chunks', 'chunks'],
   ['X-Penumbra-Estimate-Ms', 'estimate ms'],

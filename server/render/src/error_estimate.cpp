@@ -130,6 +130,22 @@ void key_number(std::string& key, double v) {
 
 }  // namespace
 
+PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b) {
+  double d = 0.0, sum = 0.0, da = 0.0, sum_a = 0.0;
+  const std::size_t n = std::min(a.rgba.size(), b.rgba.size());
+  for (std::size_t i = 0; i + 3 < n; i += 4) {
+    for (int c = 0; c < 3; ++c) {
+      const double x = double(b.rgba[i + c]) - a.rgba[i + c];
+      d += x * x;
+      sum += double(a.rgba[i + c]) * a.rgba[i + c];
+    }
+    const double x = double(b.rgba[i + 3]) - a.rgba[i + 3];
+    da += x * x;
+    sum_a += double(a.rgba[i + 3]) * a.rgba[i + 3];
+  }
+  return {sum > 0.0 ? std::sqrt(d / sum) : 0.0, sum_a > 0.0 ? std::sqrt(da / sum_a) : 0.0};
+}
+
 std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,
                          bool preint, bool skipping, const PreviewWindow& window) {
   std::string key = volume_id + "|";
@@ -219,6 +235,11 @@ double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye
 }
 
 Estimator::Estimator(EstimateProblem problem) : problem_(std::move(problem)) {}
+
+void Estimator::set_preview(std::function<Result<image::Frame>(const SlicingPlan&)> preview) {
+  problem_.preview = std::move(preview);
+  rendered_.clear();
+}
 
 Result<image::Frame> Estimator::render_at(double spacing_scale, double light_scale) {
   const SlicingPlan p = problem_.plan_for(spacing_scale, light_scale);

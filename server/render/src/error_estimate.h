@@ -75,6 +75,14 @@ struct EstimateProblem {
   std::function<Result<image::Frame>(const SlicingPlan&)> preview;
 };
 
+// How far preview b is from preview a (both on a transparent black background): the relative
+// RMS difference of the volume's radiance (over a's RMS, all three channels, as the estimate
+// measures errors) and of alpha (over a's RMS alpha). 0 where a is empty.
+struct PreviewDifference {
+  double radiance = 0.0, alpha = 0.0;
+};
+PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b);
+
 // Work of a frame of `pixels` pixels with plan p, in eye-pass pixel-slices.
 double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost);
 
@@ -89,6 +97,9 @@ class Estimator {
   explicit Estimator(EstimateProblem problem);
   Result<Estimate> first();
   Result<Estimate> verify();  // after first(); first()'s estimate where it was final
+  // Renders the previews another way from now on (before verify(): the frame will be
+  // rendered that way); the previews kept so far are dropped.
+  void set_preview(std::function<Result<image::Frame>(const SlicingPlan&)> preview);
 
  private:
   struct Choice {

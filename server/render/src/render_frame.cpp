@@ -70,11 +70,14 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   };
   SlicingPlan plan = plan_for(1.0, 1.0);
   choice.preint = choose_preintegration(setup, vol, plan);
+  // Light events (eye_pass.comp): kept where the scene needs them, which the estimate decides.
+  choice.light_events = choice.light_on && options.light_events != LightEvents::off;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
   if (occupied.visible) {
     auto planned = plan_frame(in, choice, plan_for);
     if (!planned) return planned.error();
     choice.preint = planned->preint;
+    choice.light_events = planned->light_events;
     const Estimate* estimate = &planned->estimate;
     const SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
     // The skin model's own error (a normal from the gradient, a locally plane skin) does not
@@ -101,6 +104,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.preintegrated = choice.preint;
   stats.space_skipping = choice.skipping;
   stats.surfaces = choice.surfaces;
+  stats.light_events = choice.light_events;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
                               varying_g && setup.phase_table_weight < 1.0
                                   ? "rgb_table_per_ray_hg_per_sample"
@@ -129,7 +133,10 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // give the same plan.
   const std::string key =
       estimate_key(setup, in.vol.id, choice.fp16, choice.preint, choice.skipping, window) +
-      (either ? "|or-midpoint" : "");
+      (either ? "|or-midpoint" : "") +
+      (options.light_events == LightEvents::on    ? "|events-on"
+       : options.light_events == LightEvents::off ? "|events-off"
+                                                  : "");
   if (auto it = estimates.find(key); it != estimates.end()) {
     Planned cached = it->second;
     cached.estimate.ms = 0.0;
@@ -154,6 +161,8 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   if (!first) return first.error();
   Estimator* kept = &integrated;
   Planned planned{*first, choice.preint};
+  FrameChoice kept_choice = choice;
+  Estimate kept_first = *first;
   std::optional<Estimator> midpoint;
   double other_ms = 0.0;  // round 0 of the one not kept
   if (either) {
@@ -169,13 +178,48 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
     if (other.slices <= kPreintegrationCost * mine.slices && alternative->error <= reachable) {
       kept = &*midpoint;
       planned.preint = false;
+      kept_choice.preint = false;
+      kept_first = *alternative;
       other_ms = first->ms;
     }
+  }
+  // Light events (eye_pass.comp) end the pieces where the light's way in changes (through a
+  // face of the clip box or through the slab's plane): that makes lit faces exact at any
+  // spacing (a constant box at a few slices). Where the medium at the faces the light enters
+  // is thin (a cloud that fades out before its box) they change little and cost a tenth of
+  // the eye pass on lavapipe. Leaving them out errs only on pieces that straddle an event, by
+  // at most (sigma - sigma_bar) (f - e) in the light's depth there, which falls with the
+  // spacing like the rest of the scheme's error (the estimate measures it). They are left
+  // out where the preview at twice the spacing round 0 chose (the coarsest one the
+  // verification renders) changes by at most kEventsShare of max_error without them; the
+  // verification then measures the frame as it will be rendered.
+  double events_ms = 0.0;
+  if (kept_choice.light_events && options.light_events == LightEvents::automatic &&
+      !kept_choice.surfaces && !setup.quality.slices && !window.empty()) {
+    const auto t0 = Clock::now();
+    FrameChoice without = kept_choice;
+    without.light_events = false;
+    const SlicingPlan coarse = plan_for(2.0 * kept_first.spacing_scale, kept_first.light_scale);
+    auto on = dispatch(in, kept_choice, coarse, window.width, window.height, scratch, &window);
+    if (!on) return on.error();
+    auto off = dispatch(in, without, coarse, window.width, window.height, scratch, &window);
+    if (!off) return off.error();
+    const PreviewDifference d = preview_difference(*on, *off);
+    if (d.radiance <= kEventsShare * setup.quality.max_error &&
+        d.alpha <= kEventsShare * setup.quality.max_error) {
+      kept_choice = without;
+      kept->set_preview([this, &in, without, window, &scratch](const SlicingPlan& plan) {
+        return dispatch(in, without, plan, window.width, window.height, scratch, &window);
+      });
+    }
+    events_ms = ms_since(t0);
   }
   auto verified = kept->verify();
   if (!verified) return verified.error();
   planned.estimate = *verified;
-  planned.estimate.ms += other_ms;  // round 0 of both, and the verification (0: none made)
+  // Round 0 of both, the events' test and the verification (0: none made).
+  planned.estimate.ms += other_ms + events_ms;
+  planned.light_events = kept_choice.light_events;
   if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
   estimates.emplace(key, planned);
   return planned;
@@ -322,10 +366,10 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     const int preintegration = choice.preint ? 1 : 0;
     const int skipping = choice.skipping ? 1 : 0;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0}) : vk::Pipeline{};
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0}) : vk::Pipeline{};
     vk::Pipeline eye_pipeline =
         pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
-                     skipping, choice.surfaces ? 1 : 0});
+                     skipping, choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

@@ -34,6 +34,12 @@ constexpr double kPreintegrationCost = 1.7;
 // cost about what they save (bench report, skip on/off rows).
 constexpr double kSkippingMinEmptyFraction = 0.5;
 
+// Light events are compiled out of the eye pass where the verification's coarsest preview
+// changes by at most kEventsShare of max_error without them, in radiance and in alpha
+// (render_frame.cpp plan_frame): at the chosen plan, twice finer, that is about a sixteenth
+// of the target at the scheme's second order, next to the 0.8 the plan aims at.
+constexpr double kEventsShare = 0.25;
+
 // Transfer-function staging per entry: colour + od (4), g (1), two pre-integration texels (8).
 constexpr int kTfStagingFloats = 13;
 
@@ -128,7 +134,7 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
   // until then keeps the descriptor valid.
@@ -143,7 +149,8 @@ class RendererImpl {
   Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
   struct PipelineKey {
-    int light, phase_path, normalization, g_source, preintegration, skipping, surfaces;
+    int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
+        light_events;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
@@ -161,7 +168,8 @@ class RendererImpl {
     double radiance_floor = 0.0;
   };
   struct FrameChoice {
-    bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false;
+    bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false,
+         light_events = true;
     int phase_path = 0;
   };
 
@@ -175,6 +183,7 @@ class RendererImpl {
   struct Planned {
     Estimate estimate;
     bool preint = false;
+    bool light_events = true;
   };
   Result<Planned> plan_frame(const FrameInputs& in, const FrameChoice& choice,
                              const PlanFor& plan_for);

@@ -26,6 +26,10 @@ enum class Preintegration { automatic, off, on };
 
 // Empty-space skipping inside the clip box (bricks transparent under the transfer function).
 enum class SpaceSkipping { automatic, off, on };
+// Light events (eye_pass.comp): automatic compiles them out where the estimate finds that the
+// medium at the faces the light enters is too thin for them to matter (render_frame.cpp),
+// and keeps them in explicit plans; on and off force either (benchmarks and tests).
+enum class LightEvents { automatic, on, off };
 
 struct RendererOptions {
   std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
@@ -39,6 +43,7 @@ struct RendererOptions {
   int phase_table_g = 1024;      // columns (4 MiB of float32 with 1024 rows)
   Preintegration preintegration = Preintegration::automatic;
   SpaceSkipping space_skipping = SpaceSkipping::automatic;
+  LightEvents light_events = LightEvents::automatic;
 };
 
 // What a frame modelled and what it cost; reported with every frame.
@@ -50,6 +55,7 @@ struct FrameStats {
   bool preintegrated = false;   // slabs integrated from cumulative transfer-function tables
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
   bool surfaces = false;        // hard surfaces located inside pieces, lit through their skin
+  bool light_events = false;    // pieces cut where the light's way in changes (lit box faces)
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
@@ -104,6 +110,7 @@ class Renderer {
   void set_varying_g(PhaseEvaluation evaluation);
   void set_preintegration(Preintegration mode);
   void set_space_skipping(SpaceSkipping mode);
+  void set_light_events(LightEvents mode);
 
  private:
   explicit Renderer(std::unique_ptr<RendererImpl> impl);
