@@ -345,6 +345,12 @@ void main() {
           // piece's middle, else through the plane, the light buffer read there (at an entered
           // surface: where the light meets the skin).
           bool face = e_a + e_b < f_a + f_b;
+          // Without the events (SPEC_LIGHT_EVENTS 0) a piece may straddle e = f: each end then
+          // takes its own way in, so that its light depth is right and never negative (the
+          // plane's formula where e < f is sigma_bar (e - f) + sigma f, below 0 in an opaque
+          // medium, whose transmittance would overflow), and the piece is affine between them.
+          bool face_a = SPEC_LIGHT_EVENTS != 0 ? face : e_a < f_a;
+          bool face_b = SPEC_LIGHT_EVENTS != 0 ? face : e_b < f_b;
           vec3 xl = SPEC_SURFACES != 0 && entering ? p0 + (tau + len_front) * dir : x;
           vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
                           (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
@@ -356,8 +362,8 @@ void main() {
             vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
             sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
           }
-          float depth_a = pen_light_depth(face, sigma, sigma_bar, e_a, f_a);
-          float depth_b = pen_light_depth(face, sigma, sigma_bar, e_b, f_b);
+          float depth_a = pen_light_depth(face_a, sigma, sigma_bar, e_a, f_a);
+          float depth_b = pen_light_depth(face_b, sigma, sigma_bar, e_b, f_b);
           if (SPEC_SURFACES != 0) {
             // In front of the surface: the medium there lit through the plane (or a face) up to
             // the surface point. Behind it, the skin's light depth (the buffer was read for the
@@ -366,13 +372,14 @@ void main() {
             // skin's, carried on.
             float sigma_f = pen_sigma(tf_front.a, inv_u);
             float e_s = mix(e_a, e_b, s), f_s = mix(f_a, f_b, s);
-            float front_a = pen_light_depth(face, sigma_start, sigma_bar, e_a, f_a);
+            float front_a = pen_light_depth(face_a, sigma_start, sigma_bar, e_a, f_a);
             // The light reaching the surface point crosses the layer the part in front spans
             // (a light path of len_front mu / mu0 below a plane skin, in its mean medium), then
             // the medium at the piece's start up to the plane (or the face), then the buffer's.
-            float path = face ? e_s : f_s;
+            bool face_s = SPEC_LIGHT_EVENTS != 0 ? face : e_s < f_s;
+            float path = face_s ? e_s : f_s;
             float layer = min(path, len_front * skin_ratio_here);
-            float front_s = (face ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
+            float front_s = (face_s ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
                             sigma_start * (path - layer);
             shadowed_front = pen_affine_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
             alpha_front = pen_od_opacity(tf_front.a, len_front * inv_u);

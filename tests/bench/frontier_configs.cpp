@@ -103,15 +103,15 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
       c.label = factor_label(sf, axis_light) + " skip " + to_string(mode);
       configs.push_back(c);
     }
-  // Light events kept where the renderer would compile them out (a medium that vanishes
-  // before the faces the light enters): what they cost, and that they change nothing there.
+  // Light events left out (explicit plans keep them; the max_error points leave them out
+  // where the estimate finds they do not matter): what they cost, and what they change.
   for (double sf : quick ? std::vector<double>{0.5} : std::vector<double>{0.35, 1.0}) {
     Config c;
     c.kind = "light_events";
     c.slice_factor = sf;
     c.light_factor = axis_light;
-    c.light_events = render::LightEvents::on;
-    c.label = factor_label(sf, axis_light) + " events on";
+    c.light_events = render::LightEvents::off;
+    c.label = factor_label(sf, axis_light) + " events off";
     configs.push_back(c);
   }
   if (varying_g) {

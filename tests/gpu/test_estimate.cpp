@@ -188,5 +188,40 @@ TEST_F(Estimate, LightEventsOnlyWhereTheLitFacesNeedThem) {
   }
 }
 
+// Light events left out (LightEvents::off, as the estimate may choose where they do not
+// matter) in opaque media up to the faces the light enters: a piece may then straddle the point
+// where the light's way in changes, and each of its ends takes its own (eye_pass.comp), so the
+// light's depth is never negative. The plane's formula at an end lit through a face gave a
+// negative depth in opaque media and an infinite transmittance (the MRI under a bone preset
+// rendered inf in the bench).
+TEST_F(Estimate, WithoutLightEventsOpaqueFacesStayFinite) {
+  const scene::Volume noise = noise_volume(24);
+  for (double opacity : {1.0, 0.999}) {
+    protocol::Scene s = cloud_scene({1.6, 1.0, 2.4}, 40.0);
+    s.light.direction = {-0.8, 0.5, -0.3};
+    s.transfer_function.points = {{0.0, {1.0, 1.0, 1.0}, 0.0, 0.0},
+                                  {0.5, {1.0, 1.0, 1.0}, 0.02, 0.0},
+                                  {0.55, {0.95, 0.9, 0.8}, opacity, 0.0},
+                                  {1.0, {0.95, 0.9, 0.8}, opacity, 0.0}};
+    s.quality.slices = 24;
+    const scene::FrameSetup setup = setup_of(s, noise);
+    renderer_->set_light_events(render::LightEvents::off);
+    const render::RenderOutput without = gpu(setup, noise);
+    renderer_->set_light_events(render::LightEvents::on);
+    const render::RenderOutput with = gpu(setup, noise);
+    renderer_->set_light_events(render::LightEvents::automatic);
+    EXPECT_FALSE(without.stats.light_events);
+    EXPECT_TRUE(with.stats.light_events);
+    int bad = 0;
+    for (float v : without.frame.rgba) bad += std::isfinite(v) && v >= 0.0f && v <= 1.0f ? 0 : 1;
+    const double d = testing::compare(without.frame, with.frame).relative_rmse;
+    std::printf("    opacity %g: %d values outside [0, 1]; without events against with %.3e\n",
+                opacity, bad, d);
+    EXPECT_EQ(bad, 0) << "opacity " << opacity;
+    EXPECT_GT(d, 0.0) << "the events changed nothing: not the case this test is for";
+    EXPECT_LT(d, 0.5) << "opacity " << opacity;  // 0.32 and 0.25 at 24 slices: they matter here
+  }
+}
+
 }  // namespace
 }  // namespace penumbra

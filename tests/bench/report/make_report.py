@@ -27,6 +27,7 @@ KIND_STYLE = {  # marker, colour, legend label
     "precision": ("s", "#55a868", "float16 buffers"),
     "preintegration": ("D", "#8172b2", "pre-integration on/off"),
     "skipping": ("P", "#937860", "space skipping on/off"),
+    "light_events": ("v", "#8c8c8c", "light events off"),
     "phase_table": ("^", "#dd8452", "phase table"),
     "baseline": ("X", "#c44e52", "one slice per voxel"),
     "max_error": ("*", "#000000", "quality.max_error"),
@@ -68,9 +69,9 @@ def fmt_psnr(p):
 def scene_table(scene, points, frontier_ids):
     baseline = next((p for p in points if p["kind"] == "baseline"), None)
     lines = [
-        "| | config | slices | light | prec | phase | pre-int | skip | median ms | min ms "
+        "| | config | slices | light | prec | phase | pre-int | skip | events | median ms | min ms "
         "| light ms | eye ms | rel RMSE | max abs | PSNR dB | speed vs plain |",
-        "|---|---|---:|---:|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---:|---:|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for p in sorted(points, key=lambda p: p["median_ms"]):
         mark = "**F**" if id(p) in frontier_ids else ""
@@ -80,7 +81,7 @@ def scene_table(scene, points, frontier_ids):
             f"| {mark} | {label} | {p['slices']} | {p['light_resolution']} | "
             f"{'f16' if p['precision'] == 'float16' else 'f32'} | {p['phase_path']} | "
             f"{'on' if p['preintegrated'] else 'off'} | {'on' if p['space_skipping'] else 'off'} | "
-            f"{fmt_ms(p['median_ms'])} | {fmt_ms(p['min_ms'])} | {fmt_ms(p['light_ms'])} | "
+            f"{'on' if p.get('light_events', True) else 'off'} | {fmt_ms(p['median_ms'])} | {fmt_ms(p['min_ms'])} | {fmt_ms(p['light_ms'])} | "
             f"{fmt_ms(p['eye_ms'])} | {fmt_err(p['rel_rmse'])} | {fmt_err(p['max_abs'])} | "
             f"{fmt_psnr(p['psnr'])} | {speed} |"
         )
@@ -90,7 +91,7 @@ def scene_table(scene, points, frontier_ids):
 def effective_config(p):
     """What a point ran, whatever was asked: rows with the same key are one configuration."""
     return (p["slices"], p["light_resolution"], p["precision"], p["phase_path"],
-            p["preintegrated"], p["space_skipping"],
+            p["preintegrated"], p["space_skipping"], p.get("light_events", True),
             p["table_resolution"] if p["phase_path"] == "per_sample_table" else 0)
 
 
@@ -326,7 +327,8 @@ def main():
         "Achieved error at or under the target, and time within "
         f"{TIME_SLACK}x of the fastest explicit configuration (grid, precision, pre-integration or "
         "table point) that meets the target. Rows of the tables below that ran the same "
-        "configuration (same slices, light, precision, phase path, pre-integration and skipping: "
+        "configuration (same slices, light, precision, phase path, pre-integration, skipping and "
+        "light events: "
         "an axis point whose setting the automatic choice would have made anyway) count as one "
         "configuration measured several times, at the median of their times (`xN` after the "
         "label); the fastest of N noisy repeats would be biased low.",
