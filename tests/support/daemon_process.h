@@ -196,19 +196,11 @@ class DaemonProcess : public ::testing::Test {
       ::_exit(127);
     }
     if (!wait_listening(from)) {
-      if (pid_ > 0) {  // alive but silent: give up on it
-        ::kill(pid_, SIGKILL);
-        ::waitpid(pid_, nullptr, 0);
-        pid_ = -1;
-      }
+      kill_now();  // alive but silent: give up on it
       FAIL() << "penumbrad printed no port it listens on; log:\n" << read_text(log_path());
     }
     if (!wait_healthy()) {
-      if (pid_ > 0) {
-        ::kill(pid_, SIGKILL);
-        ::waitpid(pid_, nullptr, 0);
-        pid_ = -1;
-      }
+      kill_now();
       FAIL() << "penumbrad did not become healthy on port " << port_ << "; log:\n"
              << read_text(log_path());
     }
@@ -341,6 +333,14 @@ class DaemonProcess : public ::testing::Test {
   httplib::Result render(const json& scene, const httplib::Headers& headers = {}) {
     auto c = client();
     return c.Post("/v1/render", headers, scene.dump(), "application/json");
+  }
+
+  // SIGKILL and reap a daemon that is still running (a start that went wrong).
+  void kill_now() {
+    if (pid_ <= 0) return;
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
   }
 
   // Reads this start's "penumbrad listening on http://ADDR:PORT/" line (the log from byte

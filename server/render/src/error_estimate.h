@@ -100,12 +100,14 @@ class Estimator {
   // Renders the previews another way from now on (before verify(): the frame will be
   // rendered that way); the previews kept so far are dropped.
   void set_preview(std::function<Result<image::Frame>(const SlicingPlan&)> preview);
+  // The preview at these scales of the model's spacing and texel, kept for the estimate's
+  // rounds (a plan already rendered costs nothing).
+  Result<image::Frame> render_at(double spacing_scale, double light_scale);
 
  private:
   struct Choice {
     double a = 1.0, b = 1.0, error = 0.0, alpha_error = 0.0, cost = 0.0;
   };
-  Result<image::Frame> render_at(double spacing_scale, double light_scale);
   Status measure(double scale, bool around);
   double cost(const SlicingPlan& p) const;
   Choice choose(double scale, double light_scale, bool last) const;

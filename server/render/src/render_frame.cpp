@@ -143,6 +143,11 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
     return cached;
   }
   FrameStats scratch;
+  auto preview_with = [this, &in, window, &scratch](const FrameChoice& c) {
+    return [this, &in, c, window, &scratch](const SlicingPlan& plan) {
+      return dispatch(in, c, plan, window.width, window.height, scratch, &window);
+    };
+  };
   auto estimator = [&](const FrameChoice& c) {
     EstimateProblem problem{setup};
     problem.light_on = c.light_on;
@@ -151,9 +156,7 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
     problem.eye_cost = c.skipping ? 0.5 : 1.0;
     problem.window = window;
     problem.plan_for = plan_for;
-    problem.preview = [this, &in, c, window, &scratch](const SlicingPlan& plan) {
-      return dispatch(in, c, plan, window.width, window.height, scratch, &window);
-    };
+    problem.preview = preview_with(c);
     return Estimator(std::move(problem));
   };
   Estimator integrated = estimator(choice);
@@ -192,25 +195,24 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // spacing like the rest of the scheme's error (the estimate measures it). They are left
   // out where the preview at twice the spacing round 0 chose (the coarsest one the
   // verification renders) changes by at most kEventsShare of max_error without them; the
-  // verification then measures the frame as it will be rendered.
+  // verification then measures the frame as it will be rendered. The preview with them is
+  // the estimator's own (its verification renders that plan too where they are kept).
   double events_ms = 0.0;
   if (kept_choice.light_events && options.light_events == LightEvents::automatic &&
       !kept_choice.surfaces && !setup.quality.slices && !window.empty()) {
     const auto t0 = Clock::now();
     FrameChoice without = kept_choice;
     without.light_events = false;
-    const SlicingPlan coarse = plan_for(2.0 * kept_first.spacing_scale, kept_first.light_scale);
-    auto on = dispatch(in, kept_choice, coarse, window.width, window.height, scratch, &window);
+    auto on = kept->render_at(2.0 * kept_first.spacing_scale, kept_first.light_scale);
     if (!on) return on.error();
-    auto off = dispatch(in, without, coarse, window.width, window.height, scratch, &window);
+    auto off =
+        preview_with(without)(plan_for(2.0 * kept_first.spacing_scale, kept_first.light_scale));
     if (!off) return off.error();
     const PreviewDifference d = preview_difference(*on, *off);
     if (d.radiance <= kEventsShare * setup.quality.max_error &&
         d.alpha <= kEventsShare * setup.quality.max_error) {
       kept_choice = without;
-      kept->set_preview([this, &in, without, window, &scratch](const SlicingPlan& plan) {
-        return dispatch(in, without, plan, window.width, window.height, scratch, &window);
-      });
+      kept->set_preview(preview_with(without));
     }
     events_ms = ms_since(t0);
   }
