@@ -275,36 +275,76 @@ void main() {
         }
       }
       // SPEC_SURFACES: a piece that enters a hard surface (the medium turns denser than
-      // PEN_SKIN_NEPERS_PER_VOXEL between its ends) is cut there: [0, s) in front of it, in the medium
+      // PEN_SKIN_NEPERS_PER_VOXEL inside it) is cut there: [0, s) in front of it, in the medium
       // there, and [s, 1] behind it, whose light comes in through the surface's skin. The
-      // surface is found by bisection of the transfer function along the piece (the value is
-      // nearly linear over a piece shorter than a voxel), its normal from the volume's gradient.
+      // surface is found by bisection of the transfer function along the piece's values
+      // (sampled at five points, piecewise linear between them), its normal from the volume's
+      // gradient.
       bool entering = false, dense_b = false;
       float s = 0.0;
       vec4 tf_front = vec4(0.0);  // the medium in front of the surface
       float skin_ratio_here = 1.0e6;
       float sigma_start = 0.0;  // the extinction at the piece's start
       if (SPEC_SURFACES != 0) {
+        // The piece's densest point from five samples (pass_common.glsl): a sliver of the
+        // body between its ends is a surface too.
+        float tc_1 = tf_coordinate(volume_value(p0 + (tau + 0.25 * len) * dir));
+        float tc_2 = SPEC_PREINTEGRATION != 0 ? tf_coordinate(volume_value(x)) : tc;
+        float tc_3 = tf_coordinate(volume_value(p0 + (tau + 0.75 * len) * dir));
+        vec2 peak_at = pen_piece_peak(tc_a, tc_1, tc_2, tc_3, tc_b);
+        bool ext_inside = peak_at.x > 0.0;
+        float t_ext = ext_inside ? peak_at.x : 1.0;
+        float tc_ext = ext_inside ? peak_at.y : tc_b;
         sigma_start = pen_sigma(texture(tf_color_opacity, tc_a).a, inv_u);
+        float sigma_end = pen_sigma(texture(tf_color_opacity, tc_b).a, inv_u);
+        float sigma_ext = ext_inside ? pen_sigma(texture(tf_color_opacity, tc_ext).a, inv_u) : 0.0;
+        bool peak = sigma_ext > sigma_end;  // denser inside than at the end
+        float sigma_far = max(sigma_end, sigma_ext);
         bool dense_a = sigma_start >= dense_sigma;
-        dense_b = pen_sigma(texture(tf_color_opacity, tc_b).a, inv_u) >= dense_sigma;
-        entering = !dense_a && dense_b;
-        float lo = 0.0, hi = 1.0;
+        dense_b = sigma_end >= dense_sigma;
+        // The piece enters a surface where the medium turns dense inside it, or where it starts
+        // in the skin's outer, already dense part (a ramp of the transfer function, or the box
+        // face cutting the skin) and turns PEN_SKIN_JUMP times denser: the light at its start
+        // has crossed that outer part, not the body behind it. The surface is where the medium
+        // gets dense (twice as dense as at the start, for the latter), found by bisection of
+        // the sampled values up to the densest point.
+        bool in_skin_now = skin_depth < 1.0e38;
+        entering = (!dense_a && sigma_far >= dense_sigma) ||
+                   (dense_a && !in_skin_now && sigma_far >= PEN_SKIN_JUMP * sigma_start);
+        float skin_sigma = dense_a ? 2.0 * sigma_start : dense_sigma;
+        float t_hi = peak ? t_ext : 1.0;
+        float lo = 0.0, hi = t_hi;
         for (int i = 0; i < 7; ++i) {
           float m = 0.5 * (lo + hi);
-          bool dense_m = pen_sigma(texture(tf_color_opacity, mix(tc_a, tc_b, m)).a, inv_u) >= dense_sigma;
+          float tc_m = pen_piece_at(m, tc_a, tc_1, tc_2, tc_3, tc_b, peak_at);
+          bool dense_m = pen_sigma(texture(tf_color_opacity, tc_m).a, inv_u) >= skin_sigma;
           lo = dense_m ? lo : m;
           hi = dense_m ? m : hi;
         }
         s = entering ? 0.5 * (lo + hi) : 0.0;
         // Each side's medium is the mean over the values it spans (the pre-integration tables:
-        // the part in front holds the edge's ramp only next to the surface, not throughout).
+        // the part in front holds the edge's ramp only next to the surface, not throughout),
+        // through the densest point where it lies inside that side.
         float entries = float(textureSize(tf_integral_a, 0));
-        float tc_s = mix(tc_a, tc_b, s);
+        float tc_s = pen_piece_at(s, tc_a, tc_1, tc_2, tc_3, tc_b, peak_at);
+        PenIntegral at_a = tf_integral_at(tc_a * entries - 0.5, true);
         PenIntegral at_s = tf_integral_at(tc_s * entries - 0.5, true);
-        tf_front = tf_slab(tf_integral_at(tc_a * entries - 0.5, true), at_s, true);
+        PenIntegral at_b = tf_integral_at(tc_b * entries - 0.5, true);
+        PenIntegral at_ext = tf_integral_at(tc_ext * entries - 0.5, true);
+        tf_front = tf_slab(at_a, at_s, true);
+        float t_from = entering ? s : 0.0;
+        PenIntegral from = entering ? at_s : at_a;
+        bool split = ext_inside && t_ext > t_from;
+        vec4 whole = tf_slab(from, at_b, true);
+        vec4 before = tf_slab(from, at_ext, true), after = tf_slab(at_ext, at_b, true);
+        // Joined by length, the colour weighted by extinction as tf_slab weighs it.
+        float w0 = (t_ext - t_from) / max(1.0 - t_from, 1e-6), w1 = 1.0 - w0;
+        float od = w0 * before.a + w1 * after.a;
+        vec3 colour = od > 0.0 ? (w0 * before.a * before.rgb + w1 * after.a * after.rgb) / od
+                               : before.rgb;
+        vec4 joined = split ? vec4(colour, od) : whole;
         tc = entering ? 0.5 * (tc_s + tc_b) : tc;
-        tf = entering ? tf_slab(at_s, tf_integral_at(tc_b * entries - 0.5, true), true) : tf;
+        tf = entering || (split && SPEC_PREINTEGRATION != 0) ? joined : tf;
         // The skin's normal (facing the eye) from four samples of the volume on a tetrahedron
         // a fifth of a voxel across around the surface point: the trilinear field's own normal
         // where the ray meets it. (One voxel across averaged the normals of a noisy surface,
@@ -359,6 +399,9 @@ void main() {
             // At a surface the buffer's texels on the far side of it (their light crossed the
             // skin) would darken the skin wherever the bilinear footprint reaches them: the
             // least of the four. The point lies outside a convex caster, so one of them does.
+            // (Reading the buffer off the skin along its normal instead, as normal-offset shadow
+            // maps do, darkened the opaque sphere's skin: 14-18% from the reference at 128
+            // slices against 11.5%.)
             vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
             sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
           }

@@ -106,6 +106,55 @@ vec4 tf_slab(PenIntegral a, PenIntegral b, bool with_colour) {
   return vec4(colour, od);
 }
 
+// --- Thin features of hard surfaces (SPEC_SURFACES) ----------------------------------------
+// Where a transfer function turns opaque (bone under a CT preset), a sliver of the trilinear
+// field above the edge, far thinner than a piece, is an opaque body: missed between a piece's
+// two ends it leaves a hole in the surface. So the eye pass of such frames samples each piece
+// at five points, t = 0, 1/4, 1/2, 3/4, 1 (table coordinates c0..c4), and takes its densest
+// point: the densest of the five, moved to the extremum of the parabola through it and its
+// neighbours. Returns (t, c) there, and t = -1 where the densest is an end (the ends alone
+// describe the piece). (The light pass samples its chords at their ends only: five samples
+// made it, nine tenths of such a frame's time, 2.3 times as long for 2.76% from the
+// reference against 2.87%: mri_bone at 256 slices and light 1024. Spent on slices or texels,
+// that time buys more.)
+vec2 pen_piece_peak(float c0, float c1, float c2, float c3, float c4) {
+  float od1 = texture(tf_color_opacity, c1).a, od2 = texture(tf_color_opacity, c2).a;
+  float od3 = texture(tf_color_opacity, c3).a;
+  float od_ends = max(texture(tf_color_opacity, c0).a, texture(tf_color_opacity, c4).a);
+  int i = od1 >= od2 && od1 >= od3 ? 1 : (od2 >= od3 ? 2 : 3);
+  float od_i = i == 1 ? od1 : (i == 2 ? od2 : od3);
+  float below = i == 1 ? c0 : (i == 2 ? c1 : c2);
+  float at = i == 1 ? c1 : (i == 2 ? c2 : c3);
+  float above = i == 1 ? c2 : (i == 2 ? c3 : c4);
+  // The parabola through (-1, below), (0, at), (1, above): its extremum at u in [-1, 1].
+  float curve = below + above - 2.0 * at;
+  float u = curve != 0.0 ? clamp(0.5 * (below - above) / curve, -1.0, 1.0) : 0.0;
+  float c = at + 0.5 * u * (above - below) + 0.5 * u * u * curve;
+  float t = 0.25 * (float(i) + u);
+  bool inside = od_i > od_ends && t > 0.0 && t < 1.0;
+  return inside ? vec2(t, c) : vec2(-1.0, 0.0);
+}
+
+// The table coordinate at t along a piece sampled at five points, piecewise linear through
+// them and through its densest point `peak` (pen_piece_peak) where that lies inside.
+float pen_piece_at(float t, float c0, float c1, float c2, float c3, float c4, vec2 peak) {
+  float q = clamp(t, 0.0, 1.0) * 4.0;
+  int i = min(int(q), 3);
+  float t0 = 0.25 * float(i), t1 = t0 + 0.25;
+  float lo = i == 0 ? c0 : (i == 1 ? c1 : (i == 2 ? c2 : c3));
+  float hi = i == 0 ? c1 : (i == 1 ? c2 : (i == 2 ? c3 : c4));
+  if (peak.x > t0 && peak.x < t1) {  // the peak is a knot inside this segment
+    if (t < peak.x) {
+      hi = peak.y;
+      t1 = peak.x;
+    } else {
+      lo = peak.y;
+      t0 = peak.x;
+    }
+  }
+  return mix(lo, hi, clamp((t - t0) / max(t1 - t0, 1e-6), 0.0, 1.0));
+}
+
 // --- Empty-space skipping (SPEC_SKIPPING) ---------------------------------------------------
 // The brick of the occupancy grid containing world point x: whether it may be visible, and
 // where the ray origin + t * dir enters and leaves it (so a march looks each brick up once).

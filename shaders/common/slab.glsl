@@ -112,3 +112,6 @@ const REAL PEN_SIGMA_BAR_MAX = REAL(6.0e4);
 // piece as they are (their light through the slab's plane is accurate there).
 const REAL PEN_SKIN_NEPERS_PER_VOXEL = REAL(1.0);
 const REAL PEN_OPAQUE_NEPERS_PER_VOXEL = REAL(16.0);
+// A piece that starts in a skin's dense outer part enters the surface where its end is this
+// many times denser than its start (eye_pass.comp).
+const REAL PEN_SKIN_JUMP = REAL(16.0);

@@ -15,6 +15,7 @@
 #include "../support/gpu_suite.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
+#include "penumbra/scene/volume.h"
 #include "shared_math.h"
 
 namespace penumbra {
@@ -49,15 +50,22 @@ class DenseMedia : public testing::GpuSuite {
     double rms = 0.0, worst = 0.0;
     int checked = 0;
   };
-  static LawFit lommel_seeliger_fit(const image::Frame& frame, const scene::FrameSetup& setup) {
+  // The camera ray of pixel (x, y) of a frame of the setup's size (perspective).
+  static void pixel_ray(const scene::FrameSetup& setup, int x, int y, glm::dvec3& o,
+                        glm::dvec3& d) {
     const auto& c = setup.camera;
+    sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
+                       c.aspect, sm::pen_pixel_ndc(x, y, setup.image.width, setup.image.height),
+                       o, d);
+  }
+
+  static LawFit lommel_seeliger_fit(const image::Frame& frame, const scene::FrameSetup& setup) {
     LawFit fit;
     double sum_sq = 0.0;
     for (int y = 0; y < frame.height; ++y)
       for (int x = 0; x < frame.width; ++x) {
         glm::dvec3 o, d;
-        sm::pen_camera_ray(sm::PEN_PERSPECTIVE, c.position, c.forward, c.right, c.up, c.scale,
-                           c.aspect, sm::pen_pixel_ndc(x, y, frame.width, frame.height), o, d);
+        pixel_ray(setup, x, y, o, d);
         const double r = 0.4 - 0.05 / 64.0;
         const double b = glm::dot(o, d), disc = b * b - (glm::dot(o, o) - r * r);
         if (disc <= 0.0) continue;
@@ -97,10 +105,11 @@ class DenseMedia : public testing::GpuSuite {
 // opaque: within 1% of the reference, the opaque one at no more slices than the thin one gets,
 // and predictions within 3x of the achieved error.
 //
-// OPEN (issue 15, the dense-scene rows): the opaque sphere is at 8.8% of the reference with
-// the skin model (main: 73%; before it 29%), at 492 slices by the automatic plan, its error not
-// estimated (the test below). The GPU frame is as close to the sphere's Lommel-Seeliger law as
-// the reference is (8% RMS each) but they differ from it differently: the normal from the
+// OPEN (issue 15, the dense-scene rows): the opaque sphere is at 5.5% of the reference with
+// the skin model (5.7% before its pieces were sampled at five points; 73% before the skin
+// model), at the automatic plan's 640-slice cap, its error not estimated (the test below).
+// The GPU frame is as close to the sphere's Lommel-Seeliger law as the reference is (8% RMS
+// each) but they differ from it differently: the normal from the
 // gradient of the trilinear field against the reference's faceted skin, the reference's own
 // steps at the edge, and the light at the surface from the least of four light-buffer texels.
 // Run with --gtest_also_run_disabled_tests to see the figures.
@@ -144,9 +153,10 @@ TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
 }
 
 // The opaque sphere's skin (SPEC_SURFACES, eye_pass.comp): located inside its pieces and lit
-// through it, the frame follows the closed form as closely as the reference does (8.0% RMS,
-// the trilinear sphere's faceted normals) at 128 slices, where sampling at the planes gave
-// black rings (62% from the reference; 30% at the 640-slice cap). Its error is reported as not
+// through it, the frame follows the closed form as closely as the reference does (7.8% RMS
+// against the reference's 6.7%: the trilinear sphere's faceted normals) at 128 slices, 11.5%
+// from the reference, where sampling at the planes gave black rings (62% from the reference;
+// 30% at the 640-slice cap). Its error is reported as not
 // estimated: the skin model's does not shrink with the slices the estimate varies.
 TEST_F(DenseMedia, OpaqueSphereIsLitThroughItsSkin) {
   auto volume = scene::make_builtin("sphere", 64);
@@ -192,6 +202,75 @@ TEST_F(DenseMedia, SphereBehindAHardTransferFunctionEdge) {
   EXPECT_LT(e.relative_rmse, 0.01);
   EXPECT_GT(st.predicted_error, e.relative_rmse / 3.0);
   EXPECT_LT(st.predicted_error, 3.0 * e.relative_rmse + 1e-5);
+}
+
+// A body that reaches the box's top face (the MRI's bone under its bone preset touches its
+// top slice): a vertical skin, value rising with x, opaque above x = 8.5 voxels and denser
+// than a neper per voxel across the half voxel in front of it, up to the face. An eye ray that
+// enters the face inside that dense band starts its first piece already dense, then turns
+// opaque: the light at the surface has crossed the band's thin top, not the body (mu0 is the
+// skin's, through its normal -x). Taken as one medium the piece lit its body through the face
+// at the body's own extinction, so those pixels showed the ambient term alone (the MRI's
+// black speckle along its top face, 40% off). Ground truth: the reference (its steps shrink to
+// a thirtieth of a neper there). At the automatic plan (max_error 0.01): the band 1.6% from it
+// (worst pixel 6.9%) and the frame 1.2%, at 62 slices and light 451; before, the band was 10%
+// (worst 56%) and the frame 4.3%, at the 640-slice cap.
+TEST_F(DenseMedia, ASkinCutByTheBoxFaceIsLitThroughIt) {
+  scene::Volume v;
+  v.dims = {16, 16, 16};
+  v.values.resize(v.voxel_count());
+  for (int z = 0; z < 16; ++z)
+    for (int y = 0; y < 16; ++y)
+      for (int x = 0; x < 16; ++x) v.values[std::size_t(x + 16 * (y + 16 * z))] = float(x);
+  v.id = "dense-face-cut-skin";
+  scene::update_range(v);
+  protocol::Scene s;
+  s.camera.position = {-1.1, 0.25, 1.7};
+  s.camera.target = {0.05, 0.0, 0.35};
+  s.camera.fov_y_deg = 20.0;
+  s.light.direction = {-0.6, 0.2, 0.77};
+  s.light.intensity = 1.0;
+  s.light.ambient = 0.05;
+  s.phase.model = protocol::PhaseModel::isotropic;
+  s.transfer_function.points = {{7.0, {0.9, 0.8, 0.7}, 0.0, 0.0},
+                                {8.5, {0.9, 0.8, 0.7}, 1.0, 0.0},
+                                {15.0, {0.9, 0.8, 0.7}, 1.0, 0.0}};
+  s.image.width = s.image.height = 64;
+  s.image.background = {0.0, 0.0, 0.0, 0.0};
+  const scene::FrameSetup setup = setup_of(s, v);
+  render::FrameStats stats;
+  const image::Frame frame = gpu(setup, v, &stats);
+  ASSERT_EQ(frame.width, 64);
+  EXPECT_TRUE(stats.surfaces);
+  const image::Frame truth = reference::render(setup, v, {.step_voxels = 0.125});
+  // The band: pixels whose ray enters the top face where the medium is dense (x from 7.95
+  // voxels, -ln(1 - a) = 1 per opacity unit of a voxel) but not yet opaque (8.5).
+  double band_sq = 0.0, band_ref_sq = 0.0, worst = 0.0;
+  int band = 0;
+  for (int py = 0; py < frame.height; ++py)
+    for (int px = 0; px < frame.width; ++px) {
+      glm::dvec3 o, d;
+      pixel_ray(setup, px, py, o, d);
+      const glm::dvec2 span = sm::pen_ray_box(o, d, setup.box_half);
+      if (!(span.x < span.y)) continue;
+      const glm::dvec3 entry = o + span.x * d;
+      const double vx = (entry.x + 0.5) * 16.0 - 0.5;  // the value there
+      if (std::abs(entry.z - 0.5) > 1e-9 || std::abs(entry.y) > 0.45 || vx < 8.0 || vx > 8.45)
+        continue;
+      const double g = frame.pixel(px, py)[0], r = truth.pixel(px, py)[0];
+      band_sq += (g - r) * (g - r);
+      band_ref_sq += r * r;
+      worst = std::max(worst, std::abs(g / r - 1.0));
+      ++band;
+    }
+  const auto e = testing::compare(frame, truth);
+  const double band_rel = std::sqrt(band_sq / std::max(band_ref_sq, 1e-30));
+  std::printf(
+      "    %d band pixels: rel RMSE %.3e worst %.3e; frame rel RMSE %.3e at %d slices, light %d\n",
+      band, band_rel, worst, e.relative_rmse, stats.plan.slices, stats.plan.light_resolution);
+  EXPECT_GT(band, 20);
+  EXPECT_LT(band_rel, 0.04);
+  EXPECT_LT(e.relative_rmse, 0.025);
 }
 
 }  // namespace

@@ -70,6 +70,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   };
   SlicingPlan plan = plan_for(1.0, 1.0);
   choice.preint = choose_preintegration(setup, vol, plan);
+  // Hard surfaces are located from the pre-integration tables (eye_pass.comp): their pieces'
+  // mean media through the densest point need them at any spacing (mri_bone at 640 slices:
+  // 2.4% from the reference with them, 3.0% with the midpoint rule).
+  if (choice.surfaces && options.preintegration == Preintegration::automatic) choice.preint = true;
   // Light events (eye_pass.comp): kept where the scene needs them, which the estimate decides.
   choice.light_events = choice.light_on && options.light_events != LightEvents::off;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
@@ -127,8 +131,8 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // Where pre-integration was chosen automatically, the midpoint rule may still meet the
   // target with fewer slabs' worth of work: both are estimated and the cheaper kept (a
   // pre-integrated slab costs kPreintegrationCost midpoint slabs); only that one is verified.
-  const bool either =
-      choice.preint && options.preintegration == Preintegration::automatic && !setup.quality.slices;
+  const bool either = choice.preint && options.preintegration == Preintegration::automatic &&
+                      !setup.quality.slices && !choice.surfaces;
   // The phase path is not part of the key: a table and the analytic function it samples
   // give the same plan.
   const std::string key =
