@@ -163,9 +163,10 @@ void main() {
     // Early termination from the error budget: what the rest of the ray can still add is at
     // most T * (the largest in-scattered plus ambient radiance, colour <= 1), and what it can
     // still take from the background T * background; the ray stops once that is below
-    // slice_step.z (a tenth of max_error) of the larger of its own radiance and the frame's
-    // floor (slice_step.w), and T itself (alpha's error) below slice_step.z. params.phase.y
-    // bounds a per-sample phase function.
+    // slice_step.z (a tenth of max_error, or the multiple of it whose error the estimate
+    // measured) of the larger of its own radiance and the frame's floor (slice_step.w), and T
+    // itself (alpha's error) below params.phase.z (a tenth of max_error). params.phase.y bounds
+    // a per-sample phase function.
     bool per_sample_phase = SPEC_PHASE_PATH == PEN_PHASE_ANALYTIC ||
                             SPEC_PHASE_PATH == PEN_PHASE_TABLE ||
                             (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT);
@@ -459,7 +460,7 @@ void main() {
         transmittance *= 1.0 - alpha;
         float so_far = max(max(radiance.r, radiance.g), radiance.b);
         // Alpha, and the background behind, may change by at most T: at most the budget too.
-        if (transmittance <= budget &&
+        if (transmittance <= params.phase.z &&
             transmittance * (remaining_bound + max_background) <= budget * max(so_far, radiance_floor))
           break;
       } else if (SPEC_SURFACES != 0) {

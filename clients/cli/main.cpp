@@ -99,6 +99,7 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
            s.error_estimated ? nlohmann::json(s.predicted_light_error) : nlohmann::json(nullptr)},
           {"predicted_alpha_error",
            s.error_estimated ? nlohmann::json(s.predicted_alpha_error) : nlohmann::json(nullptr)},
+          {"early_termination", s.plan.early_termination},
           {"error_order", s.error_order},
           {"estimate_ms", s.estimate_ms},
           {"value_per_slab", s.value_per_slab},

@@ -22,7 +22,8 @@ struct PenFrameParams {
   vec4 image_size;        // x, y: width, height rendered; z, w: the frame's width, height
   vec4 background;        // premultiplied RGBA added behind the volume (T_eye(end) * background)
   vec4 phase;             // x: constant g; y: bound on a per-sample phase function (early
-                          // termination); z, w: -
+                          // termination); z: the transmittance a ray must be below before
+                          // early termination may stop it (alpha's error); w: -
   vec4 tf_domain;         // x: value at the table's first entry; y, z: value -> table coordinate
                           // scale and offset; w: volume value per sampled texel value
   vec4 clip_min;          // xyz: the part of the box that is not empty under the current

@@ -233,7 +233,8 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
           "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
           "X-Penumbra-Light-Events", "X-Penumbra-Predicted-Error",
-          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Estimate-Ms", "ETag"})
+          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Early-Termination",
+          "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.
     const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));

@@ -222,6 +222,45 @@ TEST(ErrorEstimate, AlphaMeetsTheTargetToo) {
   EXPECT_EQ(e->error, kErrorFloor);  // the radiance does not change
 }
 
+// Early termination's budget (a tenth of max_error in the plan, bounded as if all that lies
+// behind a ray were opaque and fully lit) is loosened to the largest multiple whose measured
+// error is within kTerminationShare of max_error: previews whose radiance moves by 0.2 times
+// the budget (relative) pass at 8 times it (1.6e-3 <= 2e-3) and fail at 16 (3.2e-3); the
+// frame's floor goes into those previews, and the measured error into the prediction.
+TEST(ErrorEstimate, EarlyTerminationLoosenedByItsMeasuredError) {
+  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  setup.quality.max_error = 0.01;
+  const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  EstimateProblem problem{setup};
+  problem.window = window;
+  problem.plan_for = [&](double s, double) {
+    SlicingPlan p = plan_of(int(std::ceil(100 / s)), 8);
+    p.early_termination = 0.1 * setup.quality.max_error;
+    return p;
+  };
+  std::vector<double> floors;
+  problem.preview = [&](const SlicingPlan& p) -> Result<image::Frame> {
+    floors.push_back(p.radiance_floor);
+    return patterned(window, {0.5, 0.5}, {0.2 * p.early_termination, 0.0});
+  };
+  auto e = estimate_error(problem);
+  ASSERT_TRUE(e);
+  std::printf("    termination scale %g, its error %.2e, predicted %.2e\n", e->termination_scale,
+              e->termination_error, e->error);
+  EXPECT_EQ(e->termination_scale, 8.0);
+  EXPECT_NEAR(e->termination_error, 0.2 * 8.0 * 1e-3, 1e-5);
+  EXPECT_GE(e->error, e->termination_error);
+  // The Richardson rounds' previews have no floor; the termination test's have the frame's.
+  EXPECT_GT(e->radiance_rms, 0.0);
+  EXPECT_EQ(std::count(floors.begin(), floors.end(), e->radiance_rms), 4);  // full, 32, 16, 8
+  EXPECT_EQ(std::count(floors.begin(), floors.end(), 0.0), std::ptrdiff_t(floors.size()) - 4);
+  // An explicit plan keeps the plan's budget.
+  setup.quality.slices = 100;
+  auto explicit_plan = estimate_error(problem);
+  ASSERT_TRUE(explicit_plan);
+  EXPECT_EQ(explicit_plan->termination_scale, 1.0);
+}
+
 // The light events' test (render_frame.cpp) compares two previews: the relative RMS
 // difference of the radiance over the first's RMS (all channels), and of alpha over its RMS
 // alpha; 0 for identical previews and for an empty one.

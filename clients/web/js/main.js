@@ -184,6 +184,7 @@ const STATS = [
   ['X-Penumbra-Surfaces', 'hard surfaces'],
   ['X-Penumbra-Light-Events', 'light events'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
+  ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],
   ['X-Penumbra-Estimate-Ms', 'estimate ms'],
   ['X-Penumbra-Render-Ms', 'render ms'],

@@ -55,6 +55,8 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
                  st.error_estimated ? scientific(st.predicted_light_error) : "not_estimated");
   res.set_header("X-Penumbra-Predicted-Alpha-Error",
                  st.error_estimated ? scientific(st.predicted_alpha_error) : "not_estimated");
+  // The share of a ray's radiance that early termination may leave behind (eye_pass.comp).
+  res.set_header("X-Penumbra-Early-Termination", scientific(st.plan.early_termination));
   res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));

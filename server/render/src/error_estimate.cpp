@@ -130,17 +130,18 @@ void key_number(std::string& key, double v) {
 
 }  // namespace
 
-PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b) {
+PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b,
+                                     const protocol::Vec4& background) {
   double d = 0.0, sum = 0.0, da = 0.0, sum_a = 0.0;
   const std::size_t n = std::min(a.rgba.size(), b.rgba.size());
   for (std::size_t i = 0; i + 3 < n; i += 4) {
+    const double dalpha = double(b.rgba[i + 3]) - a.rgba[i + 3];
     for (int c = 0; c < 3; ++c) {
-      const double x = double(b.rgba[i + c]) - a.rgba[i + c];
+      const double x = double(b.rgba[i + c]) - a.rgba[i + c] - dalpha * background[c];
       d += x * x;
       sum += double(a.rgba[i + c]) * a.rgba[i + c];
     }
-    const double x = double(b.rgba[i + 3]) - a.rgba[i + 3];
-    da += x * x;
+    da += dalpha * dalpha;
     sum_a += double(a.rgba[i + 3]) * a.rgba[i + 3];
   }
   return {sum > 0.0 ? std::sqrt(d / sum) : 0.0, sum_a > 0.0 ? std::sqrt(da / sum_a) : 0.0};
@@ -433,8 +434,46 @@ Result<Estimate> Estimator::verify() {
         c.b <= 1.0 / kRemeasureBelow)
       break;
   }
+  if (Status st = choose_termination(); !st) return st.error();
   e_.ms += ms_since(t0);
   return e_;
+}
+
+// Early termination (eye_pass.comp) stops a ray once its transmittance is at most a tenth of
+// max_error (alpha's share, fixed) and what lies behind it could add at most the plan's budget
+// of the larger of its own radiance and the frame's RMS, the rest bounded as if it were opaque
+// and lit by the full light at the phase function's peak. That bound is loose by orders of
+// magnitude where what lies behind is mostly shadowed or empty (a bright light behind a thick
+// cloud), so the budget is loosened where the error it then makes is measured: the chosen
+// plan's preview with the frame's floor at each larger budget against the same preview with
+// every ray marched to its end, the loosest within kTerminationShare of max_error (radiance
+// over the frame's background, and alpha) taken and its measured difference added to the
+// predicted error. Explicit plans keep the plan's budget.
+Status Estimator::choose_termination() {
+  const scene::FrameSetup& setup = problem_.setup;
+  if (setup.quality.slices || problem_.window.empty()) return Ok{};
+  SlicingPlan plan = problem_.plan_for(e_.spacing_scale, e_.light_scale);
+  const double budget = plan.early_termination;
+  if (budget <= 0.0) return Ok{};  // no cut-off to loosen
+  plan.radiance_floor = e_.radiance_rms;
+  plan.early_termination = 0.0;  // every ray to its end (or a transmittance of 0)
+  auto full = problem_.preview(plan);
+  if (!full) return full.error();
+  const double share = kTerminationShare * setup.quality.max_error;
+  for (double scale : kTerminationScales) {
+    plan.early_termination = scale * budget;
+    auto cut = problem_.preview(plan);
+    if (!cut) return cut.error();
+    const PreviewDifference d = preview_difference(*full, *cut, setup.image.background);
+    if (d.radiance <= share && d.alpha <= share) {
+      e_.termination_scale = scale;
+      e_.termination_error = d.radiance;
+      e_.error = std::hypot(e_.error, d.radiance);
+      e_.alpha_error = std::hypot(e_.alpha_error, d.alpha);
+      break;
+    }
+  }
+  return Ok{};
 }
 
 Result<Estimate> estimate_error(const EstimateProblem& problem) {

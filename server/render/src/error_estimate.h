@@ -52,8 +52,12 @@ struct Estimate {
   int verifications = 0;  // rounds of previews at the chosen plan (see Estimator::verify)
   // RMS over the frame of each pixel's largest channel of volume radiance, from the first
   // preview: the floor of early termination's relative share (a ray whose own radiance is
-  // small stops once what is left behind is a tenth of max_error of the frame's, not its own).
+  // small stops once what is left behind is the budget's share of the frame's, not its own).
   double radiance_rms = 0.0;
+  // Early termination's budget as a multiple of the plan's (a tenth of max_error), and the
+  // error the looser cut-off was measured to make (part of `error`); see choose_termination.
+  double termination_scale = 1.0;
+  double termination_error = 0.0;
   // False when the estimate was not made (an explicit plan whose previews would cost more
   // than kExplicitEstimateShare of the frame): `error` is then unknown, not 0.
   bool estimated = true;
@@ -77,11 +81,19 @@ struct EstimateProblem {
 
 // How far preview b is from preview a (both on a transparent black background): the relative
 // RMS difference of the volume's radiance (over a's RMS, all three channels, as the estimate
-// measures errors) and of alpha (over a's RMS alpha). 0 where a is empty.
+// measures errors) and of alpha (over a's RMS alpha). 0 where a is empty. With a background,
+// the radiance's difference is the frame's over it: dL - d(alpha) * background.
 struct PreviewDifference {
   double radiance = 0.0, alpha = 0.0;
 };
-PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b);
+PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b,
+                                     const protocol::Vec4& background = {0.0, 0.0, 0.0, 0.0});
+
+// Early termination's budget may grow to these multiples of the plan's (the largest whose
+// measured error is within kTerminationShare of max_error is taken; else 1, whose bound holds
+// by construction).
+constexpr double kTerminationScales[] = {32.0, 16.0, 8.0, 4.0, 2.0};
+constexpr double kTerminationShare = 0.2;
 
 // Work of a frame of `pixels` pixels with plan p, in eye-pass pixel-slices.
 double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost);
@@ -109,6 +121,7 @@ class Estimator {
     double a = 1.0, b = 1.0, error = 0.0, alpha_error = 0.0, cost = 0.0;
   };
   Status measure(double scale, bool around);
+  Status choose_termination();
   double cost(const SlicingPlan& p) const;
   Choice choose(double scale, double light_scale, bool last) const;
   void apply(const Choice& c);

@@ -88,13 +88,16 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     // shrink with the slices or the light buffer that the estimate varies: a frame with hard
     // surfaces says its error is not estimated rather than print a number that misses it.
     stats.error_estimated = estimate->estimated && !choice.surfaces;
-    in.radiance_floor = estimate->radiance_rms;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
     stats.predicted_alpha_error = estimate->alpha_error;
     stats.estimate_ms = estimate->ms;
     stats.error_order = estimate->order;
     plan = chosen;
+    // The frame's cut-off: relative to the larger of each ray's radiance and the frame's RMS,
+    // at the share the estimate measured (its previews leave the floor at 0).
+    plan.radiance_floor = estimate->radiance_rms;
+    plan.early_termination *= estimate->termination_scale;
   }
 
   stats.plan = plan;
@@ -257,7 +260,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.box_half = v4(setup.box_half, 1.0 / setup.tf.opacity_unit_distance);
   p.slice_axis = v4(plan.axis, plan.first_plane);
   p.slice_step = glm::vec4(float(plan.spacing), float(plan.light_step),
-                           float(plan.early_termination), float(window ? 0.0 : in.radiance_floor));
+                           float(plan.early_termination), float(plan.radiance_floor));
   p.slice_count = glm::ivec4(plan.slices, 0, 0, 0);
   p.light_dir = v4(setup.light.direction, setup.light.ambient);
   p.light_radiance = v4(setup.light.radiance, 0.0);
@@ -284,7 +287,8 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   const double phase_bound = setup.phase.normalization == protocol::Normalization::normalized
                                  ? shared::f64::pen_hg_peak(shared::f64::PEN_G_MAX)
                                  : 1.0;
-  p.phase = glm::vec4(float(setup.phase.g), float(phase_bound), 0.0f, 0.0f);
+  p.phase = glm::vec4(float(setup.phase.g), float(phase_bound),
+                      float(plan.termination_transmittance), 0.0f);
   if (setup.phase_table) {
     const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
     const auto& k = setup.phase_table->to_normalized;

@@ -164,8 +164,6 @@ class RendererImpl {
     TfTables tables;
     std::vector<std::uint8_t> occupancy;
     glm::dvec3 clip_lo{0.0}, clip_hi{0.0};
-    // The frame's RMS volume radiance (the estimate's), early termination's floor; 0: unknown.
-    double radiance_floor = 0.0;
   };
   struct FrameChoice {
     bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false,

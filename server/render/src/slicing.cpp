@@ -129,6 +129,7 @@ SlicingPlan plan_slicing(const scene::FrameSetup& setup, glm::ivec3 dims, glm::d
   // scatter), so the cut-off costs at most a tenth of the error target, relative, whatever the
   // light's intensity.
   plan.early_termination = 0.1 * setup.quality.max_error;
+  plan.termination_transmittance = plan.early_termination;
   return plan;
 }
 
