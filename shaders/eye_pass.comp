@@ -215,12 +215,12 @@ void main() {
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
-      if (SPEC_LIGHT != 0 && !have_exit) {
+      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0 && !have_exit) {
         exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
                      exit_parallel;
         have_exit = true;
       }
-      if (SPEC_LIGHT != 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
       if (SPEC_LIGHT != 0 && SPEC_LIGHT_EVENTS != 0) {
         // Light events: the piece also ends where the light's way in changes, where an exit
         // distance e_i crosses f (the light now reaches x through that face, or through the
@@ -367,7 +367,7 @@ void main() {
       }
       float len_front = s * len, len_own = len - len_front;
       vec3 exit_back = vec3(0.0);
-      if (SPEC_LIGHT != 0)
+      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0)
         exit_back = max((exit_face - (p0 + tau_end * dir - centre)) * exit_scale, vec3(0.0)) +
                     exit_parallel;
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
@@ -436,7 +436,11 @@ void main() {
             skin_depth = dense_b ? skin_end : 3.0e38;
             skin_ratio = ratio;
           }
-          float shadowed = pen_affine_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
+          // Thin light (SPEC_THIN_LIGHT): the buffer holds the light's transmittance at the
+          // slab's middle plane (the light pass), taken for the whole piece.
+          float shadowed = SPEC_THIN_LIGHT != 0
+                               ? alpha * sigma_bar
+                               : pen_affine_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;

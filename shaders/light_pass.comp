@@ -5,6 +5,8 @@
 // front plane. From it and the exact length of that path the eye pass knows the light at any
 // point of the slab, and attenuates it in closed form (shaders/common/slab.glsl), so a slab of
 // any optical depth, up to opaque, is integrated exactly rather than sampled at its plane.
+// Thin light (SPEC_THIN_LIGHT, thin media only): the layer holds the light's transmittance at
+// the slab's middle plane instead, which the eye pass takes for each piece of the slab.
 #extension GL_GOOGLE_include_directive : require
 #include "glsl_prelude.glsl"
 #include "frame_params.glsl"
@@ -74,8 +76,9 @@ void main() {
     // plane (slab.glsl): its optical depth over the path's length.
     float path = clamp(w_k - chord.x, 0.0, in_box);
     float sigma_bar = path > 1e-3 * dl ? depth / path : entry_sigma;
-    imageStore(light_buffers, ivec3(texel, k - k0), vec4(min(sigma_bar, PEN_SIGMA_BAR_MAX)));
     float lo = max(w_k, chord.x), hi = min(w_k + dl, chord.y);
+    if (SPEC_THIN_LIGHT == 0)
+      imageStore(light_buffers, ivec3(texel, k - k0), vec4(min(sigma_bar, PEN_SIGMA_BAR_MAX)));
     if (depth < 100.0 && lo < hi) {
       float od;
       if (SPEC_PREINTEGRATION != 0) {
@@ -87,9 +90,15 @@ void main() {
       } else {
         od = texture(tf_color_opacity, tf_coordinate(volume_value(on_plane + (0.5 * (lo + hi)) * travel))).a;
       }
-      depth += pen_sigma(od, inv_u) * (hi - lo);
+      float sigma = pen_sigma(od, inv_u);
+      if (SPEC_THIN_LIGHT != 0) {  // thin light: the transmittance at the slab's middle plane
+        float middle = clamp(w_k + 0.5 * dl - lo, 0.0, hi - lo);
+        imageStore(light_buffers, ivec3(texel, k - k0), vec4(exp(-(depth + sigma * middle))));
+      }
+      depth += sigma * (hi - lo);
     } else {
       have_front = false;
+      if (SPEC_THIN_LIGHT != 0) imageStore(light_buffers, ivec3(texel, k - k0), vec4(exp(-depth)));
     }
   }
   imageStore(light_carry, texel, vec4(depth));

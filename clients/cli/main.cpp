@@ -92,6 +92,7 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"space_skipping", s.space_skipping},
           {"surfaces", s.surfaces},
           {"light_events", s.light_events},
+          {"thin_light", s.thin_light},
           {"error_estimated", s.error_estimated},
           {"predicted_error",
            s.error_estimated ? nlohmann::json(s.predicted_error) : nlohmann::json(nullptr)},

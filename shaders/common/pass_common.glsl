@@ -45,6 +45,11 @@ layout(constant_id = 6) const int SPEC_SURFACES = 0;  // eye pass: hard surfaces
 // Eye pass: pieces end at light events (eye_pass.comp); 0 where the medium at the faces the
 // light enters is too thin for them to matter (server/render/src/render_frame.cpp).
 layout(constant_id = 7) const int SPEC_LIGHT_EVENTS = 1;
+// Thin light (both passes; render::ThinLight): the light buffer holds the light's
+// transmittance at each slab's middle plane and the eye pass lights a piece by it at the
+// piece's middle (the midpoint rule); 0: the mean extinction up to the slab's front plane and
+// the closed-form slab integral (slab.glsl).
+layout(constant_id = 8) const int SPEC_THIN_LIGHT = 0;
 
 const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
 

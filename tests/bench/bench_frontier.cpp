@@ -296,6 +296,7 @@ int main(int argc, char** argv) {
       renderer.set_preintegration(c.preintegration);
       renderer.set_space_skipping(c.space_skipping);
       renderer.set_light_events(c.light_events);
+      renderer.set_thin_light(c.thin_light);
       const Timing t = time_frames(renderer, *point_setup, b.volume, options.frames);
       const auto& st = t.last.stats;
       const auto e = testing::compare(t.last.frame, ref.frame, ref.stride, &ref.volume);
@@ -306,9 +307,11 @@ int main(int argc, char** argv) {
           c.label.c_str(), st.plan.slices, st.plan.light_resolution,
           st.precision == "float16" ? "f16" : "f32", st.phase_path.c_str(),
           st.preintegrated ? "on" : "off", st.space_skipping ? "on" : "off",
-          st.light_events ? "on" : "off", t.median_ms, t.min_ms, st.light_ms, st.eye_ms,
-          e.relative_rmse, e.max_abs, psnr, st.error_estimated ? st.predicted_error : std::nan(""),
-          t.estimate_ms);
+          st.thin_light     ? "thin"
+          : st.light_events ? "on"
+                            : "off",
+          t.median_ms, t.min_ms, st.light_ms, st.eye_ms, e.relative_rmse, e.max_abs, psnr,
+          st.error_estimated ? st.predicted_error : std::nan(""), t.estimate_ms);
       json point = {
           {"scene", b.name},
           {"kind", c.kind},
@@ -328,6 +331,7 @@ int main(int argc, char** argv) {
           {"preintegrated", st.preintegrated},
           {"space_skipping", st.space_skipping},
           {"light_events", st.light_events},
+          {"thin_light", st.thin_light},
           {"median_ms", t.median_ms},
           {"min_ms", t.min_ms},
           {"first_ms", t.first_ms},        // the untimed first frame, its estimate included
@@ -372,6 +376,7 @@ int main(int argc, char** argv) {
           r.set_preintegration(render::Preintegration::automatic);
           r.set_space_skipping(render::SpaceSkipping::automatic);
           r.set_light_events(render::LightEvents::automatic);
+          r.set_thin_light(render::ThinLight::automatic);
           auto out = r.render(*gs, b.volume);
           if (!out) die(out.error().message);
           return std::move(out->frame);

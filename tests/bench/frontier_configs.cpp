@@ -103,17 +103,22 @@ std::vector<Config> make_configs(bool quick, bool varying_g) {
       c.label = factor_label(sf, axis_light) + " skip " + to_string(mode);
       configs.push_back(c);
     }
-  // Light events left out (explicit plans keep them; the max_error points leave them out
-  // where the estimate finds they do not matter): what they cost, and what they change.
-  for (double sf : quick ? std::vector<double>{0.5} : std::vector<double>{0.35, 1.0}) {
-    Config c;
-    c.kind = "light_events";
-    c.slice_factor = sf;
-    c.light_factor = axis_light;
-    c.light_events = render::LightEvents::off;
-    c.label = factor_label(sf, axis_light) + " events off";
-    configs.push_back(c);
-  }
+  // Light events left out, and thin light forced (explicit plans keep the events and the slab
+  // integral; the max_error points leave the events out, or take thin light, where the
+  // estimate finds it does not matter): what each costs, and what it changes.
+  for (const bool thin : {false, true})
+    for (double sf : quick ? std::vector<double>{0.5} : std::vector<double>{0.35, 1.0}) {
+      Config c;
+      c.kind = thin ? "thin_light" : "light_events";
+      c.slice_factor = sf;
+      c.light_factor = axis_light;
+      if (thin)
+        c.thin_light = render::ThinLight::on;
+      else
+        c.light_events = render::LightEvents::off;
+      c.label = factor_label(sf, axis_light) + (thin ? " thin light" : " events off");
+      configs.push_back(c);
+    }
   if (varying_g) {
     const std::vector<int> resolutions =
         quick ? std::vector<int>{64} : std::vector<int>{64, 256, 1024};

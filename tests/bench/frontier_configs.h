@@ -14,8 +14,8 @@
 namespace penumbra::bench {
 
 struct Config {
-  // baseline | grid | precision | preintegration | skipping | light_events | phase_table |
-  // max_error
+  // baseline | grid | precision | preintegration | skipping | light_events | thin_light |
+  // phase_table | max_error
   std::string kind;
   std::string label;
   double slice_factor = 0.0;  // slices = slice_factor * baseline slices (0: chosen by max_error)
@@ -24,6 +24,7 @@ struct Config {
   render::Preintegration preintegration = render::Preintegration::automatic;
   render::SpaceSkipping space_skipping = render::SpaceSkipping::automatic;
   render::LightEvents light_events = render::LightEvents::automatic;
+  render::ThinLight thin_light = render::ThinLight::automatic;
   render::PhaseEvaluation phase = render::PhaseEvaluation::analytic;
   int table_resolution = 1024;  // rows = columns of the (theta, g) table
   std::optional<double> max_error;

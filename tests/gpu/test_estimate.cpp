@@ -32,6 +32,17 @@ class Estimate : public testing::GpuSuite {
     return s;
   }
 
+  // An n^3 volume of one value.
+  static scene::Volume constant_volume(int n, float value, const char* id) {
+    scene::Volume v;
+    v.dims = {n, n, n};
+    v.spacing = {1, 1, 1};
+    v.values.assign(v.voxel_count(), value);
+    v.id = id;
+    scene::update_range(v);
+    return v;
+  }
+
   static render::RenderOutput gpu(const scene::FrameSetup& setup, const scene::Volume& volume) {
     auto out = renderer_->render(setup, volume);
     EXPECT_TRUE(out) << out.error().message;
@@ -79,12 +90,7 @@ TEST_F(Estimate, DistantThenCloseUpInTheSameDirection) {
 // cost more than a quarter of it, so it is not estimated and says so. Still exact against the
 // closed form of a constant box lit from behind the viewer ((1 - e^-2tau) / 2, tau = 4).
 TEST_F(Estimate, ExplicitPlansCostWhatTheyNeed) {
-  scene::Volume v;
-  v.dims = {32, 32, 32};
-  v.spacing = {1, 1, 1};
-  v.values.assign(v.voxel_count(), 1.0f);
-  v.id = "estimate-explicit";
-  scene::update_range(v);
+  const scene::Volume v = constant_volume(32, 1.0f, "estimate-explicit");
   protocol::Scene s;
   s.camera.projection = protocol::Projection::orthographic;
   s.camera.position = {0, 0, 3};
@@ -185,6 +191,65 @@ TEST_F(Estimate, LightEventsOnlyWhereTheLitFacesNeedThem) {
       EXPECT_TRUE(st.light_events) << "the noise changes at the faces the light enters";
       EXPECT_GT(d, 0.1 * s.quality.max_error);
     }
+  }
+}
+
+// Thin light (ThinLight: each piece lit at its slab's middle plane, the midpoint rule) is
+// taken where the whole medium is thin: the cloud under the demo's transfer function (opacity
+// 0.15 per unit distance) meets the 1% target with it against the reference and predicts its
+// error within 2x; voxel noise of opacity 0.9 up to its box's faces, lit obliquely, and a box
+// of opacity 1 (whose Lommel-Seeliger limit needs the integral) keep the slab integral, which
+// at their plans is well over 1.5x closer to the reference than thin light would be.
+TEST_F(Estimate, ThinLightOnlyWhereTheWholeMediumIsThin) {
+  auto cloud = scene::make_builtin("cloud", 48);
+  ASSERT_TRUE(cloud);
+  const scene::Volume noise = noise_volume(24);
+  const scene::Volume box = constant_volume(16, 1.0f, "estimate-opaque-box");
+  const glm::dvec3 p = glm::normalize(glm::dvec3(1.6, 1.0, 2.4)) * 2.6;
+  struct Case {
+    const char* name;
+    const scene::Volume* volume;
+    double opacity;
+    bool thin;
+  };
+  for (const Case& c : {Case{"cloud", &*cloud, 0.15, true}, Case{"noise", &noise, 0.9, false},
+                        Case{"opaque box", &box, 1.0, false}}) {
+    protocol::Scene s = cloud_scene({p.x, p.y, p.z}, 40.0);
+    s.transfer_function.points = {{0.0, {1.0, 0.95, 0.9}, 0.0, 0.0},
+                                  {1.0, {0.9, 0.95, 1.0}, c.opacity, 0.0}};
+    if (c.volume != &*cloud) s.light.direction = {-0.8, 0.5, -0.3};
+    s.quality.max_error = 0.01;
+    const scene::FrameSetup setup = setup_of(s, *c.volume);
+    const render::RenderOutput out = gpu(setup, *c.volume);
+    const auto& st = out.stats;
+    const image::Frame truth = reference::render(setup, *c.volume, {.step_voxels = 0.25});
+    const double achieved = testing::compare(out.frame, truth).relative_rmse;
+    // The same plan with the slab integral (thin off) and thin (on).
+    scene::FrameSetup same = setup;
+    same.quality.slices = st.plan.slices;
+    same.quality.light_resolution = st.plan.light_resolution;
+    renderer_->set_thin_light(render::ThinLight::on);
+    const render::RenderOutput thin = gpu(same, *c.volume);
+    renderer_->set_thin_light(render::ThinLight::off);
+    const render::RenderOutput integral = gpu(same, *c.volume);
+    renderer_->set_thin_light(render::ThinLight::automatic);
+    EXPECT_TRUE(thin.stats.thin_light);
+    EXPECT_FALSE(integral.stats.thin_light);
+    const double d = testing::compare(thin.frame, integral.frame).relative_rmse;
+    const double thin_error = testing::compare(thin.frame, truth).relative_rmse;
+    const double integral_error = testing::compare(integral.frame, truth).relative_rmse;
+    std::printf(
+        "    %s: thin light %s, slices %d light %d, achieved %.3e predicted %.3e; at that plan "
+        "thin %.3e and the integral %.3e from the reference, %.2e apart\n",
+        c.name, st.thin_light ? "on" : "off", st.plan.slices, st.plan.light_resolution, achieved,
+        st.predicted_error, thin_error, integral_error, d);
+    EXPECT_EQ(st.thin_light, c.thin) << c.name;
+    if (st.thin_light) EXPECT_FALSE(st.light_events);
+    EXPECT_LT(achieved, 0.01) << c.name;
+    EXPECT_LT(st.predicted_error, 2.0 * achieved + 1e-5) << c.name;
+    EXPECT_GT(st.predicted_error, achieved / 2.0) << c.name;
+    if (!c.thin)
+      EXPECT_GT(thin_error, 1.5 * integral_error) << c.name << ": the integral is the better one";
   }
 }
 

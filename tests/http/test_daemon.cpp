@@ -232,7 +232,7 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
          {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
           "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
-          "X-Penumbra-Light-Events", "X-Penumbra-Predicted-Error",
+          "X-Penumbra-Light-Events", "X-Penumbra-Thin-Light", "X-Penumbra-Predicted-Error",
           "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Early-Termination",
           "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";

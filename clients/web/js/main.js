@@ -183,6 +183,7 @@ const STATS = [
   ['X-Penumbra-Space-Skipping', 'space skipping'],
   ['X-Penumbra-Surfaces', 'hard surfaces'],
   ['X-Penumbra-Light-Events', 'light events'],
+  ['X-Penumbra-Thin-Light', 'thin light'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],

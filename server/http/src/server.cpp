@@ -126,7 +126,7 @@ constexpr const char* kExposedHeaders =
     "ETag, Location, Retry-After, X-Penumbra-Slices, X-Penumbra-Light-Resolution, "
     "X-Penumbra-Light-Pass, X-Penumbra-Phase-Path, X-Penumbra-Precision, "
     "X-Penumbra-Preintegrated, X-Penumbra-Space-Skipping, X-Penumbra-Surfaces, "
-    "X-Penumbra-Light-Events, X-Penumbra-Early-Termination, "
+    "X-Penumbra-Light-Events, X-Penumbra-Thin-Light, X-Penumbra-Early-Termination, "
     "X-Penumbra-Predicted-Error, X-Penumbra-Predicted-Light-Error, "
     "X-Penumbra-Predicted-Alpha-Error, X-Penumbra-Chunks, X-Penumbra-Load-Ms, "
     "X-Penumbra-Queue-Ms, X-Penumbra-Upload-Ms, X-Penumbra-Estimate-Ms, X-Penumbra-Render-Ms, "

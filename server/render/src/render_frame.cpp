@@ -76,12 +76,16 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   if (choice.surfaces && options.preintegration == Preintegration::automatic) choice.preint = true;
   // Light events (eye_pass.comp): kept where the scene needs them, which the estimate decides.
   choice.light_events = choice.light_on && options.light_events != LightEvents::off;
+  // Thin light: forced, or chosen by the estimate below (never with hard surfaces).
+  choice.thin_light = choice.light_on && !choice.surfaces && options.thin_light == ThinLight::on;
+  if (choice.thin_light) choice.light_events = false;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
   if (occupied.visible) {
     auto planned = plan_frame(in, choice, plan_for);
     if (!planned) return planned.error();
     choice.preint = planned->preint;
     choice.light_events = planned->light_events;
+    choice.thin_light = planned->thin_light;
     const Estimate* estimate = &planned->estimate;
     const SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
     // The skin model's own error (a normal from the gradient, a locally plane skin) does not
@@ -112,6 +116,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.space_skipping = choice.skipping;
   stats.surfaces = choice.surfaces;
   stats.light_events = choice.light_events;
+  stats.thin_light = choice.thin_light;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
                               varying_g && setup.phase_table_weight < 1.0
                                   ? "rgb_table_per_ray_hg_per_sample"
@@ -143,7 +148,10 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
       (either ? "|or-midpoint" : "") +
       (options.light_events == LightEvents::on    ? "|events-on"
        : options.light_events == LightEvents::off ? "|events-off"
-                                                  : "");
+                                                  : "") +
+      (options.thin_light == ThinLight::on    ? "|thin-on"
+       : options.thin_light == ThinLight::off ? "|thin-off"
+                                              : "");
   if (auto it = estimates.find(key); it != estimates.end()) {
     Planned cached = it->second;
     cached.estimate.ms = 0.0;
@@ -204,22 +212,59 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // verification renders) changes by at most kEventsShare of max_error without them; the
   // verification then measures the frame as it will be rendered. The preview with them is
   // the estimator's own (its verification renders that plan too where they are kept).
+  // Thin light (ThinLight) goes further where the whole medium is thin: each piece lit by the
+  // light's transmittance at its slab's middle plane, interpolated, without the slab
+  // integral's exit distances and exponentials (the midpoint rule the slicer used before
+  // issue 15: its error is second order in a slab's optical depth, and it is neither exact at
+  // lit faces nor in the opaque limit). It is tested first, on the same preview, and taken
+  // where it differs from the integral by at most kThinShare of the scheme's own error there:
+  // the two are then about as accurate, and the verification measures the thin frame at the
+  // plan it chooses. The demo cloud at 1% takes it (8.2e-3 from the integral at 27 slices,
+  // each 4.1e-2 from the reference), 10-13% of its frame.
   double events_ms = 0.0;
-  if (kept_choice.light_events && options.light_events == LightEvents::automatic &&
-      !kept_choice.surfaces && !setup.quality.slices && !window.empty()) {
+  const bool automatic_plan =
+      kept_choice.light_on && !kept_choice.surfaces && !setup.quality.slices && !window.empty();
+  const bool test_thin = automatic_plan && options.thin_light == ThinLight::automatic &&
+                         options.light_events != LightEvents::on;
+  const bool test_events =
+      automatic_plan && kept_choice.light_events && options.light_events == LightEvents::automatic;
+  if (test_thin || test_events) {
     const auto t0 = Clock::now();
-    FrameChoice without = kept_choice;
-    without.light_events = false;
+    const SlicingPlan coarse = plan_for(2.0 * kept_first.spacing_scale, kept_first.light_scale);
     auto on = kept->render_at(2.0 * kept_first.spacing_scale, kept_first.light_scale);
     if (!on) return on.error();
-    auto off =
-        preview_with(without)(plan_for(2.0 * kept_first.spacing_scale, kept_first.light_scale));
-    if (!off) return off.error();
-    const PreviewDifference d = preview_difference(*on, *off);
-    if (d.radiance <= kEventsShare * setup.quality.max_error &&
-        d.alpha <= kEventsShare * setup.quality.max_error) {
-      kept_choice = without;
-      kept->set_preview(preview_with(without));
+    auto difference = [&](const FrameChoice& c) -> Result<PreviewDifference> {
+      auto other = preview_with(c)(coarse);
+      if (!other) return other.error();
+      return preview_difference(*on, *other);
+    };
+    const double share = kEventsShare * setup.quality.max_error;
+    std::optional<FrameChoice> simpler;
+    if (test_thin) {
+      // The scheme's own error at that preview (round 0's, at twice its chosen spacing): the
+      // thin light is about as accurate where it differs by at most half of it.
+      const double light = kept_first.light_error;
+      const double slices =
+          std::sqrt(std::max(0.0, kept_first.error * kept_first.error - light * light));
+      const double coarse_error = std::hypot(slices * std::pow(2.0, kept_first.order), light);
+      FrameChoice thin = kept_choice;
+      thin.thin_light = true;
+      thin.light_events = false;
+      auto d = difference(thin);
+      if (!d) return d.error();
+      if (d->radiance <= std::max(share, kThinShare * coarse_error) && d->alpha <= share)
+        simpler = thin;
+    }
+    if (!simpler && test_events) {
+      FrameChoice without = kept_choice;
+      without.light_events = false;
+      auto d = difference(without);
+      if (!d) return d.error();
+      if (d->radiance <= share && d->alpha <= share) simpler = without;
+    }
+    if (simpler) {
+      kept_choice = *simpler;
+      kept->set_preview(preview_with(kept_choice));
     }
     events_ms = ms_since(t0);
   }
@@ -229,6 +274,7 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // Round 0 of both, the events' test and the verification (0: none made).
   planned.estimate.ms += other_ms + events_ms;
   planned.light_events = kept_choice.light_events;
+  planned.thin_light = kept_choice.thin_light;
   if (estimates.size() >= 256) estimates.clear();  // bounded; a new session re-estimates
   estimates.emplace(key, planned);
   return planned;
@@ -375,11 +421,12 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
 
     const int preintegration = choice.preint ? 1 : 0;
     const int skipping = choice.skipping ? 1 : 0;
+    const int thin = light_on && choice.thin_light ? 1 : 0;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0}) : vk::Pipeline{};
-    vk::Pipeline eye_pipeline =
-        pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
-                     skipping, choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0});
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin}) : vk::Pipeline{};
+    vk::Pipeline eye_pipeline = pipeline(
+        1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping,
+            choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

@@ -206,17 +206,19 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
 }
 
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
-  auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
-                             k.preintegration, k.skipping, k.surfaces, k.light_events);
+  auto key =
+      std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source, k.preintegration,
+                      k.skipping, k.surfaces, k.light_events, k.thin_light);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  const std::int32_t values[8] = {k.light,          k.phase_path, k.normalization, k.g_source,
-                                  k.preintegration, k.skipping,   k.surfaces,      k.light_events};
-  vk::SpecializationMapEntry entries[8];
-  for (std::uint32_t i = 0; i < 8; ++i)
+  const std::int32_t values[9] = {k.light,    k.phase_path,     k.normalization,
+                                  k.g_source, k.preintegration, k.skipping,
+                                  k.surfaces, k.light_events,   k.thin_light};
+  vk::SpecializationMapEntry entries[9];
+  for (std::uint32_t i = 0; i < 9; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
   vk::SpecializationInfo spec{
-      .mapEntryCount = 8, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
+      .mapEntryCount = 9, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
   vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
                                                .module = pass == 0 ? *light_module : *eye_module,
                                                .pName = "main",
@@ -394,5 +396,6 @@ void Renderer::set_varying_g(PhaseEvaluation evaluation) { impl_->options.varyin
 void Renderer::set_preintegration(Preintegration mode) { impl_->options.preintegration = mode; }
 void Renderer::set_space_skipping(SpaceSkipping mode) { impl_->options.space_skipping = mode; }
 void Renderer::set_light_events(LightEvents mode) { impl_->options.light_events = mode; }
+void Renderer::set_thin_light(ThinLight mode) { impl_->options.thin_light = mode; }
 
 }  // namespace penumbra::render

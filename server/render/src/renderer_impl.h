@@ -39,6 +39,12 @@ constexpr double kSkippingMinEmptyFraction = 0.5;
 // (render_frame.cpp plan_frame): at the chosen plan, twice finer, that is about a sixteenth
 // of the target at the scheme's second order, next to the 0.8 the plan aims at.
 constexpr double kEventsShare = 0.25;
+// Thin light (ThinLight) is tested on the same preview, against the one with the slab
+// integral and its events: it is taken where it differs by at most kThinShare of the scheme's
+// own error there (or kEventsShare of max_error), so that it is about as accurate; whether it
+// meets the target at the plan chosen, the verification measures (its previews are thin too).
+// Demo cloud at 27 slices: the two 8.2e-3 apart, each 4.1e-2 from the reference.
+constexpr double kThinShare = 0.5;
 
 // Transfer-function staging per entry: colour + od (4), g (1), two pre-integration texels (8).
 constexpr int kTfStagingFloats = 13;
@@ -134,7 +140,8 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline> pipelines;
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline>
+      pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
   // until then keeps the descriptor valid.
@@ -150,7 +157,7 @@ class RendererImpl {
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events;
+        light_events, thin_light;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
@@ -167,7 +174,7 @@ class RendererImpl {
   };
   struct FrameChoice {
     bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false,
-         light_events = true;
+         light_events = true, thin_light = false;
     int phase_path = 0;
   };
 
@@ -182,6 +189,7 @@ class RendererImpl {
     Estimate estimate;
     bool preint = false;
     bool light_events = true;
+    bool thin_light = false;
   };
   Result<Planned> plan_frame(const FrameInputs& in, const FrameChoice& choice,
                              const PlanFor& plan_for);

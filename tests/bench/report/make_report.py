@@ -28,6 +28,7 @@ KIND_STYLE = {  # marker, colour, legend label
     "preintegration": ("D", "#8172b2", "pre-integration on/off"),
     "skipping": ("P", "#937860", "space skipping on/off"),
     "light_events": ("v", "#8c8c8c", "light events off"),
+    "thin_light": ("<", "#64b5cd", "thin light on"),
     "phase_table": ("^", "#dd8452", "phase table"),
     "baseline": ("X", "#c44e52", "one slice per voxel"),
     "max_error": ("*", "#000000", "quality.max_error"),
@@ -81,7 +82,7 @@ def scene_table(scene, points, frontier_ids):
             f"| {mark} | {label} | {p['slices']} | {p['light_resolution']} | "
             f"{'f16' if p['precision'] == 'float16' else 'f32'} | {p['phase_path']} | "
             f"{'on' if p['preintegrated'] else 'off'} | {'on' if p['space_skipping'] else 'off'} | "
-            f"{'on' if p.get('light_events', True) else 'off'} | {fmt_ms(p['median_ms'])} | {fmt_ms(p['min_ms'])} | {fmt_ms(p['light_ms'])} | "
+            f"{'thin' if p.get('thin_light') else 'on' if p.get('light_events', True) else 'off'} | {fmt_ms(p['median_ms'])} | {fmt_ms(p['min_ms'])} | {fmt_ms(p['light_ms'])} | "
             f"{fmt_ms(p['eye_ms'])} | {fmt_err(p['rel_rmse'])} | {fmt_err(p['max_abs'])} | "
             f"{fmt_psnr(p['psnr'])} | {speed} |"
         )
@@ -92,6 +93,7 @@ def effective_config(p):
     """What a point ran, whatever was asked: rows with the same key are one configuration."""
     return (p["slices"], p["light_resolution"], p["precision"], p["phase_path"],
             p["preintegrated"], p["space_skipping"], p.get("light_events", True),
+            p.get("thin_light", False),
             p["table_resolution"] if p["phase_path"] == "per_sample_table" else 0)
 
 
@@ -328,7 +330,7 @@ def main():
         f"{TIME_SLACK}x of the fastest explicit configuration (grid, precision, pre-integration or "
         "table point) that meets the target. Rows of the tables below that ran the same "
         "configuration (same slices, light, precision, phase path, pre-integration, skipping and "
-        "light events: "
+        "light events or thin light: "
         "an axis point whose setting the automatic choice would have made anyway) count as one "
         "configuration measured several times, at the median of their times (`xN` after the "
         "label); the fastest of N noisy repeats would be biased low.",

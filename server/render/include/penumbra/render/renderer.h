@@ -30,6 +30,12 @@ enum class SpaceSkipping { automatic, off, on };
 // medium at the faces the light enters is too thin for them to matter (render_frame.cpp),
 // and keeps them in explicit plans; on and off force either (benchmarks and tests).
 enum class LightEvents { automatic, on, off };
+// Thin light (eye_pass.comp, light_pass.comp): each piece lit by the light's transmittance at
+// its slab's middle plane, interpolated from the light buffer, instead of the closed-form slab
+// integral. automatic: where the estimate finds it changes the frame by at most kEventsShare
+// of max_error (thin media); on forces it (not for hard surfaces, whose skin needs the
+// integral), off never (benchmarks and tests). Explicit plans keep the integral.
+enum class ThinLight { automatic, on, off };
 
 struct RendererOptions {
   std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
@@ -44,6 +50,7 @@ struct RendererOptions {
   Preintegration preintegration = Preintegration::automatic;
   SpaceSkipping space_skipping = SpaceSkipping::automatic;
   LightEvents light_events = LightEvents::automatic;
+  ThinLight thin_light = ThinLight::automatic;
 };
 
 // What a frame modelled and what it cost; reported with every frame.
@@ -56,6 +63,7 @@ struct FrameStats {
   bool space_skipping = false;  // empty bricks inside the clip box skipped per ray
   bool surfaces = false;        // hard surfaces located inside pieces, lit through their skin
   bool light_events = false;    // pieces cut where the light's way in changes (lit box faces)
+  bool thin_light = false;      // light at each slab's middle plane, not the slab integral
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
@@ -111,6 +119,7 @@ class Renderer {
   void set_preintegration(Preintegration mode);
   void set_space_skipping(SpaceSkipping mode);
   void set_light_events(LightEvents mode);
+  void set_thin_light(ThinLight mode);
 
  private:
   explicit Renderer(std::unique_ptr<RendererImpl> impl);
