@@ -263,24 +263,32 @@ TEST_F(Slicer, HardCasesStayFinite) {
   }
 }
 
+// The slab integral's light buffers and thin light's (render::ThinLight) alike: the light's
+// optical depth carried between chunks.
 TEST_F(Slicer, ChunkedLightBuffersGiveTheSameFrame) {
   const scene::Volume volume = cloud(40);
-  for (double degrees : {45.0, 135.0}) {
-    protocol::Scene s = base_scene(Projection::perspective);
-    light_at(s, degrees);
-    s.quality.slices = 80;  // the same plan in both renderers (no per-renderer estimate)
-    auto setup = scene::make_frame_setup(s, volume);
-    ASSERT_TRUE(setup);
-    auto whole = renderer_->render(*setup, volume);
-    ASSERT_TRUE(whole);
-    auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
-    ASSERT_TRUE(small);
-    auto chunked = (*small)->render(*setup, volume);
-    ASSERT_TRUE(chunked);
-    EXPECT_GT(chunked->stats.plan.chunks, 3);
-    auto e = testing::compare(chunked->frame, whole->frame);
-    EXPECT_LT(e.max_abs, 1e-5) << degrees;
-  }
+  auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
+  ASSERT_TRUE(small);
+  for (render::ThinLight thin : {render::ThinLight::off, render::ThinLight::on})
+    for (double degrees : {45.0, 135.0}) {
+      protocol::Scene s = base_scene(Projection::perspective);
+      light_at(s, degrees);
+      s.quality.slices = 80;  // the same plan in both renderers (no per-renderer estimate)
+      auto setup = scene::make_frame_setup(s, volume);
+      ASSERT_TRUE(setup);
+      renderer_->set_thin_light(thin);
+      (*small)->set_thin_light(thin);
+      auto whole = renderer_->render(*setup, volume);
+      renderer_->set_thin_light(render::ThinLight::automatic);
+      ASSERT_TRUE(whole);
+      auto chunked = (*small)->render(*setup, volume);
+      ASSERT_TRUE(chunked);
+      EXPECT_EQ(whole->stats.thin_light, thin == render::ThinLight::on);
+      EXPECT_EQ(chunked->stats.thin_light, thin == render::ThinLight::on);
+      EXPECT_GT(chunked->stats.plan.chunks, 3);
+      auto e = testing::compare(chunked->frame, whole->frame);
+      EXPECT_LT(e.max_abs, 1e-5) << degrees;
+    }
 }
 
 // A frame that may be cancelled is submitted a chunk at a time and asked between: the same
