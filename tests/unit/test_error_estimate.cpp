@@ -225,10 +225,11 @@ TEST(ErrorEstimate, AlphaMeetsTheTargetToo) {
 // Early termination's budget (a tenth of max_error in the plan, bounded as if all that lies
 // behind a ray were opaque and fully lit) is loosened to the largest multiple whose measured
 // error is within kTerminationShare of max_error: previews whose radiance moves by 0.2 times
-// the budget (relative) pass at 8 times it (1.6e-3 <= 2e-3) and fail at 16 (3.2e-3); the
-// frame's floor goes into those previews, and the measured error into the prediction.
+// the budget (relative) fail at 32 times it (6.4e-3 > 2e-3), which predicts 10 times, rounded
+// down to 8 (1.6e-3 <= 2e-3); the frame's floor goes into those previews, and the measured
+// error into the prediction. A frame no larger than its previews makes no such test.
 TEST(ErrorEstimate, EarlyTerminationLoosenedByItsMeasuredError) {
-  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 256);
   setup.quality.max_error = 0.01;
   const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
   EstimateProblem problem{setup};
@@ -252,13 +253,19 @@ TEST(ErrorEstimate, EarlyTerminationLoosenedByItsMeasuredError) {
   EXPECT_GE(e->error, e->termination_error);
   // The Richardson rounds' previews have no floor; the termination test's have the frame's.
   EXPECT_GT(e->radiance_rms, 0.0);
-  EXPECT_EQ(std::count(floors.begin(), floors.end(), e->radiance_rms), 4);  // full, 32, 16, 8
-  EXPECT_EQ(std::count(floors.begin(), floors.end(), 0.0), std::ptrdiff_t(floors.size()) - 4);
-  // An explicit plan keeps the plan's budget.
+  EXPECT_EQ(std::count(floors.begin(), floors.end(), e->radiance_rms), 3);  // full, 32, 8
+  EXPECT_EQ(std::count(floors.begin(), floors.end(), 0.0), std::ptrdiff_t(floors.size()) - 3);
+  // An explicit plan keeps the plan's budget, and so does a frame the size of its previews.
   setup.quality.slices = 100;
   auto explicit_plan = estimate_error(problem);
   ASSERT_TRUE(explicit_plan);
   EXPECT_EQ(explicit_plan->termination_scale, 1.0);
+  setup = setup_at({0, 0, 2.5}, 30.0, 64);
+  setup.quality.max_error = 0.01;
+  problem.window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+  auto small = estimate_error(problem);
+  ASSERT_TRUE(small);
+  EXPECT_EQ(small->termination_scale, 1.0);
 }
 
 // The light events' test (render_frame.cpp) compares two previews: the relative RMS

@@ -445,22 +445,35 @@ Result<Estimate> Estimator::verify() {
 // and lit by the full light at the phase function's peak. That bound is loose by orders of
 // magnitude where what lies behind is mostly shadowed or empty (a bright light behind a thick
 // cloud), so the budget is loosened where the error it then makes is measured: the chosen
-// plan's preview with the frame's floor at each larger budget against the same preview with
+// plan's preview with the frame's floor at a larger budget against the same preview with
 // every ray marched to its end, the loosest within kTerminationShare of max_error (radiance
 // over the frame's background, and alpha) taken and its measured difference added to the
 // predicted error. Explicit plans keep the plan's budget.
 Status Estimator::choose_termination() {
   const scene::FrameSetup& setup = problem_.setup;
   if (setup.quality.slices || problem_.window.empty()) return Ok{};
-  SlicingPlan plan = problem_.plan_for(e_.spacing_scale, e_.light_scale);
+  // At the chosen spacing with a light buffer kTerminationLightScale times coarser: the
+  // cut-off's effect hardly depends on the shadows' sharpness, and a light buffer of a frame's
+  // size would make each preview cost most of a frame (a thin sheet at 400 slices and 663^2
+  // texels: the test took 4.4 s, two of its frames, with up to six such previews; 0.3 s so).
+  SlicingPlan plan = problem_.plan_for(e_.spacing_scale, e_.light_scale * kTerminationLightScale);
   const double budget = plan.early_termination;
   if (budget <= 0.0) return Ok{};  // no cut-off to loosen
+  const double preview_pixels = double(problem_.window.width) * problem_.window.height;
+  const double previews =
+      3.0 * frame_cost(plan, preview_pixels, problem_.light_on, problem_.eye_cost);
+  if (previews > kTerminationCostShare * cost(problem_.plan_for(e_.spacing_scale, e_.light_scale)))
+    return Ok{};
   plan.radiance_floor = e_.radiance_rms;
   plan.early_termination = 0.0;  // every ray to its end (or a transmittance of 0)
   auto full = problem_.preview(plan);
   if (!full) return full.error();
   const double share = kTerminationShare * setup.quality.max_error;
-  for (double scale : kTerminationScales) {
+  // The loosest budget first; where its error is over the share, the one its error predicts
+  // if the error grows at least linearly with the budget (the demo cloud: 2.3x per doubling),
+  // rounded down to a power of 2; where that fails too, the plan's budget.
+  double scale = kTerminationMaxScale;
+  for (int round = 0; round < 2 && scale >= 2.0; ++round) {
     plan.early_termination = scale * budget;
     auto cut = problem_.preview(plan);
     if (!cut) return cut.error();
@@ -472,6 +485,8 @@ Status Estimator::choose_termination() {
       e_.alpha_error = std::hypot(e_.alpha_error, d.alpha);
       break;
     }
+    const double over = std::max(d.radiance, d.alpha) / share;
+    scale = std::exp2(std::floor(std::log2(scale / over)));
   }
   return Ok{};
 }

@@ -89,11 +89,15 @@ struct PreviewDifference {
 PreviewDifference preview_difference(const image::Frame& a, const image::Frame& b,
                                      const protocol::Vec4& background = {0.0, 0.0, 0.0, 0.0});
 
-// Early termination's budget may grow to these multiples of the plan's (the largest whose
-// measured error is within kTerminationShare of max_error is taken; else 1, whose bound holds
-// by construction).
-constexpr double kTerminationScales[] = {32.0, 16.0, 8.0, 4.0, 2.0};
+// Early termination's budget may grow to at most kTerminationMaxScale times the plan's, by a
+// power of 2 whose measured error is within kTerminationShare of max_error (else it stays at
+// the plan's, whose bound holds by construction). The test's previews have a light buffer
+// kTerminationLightScale times coarser than the plan's, and are made only where the three
+// cost at most kTerminationCostShare of the frame.
+constexpr double kTerminationMaxScale = 32.0;
 constexpr double kTerminationShare = 0.2;
+constexpr double kTerminationLightScale = 4.0;
+constexpr double kTerminationCostShare = 0.25;
 
 // Work of a frame of `pixels` pixels with plan p, in eye-pass pixel-slices.
 double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye_cost);
