@@ -395,7 +395,10 @@ void main() {
           vec3 xl = SPEC_SURFACES != 0 && entering ? p0 + (tau + len_front) * dir : x;
           vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
                           (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
-          float sigma_bar = texture(light_buffers, vec3(luv, float(k - k0))).r;
+          // The buffer's texel: the mean extinction up to the slab's front plane, or with thin
+          // light (SPEC_THIN_LIGHT) the light's transmittance at the slab's middle plane.
+          float light_texel = texture(light_buffers, vec3(luv, float(k - k0))).r;
+          float sigma_bar = light_texel;
           if (SPEC_SURFACES != 0 && entering) {
             // At a surface the buffer's texels on the far side of it (their light crossed the
             // skin) would darken the skin wherever the bilinear footprint reaches them: the
@@ -436,10 +439,9 @@ void main() {
             skin_depth = dense_b ? skin_end : 3.0e38;
             skin_ratio = ratio;
           }
-          // Thin light (SPEC_THIN_LIGHT): the buffer holds the light's transmittance at the
-          // slab's middle plane (the light pass), taken for the whole piece.
+          // Thin light: the transmittance at the slab's middle plane, for the whole piece.
           float shadowed = SPEC_THIN_LIGHT != 0
-                               ? alpha * sigma_bar
+                               ? alpha * light_texel
                                : pen_affine_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;

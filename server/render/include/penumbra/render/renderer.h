@@ -32,9 +32,10 @@ enum class SpaceSkipping { automatic, off, on };
 enum class LightEvents { automatic, on, off };
 // Thin light (eye_pass.comp, light_pass.comp): each piece lit by the light's transmittance at
 // its slab's middle plane, interpolated from the light buffer, instead of the closed-form slab
-// integral. automatic: where the estimate finds it changes the frame by at most kEventsShare
-// of max_error (thin media); on forces it (not for hard surfaces, whose skin needs the
-// integral), off never (benchmarks and tests). Explicit plans keep the integral.
+// integral. automatic: where the estimate finds it about as accurate as the integral (it
+// differs from it by at most half of the scheme's own error at a coarse preview: thin media;
+// render_frame.cpp); on forces it (not for hard surfaces, whose skin needs the integral), off
+// never (benchmarks and tests). Explicit plans keep the integral.
 enum class ThinLight { automatic, on, off };
 
 struct RendererOptions {

@@ -29,16 +29,15 @@ struct SlicingPlan {
   int chunk_slices = 0;                               // slices per light-buffer array (<= slices)
   int chunks = 0;
   double slices_per_voxel = 1.0;   // the density chosen
-  // Early termination (eye_pass.comp): a ray stops once what lies behind it can add at most
-  // this share of the larger of its own radiance and radiance_floor (the frame's RMS volume
-  // radiance; 0 in the estimate's previews), bounded as if all of it were opaque and fully lit.
-  // plan_slicing sets a tenth of max_error, where that bound keeps the cut-off within a tenth
-  // of the target; the estimate may loosen it where it measures the error it then makes
+  // Early termination (eye_pass.comp): a ray stops once its transmittance is at most
+  // termination_transmittance (a tenth of max_error, never loosened: what alpha may lose) and
+  // what lies behind it can add at most early_termination times the larger of its own radiance
+  // and radiance_floor, bounded as if all of it were opaque and fully lit. plan_slicing sets a
+  // tenth of max_error, where that bound keeps the cut-off within a tenth of the target; the
+  // estimate may loosen it where it measures the error it then makes
   // (Estimator::choose_termination).
-  // And only once its transmittance is at most termination_transmittance (a tenth of
-  // max_error, never loosened: what alpha may lose).
   double early_termination = 0.0;
-  double radiance_floor = 0.0;
+  double radiance_floor = 0.0;  // the frame's RMS volume radiance; 0 in the estimate's previews
   double termination_transmittance = 0.0;
   glm::dvec3 clip_min{-0.5}, clip_max{0.5};
 };
