@@ -7,6 +7,8 @@
 #include <set>
 #include <vector>
 
+#include "penumbra/protocol/json_parse.h"
+
 namespace penumbra::protocol::detail {
 namespace {
 
@@ -16,6 +18,7 @@ using nlohmann::json;
 // errors, with their byte offset) before the document is built.
 class TextChecker final : public nlohmann::json_sax<json> {
  public:
+  explicit TextChecker(std::string_view what) : what_(what) {}
   std::optional<Error> error;
 
   bool null() override { return count_element(); }
@@ -48,6 +51,8 @@ class TextChecker final : public nlohmann::json_sax<json> {
     return true;
   }
   bool end_array() override { return pop(); }
+  // Syntax errors, and numbers beyond a double's range (nlohmann's out_of_range 406, which
+  // json::parse throws as another exception than its parse_error).
   bool parse_error(std::size_t byte, const std::string&, const json::exception& e) override {
     std::string detail = e.what();
     // Drop nlohmann's "[json.exception.parse_error.101] " prefix; the rest is for people.
@@ -61,11 +66,12 @@ class TextChecker final : public nlohmann::json_sax<json> {
     }
     error =
         Error{"malformed_json",
-              "the scene is not valid JSON (at byte " + std::to_string(byte) + "): " + detail, ""};
+              what_ + " is not valid JSON (at byte " + std::to_string(byte) + "): " + detail, ""};
     return false;
   }
 
  private:
+  std::string what_;
   struct Frame {
     bool is_object;
     std::set<std::string> keys;  // objects: keys seen so far
@@ -142,13 +148,27 @@ std::string element(std::string_view parent, std::size_t index) {
   return std::string(parent) + "[" + std::to_string(index) + "]";
 }
 
-std::optional<Error> check_json_text(std::string_view text) {
-  TextChecker checker;
-  if (!json::sax_parse(text, &checker) || checker.error) {
-    if (checker.error) return checker.error;
-    return Error{"malformed_json", "the scene is not valid JSON", ""};
+}  // namespace penumbra::protocol::detail
+
+namespace penumbra::protocol {
+
+using nlohmann::json;
+
+Result<json> parse_json_text(std::string_view text, std::string_view what) {
+  const std::string name(what);
+  try {
+    detail::TextChecker checker(name);
+    if (!json::sax_parse(text, &checker) || checker.error) {
+      if (checker.error) return *checker.error;
+      return Error{"malformed_json", name + " is not valid JSON", ""};
+    }
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    // Not expected once the checker passed; still bad input, not a failure of the daemon.
+    return Error{"malformed_json", name + " is not valid JSON: " + e.what(), ""};
+  } catch (const std::bad_alloc&) {
+    return Error{"malformed_json", name + " is too large to read", ""};
   }
-  return std::nullopt;
 }
 
-}  // namespace penumbra::protocol::detail
+}  // namespace penumbra::protocol

@@ -36,10 +36,4 @@ std::string join(const Items& items, std::string_view quote) {
   return text;
 }
 
-// Checks a document's text before it is built: a syntax error (malformed_json, with its byte
-// offset) or a key repeated in one object (malformed_json, naming the field; nlohmann would
-// keep the last of the two without a word). nullopt when the text is well-formed. May throw
-// nlohmann::json::exception.
-std::optional<Error> check_json_text(std::string_view text);
-
 }  // namespace penumbra::protocol::detail

@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "json_text.h"
+#include "penumbra/protocol/json_parse.h"
 
 namespace penumbra::protocol {
 namespace {
@@ -269,13 +270,9 @@ Result<PhaseTable> parse_phase_table_json(std::string_view text, const PhaseTabl
     return table_error("the table is " + std::to_string(text.size()) + " bytes; at most " +
                            std::to_string(limits.max_bytes),
                        "", "too_large");
-  nlohmann::json doc;
-  try {
-    if (auto e = detail::check_json_text(text)) return *e;
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    return Error{"malformed_json", std::string("the table is not valid JSON: ") + e.what(), ""};
-  }
+  auto parsed = parse_json_text(text, "the table");
+  if (!parsed) return parsed.error();
+  const nlohmann::json doc = std::move(*parsed);
   if (!doc.is_object()) return table_error("a JSON table is an object {\"header\", \"rows\"}");
   RawTable raw;
   for (const auto& [key, value] : doc.items()) {

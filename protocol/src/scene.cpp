@@ -14,6 +14,7 @@
 
 #include "field_reader.h"
 #include "json_text.h"
+#include "penumbra/protocol/json_parse.h"
 #include "scene_names.h"
 
 namespace penumbra::protocol {
@@ -460,12 +461,9 @@ Result<Scene> parse_scene(const json& document, const Limits& limits) {
 }
 
 Result<Scene> parse_scene_text(std::string_view text, const Limits& limits) {
-  try {
-    if (std::optional<Error> error = detail::check_json_text(text)) return *error;
-    return parse_scene(json::parse(text), limits);
-  } catch (const json::exception& e) {
-    return Error{"malformed_json", std::string("the scene is not valid JSON: ") + e.what(), ""};
-  }
+  auto document = parse_json_text(text, "the scene");
+  if (!document) return document.error();
+  return parse_scene(*document, limits);
 }
 
 std::optional<ImageFormat> parse_image_format(std::string_view name) {

@@ -49,12 +49,15 @@ target_include_directories(fuzz_scene PUBLIC ${ROOT}/server/scene/include ${ROOT
 target_link_libraries(fuzz_scene PUBLIC fuzz_protocol OpenSSL::Crypto ZLIB::ZLIB)
 target_compile_options(fuzz_scene PRIVATE ${SAN_LIB})
 
-foreach(target fuzz_scene_json fuzz_phase_table fuzz_volume_header fuzz_dicom_check)
+foreach(target fuzz_scene_json fuzz_http_body fuzz_phase_table fuzz_volume_header fuzz_dicom_check)
   add_executable(${target} ${target}.cpp)
   target_compile_options(${target} PRIVATE ${SAN})
   target_link_options(${target} PRIVATE ${SAN})
 endforeach()
 target_link_libraries(fuzz_scene_json PRIVATE fuzz_protocol)
+# The daemon's JSON body edge (server/http/src/json_body.h, header-only and without httplib).
+target_link_libraries(fuzz_http_body PRIVATE fuzz_protocol)
+target_include_directories(fuzz_http_body PRIVATE ${ROOT}/server/http/src)
 target_link_libraries(fuzz_phase_table PRIVATE fuzz_protocol)
 target_link_libraries(fuzz_volume_header PRIVATE fuzz_scene)
 target_link_libraries(fuzz_dicom_check PRIVATE fuzz_scene)

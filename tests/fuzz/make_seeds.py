@@ -91,6 +91,24 @@ SCENES = {
 for name, text in SCENES.items():
     write("fuzz_scene_json", name, text)
 
+# -- JSON request bodies (fuzz_http_body: whole scenes, merge patches and scene parts) ---
+BODIES = dict(SCENES)
+BODIES.update({
+    "patch_camera.json": '{"camera": {"position": [0, 0, 3], "fov_y_deg": 40}}',
+    "patch_remove.json": '{"phase": null, "quality": {"max_error": 0.02}}',
+    "part_light.json": '{"type": "directional", "direction": [0, 1, 0], "intensity": 2}',
+    "part_points.json": '{"points": [{"value": 0, "color": [1, 1, 1], "opacity": 0}]}',
+    "phase_request.json": '{"phase": {"model": "hg", "g": 0.5}, "samples": 19}',
+    "bad_overflow.json": '{"camera": {"fov_y_deg": 1e400}}',
+    "bad_overflow_negative.json": '[-1.8e308]',
+    "bad_overflow_top.json": '1e999',
+    "bad_unpaired.json": '{"camera": "\\udc00"}',
+    "bad_bom.json": '\ufeff{"volume": {"builtin": "cloud"}}',
+    "bad_empty.json": '',
+})
+for name, text in BODIES.items():
+    write("fuzz_http_body", name, text)
+
 # -- phase tables ------------------------------------------------------------------------
 TABLES = {
     "rgb_header.csv": "# MiePlot export\nangle,r,g,b\n0,1,2,3\n90,0.5,0.5,0.5\n180,0.1,0.2,0.3\n",

@@ -9,7 +9,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 seconds=${1:-30}
-targets=${FUZZ_TARGETS:-"fuzz_scene_json fuzz_phase_table fuzz_volume_header fuzz_dicom_check"}
+targets=${FUZZ_TARGETS:-"fuzz_scene_json fuzz_http_body fuzz_phase_table fuzz_volume_header fuzz_dicom_check"}
 build=${FUZZ_BUILD_DIR:-build-fuzz}
 nice=(nice -n 19)
 
@@ -39,7 +39,9 @@ for target in $targets; do
   log="$build/logs/$target.log"
   mkdir -p "$crashes" "$build/logs"
   dict=()
-  [ -f "tests/fuzz/$target.dict" ] && dict=(-dict="tests/fuzz/$target.dict")
+  dict_file=tests/fuzz/$target.dict
+  [ "$target" = fuzz_http_body ] && dict_file=tests/fuzz/fuzz_scene_json.dict  # scene bodies
+  [ -f "$dict_file" ] && dict=(-dict="$dict_file")
 
   # Inputs that once crashed: each must now pass.
   regressions=(tests/fuzz/regressions/"$target"/*)

@@ -446,6 +446,68 @@ TEST_F(Daemon, AnswersEachErrorClassAndKeepsServing) {
   EXPECT_EQ(r->status, 200) << r->body;
 }
 
+// A number beyond a double's range is valid JSON syntax that nlohmann's DOM parser throws on
+// with another exception than its parse_error: every JSON route answered 500 "internal" for
+// it. Each route's malformed bodies must be a 400 naming where, and leave what is stored as it
+// was. (tests/fuzz/fuzz_http_body feeds this edge random bodies.)
+TEST_F(Daemon, EveryJsonRouteAnswersMalformedBodiesWith400) {
+  start();
+  auto c = client();
+  auto created = c.Post("/v1/scenes", small_scene().dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string id = json::parse(created->body).at("id");
+  const json stored = json::parse(created->body).at("scene");
+  const std::string base = "/v1/scenes/" + id;
+
+  struct Case {
+    std::string route, body;
+    std::string field;    // the field named, or "" for a syntax error
+    std::string message;  // part of the message
+  };
+  const std::string overflow = R"({"camera": {"fov_y_deg": 1e400}})";
+  const Case cases[] = {
+      {"POST /v1/render", overflow, "", "1e400"},
+      {"POST /v1/render", R"({"volume": {"builtin": "box"}, "image": {"width": -1.8e308}})", "",
+       "-1.8e308"},
+      {"POST /v1/render", "1e999", "", "at byte"},
+      {"POST /v1/render", R"({"camera": {"fov_y_deg": 30, "fov_y_deg": 40}})", "camera.fov_y_deg",
+       "more than once"},
+      {"POST /v1/scenes", overflow, "", "1e400"},
+      {"PATCH " + base, overflow, "", "1e400"},
+      {"PATCH " + base, R"({"light": {"intensity": 1, "intensity": 2}})", "light.intensity",
+       "more than once"},
+      {"PUT " + base + "/camera", R"({"fov_y_deg": 1e400})", "", "1e400"},
+      {"POST /v1/phase", R"({"phase": {"g": 1e400}})", "", "1e400"},
+      {"POST /v1/phase-tables", R"({"rows": [[0, 1e400], [180, 1]]})", "", "1e400"},
+  };
+  for (const Case& k : cases) {
+    SCOPED_TRACE(k.route + " " + k.body);
+    const std::string method = k.route.substr(0, k.route.find(' '));
+    const std::string path = k.route.substr(k.route.find(' ') + 1);
+    httplib::Result r = method == "POST"    ? c.Post(path, k.body, "application/json")
+                        : method == "PATCH" ? c.Patch(path, k.body, "application/json")
+                                            : c.Put(path, k.body, "application/json");
+    EXPECT_API_ERROR(r, 400, "malformed_json", k.field);
+    if (r && r->status == 400) {
+      const std::string message = json::parse(r->body)["error"]["message"];
+      EXPECT_NE(message.find(k.message), std::string::npos) << message;
+      if (k.field.empty()) {
+        EXPECT_NE(message.find("at byte "), std::string::npos) << message;
+      }
+    }
+    expect_serving();
+  }
+  // Nothing the bad bodies touched changed.
+  auto after = c.Get(base);
+  ASSERT_TRUE(after);
+  ASSERT_EQ(after->status, 200);
+  EXPECT_EQ(json::parse(after->body).at("scene"), stored);
+  auto tables = c.Get("/v1/phase-tables");
+  ASSERT_TRUE(tables);
+  EXPECT_EQ(json::parse(tables->body), json::array());
+}
+
 TEST_F(Daemon, TokenAndCors) {
   start({"--token", "secret", "--cors-origins", "http://a.test"});
   auto c = client();

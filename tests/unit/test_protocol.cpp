@@ -4,9 +4,11 @@
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <string_view>
 
+#include "penumbra/protocol/json_parse.h"
 #include "penumbra/protocol/scene.h"
 
 namespace penumbra::protocol {
@@ -31,7 +33,8 @@ Scene parse_ok(std::string_view members, const Limits& limits = {}) {
 }
 
 // Passes when parsing fails with `code` on `field` and the message contains `message_part`.
-testing::AssertionResult fails_with(const Result<Scene>& scene, std::string_view code,
+template <class T>
+testing::AssertionResult fails_with(const Result<T>& scene, std::string_view code,
                                     std::string_view field, std::string_view message_part = {}) {
   if (scene.ok()) return testing::AssertionFailure() << "parsed, expected " << code;
   const Error& e = scene.error();
@@ -731,6 +734,34 @@ TEST(SceneText, MalformedJsonGivesByteOffset) {
   EXPECT_TRUE(fails_with(parse_scene_text(R"({'volume': 1})"), "malformed_json", "", ""));
   EXPECT_TRUE(fails_with(parse_scene_text(R"({"light": {"intensity": 1e400}})"), "malformed_json",
                          "", "1e400"));
+}
+
+// The parse every JSON text from outside goes through (request bodies too): numbers beyond a
+// double's range are what nlohmann's DOM parser throws on with out_of_range rather than
+// parse_error, which the daemon's routes once let through as a 500.
+TEST(JsonText, EveryFailureIsAnErrorWithItsPosition) {
+  struct Case {
+    std::string text, field, message;
+  };
+  const Case cases[] = {
+      {"1e400", "", "the body is not valid JSON (at byte 5): number overflow parsing '1e400'"},
+      {R"({"a": [1, -1.8e308]})", "", "(at byte 18): number overflow parsing '-1.8e308'"},
+      {R"({"a": 1,})", "", "(at byte 9)"},
+      {"", "", "(at byte 1)"},
+      {R"({"a": {"b": 1, "b": 2}})", "a.b", "a.b appears more than once"},
+      {"\"\xff\"", "", "UTF-8"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.text);
+    std::optional<Result<json>> parsed;
+    ASSERT_NO_THROW(parsed.emplace(parse_json_text(c.text, "the body")));
+    EXPECT_TRUE(fails_with(*parsed, "malformed_json", c.field, c.message));
+  }
+  // Numbers at the edges of a double's range are numbers, not errors.
+  auto edges = parse_json_text("[1.7976931348623157e308, 5e-324, 1e-400, -0]", "the body");
+  ASSERT_TRUE(edges.ok());
+  EXPECT_EQ((*edges)[0].get<double>(), std::numeric_limits<double>::max());
+  EXPECT_EQ((*edges)[2].get<double>(), 0.0);
 }
 
 TEST(SceneText, MalformedMessageIsPrintable) {

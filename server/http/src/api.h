@@ -25,7 +25,8 @@ struct Api {
 
 void send_json(httplib::Response& res, int status, const nlohmann::json& body);
 void send_error(httplib::Response& res, const Error& error);
-// Parses a request body as JSON; errors are malformed_json with the byte offset.
+// A request body as JSON (json_body.h): errors are malformed_json with the byte offset, or
+// body_too_large.
 Result<nlohmann::json> parse_body(const httplib::Request& req);
 
 void add_volume_routes(httplib::Server& server, Api& api);

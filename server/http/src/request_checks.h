@@ -1,6 +1,6 @@
 // Private to server/http: what server.cpp checks of a request before its body is read (its
-// framing and its credentials), the JSON errors of the requests httplib refuses by itself, and
-// the bounds on JSON request bodies.
+// framing and its credentials) and the JSON errors of the requests httplib refuses by itself
+// (the JSON bodies' bounds: json_body.h).
 //
 // httplib 0.11.4 enforces the body limit (set_payload_max_length) only for a Content-Length:
 // a chunked body, or one with a Content-Encoding (httplib inflates gzip, deflate and brotli as
@@ -25,8 +25,6 @@ namespace penumbra::http {
 
 constexpr std::size_t kMaxHeaderFields = 100;        // Apache's LimitRequestFields
 constexpr std::size_t kMaxHeaderBytes = 64u << 10;   // all fields together
-constexpr std::size_t kMaxJsonBodyBytes = 8u << 20;  // scenes are a few KiB
-constexpr int kMaxJsonDepth = 64;                    // a scene document nests 5 deep
 
 // "Authorization: Bearer <token>". The scheme is case-insensitive (RFC 7235 2.1) and is
 // followed by one or more spaces (RFC 6750 2.1); the token compares exactly, in a time that
@@ -143,42 +141,6 @@ inline Error transport_error(int status, std::size_t max_body_bytes) {
       return {status >= 500 ? "internal" : "http_error",
               "the request failed (HTTP " + std::to_string(status) + ")", ""};
   }
-}
-
-// A JSON request body the daemon does not parse: larger than kMaxJsonBodyBytes, or nested
-// deeper than kMaxJsonDepth (nlohmann parses iteratively, but copies and merge patches of a
-// value recurse once per level: a body of 100000 '{' would overflow a request thread's stack).
-inline std::optional<Error> check_json_body(std::string_view body) {
-  if (body.size() > kMaxJsonBodyBytes)
-    return Error{"body_too_large",
-                 "the JSON body has " + std::to_string(body.size()) + " bytes; at most " +
-                     std::to_string(kMaxJsonBodyBytes >> 20) + " MiB are accepted",
-                 "body"};
-  int depth = 0;
-  bool in_string = false, escaped = false;
-  for (std::size_t i = 0; i < body.size(); ++i) {
-    const char c = body[i];
-    if (in_string) {
-      if (escaped)
-        escaped = false;
-      else if (c == '\\')
-        escaped = true;
-      else if (c == '"')
-        in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      if (++depth > kMaxJsonDepth)
-        return Error{"malformed_json",
-                     "the body nests arrays and objects more than " +
-                         std::to_string(kMaxJsonDepth) + " deep (at byte " + std::to_string(i) +
-                         ")",
-                     ""};
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-  return std::nullopt;
 }
 
 }  // namespace penumbra::http
