@@ -1,7 +1,11 @@
 // penumbra: the command line.
-//   penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] [--validation] [--cpu]
+//   penumbra render [SCENE.json|FRAME] -o FRAME.{png,exr,jpg} [--stats] [--validation] [--cpu]
 //   penumbra info FILE [--json] [--volume N]
-// With no scene, renders the demo cloud. The scene document is DESIGN.md section 2a's.
+// With no scene, renders the demo cloud. The scene document is DESIGN.md section 2a's; a frame
+// penumbra wrote (PNG, EXR, JPEG) carries its scene, and renders again from it. info tells what
+// a volume file holds, or what produced a frame.
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -29,10 +33,12 @@ int fail(const Error& e) {
 }
 
 int usage() {
-  std::cerr << "usage: penumbra render [SCENE.json] -o FRAME.{png,exr,jpg} [--stats] "
+  std::cerr << "usage: penumbra render [SCENE.json|FRAME] -o FRAME.{png,exr,jpg} [--stats] "
                "[--validation] [--cpu]\n"
+               "         (FRAME: a frame penumbra wrote, rendered again from its scene)\n"
                "       penumbra info FILE [--json] [--volume N]   (NRRD, NIfTI, DICOM file or\n"
-               "         folder or zip, OpenVDB; --volume: which volume of a 4-D NIfTI file)\n"
+               "         folder or zip, OpenVDB; --volume: which volume of a 4-D NIfTI file;\n"
+               "         or a frame: what produced it)\n"
             << penumbra::cli::mie_usage();
   return 2;
 }
@@ -112,8 +118,56 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
           {"device_bytes", s.device_bytes}};
 }
 
+// Whether the file begins like a PNG, EXR or JPEG image (a frame), from its first bytes only:
+// volume files may be far larger than memory.
+bool is_frame_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::vector<std::uint8_t> head(8, 0);
+  in.read(reinterpret_cast<char*>(head.data()), std::streamsize(head.size()));
+  head.resize(std::size_t(std::max<std::streamsize>(in.gcount(), 0)));
+  return image::is_image(head);
+}
+
+Result<image::ImageInfo> read_frame_info(const std::string& path) {
+  auto text = read_file(path);
+  if (!text) return text.error();
+  return image::read_info(std::vector<std::uint8_t>(text->begin(), text->end()));
+}
+
+// penumbra info FRAME.{png,exr,jpg}: what produced a frame (render::frame_provenance): the
+// versions, the scene's hash and document, the volume, the plan and the predicted error.
+int frame_info(const std::string& path, bool json) {
+  auto info = read_frame_info(path);
+  if (!info) return fail(info.error());
+  nlohmann::json provenance = nlohmann::json::object();
+  for (const auto& [key, value] : info->provenance) {
+    // The plan and the scene are JSON documents themselves.
+    const nlohmann::json parsed = (key == "plan" || key == "scene")
+                                      ? nlohmann::json::parse(value, nullptr, false)
+                                      : nlohmann::json(value);
+    provenance[key] = parsed.is_discarded() ? nlohmann::json(value) : parsed;
+  }
+  if (json) {
+    std::cout << nlohmann::json{{"format", info->format},
+                                {"width", info->width},
+                                {"height", info->height},
+                                {"channels", info->channels},
+                                {"provenance", provenance}}
+                     .dump(2)
+              << "\n";
+    return 0;
+  }
+  std::cout << path << ": " << info->format << ", " << info->width << "x" << info->height << ", "
+            << info->channels << " channels\n";
+  if (info->provenance.empty()) std::cout << "  no provenance (not written by penumbra)\n";
+  for (const auto& [key, value] : info->provenance)
+    std::cout << "  " << key << ": " << value << "\n";
+  return 0;
+}
+
 // penumbra info FILE --json: what a volume file holds (DESIGN.md 2a), and, when it was larger
-// than the load limits, the source dims and the box-averaging factor that made it fit.
+// than the load limits, the source dims and the box-averaging factor that made it fit; for a
+// frame file (PNG, EXR, JPEG), what produced it.
 int info_command(const std::vector<std::string>& args) {
   std::string path;
   bool json = false;
@@ -137,6 +191,7 @@ int info_command(const std::vector<std::string>& args) {
     }
   }
   if (path.empty()) return usage();
+  if (is_frame_file(path)) return frame_info(path, json);
   auto volume = scene::load_volume_file(path, options);
   if (!volume) return fail(volume.error());
   const std::array<int, 3> source_dims =
@@ -191,7 +246,17 @@ int render_command(const std::vector<std::string>& args) {
   if (output.empty()) return usage();
 
   std::string text = kDemoScene;
-  if (!scene_path.empty()) {
+  if (!scene_path.empty() && is_frame_file(scene_path)) {
+    // A frame penumbra wrote: rendered again from the scene it carries.
+    auto info = read_frame_info(scene_path);
+    if (!info) return fail(info.error());
+    const auto carried = std::find_if(info->provenance.begin(), info->provenance.end(),
+                                      [](const auto& field) { return field.first == "scene"; });
+    if (carried == info->provenance.end())
+      return fail(
+          {"invalid_value", scene_path + " carries no scene (not written by penumbra)", "SCENE"});
+    text = carried->second;
+  } else if (!scene_path.empty()) {
     auto file = read_file(scene_path);
     if (!file) return fail(file.error());
     text = std::move(*file);
@@ -219,7 +284,8 @@ int render_command(const std::vector<std::string>& args) {
   if (!renderer) return fail(renderer.error());
   auto frame = (*renderer)->render(*setup, *volume);
   if (!frame) return fail(frame.error());
-  auto bytes = image::encode(frame->frame, scene->image.format, scene->image.exposure);
+  auto bytes = image::encode(frame->frame, scene->image.format, scene->image.exposure,
+                             render::frame_provenance(*scene, volume->id, frame->stats));
   if (!bytes) return fail(bytes.error());
   std::ofstream out(output, std::ios::binary);
   out.write(reinterpret_cast<const char*>(bytes->data()), std::streamsize(bytes->size()));

@@ -1,6 +1,9 @@
 // The canonical document of a scene (to_json) and the spelling of each enum value.
+#include <cstdint>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <span>
+#include <string_view>
 
 #include "penumbra/protocol/scene.h"
 #include "scene_names.h"
@@ -146,5 +149,18 @@ std::string_view to_string(MieSource source) { return name_of<MieSource>(kMieSou
 std::string_view to_string(DropletDistribution distribution) {
   return name_of<DropletDistribution>(kDistributions, distribution);
 }
+
+std::string fnv1a_hex(std::string_view text) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+std::string canonical_hash(const Scene& scene) { return fnv1a_hex(to_json(scene).dump()); }
 
 }  // namespace penumbra::protocol

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -65,6 +66,20 @@ class Cli : public ::testing::Test {
   fs::path dir_;
 };
 
+// The frame the renderer makes in this process for a scene of the builtin cloud.
+std::optional<render::RenderOutput> render_in_process(const protocol::Scene& scene) {
+  auto volume = scene::make_builtin("cloud", scene.volume.size);
+  if (!volume) return std::nullopt;
+  auto setup = scene::make_frame_setup(scene, *volume);
+  auto context = render::Context::create();
+  if (!setup || !context) return std::nullopt;
+  auto renderer = render::Renderer::create(**context);
+  if (!renderer) return std::nullopt;
+  auto out = (*renderer)->render(*setup, *volume);
+  if (!out) return std::nullopt;
+  return std::move(*out);
+}
+
 const char* kScene = R"({
   "volume": {"builtin": "cloud", "size": 32},
   "light": {"direction": [-0.5, 0.5, -0.7], "intensity": 3.0, "ambient": 0.1},
@@ -87,13 +102,7 @@ TEST_F(Cli, RendersPngAndExrOfTheSameScene) {
   // The EXR holds what the renderer computes in-process for the same scene.
   auto scene = protocol::parse_scene_text(kScene);
   ASSERT_TRUE(scene);
-  auto volume = scene::make_builtin("cloud", 32);
-  auto setup = scene::make_frame_setup(*scene, *volume);
-  auto context = render::Context::create();
-  ASSERT_TRUE(context);
-  auto renderer = render::Renderer::create(**context);
-  ASSERT_TRUE(renderer);
-  auto direct = (*renderer)->render(*setup, *volume);
+  const std::optional<render::RenderOutput> direct = render_in_process(*scene);
   ASSERT_TRUE(direct);
   EXPECT_LT(testing::compare(e, direct->frame).max_abs, 1e-6);
   // The PNG is the same frame, sRGB-encoded with straight alpha (centre pixel is inside the
@@ -106,6 +115,49 @@ TEST_F(Cli, RendersPngAndExrOfTheSameScene) {
   const double srgb =
       straight <= 0.0031308 ? 12.92 * straight : 1.055 * std::pow(straight, 1 / 2.4) - 0.055;
   EXPECT_NEAR(enc[0], srgb, 1.0 / 255);
+}
+
+// Provenance (issue 16): the frame says what produced it (penumbra info), and renders again
+// from the scene it carries to the same pixels.
+TEST_F(Cli, FramesCarryWhatProducedThemAndRenderAgainFromIt) {
+  write("scene.json", kScene);
+  ASSERT_EQ(run("render " + path("scene.json") + " -o " + path("frame.png")).exit_code, 0);
+  const std::string out = path("info.json");
+  ASSERT_EQ(
+      std::system(
+          (std::string(PENUMBRA_CLI) + " info " + path("frame.png") + " --json >" + out).c_str()),
+      0);
+  std::ifstream in(out);
+  const nlohmann::json info = nlohmann::json::parse(in);
+  EXPECT_EQ(info.at("format"), "png");
+  EXPECT_EQ(info.at("width"), 64);
+  const nlohmann::json& p = info.at("provenance");
+  auto scene = protocol::parse_scene_text(kScene);
+  ASSERT_TRUE(scene);
+  scene->image.format = protocol::ImageFormat::png;  // the output's extension decides it
+  EXPECT_EQ(p.at("scene_hash"), protocol::canonical_hash(*scene));
+  EXPECT_EQ(p.at("scene"), protocol::to_json(*scene));
+  EXPECT_EQ(p.at("volume"), "builtin:cloud:32");
+  EXPECT_EQ(p.at("renderer"), render::kRendererVersion);
+  EXPECT_FALSE(p.at("version").get<std::string>().empty());
+  // The plan and the predicted error are the frame's own (the renderer in-process agrees).
+  const std::optional<render::RenderOutput> direct = render_in_process(*scene);
+  ASSERT_TRUE(direct);
+  EXPECT_EQ(p.at("plan").at("slices"), direct->stats.plan.slices);
+  EXPECT_EQ(p.at("plan").at("light_resolution"), direct->stats.plan.light_resolution);
+  EXPECT_NEAR(std::stod(p.at("predicted_error").get<std::string>()), direct->stats.predicted_error,
+              1e-3 * direct->stats.predicted_error);
+
+  ASSERT_EQ(run("render " + path("frame.png") + " -o " + path("again.png")).exit_code, 0);
+  EXPECT_EQ(decode_file("again.png").rgba, decode_file("frame.png").rgba);
+  // A PNG penumbra did not write carries no scene: named as such.
+  auto plain = image::encode(direct->frame, protocol::ImageFormat::png, 1.0);
+  ASSERT_TRUE(plain);
+  std::ofstream(path("plain.png"), std::ios::binary)
+      .write(reinterpret_cast<const char*>(plain->data()), std::streamsize(plain->size()));
+  CliRun bad = run("render " + path("plain.png") + " -o " + path("x.png"));
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.stderr_text.find("carries no scene"), std::string::npos) << bad.stderr_text;
 }
 
 TEST_F(Cli, RendersTheDemoWithoutAScene) {

@@ -50,6 +50,14 @@ json small_scene(const std::string& builtin = "cloud", int size = 32,
           {"image", {{"width", 64}, {"height", 64}, {"format", format}}}};
 }
 
+// The provenance fields a frame file carries (image::read_info), by key.
+std::map<std::string, std::string> provenance_of(const std::string& body) {
+  auto info = image::read_info(std::vector<std::uint8_t>(body.begin(), body.end()));
+  EXPECT_TRUE(info) << info.error().message;
+  if (!info) return {};
+  return {info->provenance.begin(), info->provenance.end()};
+}
+
 json id_scene(const std::string& id, const std::string& format = "png") {
   return {{"volume", {{"id", id}}}, {"image", {{"width", 64}, {"height", 64}, {"format", format}}}};
 }
@@ -141,10 +149,11 @@ TEST_F(Daemon, UploadsRawAndNrrdToOneContentId) {
   for (const auto& bin : info["histogram"]) total += bin.get<std::uint64_t>();
   EXPECT_EQ(total, 32u * 32 * 32);
 
-  // The stored volume renders.
+  // The stored volume renders, and its frame names it (provenance).
   auto frame = render(id_scene(id));
   ASSERT_TRUE(frame);
   EXPECT_EQ(frame->status, 200) << frame->body;
+  EXPECT_EQ(provenance_of(frame->body)["volume"], id);
 
   auto removed = c.Delete("/v1/volumes/" + id);
   ASSERT_TRUE(removed);
@@ -258,6 +267,19 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
       EXPECT_LT(max_abs_difference(daemon_frame, cli_frame), 1e-6);
     else
       EXPECT_EQ(daemon_frame.rgba, cli_frame.rgba) << "PNG pixels differ from the CLI's";
+    // Both files say what produced them, the same (issue 16), and as the headers do.
+    std::map<std::string, std::string> provenance = provenance_of(r->body);
+    EXPECT_EQ(provenance, provenance_of(read_text(out)));
+    auto canonical = protocol::parse_scene(scene);
+    ASSERT_TRUE(canonical);
+    EXPECT_EQ(provenance["scene_hash"], protocol::canonical_hash(*canonical));
+    EXPECT_EQ(json::parse(provenance["scene"]), protocol::to_json(*canonical));
+    EXPECT_EQ(provenance["volume"], "builtin:cloud:32");
+    EXPECT_EQ(provenance["predicted_error"], r->get_header_value("X-Penumbra-Predicted-Error"));
+    EXPECT_EQ(json::parse(provenance["plan"]).at("slices"),
+              std::stoi(r->get_header_value("X-Penumbra-Slices")));
+    EXPECT_EQ(json::parse(provenance["plan"]).at("light_resolution"),
+              std::stoi(r->get_header_value("X-Penumbra-Light-Resolution")));
 
     // A client holding the frame gets 304 without a body.
     const std::string etag = r->get_header_value("ETag");

@@ -1,6 +1,7 @@
 // Frame encodings: EXR bit-exact, PNG sRGB with straight alpha, JPEG over black, and errors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -195,6 +196,42 @@ TEST(Encode, SignaturesAndMimeTypes) {
   EXPECT_EQ(mime_type(ImageFormat::png), "image/png");
   EXPECT_EQ(mime_type(ImageFormat::exr), "image/x-exr");
   EXPECT_EQ(mime_type(ImageFormat::jpeg), "image/jpeg");
+}
+
+// Provenance (issue 16): every field comes back from each format as it was written, in
+// key order, with the pixels exactly as without it; a file nobody annotated has none.
+TEST(Provenance, RoundTripsThroughEachFormatWithoutTouchingPixels) {
+  const Frame frame = uniform_frame(5, 3, {0.2f, 0.1f, 0.05f, 0.5f});
+  const Provenance provenance = {
+      {"version", "0.1.0"},
+      {"scene_hash", "00ff00ff00ff00ff"},
+      {"plan", R"({"slices":57,"light_resolution":94})"},
+      {"scene", R"({"volume":{"builtin":"cloud"},"note":"caf\u00e9 \"quoted\" \\"})"},
+      {"predicted_error", "not_estimated"}};
+  for (ImageFormat format : {ImageFormat::png, ImageFormat::exr, ImageFormat::jpeg}) {
+    SCOPED_TRACE(int(format));
+    auto plain = encode(frame, format, 1.0);
+    auto tagged = encode(frame, format, 1.0, provenance);
+    ASSERT_TRUE(plain.ok() && tagged.ok());
+    auto info = read_info(*tagged);
+    ASSERT_TRUE(info.ok()) << info.error().message;
+    EXPECT_EQ(info->width, 5);
+    EXPECT_EQ(info->height, 3);
+    EXPECT_EQ(info->format, format == ImageFormat::png   ? "png"
+                            : format == ImageFormat::exr ? "exr"
+                                                         : "jpeg");
+    Provenance by_key = provenance;
+    std::sort(by_key.begin(), by_key.end());
+    EXPECT_EQ(info->provenance, by_key);
+    auto none = read_info(*plain);
+    ASSERT_TRUE(none.ok());
+    EXPECT_TRUE(none->provenance.empty());
+    auto a = decode(*plain), b = decode(*tagged);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->rgba, b->rgba);
+  }
+  EXPECT_FALSE(is_image({'{', '"'}));
+  EXPECT_FALSE(read_info({1, 2, 3}).ok());
 }
 
 }  // namespace

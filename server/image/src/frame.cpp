@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
+#include <nlohmann/json.hpp>
 
 #include "shared_math.h"
 
@@ -89,10 +91,83 @@ std::string_view sniff_format(const std::vector<std::uint8_t>& bytes) {
   return {};
 }
 
+// The provenance into the spec: one "penumbra:<key>" string attribute per field (PNG text
+// chunks, EXR header attributes), or for JPEG, whose writer keeps only its standard fields, a
+// JSON object of them as the ImageDescription.
+void add_provenance(oiio::ImageSpec& spec, const Provenance& provenance, bool as_description) {
+  if (provenance.empty()) return;
+  nlohmann::ordered_json fields = nlohmann::ordered_json::object();
+  for (const auto& [key, value] : provenance) {
+    if (key == "version") spec.attribute("Software", "penumbra " + value);
+    if (as_description)
+      fields[key] = value;
+    else
+      spec.attribute(kProvenancePrefix + key, value);
+  }
+  if (as_description) {
+    spec.attribute("ImageDescription",
+                   fields.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
+  }
+}
+
+// The plugin and its opened input for the bytes; the proxy must outlive the input.
+struct OpenedImage {
+  std::unique_ptr<oiio::ImageInput> in;
+  oiio::ImageSpec spec;
+};
+
+Result<OpenedImage> open_image(const std::vector<std::uint8_t>& bytes,
+                               oiio::Filesystem::IOMemReader& proxy) {
+  const std::string_view plugin = sniff_format(bytes);
+  if (plugin.empty()) return decode_error("not a PNG, EXR or JPEG image");
+  oiio::Filesystem::IOProxy* proxy_ptr = &proxy;
+  oiio::ImageSpec config;
+  config.attribute("oiio:ioproxy", oiio::TypeDesc::PTR, &proxy_ptr);
+  config.attribute("oiio:UnassociatedAlpha", 1);  // PNG: keep the stored straight alpha
+  OpenedImage opened;
+  opened.in = oiio::ImageInput::create(plugin, false, &config, &proxy);
+  if (!opened.in) return decode_error(oiio::geterror());
+  if (!opened.in->open("frame", opened.spec, config)) return decode_error(opened.in->geterror());
+  return opened;
+}
+
 }  // namespace
 
+bool is_image(const std::vector<std::uint8_t>& bytes) { return !sniff_format(bytes).empty(); }
+
+Result<ImageInfo> read_info(const std::vector<std::uint8_t>& bytes) {
+  oiio::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
+  auto opened = open_image(bytes, proxy);
+  if (!opened) return opened.error();
+  const oiio::ImageSpec& spec = opened->spec;
+  ImageInfo info;
+  const std::string_view plugin = sniff_format(bytes);
+  info.format = plugin == "openexr" ? "exr" : std::string(plugin);  // the scene's spelling
+  info.width = spec.width;
+  info.height = spec.height;
+  info.channels = spec.nchannels;
+  const std::string prefix = kProvenancePrefix;
+  for (const oiio::ParamValue& p : spec.extra_attribs) {
+    const std::string name = p.name().string();
+    if (name.rfind(prefix, 0) == 0 && p.type() == oiio::TypeDesc::STRING)
+      info.provenance.emplace_back(name.substr(prefix.size()), p.get_string());
+  }
+  // JPEG: the fields as a JSON object in the description (add_provenance).
+  const std::string description = spec.get_string_attribute("ImageDescription");
+  if (info.provenance.empty() && !description.empty() && description.front() == '{') {
+    const auto fields = nlohmann::ordered_json::parse(description, nullptr, false);
+    if (fields.is_object())
+      for (const auto& [key, value] : fields.items())
+        if (value.is_string()) info.provenance.emplace_back(key, value.get<std::string>());
+  }
+  // By key, whatever the format (EXR keeps its header attributes sorted by name).
+  std::sort(info.provenance.begin(), info.provenance.end());
+  opened->in->close();
+  return info;
+}
+
 Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageFormat format,
-                                         double exposure) {
+                                         double exposure, const Provenance& provenance) {
   const std::string_view name = format == protocol::ImageFormat::exr    ? "exr"
                                 : format == protocol::ImageFormat::jpeg ? "jpg"
                                                                         : "png";
@@ -107,6 +182,7 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       oiio::ImageSpec spec(frame.width, frame.height, 4, oiio::TypeDesc::FLOAT);
       spec.attribute("compression", "zip");
       spec.attribute("oiio:ColorSpace", "Linear");
+      add_provenance(spec, provenance, false);
       return write_in_memory(name, spec, frame.rgba.data());
     }
     case protocol::ImageFormat::png: {
@@ -115,6 +191,7 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       spec.attribute("oiio:ColorSpace", "sRGB");
       // Our values are already straight: without this OIIO would un-premultiply them again.
       spec.attribute("oiio:UnassociatedAlpha", 1);
+      add_provenance(spec, provenance, false);
       return write_in_memory(name, spec, pixels.data());
     }
     case protocol::ImageFormat::jpeg: {
@@ -122,6 +199,7 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       oiio::ImageSpec spec(frame.width, frame.height, 3, oiio::TypeDesc::UINT8);
       spec.attribute("oiio:ColorSpace", "sRGB");
       spec.attribute("Compression", "jpeg:90");
+      add_provenance(spec, provenance, true);
       return write_in_memory(name, spec, pixels.data());
     }
   }
@@ -129,17 +207,11 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
 }
 
 Result<Frame> decode(const std::vector<std::uint8_t>& bytes) {
-  const std::string_view plugin = sniff_format(bytes);
-  if (plugin.empty()) return decode_error("not a PNG, EXR or JPEG image");
   oiio::Filesystem::IOMemReader proxy(bytes.data(), bytes.size());
-  oiio::Filesystem::IOProxy* proxy_ptr = &proxy;
-  oiio::ImageSpec config;
-  config.attribute("oiio:ioproxy", oiio::TypeDesc::PTR, &proxy_ptr);
-  config.attribute("oiio:UnassociatedAlpha", 1);  // PNG: keep the stored straight alpha
-  auto in = oiio::ImageInput::create(plugin, false, &config, &proxy);
-  if (!in) return decode_error(oiio::geterror());
-  oiio::ImageSpec spec;
-  if (!in->open("frame", spec, config)) return decode_error(in->geterror());
+  auto opened = open_image(bytes, proxy);
+  if (!opened) return opened.error();
+  oiio::ImageInput* in = opened->in.get();
+  const oiio::ImageSpec& spec = opened->spec;
   const int channels = spec.nchannels;
   if (spec.width < 1 || spec.height < 1 || channels < 1) return decode_error("empty image");
   const std::size_t count = std::size_t(spec.width) * std::size_t(spec.height);

@@ -46,9 +46,6 @@ std::string path_stamp(const std::filesystem::path& file) {
   return ":" + std::to_string(time) + ":" + std::to_string(ec ? 0 : size);
 }
 
-// Bumped whenever the renderer's output for the same scene changes, so old ETags expire.
-constexpr const char* kRendererVersion = "penumbra-render-1";
-
 struct Job {
   scene::FrameSetup setup;
   std::shared_ptr<const scene::Volume> volume;
@@ -236,16 +233,11 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
 }
 
 std::string RenderService::etag_of(const protocol::Scene& scene) {
-  // FNV-1a 64 of the canonical document: stable across runs, machines and replicas.
-  const std::string text = std::string(kRendererVersion) + protocol::to_json(scene).dump();
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : text) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  std::ostringstream s;
-  s << '"' << std::hex << h << '"';
-  return s.str();
+  // The canonical document with the renderer's version: a new renderer's frames are new.
+  return '"' +
+         protocol::fnv1a_hex(std::string(render::kRendererVersion) +
+                             protocol::to_json(scene).dump()) +
+         '"';
 }
 
 Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
@@ -338,7 +330,8 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   frame.stats = rendered->stats;
   frame.queue_ms = ms_between(job->enqueued, job->started);
   frame.load_ms = load_ms;
-  auto bytes = image::encode(rendered->frame, scene.image.format, scene.image.exposure);
+  auto bytes = image::encode(rendered->frame, scene.image.format, scene.image.exposure,
+                             render::frame_provenance(scene, (*volume)->id, rendered->stats));
   if (!bytes) return bytes.error();
   frame.bytes = std::move(*bytes);
   frame.encode_ms = ms_between(rendered_at, Clock::now());

@@ -185,6 +185,12 @@ Result<Scene> parse_scene_text(std::string_view text, const Limits& limits = {})
 // written for model mie only.
 nlohmann::json to_json(const Scene& scene);
 
+// FNV-1a 64 of `text`, as 16 lower-case hex digits: stable across runs, machines and replicas.
+std::string fnv1a_hex(std::string_view text);
+// The scene's identity: fnv1a_hex of its canonical document (to_json(s).dump()). Two frames
+// with the same hash were asked for by the same scene.
+std::string canonical_hash(const Scene& scene);
+
 // The document's spelling of each enum value ("png", "hg", "float16", ...).
 std::string_view to_string(ImageFormat format);
 std::string_view to_string(PhaseModel model);

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "penumbra/protocol/result.h"
@@ -19,11 +20,29 @@ struct Frame {
   const float* pixel(int x, int y) const { return rgba.data() + (std::size_t(y) * width + x) * 4; }
 };
 
+// Text fields a frame file carries about what produced it (render::frame_provenance), in
+// order: key -> value. Stored as "penumbra:<key>" PNG text chunks and EXR header attributes,
+// and in JPEG (whose writer keeps no custom fields) as its ImageDescription, a JSON object of
+// them; "Software" says "penumbra <version>" in all three.
+using Provenance = std::vector<std::pair<std::string, std::string>>;
+constexpr const char* kProvenancePrefix = "penumbra:";
+
 // EXR: float32 linear premultiplied, no tone mapping. PNG: exposure * L, clamped, sRGB, straight
 // alpha, 8 bits. JPEG: as PNG but without alpha (the premultiplied colour, i.e. over black),
 // quality 90. All in memory through OpenImageIO.
 Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageFormat format,
-                                         double exposure);
+                                         double exposure, const Provenance& provenance = {});
+
+// What a PNG, EXR or JPEG file says about itself: its format ("png", "exr", "jpeg"), size,
+// and the provenance fields it carries, sorted by key (empty for a file Penumbra did not write).
+struct ImageInfo {
+  std::string format;
+  int width = 0, height = 0, channels = 0;
+  Provenance provenance;
+};
+Result<ImageInfo> read_info(const std::vector<std::uint8_t>& bytes);
+// Whether the bytes begin with a PNG, EXR or JPEG signature.
+bool is_image(const std::vector<std::uint8_t>& bytes);
 
 // Decodes PNG/EXR/JPEG bytes (for tests and clients). PNG/JPEG come back as the stored 8-bit
 // values / 255 (still sRGB-encoded, straight alpha); EXR as stored.

@@ -93,6 +93,18 @@ struct RenderOutput {
   FrameStats stats;
 };
 
+// The renderer's output version: bumped whenever its frames of the same scene change, so that
+// frame ETags (service) expire and a saved frame's provenance says which renderer made it.
+constexpr const char* kRendererVersion = "penumbra-render-1";
+
+// What produced a frame (issue 16), for its PNG text chunks and EXR header attributes
+// (image::encode): the program and renderer versions, the scene's canonical hash and document,
+// the volume's id (content hash, or builtin:<name>:<size>), the plan with what it modelled,
+// and the predicted error ("not_estimated" where the frame could not bound it). Deterministic:
+// no timings, so the same scene gives the same bytes.
+image::Provenance frame_provenance(const protocol::Scene& scene, const std::string& volume_id,
+                                   const FrameStats& stats);
+
 class RendererImpl;
 
 class Renderer {

@@ -1,0 +1,44 @@
+// What produced a frame, for its file (renderer.h: frame_provenance; issue 16).
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "penumbra/render/renderer.h"
+
+namespace penumbra::render {
+namespace {
+
+// Three significant digits, as the X-Penumbra-Predicted-Error header has them.
+std::string three_digits(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", v);
+  return text;
+}
+
+}  // namespace
+
+image::Provenance frame_provenance(const protocol::Scene& scene, const std::string& volume_id,
+                                   const FrameStats& stats) {
+  const nlohmann::json plan = {
+      {"slices", stats.plan.slices},          {"light_resolution", stats.plan.light_resolution},
+      {"chunks", stats.plan.chunks},          {"light_pass", stats.light_pass},
+      {"phase_path", stats.phase_path},       {"precision", stats.precision},
+      {"preintegrated", stats.preintegrated}, {"space_skipping", stats.space_skipping},
+      {"surfaces", stats.surfaces},           {"light_events", stats.light_events},
+      {"thin_light", stats.thin_light},       {"early_termination", stats.plan.early_termination}};
+  const auto predicted = [&](double v) {
+    return stats.error_estimated ? three_digits(v) : std::string("not_estimated");
+  };
+  return {{"version", PENUMBRA_VERSION},
+          {"renderer", kRendererVersion},
+          {"scene_hash", protocol::canonical_hash(scene)},
+          {"volume", volume_id},
+          {"plan", plan.dump()},
+          {"predicted_error", predicted(stats.predicted_error)},
+          {"predicted_light_error", predicted(stats.predicted_light_error)},
+          {"predicted_alpha_error", predicted(stats.predicted_alpha_error)},
+          {"scene", protocol::to_json(scene).dump(-1, ' ', false,
+                                                  nlohmann::json::error_handler_t::replace)}};
+}
+
+}  // namespace penumbra::render
