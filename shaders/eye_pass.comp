@@ -82,7 +82,8 @@ void main() {
   vec3 radiance = back_to_front ? vec3(0.0) : prev.rgb;
   float transmittance = back_to_front ? 1.0 : prev.a;
 
-  vec2 span = clip_chord(origin, dir);
+  vec2 box_span = clip_box_chord(origin, dir);
+  vec2 span = planes_chord(origin, dir, box_span, params.clip_counts.x);
   if (span.x < span.y && transmittance > 0.0) {
     // Positions are taken from the point where the ray enters the clip box, p0 (put exactly
     // on its face), and the distance tau from it: a camera far away costs no precision in the
@@ -90,7 +91,9 @@ void main() {
     vec3 centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
     vec3 half_extent = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
     vec3 p0 = origin + span.x * dir;
-    if (span.x > 0.0) p0 = centre + pen_snap_to_box(p0 - centre, half_extent);
+    // (A ray that a clip plane cuts first starts on the plane, where no face snaps it.)
+    if (span.x > 0.0 && span.x == box_span.x)
+      p0 = centre + pen_snap_to_box(p0 - centre, half_extent);
     float chord = span.y - span.x;
     float ds = params.slice_step.x;
     float dl = params.slice_step.y;  // light-ray length between two planes
@@ -125,7 +128,13 @@ void main() {
     vec3 light_dir = params.light_dir.xyz;
     // pen_light_exits (slab.glsl) as one multiply per piece end: (face - x) / l per axis, the
     // faces the light points at, 3e38 on axes the light is parallel to.
-    vec3 exit_face = mix(-half_extent, half_extent, greaterThan(light_dir, vec3(0.0)));
+    // The faces of the box the light is attenuated in (the clip box, or with clip.shadows
+    // "keep" the box before the scene's crop), from its centre; the light's clip planes add
+    // their own exit (light_plane_exit) where the scene has them.
+    vec3 light_centre = 0.5 * (params.light_clip_min.xyz + params.light_clip_max.xyz);
+    vec3 light_half = 0.5 * (params.light_clip_max.xyz - params.light_clip_min.xyz);
+    bool light_planes = SPEC_CLIP_PLANES != 0 && params.clip_counts.y > 0;
+    vec3 exit_face = mix(-light_half, light_half, greaterThan(light_dir, vec3(0.0)));
     vec3 exit_scale = mix(vec3(0.0), 1.0 / light_dir, notEqual(light_dir, vec3(0.0)));
     vec3 exit_parallel = mix(vec3(0.0), vec3(3.0e38), equal(light_dir, vec3(0.0)));
     // How the four light paths of a piece end change per unit of eye path: the exit distances
@@ -216,8 +225,9 @@ void main() {
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
       if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0 && !have_exit) {
-        exit_front = max((exit_face - (p0 + tau * dir - centre)) * exit_scale, vec3(0.0)) +
-                     exit_parallel;
+        exit_front =
+            max((exit_face - (p0 + tau * dir - light_centre)) * exit_scale, vec3(0.0)) +
+            exit_parallel;
         have_exit = true;
       }
       if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
@@ -368,8 +378,9 @@ void main() {
       float len_front = s * len, len_own = len - len_front;
       vec3 exit_back = vec3(0.0);
       if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0)
-        exit_back = max((exit_face - (p0 + tau_end * dir - centre)) * exit_scale, vec3(0.0)) +
-                    exit_parallel;
+        exit_back =
+            max((exit_face - (p0 + tau_end * dir - light_centre)) * exit_scale, vec3(0.0)) +
+            exit_parallel;
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
         float alpha = pen_od_opacity(tf.a, len_own * inv_u);
         vec3 in_scatter = vec3(0.0);
@@ -381,6 +392,10 @@ void main() {
           float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
           float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
           float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
+          if (light_planes) {  // a clip plane the light leaves through first (issue 16)
+            e_a = min(e_a, light_plane_exit(p0 + tau * dir, light_dir));
+            e_b = min(e_b, light_plane_exit(p0 + tau_end * dir, light_dir));
+          }
           float sigma = pen_sigma(tf.a, inv_u);
           // One way in throughout (the light events above): through a face where e < f at the
           // piece's middle, else through the plane, the light buffer read there (at an entered

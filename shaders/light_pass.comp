@@ -45,11 +45,11 @@ void main() {
   float w_first = (b0 + float(k0) * ds - dot(s, on_plane)) / dot(s, travel);
   float inv_u = params.box_half.w;
 
-  // The light ray's chord through the clip box, [wa, wb] in the same w. Each slab attenuates
-  // the light by its own piece of the chord, whatever its length (a thin volume or the rim of
-  // the box may give a slab a piece that contains no plane).
+  // The light ray's chord through the clip box and the light's clip planes, [wa, wb] in the
+  // same w. Each slab attenuates the light by its own piece of the chord, whatever its length
+  // (a thin volume or the rim of the box may give a slab a piece that contains no plane).
   const float back = 4.0;  // start outside the box (its half-diagonal is at most 0.87)
-  vec2 chord = clip_chord(on_plane - back * travel, travel) - back;
+  vec2 chord = light_chord(on_plane - back * travel, travel) - back;
 
   // The light's optical depth (nepers) so far along this texel's ray, carried between chunks.
   float depth = first ? 0.0 : imageLoad(light_carry, texel).r;
@@ -60,7 +60,8 @@ void main() {
   // middle, so that bilinear lookups near the box's outline in the light's view blend like
   // extinctions, not with a 0 that no ray inside the box has.
   vec3 entry = in_box > 0.0 ? on_plane + (chord.x + 0.25 * min(dl, in_box)) * travel
-                            : clamp(on_plane, params.clip_min.xyz, params.clip_max.xyz);
+                            : clamp(on_plane, params.light_clip_min.xyz,
+                                    params.light_clip_max.xyz);
   float entry_sigma =
       pen_sigma(texture(tf_color_opacity, tf_coordinate(volume_value(entry))).a, inv_u);
   // No shadow floor: light deep in shadow is carried to any optical depth, so no radiance

@@ -32,6 +32,8 @@ using detail::Field;
 using detail::format_number;
 using detail::join;
 using detail::kAnyFinite;
+using detail::kClipShadows;
+using detail::kClipSpaces;
 using detail::kGSources;
 using detail::kImageFormats;
 using detail::kNormalizations;
@@ -46,8 +48,8 @@ using detail::Range;
 
 constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 
-constexpr std::string_view kSceneFields[] = {"volume", "camera", "light",  "transfer_function",
-                                             "phase",  "image",  "quality"};
+constexpr std::string_view kSceneFields[] = {"volume", "camera", "light",   "transfer_function",
+                                             "phase",  "image",  "quality", "clip"};
 constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
@@ -60,6 +62,9 @@ constexpr std::string_view kMieFields[] = {
     "preset", "table",       "radius_um",     "distribution", "sigma_ln",      "v_eff",
     "nodes",  "wavelengths", "wavelength_nm", "index",        "temperature_c", "table_size"};
 constexpr std::string_view kImageFields[] = {"width", "height", "format", "background", "exposure"};
+constexpr std::string_view kClipFields[] = {"box", "planes", "shadows"};
+constexpr std::string_view kClipBoxFields[] = {"min", "max", "space"};
+constexpr std::string_view kClipPlaneFields[] = {"point", "normal"};
 constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "precision",
                                                "max_error"};
 
@@ -106,6 +111,7 @@ class SceneReader : detail::FieldReader {
       phase(at(root, "phase"), scene.phase);
       image(at(root, "image"), scene.image);
       quality(at(root, "quality"), scene.quality);
+      clip(at(root, "clip"), scene.clip);
     }
     if (error_) return *error_;
     return scene;
@@ -443,6 +449,86 @@ class SceneReader : detail::FieldReader {
             quality.light_resolution);
     enumeration(at(field, "precision"), kPrecisions, quality.precision);
     number(at(field, "max_error"), open_closed(0.0, 1.0), quality.max_error);
+  }
+
+  void clip(const Field& field, Clip& clip) {
+    if (!object(field, kClipFields)) return;
+    enumeration(at(field, "shadows"), kClipShadows, clip.shadows);
+    if (const Field box = at(field, "box"); box.value && !error_) {
+      if (!box.value->is_object()) {
+        return fail("invalid_type", box.name,
+                    "clip.box must be an object {\"min\": [x, y, z], \"max\": [x, y, z], "
+                    "\"space\": \"world\" | \"voxel\"}, got " +
+                        describe(*box.value));
+      }
+      if (!object(box, kClipBoxFields)) return;
+      ClipBox b;
+      const Range coordinate = closed(-limits_.max_abs_coordinate, limits_.max_abs_coordinate);
+      for (const char* key : {"min", "max"}) {
+        if (const Field corner = at(box, key); !corner.value)
+          return fail("missing_field", corner.name,
+                      corner.name + " is required: the box's corner, [x, y, z]");
+      }
+      vector(at(box, "min"), coordinate, b.min);
+      vector(at(box, "max"), coordinate, b.max);
+      enumeration(at(box, "space"), kClipSpaces, b.space);
+      if (error_) return;
+      for (int a = 0; a < 3; ++a) {
+        if (!(b.max[a] > b.min[a])) {
+          return fail("invalid_value", child(box.name, "max"),
+                      "clip.box.max must exceed clip.box.min on every axis, got " +
+                          format_number(b.max[a]) + " <= " + format_number(b.min[a]) + " on axis " +
+                          std::to_string(a));
+        }
+      }
+      clip.box = b;
+    }
+    if (const Field planes = at(field, "planes"); planes.value && !error_) {
+      const json& array = *planes.value;
+      const std::string allowed = "an array of at most " + std::to_string(kMaxClipPlanes) +
+                                  " planes {\"point\": [x, y, z], \"normal\": [x, y, z]}";
+      if (!array.is_array())
+        return fail("invalid_type", planes.name,
+                    "clip.planes must be " + allowed + ", got " + describe(array));
+      if (array.size() > std::size_t(kMaxClipPlanes))
+        return fail("out_of_range", planes.name,
+                    "clip.planes must be " + allowed + ", got " + std::to_string(array.size()));
+      clip.planes.clear();
+      for (std::size_t i = 0; i < array.size() && !error_; ++i) {
+        clip.planes.push_back(plane({&array[i], element(planes.name, i)}));
+      }
+    }
+  }
+
+  ClipPlane plane(const Field& field) {
+    ClipPlane plane;
+    if (!field.value->is_object()) {
+      fail("invalid_type", field.name,
+           field.name + " must be an object {\"point\": [x, y, z], \"normal\": [x, y, z]}, got " +
+               describe(*field.value));
+      return plane;
+    }
+    if (!object(field, kClipPlaneFields)) return plane;
+    for (const char* key : {"point", "normal"}) {
+      if (const Field part = at(field, key); !part.value) {
+        fail("missing_field", part.name,
+             part.name + " is required: the plane keeps the side its normal points into");
+        return plane;
+      }
+    }
+    const Range coordinate = closed(-limits_.max_abs_coordinate, limits_.max_abs_coordinate);
+    vector(at(field, "point"), coordinate, plane.point);
+    vector(at(field, "normal"), kAnyFinite, plane.normal);
+    if (error_) return plane;
+    const double n = length(plane.normal);
+    if (!(n > kMinDirectionLength) || !std::isfinite(n)) {
+      fail("invalid_value", child(field.name, "normal"),
+           child(field.name, "normal") +
+               " must be a non-zero vector (it points into the part the plane keeps)");
+      return plane;
+    }
+    if (std::abs(n - 1.0) > kUnitTolerance) plane.normal = scaled(plane.normal, 1.0 / n);
+    return plane;
   }
 
   const Limits& limits_;

@@ -12,6 +12,8 @@ namespace penumbra::protocol {
 namespace {
 
 using detail::EnumName;
+using detail::kClipShadows;
+using detail::kClipSpaces;
 using detail::kDistributions;
 using detail::kGSources;
 using detail::kImageFormats;
@@ -122,13 +124,28 @@ json to_json(const Scene& scene) {
   if (q.slices) quality["slices"] = *q.slices;
   if (q.light_resolution) quality["light_resolution"] = *q.light_resolution;
 
-  return {{"volume", std::move(volume)},
-          {"camera", camera},
-          {"light", light},
-          {"transfer_function", std::move(transfer_function)},
-          {"phase", phase},
-          {"image", image},
-          {"quality", std::move(quality)}};
+  json document = {{"volume", std::move(volume)},
+                   {"camera", camera},
+                   {"light", light},
+                   {"transfer_function", std::move(transfer_function)},
+                   {"phase", phase},
+                   {"image", image},
+                   {"quality", std::move(quality)}};
+  const Clip& cl = scene.clip;
+  if (cl.cuts() || cl.shadows != ClipShadows::remove) {
+    json clip = {{"shadows", to_string(cl.shadows)}};
+    if (cl.box)
+      clip["box"] = {
+          {"min", cl.box->min}, {"max", cl.box->max}, {"space", to_string(cl.box->space)}};
+    if (!cl.planes.empty()) {
+      json planes = json::array();
+      for (const ClipPlane& p : cl.planes)
+        planes.push_back({{"point", p.point}, {"normal", p.normal}});
+      clip["planes"] = std::move(planes);
+    }
+    document["clip"] = std::move(clip);
+  }
+  return document;
 }
 
 std::string_view to_string(ImageFormat format) {
@@ -137,6 +154,10 @@ std::string_view to_string(ImageFormat format) {
 std::string_view to_string(PhaseModel model) { return name_of<PhaseModel>(kPhaseModels, model); }
 std::string_view to_string(Precision precision) {
   return name_of<Precision>(kPrecisions, precision);
+}
+std::string_view to_string(ClipSpace space) { return name_of<ClipSpace>(kClipSpaces, space); }
+std::string_view to_string(ClipShadows shadows) {
+  return name_of<ClipShadows>(kClipShadows, shadows);
 }
 std::string_view to_string(Projection projection) {
   return name_of<Projection>(kProjections, projection);

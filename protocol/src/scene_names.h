@@ -38,6 +38,10 @@ inline constexpr EnumName<DropletDistribution> kDistributions[] = {
 inline constexpr EnumName<MieSource> kMieSources[] = {{"preset", MieSource::preset},
                                                       {"table", MieSource::table},
                                                       {"parameters", MieSource::parameters}};
+inline constexpr EnumName<ClipSpace> kClipSpaces[] = {{"world", ClipSpace::world},
+                                                      {"voxel", ClipSpace::voxel}};
+inline constexpr EnumName<ClipShadows> kClipShadows[] = {{"remove", ClipShadows::remove},
+                                                         {"keep", ClipShadows::keep}};
 inline constexpr EnumName<Precision> kPrecisions[] = {{"float32", Precision::float32},
                                                       {"float16", Precision::float16}};
 

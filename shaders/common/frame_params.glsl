@@ -1,6 +1,9 @@
 // The uniform block both compute passes read, declared once for GLSL and C++. Every member is
 // a vec4/ivec4 so std140 and the C++ layout agree without padding; render/src/slicer.cpp
 // static_asserts the size and offsets.
+// Clip planes a scene may set (protocol::kMaxClipPlanes).
+const int PEN_MAX_CLIP_PLANES = 6;
+
 struct PenFrameParams {
   vec4 box_half;          // xyz: half extent of the volume box (world); w: 1 / opacity_unit_distance
   vec4 slice_axis;        // xyz: unit slice normal s (light's side first); w: s of slice 0's plane
@@ -33,6 +36,12 @@ struct PenFrameParams {
                           // pixels per rendered pixel (the estimate's previews of a window)
   vec4 phase_table;       // rgb: factor from the RGB table (renormalized) to the scene's
                           // normalization; w: the table's weight in the blend with HG
+  vec4 light_clip_min;    // xyz: the box the light is attenuated in: clip_min/max, or with a
+  vec4 light_clip_max;    //      scene's clip.shadows "keep" the box before its crop (world)
+  ivec4 clip_counts;      // x: clip planes cutting the eye rays; y: those cutting the light's
+                          // (0 with clip.shadows "keep"); z, w: -
+  vec4 clip_planes[PEN_MAX_CLIP_PLANES];  // xyz: unit normal into the kept part; w: offset,
+                                          // the kept half-space is dot(n, x) + w >= 0
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame

@@ -11,6 +11,9 @@ layout(constant_id = 0) const int SPEC_LIGHT = 1;
 layout(constant_id = 1) const int SPEC_PHASE_PATH = 1;
 layout(constant_id = 2) const int SPEC_NORMALIZATION = 0;
 layout(constant_id = 3) const int SPEC_G_SOURCE = 0;
+// 1 where the scene has clip planes (params.clip_counts): 0 compiles their loops out, so that
+// a frame without them runs the passes it ran before clipping existed.
+layout(constant_id = 9) const int SPEC_CLIP_PLANES = 0;
 
 float tf_coordinate(float value) {
   return (value - params.tf_domain.x) * params.tf_domain.y + params.tf_domain.z;
@@ -21,12 +24,52 @@ float volume_value(vec3 x) {
   return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r * params.tf_domain.w;
 }
 
-// (t_near, t_far) of a ray through the clip box: the part of the box that is not empty under
-// the transfer function. Needs camera.glsl (pen_ray_box).
+// (t_near, t_far) of a ray through a box. Needs camera.glsl (pen_ray_box).
+vec2 box_chord(vec3 origin, vec3 dir, vec3 lo, vec3 hi) {
+  return pen_ray_box(origin - 0.5 * (lo + hi), dir, 0.5 * (hi - lo));
+}
+
+// The part of span (t along origin + t dir) that the first `planes` clip planes keep: the
+// cut of a convex region by half-spaces is an interval again (empty: x > y).
+vec2 planes_chord(vec3 origin, vec3 dir, vec2 span, int planes) {
+  if (SPEC_CLIP_PLANES == 0) return span;
+  for (int i = 0; i < planes; ++i) {
+    vec4 p = params.clip_planes[i];
+    float rate = dot(p.xyz, dir), height = dot(p.xyz, origin) + p.w;  // height >= 0: kept
+    if (rate > 0.0) span.x = max(span.x, -height / rate);
+    if (rate < 0.0) span.y = min(span.y, -height / rate);
+    if (rate == 0.0 && height < 0.0) span = vec2(1.0, 0.0);  // parallel, on the removed side
+  }
+  return span;
+}
+
+// The eye's clip box: the part of the box that is not empty under the transfer function,
+// within the scene's crop box. clip_chord: a ray through it, cut by the eye's clip planes.
+vec2 clip_box_chord(vec3 origin, vec3 dir) {
+  return box_chord(origin, dir, params.clip_min.xyz, params.clip_max.xyz);
+}
 vec2 clip_chord(vec3 origin, vec3 dir) {
-  vec3 centre = 0.5 * (params.clip_min.xyz + params.clip_max.xyz);
-  vec3 half_extent = 0.5 * (params.clip_max.xyz - params.clip_min.xyz);
-  return pen_ray_box(origin - centre, dir, half_extent);
+  return planes_chord(origin, dir, clip_box_chord(origin, dir), params.clip_counts.x);
+}
+
+// The same for the light: the region it is attenuated in (light_clip_min/max and the light's
+// planes: the eye's, unless the scene keeps the shadows of what it clips).
+vec2 light_chord(vec3 origin, vec3 dir) {
+  vec2 span = box_chord(origin, dir, params.light_clip_min.xyz, params.light_clip_max.xyz);
+  return planes_chord(origin, dir, span, params.clip_counts.y);
+}
+
+// Distance from x (kept by every plane) along the unit light direction l to where the light
+// ray leaves the part the light's clip planes keep; 3e38 where no plane cuts it.
+float light_plane_exit(vec3 x, vec3 l) {
+  float e = 3.0e38;
+  if (SPEC_CLIP_PLANES == 0) return e;
+  for (int i = 0; i < params.clip_counts.y; ++i) {
+    vec4 p = params.clip_planes[i];
+    float rate = dot(p.xyz, l);
+    if (rate < 0.0) e = min(e, max((dot(p.xyz, x) + p.w) / -rate, 0.0));
+  }
+  return e;
 }
 
 // --- Pre-integration (SPEC_PREINTEGRATION) -------------------------------------------------

@@ -209,7 +209,8 @@ int main(int argc, char** argv) {
                   {"scenes", json::array()},
                   {"points", json::array()},
                   {"table_function_error", json::array()},
-                  {"table_image_error", json::array()}};
+                  {"table_image_error", json::array()},
+                  {"feature_cost", json::array()}};
   auto save = [&] {
     std::ofstream(std::filesystem::path(options.out) / "results.json") << results.dump(1);
   };
@@ -395,6 +396,63 @@ int main(int argc, char** argv) {
                                                   {"rel_rmse", e.relative_rmse},
                                                   {"max_abs", e.max_abs}});
         }
+      }
+    }
+    // What each scene feature costs where it is used (issue 16), against the same scene
+    // without it, at the default target: the demo cloud cut by a clip plane (its light through
+    // the cut, or its shadow kept) and by a crop box. Timed alternately, several rounds.
+    if (b.name == "demo_cloud") {
+      struct Feature {
+        std::string label;
+        protocol::Clip clip;
+      };
+      std::vector<Feature> features(4);
+      features[0].label = "none";
+      features[1].label = "clip plane";
+      features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
+      features[2].label = "clip plane, shadows kept";
+      features[2].clip = features[1].clip;
+      features[2].clip.shadows = protocol::ClipShadows::keep;
+      features[3].label = "crop box";
+      features[3].clip.box = protocol::ClipBox{{-0.5, -0.5, -0.5}, {0.1, 0.5, 0.5}};
+      std::vector<std::vector<double>> medians(features.size());
+      std::vector<render::FrameStats> stats(features.size());
+      render::Renderer& r = renderer_for(1024);
+      r.set_varying_g(render::PhaseEvaluation::analytic);
+      r.set_preintegration(render::Preintegration::automatic);
+      r.set_space_skipping(render::SpaceSkipping::automatic);
+      r.set_light_events(render::LightEvents::automatic);
+      r.set_thin_light(render::ThinLight::automatic);
+      const int rounds = options.quick ? 1 : 3;
+      for (int round = 0; round < rounds; ++round)
+        for (std::size_t i = 0; i < features.size(); ++i) {
+          protocol::Scene s = b.scene;
+          s.quality = {};
+          s.clip = features[i].clip;
+          auto fs = scene::make_frame_setup(s, b.volume);
+          if (!fs) die(fs.error().message);
+          const Timing t = time_frames(r, *fs, b.volume, options.frames);
+          medians[i].push_back(t.median_ms);
+          stats[i] = t.last.stats;
+        }
+      auto median = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        return v[v.size() / 2];
+      };
+      const double base = median(medians[0]);
+      for (std::size_t i = 0; i < features.size(); ++i) {
+        const double ms = median(medians[i]);
+        std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f\n",
+                    features[i].label.c_str(), ms, ms / base, stats[i].plan.slices,
+                    stats[i].plan.light_resolution, stats[i].predicted_error);
+        results["feature_cost"].push_back({{"scene", b.name},
+                                           {"feature", features[i].label},
+                                           {"median_ms", ms},
+                                           {"ratio", ms / base},
+                                           {"slices", stats[i].plan.slices},
+                                           {"light_resolution", stats[i].plan.light_resolution},
+                                           {"predicted_error", stats[i].predicted_error},
+                                           {"rounds", rounds}});
       }
     }
     save();

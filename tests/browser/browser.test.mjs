@@ -534,6 +534,39 @@ describe('the browser client against a real daemon', () => {
     assert.ok(lastScene(rec).quality.max_error > 0);
   });
 
+  test('clipping: a plane and a crop box cut the frame and reach the scene', async () => {
+    await page.locator('#panel-clip summary').click();
+    await page.locator('#panel-clip').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    // A plane keeping the side toward -x, through the centre: half of the volume goes.
+    await page.locator('#clip-plane').check();
+    await page.locator('#clip-normal').selectOption('-x');
+    const cut = await fullFrameAfter(page, frame.seq);
+    let clip = lastScene(rec).clip;
+    assert.deepEqual(clip.planes, [{ point: [0, 0, 0], normal: [-1, 0, 0] }]);
+    assert.equal(clip.shadows, 'remove');
+    assert.ok(cut.foreground < frame.foreground * 0.8, `the cut frame covers less (${cut.foreground} of ${frame.foreground})`);
+    await shot(page, '09-clip-plane');
+    // Its shadow kept instead: the same pixels covered, lit differently.
+    await page.locator('#clip-shadows').selectOption('keep');
+    const kept = await fullFrameAfter(page, cut.seq);
+    assert.equal(lastScene(rec).clip.shadows, 'keep');
+    // A crop box on top: y above 0.1 is cut away too, in world units.
+    await page.locator('#clip-box').check();
+    await page.locator('#clip-y-max').fill('0.1');
+    const cropped = await fullFrameAfter(page, kept.seq);
+    clip = lastScene(rec).clip;
+    assert.equal(clip.box.space, 'world');
+    assert.equal(clip.box.max[1], 0.1);
+    assert.ok(cropped.foreground < kept.foreground, 'the crop box cut more away');
+    // Off again: the scene has no clip section, the frame is whole again.
+    await page.locator('#clip-box').uncheck();
+    await page.locator('#clip-plane').uncheck();
+    const whole = await fullFrameAfter(page, cropped.seq);
+    assert.equal(lastScene(rec).clip, undefined);
+    assert.ok(whole.foreground > cut.foreground, 'the frame is whole again');
+  });
+
   test('save PNG and EXR, copy the scene JSON', async () => {
     const [png] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.locator('#save-png').click()]);
     const pngBytes = fs.readFileSync(await png.path());

@@ -85,6 +85,11 @@ SCENES = {
     "bad_unicode.json": '{"volume": {"path": "\\u0000\\ud800..\\/etc/passwd"}}',
     "volume_description.json": '{"id": "abc", "dims": [4, 3, 2], "spacing": [1, 1, 2.5], '
                                '"dtype": "uint16", "range": [0, 100], "format": "nrrd"}',
+    "clip.json": '{"volume": {"builtin": "box"}, "clip": {"box": {"min": [-0.5, -0.2, -0.5], '
+                 '"max": [0.1, 0.5, 0.5], "space": "voxel"}, "planes": [{"point": [0, 0, 0], '
+                 '"normal": [-1, 0, 0.3]}], "shadows": "keep"}}',
+    "bad_clip.json": '{"volume": {"builtin": "box"}, "clip": {"box": {"min": [0, 0, 0], '
+                     '"max": [0, 1, 1]}, "planes": [{"point": [0, 0, 0], "normal": [0, 0, 0]}]}}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }

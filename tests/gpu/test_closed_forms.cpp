@@ -19,7 +19,9 @@
 #include <limits>
 #include <vector>
 
+#include "../support/closed_form_box.h"
 #include "../support/compare.h"
+#include "../support/constant_box.h"
 #include "../support/gpu_suite.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
@@ -31,104 +33,20 @@ namespace {
 namespace sm = shared::f64;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// The integral above divided by c E p, for one ray through the box [-half, half].
-struct BoxRay {
-  double scatter = 0.0;  // integral_0^D sigma exp(-sigma (t + l(t))) dt
-  double alpha = 0.0;
-};
+// The integral above divided by c E p, for one ray through the box [-half, half]
+// (tests/support/closed_form_box.h).
+using testing::BoxRay;
 
 BoxRay box_ray(glm::dvec3 origin, glm::dvec3 d, glm::dvec3 l, glm::dvec3 half, double sigma) {
-  // Entry and exit by slabs, in double (camera.glsl's conventions: t >= 0).
-  double t0 = 0.0, t1 = kInf;
-  for (int a = 0; a < 3; ++a) {
-    if (d[a] == 0.0) {
-      if (std::abs(origin[a]) > half[a]) return {};
-      continue;
-    }
-    double ta = (-half[a] - origin[a]) / d[a], tb = (half[a] - origin[a]) / d[a];
-    if (ta > tb) std::swap(ta, tb);
-    t0 = std::max(t0, ta);
-    t1 = std::min(t1, tb);
-  }
-  if (!(t0 < t1)) return {};
-  const double length = t1 - t0;
-  const glm::dvec3 entry = origin + t0 * d;
-  // l(t) = min over faces of (a_i + b_i t), t from the entry.
-  std::vector<std::pair<double, double>> exits;
-  for (int a = 0; a < 3; ++a) {
-    if (l[a] == 0.0) continue;
-    const double face = l[a] > 0.0 ? half[a] : -half[a];
-    exits.push_back({std::max(0.0, (face - entry[a]) / l[a]), -d[a] / l[a]});
-  }
-  auto exit_at = [&](double t, int& which) {
-    double best = kInf;
-    for (int i = 0; i < int(exits.size()); ++i) {
-      const double v = exits[i].first + exits[i].second * t;
-      if (v < best) best = v, which = i;
-    }
-    return best;
-  };
-  BoxRay r;
-  r.alpha = sigma == kInf ? 1.0 : -std::expm1(-sigma * length);
-  if (sigma == kInf) {
-    // Only the skin at the entry sees light: the faces the light leaves through right at the
-    // entry (exit distance 0); past it the least of them, the one growing slowest, is l(t).
-    double least = kInf;
-    for (const auto& e : exits)
-      if (e.first < 1e-12) least = std::min(least, 1.0 + e.second);
-    r.scatter = least < kInf && least > 0.0 ? 1.0 / least : 0.0;
-    return r;
-  }
-  // Breakpoints where two faces' exit distances meet.
-  std::vector<double> cuts = {0.0, length};
-  for (std::size_t i = 0; i < exits.size(); ++i)
-    for (std::size_t j = i + 1; j < exits.size(); ++j) {
-      const double db = exits[i].second - exits[j].second;
-      if (db == 0.0) continue;
-      const double t = (exits[j].first - exits[i].first) / db;
-      if (t > 0.0 && t < length) cuts.push_back(t);
-    }
-  std::sort(cuts.begin(), cuts.end());
-  for (std::size_t k = 0; k + 1 < cuts.size(); ++k) {
-    const double ta = cuts[k], tb = cuts[k + 1];
-    int which = 0;
-    exit_at(0.5 * (ta + tb), which);
-    // exp(-sigma (t + a + b t)) integrated over [ta, tb].
-    const double a = exits[which].first, slope = 1.0 + exits[which].second;
-    const double start = sigma * (a + slope * ta);
-    const double rise = sigma * slope * (tb - ta);
-    r.scatter += std::abs(rise) < 1e-12
-                     ? sigma * (tb - ta) * std::exp(-start)
-                     : sigma * (tb - ta) * std::exp(-start) * (-std::expm1(-rise)) / rise;
-  }
-  return r;
+  const testing::ClipRegion box{-half, half, {}};
+  return testing::box_ray(origin, d, l, box, box, sigma);
 }
 
-scene::Volume constant_box(int n, const char* id) {
-  scene::Volume v;
-  v.dims = {n, n, n};
-  v.spacing = {1.0, 1.0, 1.0};
-  v.values.assign(v.voxel_count(), 1.0f);
-  v.id = id;
-  scene::update_range(v);
-  return v;
-}
+using testing::constant_box;
 
 class ClosedForms : public testing::GpuSuite {
  protected:
-  // A constant box of transfer-function opacity a (colour c), isotropic renormalized phase
-  // (p = 1), light of unit colour, no ambient, black transparent background.
-  static protocol::Scene box_scene(double opacity) {
-    protocol::Scene s;
-    s.transfer_function.points = {{0.0, {0.8, 0.6, 0.4}, opacity, 0.0},
-                                  {1.0, {0.8, 0.6, 0.4}, opacity, 0.0}};
-    s.phase.model = protocol::PhaseModel::isotropic;
-    s.light.ambient = 0.0;
-    s.light.intensity = 1.0;
-    s.image.width = s.image.height = 48;
-    s.image.background = {0.0, 0.0, 0.0, 0.0};
-    return s;
-  }
+  static protocol::Scene box_scene(double opacity) { return testing::constant_scene(opacity); }
 
   static void orthographic_face_on(protocol::Scene& s, double height = 0.9) {
     s.camera.projection = protocol::Projection::orthographic;
@@ -145,26 +63,8 @@ class ClosedForms : public testing::GpuSuite {
 
   // The closed-form frame of a constant box scene (ambient 0, isotropic renormalized).
   static image::Frame closed_form(const scene::FrameSetup& f, double sigma) {
-    image::Frame out;
-    out.width = f.image.width;
-    out.height = f.image.height;
-    out.rgba.assign(std::size_t(out.width) * out.height * 4, 0.0f);
-    const auto& cam = f.camera;
-    const int projection = cam.projection == protocol::Projection::orthographic
-                               ? sm::PEN_ORTHOGRAPHIC
-                               : sm::PEN_PERSPECTIVE;
-    const glm::dvec3 colour(0.8, 0.6, 0.4);
-    for (int y = 0; y < out.height; ++y)
-      for (int x = 0; x < out.width; ++x) {
-        glm::dvec3 origin, d;
-        sm::pen_camera_ray(projection, cam.position, cam.forward, cam.right, cam.up, cam.scale,
-                           cam.aspect, sm::pen_pixel_ndc(x, y, out.width, out.height), origin, d);
-        const BoxRay r = box_ray(origin, d, f.light.direction, f.box_half, sigma);
-        float* p = out.pixel(x, y);
-        for (int c = 0; c < 3; ++c) p[c] = float(colour[c] * f.light.radiance[c] * r.scatter);
-        p[3] = float(r.alpha);
-      }
-    return out;
+    const testing::ClipRegion box{-f.box_half, f.box_half, {}};
+    return testing::closed_form_frame(f, sigma, box, box);
   }
 
   static testing::FrameError report(const char* label, const std::string& what,

@@ -530,6 +530,99 @@ TEST_F(Daemon, EveryJsonRouteAnswersMalformedBodiesWith400) {
   EXPECT_EQ(json::parse(tables->body), json::array());
 }
 
+// Clipping over HTTP (issue 16): a plane removes half of the volume from the frame, a scene
+// keeps and changes its clip (PUT of the part, PATCH), and bad clipping is a 422 or 400
+// naming the field, leaving the stored scene as it was.
+TEST_F(Daemon, ClipsOverHttpAndNamesBadClipping) {
+  start();
+  auto c = client();
+  json scene = small_scene("box", 32);
+  scene["camera"] = {{"projection", "orthographic"}, {"position", {0, 0, 3}}, {"height", 1.2}};
+  auto plain = render(scene);
+  ASSERT_TRUE(plain);
+  ASSERT_EQ(plain->status, 200) << plain->body;
+  scene["clip"] = {{"planes", {{{"point", {0, 0, 0}}, {"normal", {-1, 0, 0}}}}}};
+  auto cut = render(scene);
+  ASSERT_TRUE(cut);
+  ASSERT_EQ(cut->status, 200) << cut->body;
+  const image::Frame before = decode_body(plain->body), after = decode_body(cut->body);
+  // Right of the plane (x > 0: columns past the middle, a pixel of margin) nothing is left.
+  int kept = 0;
+  for (int y = 0; y < after.height; ++y)
+    for (int x = 0; x < after.width; ++x) {
+      if (x > after.width / 2 + 1) EXPECT_EQ(after.pixel(x, y)[3], 0.0f) << x << "," << y;
+      if (x < after.width / 2 - 1 && before.pixel(x, y)[3] > 0.1f) {
+        EXPECT_GT(after.pixel(x, y)[3], 0.1f) << x << "," << y;
+        ++kept;
+      }
+    }
+  EXPECT_GT(kept, 100);
+  EXPECT_NE(plain->get_header_value("ETag"), cut->get_header_value("ETag"));
+
+  auto created = c.Post("/v1/scenes", scene.dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const json stored = json::parse(created->body);
+  const std::string base = "/v1/scenes/" + stored.at("id").get<std::string>();
+  EXPECT_EQ(stored["scene"]["clip"]["planes"][0]["normal"], json({-1.0, 0.0, 0.0}));
+  EXPECT_EQ(stored["scene"]["clip"]["shadows"], "remove");
+  auto put = c.Put(base + "/clip",
+                   R"({"box": {"min": [0, 0, 0], "max": [15.5, 31.5, 31.5], "space": "voxel"},
+                       "shadows": "keep"})",
+                   "application/json");
+  ASSERT_TRUE(put);
+  ASSERT_EQ(put->status, 200) << put->body;
+  const json box = json::parse(put->body)["scene"]["clip"];
+  EXPECT_EQ(box["box"]["space"], "voxel");
+  EXPECT_FALSE(box.contains("planes"));
+  EXPECT_EQ(box["shadows"], "keep");
+
+  struct Bad {
+    json clip;
+    int status;
+    std::string code, field;
+  };
+  const Bad bad[] = {
+      {{{"planes", {{{"point", {0, 0, 0}}, {"normal", {0, 0, 0}}}}}},
+       422,
+       "invalid_value",
+       "clip.planes[0].normal"},
+      {{{"planes", json::array({{{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}},
+                                {{"point", {0, 0, 0}}, {"normal", {1, 0, 0}}}})}},
+       422,
+       "out_of_range",
+       "clip.planes"},
+      {{{"box", {{"min", {0, 0, 0}}, {"max", {0, 1, 1}}}}}, 422, "invalid_value", "clip.box.max"},
+      {{{"box", {{"max", {1, 1, 1}}}}}, 400, "missing_field", "clip.box.min"},
+      {{{"shadows", "cast"}}, 422, "invalid_value", "clip.shadows"},
+  };
+  for (const Bad& b : bad) {
+    SCOPED_TRACE(b.clip.dump());
+    json s = scene;
+    s["clip"] = b.clip;
+    EXPECT_API_ERROR(render(s), b.status, b.code, b.field);
+    // A merge patch fills in what the stored clip has (its box's min): only a missing field
+    // the patch cannot borrow is an error there.
+    if (b.code == "missing_field") continue;
+    EXPECT_API_ERROR(c.Patch(base, json{{"clip", b.clip}}.dump(), "application/json"), b.status,
+                     b.code, b.field);
+  }
+  auto after_bad = c.Get(base);
+  ASSERT_TRUE(after_bad);
+  EXPECT_EQ(json::parse(after_bad->body)["scene"]["clip"], box);
+  // A merge patch removing the clip section leaves the scene uncut.
+  auto removed = c.Patch(base, R"({"clip": null})", "application/json");
+  ASSERT_TRUE(removed);
+  ASSERT_EQ(removed->status, 200) << removed->body;
+  EXPECT_FALSE(json::parse(removed->body)["scene"].contains("clip"));
+  expect_serving();
+}
+
 TEST_F(Daemon, TokenAndCors) {
   start({"--token", "secret", "--cors-origins", "http://a.test"});
   auto c = client();

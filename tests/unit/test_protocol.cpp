@@ -721,6 +721,67 @@ TEST(SceneErrorsMore, FirstErrorInDocumentOrderOfSectionsWins) {
                          "out_of_range", "camera.fov_y_deg"));
 }
 
+// ---- Clipping (issue 16) ----------------------------------------------------------------------
+
+TEST(SceneClip, BoxPlanesAndShadowsAreReadAndRoundTrip) {
+  const Scene s = parse_ok(R"("clip": {"box": {"min": [-0.2, -1, -1], "max": [0.3, 1, 0.25],
+                                                "space": "voxel"},
+                                        "planes": [{"point": [0, 0.1, 0], "normal": [0, 3, 4]}],
+                                        "shadows": "keep"})");
+  ASSERT_TRUE(s.clip.box);
+  EXPECT_EQ(s.clip.box->min, (Vec3{-0.2, -1, -1}));
+  EXPECT_EQ(s.clip.box->max, (Vec3{0.3, 1, 0.25}));
+  EXPECT_EQ(s.clip.box->space, ClipSpace::voxel);
+  ASSERT_EQ(s.clip.planes.size(), 1u);
+  EXPECT_NEAR(s.clip.planes[0].normal[1], 0.6, 1e-15);  // normalized
+  EXPECT_NEAR(s.clip.planes[0].normal[2], 0.8, 1e-15);
+  EXPECT_EQ(s.clip.shadows, ClipShadows::keep);
+  auto again = parse_scene(to_json(s));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, s);
+  // A scene without clipping has no clip in its canonical document (its hash is unchanged).
+  const Scene plain = parse_ok(R"("camera": {"fov_y_deg": 30})");
+  EXPECT_FALSE(plain.clip.cuts());
+  EXPECT_FALSE(to_json(plain).contains("clip"));
+  EXPECT_EQ(parse_ok(R"("clip": {})"), plain);
+  EXPECT_TRUE(to_json(parse_ok(R"("clip": {"shadows": "keep"})")).contains("clip"));
+}
+
+TEST(SceneClip, BadClippingNamesTheField) {
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"planes": [
+      {"point": [0, 0, 0], "normal": [0, 0, 0]}]})")),
+                         "invalid_value", "clip.planes[0].normal", "non-zero"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"planes": [
+      {"point": [0, 0, 0], "normal": [1, 0, 0]}, {"point": [0, 0, 0], "normal": [1e-13, 0, 0]}]})")),
+                         "invalid_value", "clip.planes[1].normal", ""));
+  std::string seven = R"("clip": {"planes": [)";
+  for (int i = 0; i < 7; ++i)
+    seven += std::string(i ? ", " : "") + R"({"point": [0, 0, 0], "normal": [1, 0, 0]})";
+  EXPECT_TRUE(fails_with(parse_scene_text(document(seven + "]}")), "out_of_range", "clip.planes",
+                         "at most 6"));
+  EXPECT_TRUE(
+      fails_with(parse_scene_text(document(R"("clip": {"planes": [{"normal": [1, 0, 0]}]})")),
+                 "missing_field", "clip.planes[0].point", ""));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(document(R"("clip": {"box": {"min": [0, 0, 0], "max": [1, 0, 1]}})")),
+      "invalid_value", "clip.box.max", "exceed"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"box": {"max": [1, 1, 1]}})")),
+                         "missing_field", "clip.box.min", ""));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(
+          document(R"("clip": {"box": {"min": [0, 0, 0], "max": [1, 1, 1], "space": "ijk"}})")),
+      "invalid_value", "clip.box.space", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"shadows": "cast"})")),
+                         "invalid_value", "clip.shadows", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"planes": {"point": [0, 0, 0]}})")),
+                         "invalid_type", "clip.planes", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("clip": {"sphere": 1})")), "unknown_field",
+                         "clip.sphere", ""));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(document(R"("clip": {"box": {"min": [0, 0, 1e300], "max": [1, 1, 1]}})")),
+      "out_of_range", "clip.box.min[2]", ""));
+}
+
 // ---- Malformed text -------------------------------------------------------------------------
 
 TEST(SceneText, MalformedJsonGivesByteOffset) {

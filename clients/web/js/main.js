@@ -5,6 +5,7 @@
 // draws an older frame over a newer one).
 import { Api, ApiError, describeError } from './api.js';
 import { OrbitCamera, attachOrbitControls } from './camera.js';
+import { ClipPanel } from './clip.js';
 import { FrameScheduler } from './frames.js';
 import { LightGizmo, describeLight, fromView, toView } from './light.js';
 import { PhasePlot } from './phase.js';
@@ -24,6 +25,9 @@ const BUILTINS = [
 const params = new URLSearchParams(location.search);
 const api = new Api();
 const camera = new OrbitCamera();
+// Clipping (clip.js): the plane "away from the camera" takes the view direction when set.
+const clip = new ClipPanel($, () => camera.basis().back.map((x) => -x),
+                           (interactive) => lightOrSceneChanged(interactive));
 
 const state = {
   volume: null,          // {ref, info} info: {range, histogram, dims, dtype} or null (builtin)
@@ -136,6 +140,7 @@ function buildScene(kind) {
       exposure: state.exposure,
     },
     quality,
+    clip: clip.toScene(),
   };
 }
 
@@ -767,4 +772,4 @@ syncViewControls();
 connect();
 
 // For tests and the console: the page's parts (read-only use).
-window.penumbra = { api, camera, scheduler, tf, gizmo, plot, state, buildScene };
+window.penumbra = { api, camera, clip, scheduler, tf, gizmo, plot, state, buildScene };

@@ -196,8 +196,9 @@ void add_render_routes(httplib::Server& server, Api& api) {
     send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
   });
 
-  // Replaces one part of a scene: camera, light, transfer_function, phase, image or quality.
-  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality)",
+  // Replaces one part of a scene: camera, light, transfer_function, phase, image, quality or
+  // clip.
+  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality|clip)",
              [&api](const httplib::Request& req, httplib::Response& res) {
                const std::string id = req.matches[1], part = req.matches[2];
                auto scene = api.service.get_scene(id);

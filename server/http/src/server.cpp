@@ -57,7 +57,8 @@ const std::vector<Route>& routes() {
       {std::regex("/v1/phase-tables/[^/]+"), "GET,DELETE"},
       {std::regex("/v1/scenes"), "GET,POST"},
       {std::regex("/v1/scenes/[^/]+"), "GET,PATCH,DELETE"},
-      {std::regex("/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality)"), "PUT"},
+      {std::regex("/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality|clip)"),
+       "PUT"},
       {std::regex("/v1/scenes/[^/]+/(frame|phase)"), "GET"},
       // The browser client's files (routes_static.cpp): every other path outside /v1/.
       {std::regex("/(?!v1/).*"), "GET,HEAD"},

@@ -101,12 +101,40 @@ struct Marcher {
     }
   }
 
-  // Optical depth (nepers) from x toward the light to the box exit: T_light(x) = e^-depth.
+  // The scene's clipping (FrameSetup::clip): the eye's region is the crop box cut by the
+  // planes; the light's is the same, or with clip.shadows "keep" the whole box.
+  glm::dvec3 light_lo() const { return setup.clip.light_clipped ? setup.clip.lo : -setup.box_half; }
+  glm::dvec3 light_hi() const { return setup.clip.light_clipped ? setup.clip.hi : setup.box_half; }
+
+  // [t_near, t_far] of the ray origin + t d through the eye's region (empty: x >= y).
+  glm::dvec2 eye_span(glm::dvec3 origin, glm::dvec3 d) const {
+    const glm::dvec3 centre = 0.5 * (setup.clip.lo + setup.clip.hi);
+    glm::dvec2 span = sm::pen_ray_box(origin - centre, d, 0.5 * (setup.clip.hi - setup.clip.lo));
+    for (const glm::dvec4& p : setup.clip.planes) {
+      const double rate = glm::dot(glm::dvec3(p), d),
+                   height = glm::dot(glm::dvec3(p), origin) + p.w;
+      if (rate > 0.0) span.x = std::max(span.x, -height / rate);
+      if (rate < 0.0) span.y = std::min(span.y, -height / rate);
+      if (rate == 0.0 && height < 0.0) span = glm::dvec2(1.0, 0.0);
+    }
+    return span;
+  }
+
+  // Optical depth (nepers) from x toward the light to the exit of the light's region (the box
+  // the light is attenuated in, and its clip planes): T_light(x) = e^-depth.
   double light_depth(glm::dvec3 x) const {
     const glm::dvec3 l = setup.light.direction;
     // x is inside the box or on it (on a face parallel to the light it is inside: the light
     // runs along the face).
-    const double exit = sm::pen_light_exit(x, l, setup.box_half);
+    const glm::dvec3 lo = light_lo(), hi = light_hi();
+    double exit = sm::pen_light_exit(x - 0.5 * (lo + hi), l, 0.5 * (hi - lo));
+    if (setup.clip.light_clipped) {
+      for (const glm::dvec4& p : setup.clip.planes) {
+        const double rate = glm::dot(glm::dvec3(p), l);
+        if (rate < 0.0)
+          exit = std::min(exit, std::max((glm::dot(glm::dvec3(p), x) + p.w) / -rate, 0.0));
+      }
+    }
     double depth = 0.0, hint = target_step;
     scene::TfSample at = classify(x), mid, end;
     for (double w = 0.0; w < exit && depth < kShadowDepthCutoff;) {
@@ -177,7 +205,7 @@ struct Marcher {
     // medium is constant, the opaque limit included).
     glm::dvec3 radiance(0.0);
     double t_eye = 1.0;
-    const glm::dvec2 span = sm::pen_ray_box(origin, d, setup.box_half);
+    const glm::dvec2 span = eye_span(origin, d);
     // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
     const glm::dvec3 entry = origin + span.x * d;
     const double chord = span.y - span.x;

@@ -26,12 +26,18 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   FrameInputs in{setup, vol, build_tf_tables(setup.tf), {}, {}};
   in.occupancy = brick_occupancy(vol.bricks, in.tables);
   const OccupiedBox occupied = occupied_box(vol.bricks, in.occupancy, volume, setup);
-  in.clip_lo = occupied.lo;
-  in.clip_hi = occupied.hi;
+  // The scene's crop box cuts the occupied box for the eye, and for the light unless the
+  // scene keeps the shadows of what it clips (its planes cut the rays in the shaders).
+  in.clip_lo = glm::max(occupied.lo, setup.clip.lo);
+  in.clip_hi = glm::min(occupied.hi, setup.clip.hi);
+  const bool visible = occupied.visible && glm::all(glm::lessThan(in.clip_lo, in.clip_hi));
+  if (!visible) in.clip_lo = in.clip_hi = glm::dvec3(0.0);  // as an empty volume's: no ray
+  in.light_lo = setup.clip.light_clipped || !visible ? in.clip_lo : occupied.lo;
+  in.light_hi = setup.clip.light_clipped || !visible ? in.clip_hi : occupied.hi;
 
   FrameChoice choice;
   choice.fp16 = setup.quality.precision == protocol::Precision::float16;
-  choice.light_on = setup.light.enabled() && occupied.visible;
+  choice.light_on = setup.light.enabled() && visible;
   // Skipping costs an occupancy lookup per brick crossed and pays where most of the clip box
   // is empty (hollow shells); a solid or mostly full block keeps the plain march.
   choice.skipping = options.space_skipping == SpaceSkipping::on ||
@@ -60,7 +66,9 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     SlicingLimits l = limits;
     l.spacing_scale = spacing_scale;
     l.light_scale = light_scale;
-    SlicingPlan plan = plan_slicing(setup, dims, in.clip_lo, in.clip_hi, l);
+    // The slabs span the light's box (it holds the eye's): the light pass attenuates through
+    // all of it.
+    SlicingPlan plan = plan_slicing(setup, dims, in.light_lo, in.light_hi, l);
     if (!choice.light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
       plan.light_resolution = 8;
       plan.chunk_slices = plan.slices;
@@ -80,7 +88,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   choice.thin_light = choice.light_on && !choice.surfaces && options.thin_light == ThinLight::on;
   if (choice.thin_light) choice.light_events = false;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
-  if (occupied.visible) {
+  if (visible) {
     auto planned = plan_frame(in, choice, plan_for);
     if (!planned) return planned.error();
     choice.preint = planned->preint;
@@ -109,7 +117,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   const glm::dvec3 extent = 2.0 * setup.box_half;
   const glm::dvec3 clip = in.clip_hi - in.clip_lo;
   stats.occupied_fraction =
-      occupied.visible ? clip.x * clip.y * clip.z / (extent.x * extent.y * extent.z) : 0.0;
+      visible ? clip.x * clip.y * clip.z / (extent.x * extent.y * extent.z) : 0.0;
   stats.light_pass = choice.light_on;
   stats.precision = choice.fp16 ? "float16" : "float32";
   stats.preintegrated = choice.preint;
@@ -362,6 +370,11 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   }
   p.clip_min = v4(clip_lo, 0.0);
   p.clip_max = v4(clip_hi, 0.0);
+  p.light_clip_min = v4(in.light_lo, 0.0);
+  p.light_clip_max = v4(in.light_hi, 0.0);
+  const int planes = int(std::min<std::size_t>(setup.clip.planes.size(), gpu::PEN_MAX_CLIP_PLANES));
+  for (int i = 0; i < planes; ++i) p.clip_planes[i] = glm::vec4(setup.clip.planes[i]);
+  p.clip_counts = glm::ivec4(planes, setup.clip.light_clipped ? planes : 0, 0, 0);
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
@@ -422,11 +435,15 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     const int preintegration = choice.preint ? 1 : 0;
     const int skipping = choice.skipping ? 1 : 0;
     const int thin = light_on && choice.thin_light ? 1 : 0;
+    // Clip planes (SPEC_CLIP_PLANES) only where the scene has them: the loops over them are
+    // compiled out of every other frame's passes.
+    const int clip_planes = setup.clip.planes.empty() ? 0 : 1;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin}) : vk::Pipeline{};
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes})
+                 : vk::Pipeline{};
     vk::Pipeline eye_pipeline = pipeline(
         1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration, skipping,
-            choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin});
+            choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin, clip_planes});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

@@ -208,17 +208,18 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key =
       std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source, k.preintegration,
-                      k.skipping, k.surfaces, k.light_events, k.thin_light);
+                      k.skipping, k.surfaces, k.light_events, k.thin_light, k.clip_planes);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  const std::int32_t values[9] = {k.light,    k.phase_path,     k.normalization,
-                                  k.g_source, k.preintegration, k.skipping,
-                                  k.surfaces, k.light_events,   k.thin_light};
-  vk::SpecializationMapEntry entries[9];
-  for (std::uint32_t i = 0; i < 9; ++i)
+  constexpr std::uint32_t kCount = 10;
+  const std::int32_t values[kCount] = {
+      k.light,    k.phase_path, k.normalization, k.g_source,   k.preintegration,
+      k.skipping, k.surfaces,   k.light_events,  k.thin_light, k.clip_planes};
+  vk::SpecializationMapEntry entries[kCount];
+  for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
   vk::SpecializationInfo spec{
-      .mapEntryCount = 9, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
+      .mapEntryCount = kCount, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
   vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
                                                .module = pass == 0 ? *light_module : *eye_module,
                                                .pName = "main",

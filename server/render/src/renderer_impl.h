@@ -140,7 +140,7 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline>
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
@@ -157,7 +157,7 @@ class RendererImpl {
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events, thin_light;
+        light_events, thin_light, clip_planes;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
@@ -170,7 +170,8 @@ class RendererImpl {
     ResidentVolume& vol;
     TfTables tables;
     std::vector<std::uint8_t> occupancy;
-    glm::dvec3 clip_lo{0.0}, clip_hi{0.0};
+    glm::dvec3 clip_lo{0.0}, clip_hi{0.0};    // the eye's clip box (occupied, cropped)
+    glm::dvec3 light_lo{0.0}, light_hi{0.0};  // the light's (the same, or uncropped: keep)
   };
   struct FrameChoice {
     bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false,

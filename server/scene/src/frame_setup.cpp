@@ -103,6 +103,37 @@ std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume) {
   return {first, protocol::TfPoint{hi, {1.0, 1.0, 1.0}, kMaxOpacity, 0.0}};
 }
 
+namespace {
+
+// The scene's clipping in world units. Voxel coordinates: voxel i's centre at i, the box
+// spanning [-0.5, n - 0.5] (DESIGN.md: the box spans the outer voxel faces).
+ClipSetup make_clip(const protocol::Clip& clip, glm::dvec3 box_half, std::array<int, 3> dims) {
+  ClipSetup out;
+  out.lo = -box_half;
+  out.hi = box_half;
+  out.cuts = clip.cuts();
+  out.light_clipped = clip.shadows == protocol::ClipShadows::remove;
+  if (clip.box) {
+    glm::dvec3 lo(clip.box->min[0], clip.box->min[1], clip.box->min[2]);
+    glm::dvec3 hi(clip.box->max[0], clip.box->max[1], clip.box->max[2]);
+    if (clip.box->space == protocol::ClipSpace::voxel) {
+      const glm::dvec3 n(dims[0], dims[1], dims[2]);
+      lo = -box_half + (lo + 0.5) / n * (2.0 * box_half);
+      hi = -box_half + (hi + 0.5) / n * (2.0 * box_half);
+    }
+    out.lo = glm::max(out.lo, lo);
+    out.hi = glm::min(out.hi, hi);
+  }
+  for (const protocol::ClipPlane& p : clip.planes) {
+    const glm::dvec3 n(p.normal[0], p.normal[1], p.normal[2]);
+    const glm::dvec3 point(p.point[0], p.point[1], p.point[2]);
+    out.planes.emplace_back(n, -glm::dot(n, point));
+  }
+  return out;
+}
+
+}  // namespace
+
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume,
                                     PhaseTableStore* phase_tables) {
   FrameSetup setup;
@@ -116,6 +147,7 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
                  "volume"};
   }
   setup.box_half = extent / longest / 2.0;
+  setup.clip = make_clip(scene.clip, setup.box_half, volume.dims);
 
   auto camera = make_camera(scene.camera, scene.image);
   if (!camera) return camera.error();

@@ -178,6 +178,22 @@ def headline(scenes, by_scene, results):
             f"frontier {fmt_ms(best['median_ms'])} ms ({best['label']}, rel RMSE "
             f"{fmt_err(best['rel_rmse'])}): **{speedup:.2f}x**, {verdict}."
         )
+    features = results.get("feature_cost", [])
+    if features:
+        lines.append(
+            "- **What a scene feature costs where it is used** (issue 16): the demo cloud at "
+            "max_error 0.01 with the feature against the same scene without it, median of the "
+            "rounds' medians (timed alternately). Errors: the frame's predicted error (the "
+            "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp`)."
+        )
+        lines.append("")
+        lines.append("  | feature | ms | vs none | slices | light | predicted |")
+        lines.append("  |---|---:|---:|---:|---:|---:|")
+        for f in features:
+            lines.append(
+                f"  | {f['feature']} | {fmt_ms(f['median_ms'])} | {f['ratio']:.2f}x | {f['slices']} | "
+                f"{f['light_resolution']} | {fmt_err(f['predicted_error'])} |"
+            )
     fn = results.get("table_function_error", [])
     img = results.get("table_image_error", [])
     if fn or img:

@@ -156,6 +156,41 @@ struct Quality {
   friend bool operator==(const Quality&, const Quality&) = default;
 };
 
+// Clipping (issue 16): the parts of the volume a scene removes. A crop box (axis-aligned, in
+// world units or in voxel indices: voxel i's centre at i, the volume spanning [-0.5, n - 0.5]
+// per axis) and up to kMaxClipPlanes planes, each keeping the half-space its normal points
+// into: normal . (x - point) >= 0. shadows "remove" (the default) takes the clipped part away
+// for the light too, as if the material were gone, so light falls through the cut; "keep"
+// removes it from view only, so it still casts its shadow (the convention of renderers that
+// clip the eye rays alone, e.g. VTK's cropping, and useful to show a cut without relighting).
+enum class ClipSpace { world, voxel };
+enum class ClipShadows { remove, keep };
+constexpr int kMaxClipPlanes = 6;
+
+struct ClipBox {
+  Vec3 min{-0.5, -0.5, -0.5};
+  Vec3 max{0.5, 0.5, 0.5};  // > min on every axis
+  ClipSpace space = ClipSpace::world;
+
+  friend bool operator==(const ClipBox&, const ClipBox&) = default;
+};
+
+struct ClipPlane {
+  Vec3 point{0.0, 0.0, 0.0};
+  Vec3 normal{0.0, 0.0, 1.0};  // unit (the parser normalizes input), into the kept part
+
+  friend bool operator==(const ClipPlane&, const ClipPlane&) = default;
+};
+
+struct Clip {
+  std::optional<ClipBox> box;
+  std::vector<ClipPlane> planes;  // at most kMaxClipPlanes
+  ClipShadows shadows = ClipShadows::remove;
+  bool cuts() const { return box.has_value() || !planes.empty(); }
+
+  friend bool operator==(const Clip&, const Clip&) = default;
+};
+
 struct Scene {
   VolumeRef volume;
   Camera camera;
@@ -164,6 +199,7 @@ struct Scene {
   Phase phase;
   Image image;
   Quality quality;
+  Clip clip;
 
   friend bool operator==(const Scene&, const Scene&) = default;
 };
@@ -182,7 +218,8 @@ Result<Scene> parse_scene_text(std::string_view text, const Limits& limits = {})
 // must have a unit light.direction, and the VolumeRef members its kind does not use, the
 // MieSpec members its source and distribution do not use, and phase.mie and phase.hg_weight
 // of a model other than mie, left at their defaults). phase.mie and phase.hg_weight are
-// written for model mie only.
+// written for model mie only; clip only where it differs from the default (no clipping), so
+// that a scene without clipping keeps the document, hash and ETag it had before clipping.
 nlohmann::json to_json(const Scene& scene);
 
 // FNV-1a 64 of `text`, as 16 lower-case hex digits: stable across runs, machines and replicas.
@@ -196,6 +233,8 @@ std::string_view to_string(ImageFormat format);
 std::string_view to_string(PhaseModel model);
 std::string_view to_string(Precision precision);
 std::string_view to_string(Projection projection);
+std::string_view to_string(ClipSpace space);
+std::string_view to_string(ClipShadows shadows);
 std::string_view to_string(Normalization normalization);
 std::string_view to_string(GSource g_source);
 std::string_view to_string(MieSource source);

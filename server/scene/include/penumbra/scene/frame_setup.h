@@ -41,8 +41,21 @@ struct TransferFunctionSetup {
   double max_opacity(double lo, double hi) const;  // max of a(s) over [lo, hi]
 };
 
+// The scene's clipping in world units (protocol::Clip): what is left of the box for the eye
+// (the box cut by the crop box, then by the planes) and for the light (the same with shadows
+// "remove"; the whole box with "keep", the removed part still casting its shadow).
+struct ClipSetup {
+  glm::dvec3 lo{-0.5}, hi{0.5};  // the crop box within the volume box (the box without one)
+  // Each plane keeps {x : dot(n, x) + w >= 0}; xyz: n (unit), w: -dot(n, point).
+  std::vector<glm::dvec4> planes;
+  bool light_clipped = true;  // shadows "remove": the light sees the crop box and the planes
+  bool cuts = false;          // a crop box or a plane was given
+  bool empty() const { return !(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z); }
+};
+
 struct FrameSetup {
   glm::dvec3 box_half{0.5};  // the volume box is [-box_half, box_half], longest side 1
+  ClipSetup clip;
   CameraSetup camera;
   LightSetup light;
   TransferFunctionSetup tf;
