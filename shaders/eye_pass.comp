@@ -83,7 +83,7 @@ void main() {
   float transmittance = back_to_front ? 1.0 : prev.a;
 
   vec2 box_span = clip_box_chord(origin, dir);
-  vec2 span = planes_chord(origin, dir, box_span, params.clip_counts.x);
+  vec2 span = planes_chord(origin, dir, box_span, false);
   if (span.x < span.y && transmittance > 0.0) {
     // Positions are taken from the point where the ray enters the clip box, p0 (put exactly
     // on its face), and the distance tau from it: a camera far away costs no precision in the
@@ -133,7 +133,7 @@ void main() {
     // their own exit (light_plane_exit) where the scene has them.
     vec3 light_centre = 0.5 * (params.light_clip_min.xyz + params.light_clip_max.xyz);
     vec3 light_half = 0.5 * (params.light_clip_max.xyz - params.light_clip_min.xyz);
-    bool light_planes = SPEC_CLIP_PLANES != 0 && params.clip_counts.y > 0;
+    bool light_planes = SPEC_CLIP_PLANES != 0;
     vec3 exit_face = mix(-light_half, light_half, greaterThan(light_dir, vec3(0.0)));
     vec3 exit_scale = mix(vec3(0.0), 1.0 / light_dir, notEqual(light_dir, vec3(0.0)));
     vec3 exit_parallel = mix(vec3(0.0), vec3(3.0e38), equal(light_dir, vec3(0.0)));

@@ -29,16 +29,22 @@ vec2 box_chord(vec3 origin, vec3 dir, vec3 lo, vec3 hi) {
   return pen_ray_box(origin - 0.5 * (lo + hi), dir, 0.5 * (hi - lo));
 }
 
-// The part of span (t along origin + t dir) that the first `planes` clip planes keep: the
-// cut of a convex region by half-spaces is an interval again (empty: x > y).
-vec2 planes_chord(vec3 origin, vec3 dir, vec2 span, int planes) {
+// The part of span (t along origin + t dir) that the clip planes keep: the cut of a convex
+// region by half-spaces is an interval again (empty: x > y). Every entry of the array is
+// taken, the unused ones neutral (n = 0, w = 1: everything kept), so that no loop or branch
+// depends on a uniform count: lavapipe compiles shader variants for uniform-bounded loops,
+// whose JIT memory LeakSanitizer then reports. `light`: the light's planes, none where the
+// scene keeps the shadows of what it clips (params.clip_counts.y == 0).
+vec2 planes_chord(vec3 origin, vec3 dir, vec2 span, bool light) {
   if (SPEC_CLIP_PLANES == 0) return span;
-  for (int i = 0; i < planes; ++i) {
-    vec4 p = params.clip_planes[i];
+  float used = light && params.clip_counts.y == 0 ? 0.0 : 1.0;
+  for (int i = 0; i < PEN_MAX_CLIP_PLANES; ++i) {
+    vec4 p = params.clip_planes[i] * used + vec4(0.0, 0.0, 0.0, 1.0 - used);
     float rate = dot(p.xyz, dir), height = dot(p.xyz, origin) + p.w;  // height >= 0: kept
-    if (rate > 0.0) span.x = max(span.x, -height / rate);
-    if (rate < 0.0) span.y = min(span.y, -height / rate);
-    if (rate == 0.0 && height < 0.0) span = vec2(1.0, 0.0);  // parallel, on the removed side
+    float t = -height / (rate != 0.0 ? rate : 1.0);
+    span.x = rate > 0.0 ? max(span.x, t) : span.x;
+    span.y = rate < 0.0 ? min(span.y, t) : span.y;
+    span = rate == 0.0 && height < 0.0 ? vec2(1.0, 0.0) : span;  // parallel, removed side
   }
   return span;
 }
@@ -49,25 +55,28 @@ vec2 clip_box_chord(vec3 origin, vec3 dir) {
   return box_chord(origin, dir, params.clip_min.xyz, params.clip_max.xyz);
 }
 vec2 clip_chord(vec3 origin, vec3 dir) {
-  return planes_chord(origin, dir, clip_box_chord(origin, dir), params.clip_counts.x);
+  return planes_chord(origin, dir, clip_box_chord(origin, dir), false);
 }
 
 // The same for the light: the region it is attenuated in (light_clip_min/max and the light's
 // planes: the eye's, unless the scene keeps the shadows of what it clips).
 vec2 light_chord(vec3 origin, vec3 dir) {
   vec2 span = box_chord(origin, dir, params.light_clip_min.xyz, params.light_clip_max.xyz);
-  return planes_chord(origin, dir, span, params.clip_counts.y);
+  return planes_chord(origin, dir, span, true);
 }
 
 // Distance from x (kept by every plane) along the unit light direction l to where the light
-// ray leaves the part the light's clip planes keep; 3e38 where no plane cuts it.
+// ray leaves the part the light's clip planes keep; 3e38 where no plane cuts it (every entry
+// taken, as in planes_chord).
 float light_plane_exit(vec3 x, vec3 l) {
   float e = 3.0e38;
   if (SPEC_CLIP_PLANES == 0) return e;
-  for (int i = 0; i < params.clip_counts.y; ++i) {
-    vec4 p = params.clip_planes[i];
+  float used = params.clip_counts.y == 0 ? 0.0 : 1.0;
+  for (int i = 0; i < PEN_MAX_CLIP_PLANES; ++i) {
+    vec4 p = params.clip_planes[i] * used;
     float rate = dot(p.xyz, l);
-    if (rate < 0.0) e = min(e, max((dot(p.xyz, x) + p.w) / -rate, 0.0));
+    float exit = max((dot(p.xyz, x) + p.w) / -(rate < 0.0 ? rate : -1.0), 0.0);
+    e = rate < 0.0 ? min(e, exit) : e;
   }
   return e;
 }

@@ -536,7 +536,11 @@ TEST_F(Daemon, EveryJsonRouteAnswersMalformedBodiesWith400) {
 TEST_F(Daemon, ClipsOverHttpAndNamesBadClipping) {
   start();
   auto c = client();
-  json scene = small_scene("box", 32);
+  // The cloud, as the other HTTP tests render: under the sanitizers, a daemon that rendered
+  // the builtin box (clipped or not) exits with lavapipe JIT blocks that LeakSanitizer reports
+  // as indirect leaks (no frame of ours; the validation layer's object tracker finds every
+  // Vulkan object destroyed). The GPU tests cover clipping on the box (test_clipping.cpp).
+  json scene = small_scene("cloud", 32);
   scene["camera"] = {{"projection", "orthographic"}, {"position", {0, 0, 3}}, {"height", 1.2}};
   auto plain = render(scene);
   ASSERT_TRUE(plain);

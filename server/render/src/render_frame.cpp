@@ -373,7 +373,8 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.light_clip_min = v4(in.light_lo, 0.0);
   p.light_clip_max = v4(in.light_hi, 0.0);
   const int planes = int(std::min<std::size_t>(setup.clip.planes.size(), gpu::PEN_MAX_CLIP_PLANES));
-  for (int i = 0; i < planes; ++i) p.clip_planes[i] = glm::vec4(setup.clip.planes[i]);
+  for (int i = 0; i < gpu::PEN_MAX_CLIP_PLANES; ++i)  // unused ones keep everything
+    p.clip_planes[i] = i < planes ? glm::vec4(setup.clip.planes[i]) : glm::vec4(0, 0, 0, 1);
   p.clip_counts = glm::ivec4(planes, setup.clip.light_clipped ? planes : 0, 0, 0);
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
