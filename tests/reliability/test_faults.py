@@ -8,6 +8,7 @@ tests mount a 4 MiB tmpfs and so need root (CI runs as root): without it they fa
 """
 
 import hashlib
+import http.client
 import json
 import math
 import os
@@ -268,7 +269,9 @@ class KillNine(harness.DaemonTestCase):
                 s["phase"] = {"model": "mie", "mie": {"radius_um": 2.5, "wavelengths": 12}}
             try:
                 results[i] = d.render(s, timeout=30)
-            except OSError:
+            except (OSError, http.client.HTTPException):
+                # The kill cuts a request while it is sent or its answer read: a reset socket
+                # (OSError) or an answer shorter than its Content-Length (IncompleteRead).
                 results[i] = "cut"
 
         threads = [threading.Thread(target=render, args=(i,), daemon=True) for i in range(14)]
