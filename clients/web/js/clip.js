@@ -37,12 +37,11 @@ export class ClipPanel {
     this.normal = $('clip-normal').value;
     this.offset = Number($('clip-offset').value);
     this.shadows = $('clip-shadows').value;
-    for (const a of AXES) {
-      $(`clip-${a}-out`).textContent =
-        `${this.min[AXES.indexOf(a)].toFixed(2)} .. ${this.max[AXES.indexOf(a)].toFixed(2)}`;
-    }
+    AXES.forEach((a, i) => {
+      $(`clip-${a}-out`).textContent = `${this.min[i].toFixed(2)} .. ${this.max[i].toFixed(2)}`;
+    });
     $('clip-offset-out').textContent = this.offset.toFixed(2);
-    for (const id of ['clip-box-rows']) $(id).hidden = !this.box;
+    $('clip-box-rows').hidden = !this.box;
     $('clip-plane-rows').hidden = !this.plane;
   }
 
