@@ -53,6 +53,29 @@ vec3 pen_inverse_or_zero(vec3 w) {
   return mix(vec3(0.0), 1.0 / mix(vec3(1.0), w, moving), moving);
 }
 
+// Chromatic attenuation (SPEC_CHROMATIC): channel c's optical depths are params.extinction[c]
+// times the densest channel's, which the tables and the light buffer hold, and every term of
+// the slab integral (slab.glsl) is linear in them: a piece's opacity and its shadowed
+// in-scattering per channel are those of its depths scaled. One channel's, splatted, otherwise.
+vec3 piece_opacity(float od_bits, float d_over_u) {
+  if (SPEC_CHROMATIC == 0) return vec3(pen_od_opacity(od_bits, d_over_u));
+  vec3 k = params.extinction.rgb;
+  return vec3(pen_od_opacity(od_bits * k.r, d_over_u), pen_od_opacity(od_bits * k.g, d_over_u),
+              pen_od_opacity(od_bits * k.b, d_over_u));
+}
+vec3 piece_scatter(float sigma_len, float p_a, float p_b) {
+  if (SPEC_CHROMATIC == 0) return vec3(pen_affine_scatter(sigma_len, p_a, p_b));
+  vec3 k = params.extinction.rgb;
+  return vec3(pen_affine_scatter(k.r * sigma_len, k.r * p_a, k.r * p_b),
+              pen_affine_scatter(k.g * sigma_len, k.g * p_a, k.g * p_b),
+              pen_affine_scatter(k.b * sigma_len, k.b * p_a, k.b * p_b));
+}
+// Thin light's transmittance per channel: the densest channel's to the power of each k.
+vec3 thin_light(float t) {
+  if (SPEC_CHROMATIC == 0) return vec3(t);
+  return t > 0.0 ? exp2(log2(t) * params.extinction.rgb) : vec3(0.0);
+}
+
 void main() {
   ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
   ivec2 size = ivec2(params.image_size.xy);
@@ -79,12 +102,16 @@ void main() {
   // perspective frusta whose edge rays cross the slice planes the other way stay right.
   bool back_to_front = sd < 0.0;
   vec4 prev = first ? vec4(0.0, 0.0, 0.0, 1.0) : imageLoad(eye_state, pixel);
+  // The eye's transmittance per channel; a chromatic frame keeps it between chunks in the
+  // eye state's second half (its rows below the frame's).
+  vec3 prev_t = vec3(prev.a);
+  if (SPEC_CHROMATIC != 0 && !first) prev_t = imageLoad(eye_state, pixel + ivec2(0, size.y)).rgb;
   vec3 radiance = back_to_front ? vec3(0.0) : prev.rgb;
-  float transmittance = back_to_front ? 1.0 : prev.a;
+  vec3 transmittance = back_to_front ? vec3(1.0) : prev_t;
 
   vec2 box_span = clip_box_chord(origin, dir);
   vec2 span = planes_chord(origin, dir, box_span, false);
-  if (span.x < span.y && transmittance > 0.0) {
+  if (span.x < span.y && max(max(transmittance.r, transmittance.g), transmittance.b) > 0.0) {
     // Positions are taken from the point where the ray enters the clip box, p0 (put exactly
     // on its face), and the distance tau from it: a camera far away costs no precision in the
     // slab fractions or the light's exit distances (x = origin + t dir would round to ulp(t)).
@@ -382,9 +409,9 @@ void main() {
             max((exit_face - (p0 + tau_end * dir - light_centre)) * exit_scale, vec3(0.0)) +
             exit_parallel;
       if (tf.a > 0.0) {  // tf.a: optical depth per opacity_unit_distance, in bits
-        float alpha = pen_od_opacity(tf.a, len_own * inv_u);
+        vec3 alpha = piece_opacity(tf.a, len_own * inv_u);
         vec3 in_scatter = vec3(0.0);
-        float alpha_front = 0.0, shadowed_front = 0.0;
+        vec3 alpha_front = vec3(0.0), shadowed_front = vec3(0.0);
         vec3 scatter = lit;
         if (SPEC_LIGHT != 0) {
           // Light paths from the slab's front plane to the piece's ends.
@@ -443,8 +470,8 @@ void main() {
             float layer = min(path, len_front * skin_ratio_here);
             float front_s = (face_s ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
                             sigma_start * (path - layer);
-            shadowed_front = pen_affine_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
-            alpha_front = pen_od_opacity(tf_front.a, len_front * inv_u);
+            shadowed_front = piece_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
+            alpha_front = piece_opacity(tf_front.a, len_front * inv_u);
             float ratio = entering ? skin_ratio_here : skin_ratio;
             float skin_start = entering ? front_s : skin_depth;
             float skin_end = skin_start + sigma * len_own * ratio;
@@ -455,9 +482,9 @@ void main() {
             skin_ratio = ratio;
           }
           // Thin light: the transmittance at the slab's middle plane, for the whole piece.
-          float shadowed = SPEC_THIN_LIGHT != 0
-                               ? alpha * light_texel
-                               : pen_affine_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
+          vec3 shadowed = SPEC_THIN_LIGHT != 0
+                              ? alpha * thin_light(light_texel)
+                              : piece_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
@@ -480,9 +507,10 @@ void main() {
         radiance += transmittance * tf.rgb * (in_scatter + ambient * alpha);
         transmittance *= 1.0 - alpha;
         float so_far = max(max(radiance.r, radiance.g), radiance.b);
+        float t_most = max(max(transmittance.r, transmittance.g), transmittance.b);
         // Alpha, and the background behind, may change by at most T: at most the budget too.
-        if (transmittance <= params.phase.z &&
-            transmittance * (remaining_bound + max_background) <= budget * max(so_far, radiance_floor))
+        if (t_most <= params.phase.z &&
+            t_most * (remaining_bound + max_background) <= budget * max(so_far, radiance_floor))
           break;
       } else if (SPEC_SURFACES != 0) {
         skin_depth = 3.0e38;
@@ -495,12 +523,17 @@ void main() {
 
   if (back_to_front) {  // this chunk lies in front of everything composited so far
     radiance += transmittance * prev.rgb;
-    transmittance *= prev.a;
+    transmittance *= prev_t;
   }
+  // Alpha is 1 - T_eye(end), of the channels' mean in a chromatic medium.
+  float t_alpha = SPEC_CHROMATIC != 0 ? (transmittance.r + transmittance.g + transmittance.b) / 3.0
+                                      : transmittance.r;
   if (last) {
-    vec4 result = vec4(radiance, 1.0 - transmittance) + transmittance * params.background;
+    vec4 result = vec4(radiance + transmittance * params.background.rgb,
+                       1.0 - t_alpha + t_alpha * params.background.a);
     imageStore(frame_out, pixel, result);
   } else {
-    imageStore(eye_state, pixel, vec4(radiance, transmittance));
+    imageStore(eye_state, pixel, vec4(radiance, t_alpha));
+    if (SPEC_CHROMATIC != 0) imageStore(eye_state, pixel + ivec2(0, size.y), vec4(transmittance, 0.0));
   }
 }

@@ -80,7 +80,8 @@ void main() {
     float lo = max(w_k, chord.x), hi = min(w_k + dl, chord.y);
     if (SPEC_THIN_LIGHT == 0)
       imageStore(light_buffers, ivec3(texel, k - k0), vec4(min(sigma_bar, PEN_SIGMA_BAR_MAX)));
-    if (depth < 100.0 && lo < hi) {
+    // (e^-100 leaves no light in the least dense channel either: params.extinction.w.)
+    if (depth < params.extinction.w && lo < hi) {
       float od;
       if (SPEC_PREINTEGRATION != 0) {
         if (!have_front) front = tf_integral(volume_value(on_plane + lo * travel), false);

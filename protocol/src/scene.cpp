@@ -54,13 +54,15 @@ constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
 constexpr std::string_view kLightFields[] = {"type", "direction", "color", "intensity", "ambient"};
-constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance"};
+constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance",
+                                                        "extinction_color"};
 constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g"};
 constexpr std::string_view kPhaseFields[] = {"model",    "g",   "normalization",
                                              "g_source", "mie", "hg_weight"};
 constexpr std::string_view kMieFields[] = {
-    "preset", "table",       "radius_um",     "distribution", "sigma_ln",      "v_eff",
-    "nodes",  "wavelengths", "wavelength_nm", "index",        "temperature_c", "table_size"};
+    "preset",        "table",      "radius_um",   "distribution",  "sigma_ln",
+    "v_eff",         "nodes",      "wavelengths", "wavelength_nm", "index",
+    "temperature_c", "table_size", "extinction"};
 constexpr std::string_view kImageFields[] = {"width", "height", "format", "background", "exposure"};
 constexpr std::string_view kClipFields[] = {"box", "planes", "shadows"};
 constexpr std::string_view kClipBoxFields[] = {"min", "max", "space"};
@@ -112,6 +114,12 @@ class SceneReader : detail::FieldReader {
       image(at(root, "image"), scene.image);
       quality(at(root, "quality"), scene.quality);
       clip(at(root, "clip"), scene.clip);
+      if (!error_ && scene.transfer_function.extinction_color &&
+          scene.phase.mie.extinction == MieExtinction::spectral) {
+        fail("invalid_value", "phase.mie.extinction",
+             "phase.mie.extinction \"spectral\" and transfer_function.extinction_color both set "
+             "the medium's extinction per channel; keep one (the droplets' own, or the colour)");
+      }
     }
     if (error_) return *error_;
     return scene;
@@ -248,6 +256,22 @@ class SceneReader : detail::FieldReader {
     if (!object(field, kTransferFunctionFields)) return;
     points(at(field, "points"), tf.points);
     number(at(field, "opacity_unit_distance"), open_closed(0.0, 1e3), tf.opacity_unit_distance);
+    extinction_color(at(field, "extinction_color"), tf.extinction_color);
+  }
+
+  void extinction_color(const Field& field, std::optional<Vec3>& out) {
+    if (error_ || !field.value) return;
+    Vec3 k{};
+    if (!vector(field, closed(kMinExtinctionColor, kMaxExtinctionColor), k)) return;
+    const double most = std::max({k[0], k[1], k[2]}), least = std::min({k[0], k[1], k[2]});
+    if (most > kMaxExtinctionRatio * least) {
+      return fail("out_of_range", field.name,
+                  field.name + " must have its largest channel at most " +
+                      format_number(kMaxExtinctionRatio) + " times its smallest, got " +
+                      format_number(most) + " / " + format_number(least) +
+                      " (the light is carried at the densest channel's extinction)");
+    }
+    out = k;
   }
 
   void points(const Field& field, std::vector<TfPoint>& out) {
@@ -347,10 +371,18 @@ class SceneReader : detail::FieldReader {
                       "parameters), got " +
                       (sources == 0 ? std::string("none") : std::to_string(sources) + " of them"));
     }
+    enumeration(at(field, "extinction"), detail::kMieExtinctions, mie.extinction);
+    if (error_) return;
+    if (object.contains("table") && mie.extinction == MieExtinction::spectral) {
+      return fail("invalid_value", child(field.name, "extinction"),
+                  child(field.name, "extinction") +
+                      " \"spectral\" needs computed droplets (preset or radius_um): an uploaded "
+                      "table holds a phase function, not the droplets' extinction");
+    }
     if (!object.contains("radius_um")) {
       const std::string_view source = object.contains("preset") ? "preset" : "table";
       for (const auto& [key, value] : object.items()) {
-        if (key != source) {
+        if (key != source && key != "extinction") {
           return fail("invalid_value", child(field.name, key),
                       child(field.name, key) + " is only allowed with phase.mie.radius_um (a " +
                           std::string(source) + " fixes its own parameters)");

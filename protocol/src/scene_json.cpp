@@ -17,6 +17,7 @@ using detail::kClipSpaces;
 using detail::kDistributions;
 using detail::kGSources;
 using detail::kImageFormats;
+using detail::kMieExtinctions;
 using detail::kMieSources;
 using detail::kNormalizations;
 using detail::kPhaseModels;
@@ -33,15 +34,7 @@ std::string_view name_of(std::span<const EnumName<E>> names, E value) {
 }
 
 // Only the members the source (and the distribution) uses, as the reader accepts them.
-json mie_json(const MieSpec& mie) {
-  switch (mie.source) {
-    case MieSource::preset:
-      return {{"preset", mie.preset}};
-    case MieSource::table:
-      return {{"table", mie.table}};
-    case MieSource::parameters:
-      break;
-  }
+json mie_parameters_json(const MieSpec& mie) {
   json out = {{"radius_um", mie.radius_um},
               {"distribution", to_string(mie.distribution)},
               {"wavelengths", mie.wavelengths},
@@ -57,6 +50,23 @@ json mie_json(const MieSpec& mie) {
   return out;
 }
 
+// extinction only where it is "spectral", so that documents and hashes of scenes without it
+// stay what they were.
+json mie_json(const MieSpec& mie) {
+  json out;
+  switch (mie.source) {
+    case MieSource::preset:
+      out = {{"preset", mie.preset}};
+      break;
+    case MieSource::table:
+      return {{"table", mie.table}};
+    case MieSource::parameters:
+      out = mie_parameters_json(mie);
+      break;
+  }
+  if (mie.extinction != MieExtinction::grey) out["extinction"] = to_string(mie.extinction);
+  return out;
+}
 }  // namespace
 
 json to_json(const Scene& scene) {
@@ -100,6 +110,9 @@ json to_json(const Scene& scene) {
   }
   if (scene.transfer_function.opacity_unit_distance) {
     transfer_function["opacity_unit_distance"] = *scene.transfer_function.opacity_unit_distance;
+  }
+  if (scene.transfer_function.extinction_color) {
+    transfer_function["extinction_color"] = *scene.transfer_function.extinction_color;
   }
 
   const Phase& ph = scene.phase;
@@ -169,6 +182,9 @@ std::string_view to_string(GSource g_source) { return name_of<GSource>(kGSources
 std::string_view to_string(MieSource source) { return name_of<MieSource>(kMieSources, source); }
 std::string_view to_string(DropletDistribution distribution) {
   return name_of<DropletDistribution>(kDistributions, distribution);
+}
+std::string_view to_string(MieExtinction extinction) {
+  return name_of<MieExtinction>(kMieExtinctions, extinction);
 }
 
 std::string fnv1a_hex(std::string_view text) {

@@ -42,6 +42,8 @@ inline constexpr EnumName<ClipSpace> kClipSpaces[] = {{"world", ClipSpace::world
                                                       {"voxel", ClipSpace::voxel}};
 inline constexpr EnumName<ClipShadows> kClipShadows[] = {{"remove", ClipShadows::remove},
                                                          {"keep", ClipShadows::keep}};
+inline constexpr EnumName<MieExtinction> kMieExtinctions[] = {
+    {"grey", MieExtinction::grey}, {"spectral", MieExtinction::spectral}};
 inline constexpr EnumName<Precision> kPrecisions[] = {{"float32", Precision::float32},
                                                       {"float16", Precision::float16}};
 

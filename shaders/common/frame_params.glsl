@@ -42,6 +42,10 @@ struct PenFrameParams {
                           // (0 with clip.shadows "keep"); z, w: -
   vec4 clip_planes[PEN_MAX_CLIP_PLANES];  // xyz: unit normal into the kept part; w: offset,
                                           // the kept half-space is dot(n, x) + w >= 0
+  vec4 extinction;        // rgb: each channel's extinction over the densest one's, which the
+                          // tables hold (chromatic attenuation; 1 for a grey medium); w: the
+                          // light's optical depth (nepers, densest channel) beyond which the
+                          // light pass stops attenuating: 100 over the least of rgb
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame

@@ -14,6 +14,9 @@ layout(constant_id = 3) const int SPEC_G_SOURCE = 0;
 // 1 where the scene has clip planes (params.clip_counts): 0 compiles their loops out, so that
 // a frame without them runs the passes it ran before clipping existed.
 layout(constant_id = 9) const int SPEC_CLIP_PLANES = 0;
+// Eye pass: 1 where the medium's extinction differs per channel (params.extinction): the eye's
+// transmittance and each piece's integral per channel. 0: one channel's, as before it existed.
+layout(constant_id = 10) const int SPEC_CHROMATIC = 0;
 
 float tf_coordinate(float value) {
   return (value - params.tf_domain.x) * params.tf_domain.y + params.tf_domain.z;

@@ -18,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -400,13 +401,18 @@ int main(int argc, char** argv) {
     }
     // What each scene feature costs where it is used (issue 16), against the same scene
     // without it, at the default target: the demo cloud cut by a clip plane (its light through
-    // the cut, or its shadow kept) and by a crop box. Timed alternately, several rounds.
+    // the cut, or its shadow kept) and by a crop box; chromatic attenuation whose densest
+    // channel is the grey medium's (0.25, 0.5, 1: the same plan, the eye pass per channel).
+    // Timed alternately, several rounds.
     if (b.name == "demo_cloud") {
       struct Feature {
         std::string label;
         protocol::Clip clip;
+        std::optional<protocol::Vec3> extinction;
+        bool plan_of_none = false;  // at the plan the scene without features chose, explicit
+        std::size_t baseline = 0;   // the feature its ratio is against
       };
-      std::vector<Feature> features(4);
+      std::vector<Feature> features(7);
       features[0].label = "none";
       features[1].label = "clip plane";
       features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
@@ -415,6 +421,16 @@ int main(int argc, char** argv) {
       features[2].clip.shadows = protocol::ClipShadows::keep;
       features[3].label = "crop box";
       features[3].clip.box = protocol::ClipBox{{-0.5, -0.5, -0.5}, {0.1, 0.5, 0.5}};
+      features[4].label = "chromatic (0.25, 0.5, 1)";
+      features[4].extinction = protocol::Vec3{0.25, 0.5, 1.0};
+      // The estimate may choose another plan for it (its red and green are thinner): the eye
+      // pass's work per channel at the same plan, too.
+      features[5].label = "none, its plan explicit";
+      features[5].plan_of_none = true;
+      features[6].label = "chromatic, that plan";
+      features[6].extinction = features[4].extinction;
+      features[6].plan_of_none = true;
+      features[6].baseline = 5;
       std::vector<std::vector<double>> medians(features.size());
       std::vector<render::FrameStats> stats(features.size());
       render::Renderer& r = renderer_for(1024);
@@ -429,6 +445,11 @@ int main(int argc, char** argv) {
           protocol::Scene s = b.scene;
           s.quality = {};
           s.clip = features[i].clip;
+          s.transfer_function.extinction_color = features[i].extinction;
+          if (features[i].plan_of_none) {  // (features[0] was timed first in this round)
+            s.quality.slices = stats[0].plan.slices;
+            s.quality.light_resolution = stats[0].plan.light_resolution;
+          }
           auto fs = scene::make_frame_setup(s, b.volume);
           if (!fs) die(fs.error().message);
           const Timing t = time_frames(r, *fs, b.volume, options.frames);
@@ -439,9 +460,9 @@ int main(int argc, char** argv) {
         std::sort(v.begin(), v.end());
         return v[v.size() / 2];
       };
-      const double base = median(medians[0]);
       for (std::size_t i = 0; i < features.size(); ++i) {
         const double ms = median(medians[i]);
+        const double base = median(medians[features[i].baseline]);
         std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f\n",
                     features[i].label.c_str(), ms, ms / base, stats[i].plan.slices,
                     stats[i].plan.light_resolution, stats[i].predicted_error);
@@ -449,6 +470,7 @@ int main(int argc, char** argv) {
                                            {"feature", features[i].label},
                                            {"median_ms", ms},
                                            {"ratio", ms / base},
+                                           {"against", features[features[i].baseline].label},
                                            {"slices", stats[i].plan.slices},
                                            {"light_resolution", stats[i].plan.light_resolution},
                                            {"predicted_error", stats[i].predicted_error},

@@ -567,6 +567,50 @@ describe('the browser client against a real daemon', () => {
     assert.ok(whole.foreground > cut.foreground, 'the frame is whole again');
   });
 
+  test('chromatic attenuation: the extinction per channel and the droplets\' own reach the scene', async () => {
+    await page.locator('#tf-extinction').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    const stat = (h) => page.locator(`#frame-stats tr[data-header="${h}"] td:last-child`).textContent();
+    await page.locator('#tf-ext-g').fill('2');
+    await page.locator('#tf-ext-g').dispatchEvent('change');
+    await page.locator('#tf-ext-b').fill('4');
+    await page.locator('#tf-ext-b').dispatchEvent('change');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual(lastScene(rec).transfer_function.extinction_color, [1, 2, 4]);
+    assert.equal((await stat('X-Penumbra-Chromatic')).trim(), 'on');
+    assert.equal((await page.locator('#tf-ext-out').textContent()).trim(), 'chromatic');
+    await shot(page, '10-chromatic');
+    // Out of range: a message, and back to grey.
+    await page.locator('#tf-ext-r').fill('0');
+    await page.locator('#tf-ext-r').dispatchEvent('change');
+    await page.locator('#message').filter({ hasText: 'extinction' }).waitFor({ timeout: 5000 });
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).transfer_function.extinction_color, undefined);
+    assert.equal((await stat('X-Penumbra-Chromatic')).trim(), 'off');
+    // The droplets' own extinction (a preset), in place of the colour, which is disabled.
+    await page.locator('#tf-ext-b').fill('4');
+    await page.locator('#tf-ext-b').dispatchEvent('change');
+    await page.locator('#phase-model').selectOption('mie');
+    await page.locator('#mie-source').selectOption('preset:fog');
+    await page.locator('#mie-extinction').selectOption('spectral');
+    frame = await fullFrameAfter(page, frame.seq, 90000);
+    let scene = lastScene(rec);
+    assert.deepEqual(scene.phase.mie, { preset: 'fog', extinction: 'spectral' });
+    assert.equal(scene.transfer_function.extinction_color, undefined);
+    assert.ok(await page.locator('#tf-ext-b').isDisabled());
+    await page.locator('#mie-extinction').selectOption('grey');
+    await page.locator('#phase-model').selectOption('hg');
+    frame = await fullFrameAfter(page, frame.seq);
+    scene = lastScene(rec);
+    assert.deepEqual(scene.transfer_function.extinction_color, [1, 1, 4]);
+    for (const id of ['#tf-ext-r', '#tf-ext-g', '#tf-ext-b']) {
+      await page.locator(id).fill('1');
+      await page.locator(id).dispatchEvent('change');
+    }
+    await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).transfer_function.extinction_color, undefined);
+  });
+
   test('save PNG and EXR, copy the scene JSON', async () => {
     const [png] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.locator('#save-png').click()]);
     const pngBytes = fs.readFileSync(await png.path());

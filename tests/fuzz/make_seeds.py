@@ -90,6 +90,14 @@ SCENES = {
                  '"normal": [-1, 0, 0.3]}], "shadows": "keep"}}',
     "bad_clip.json": '{"volume": {"builtin": "box"}, "clip": {"box": {"min": [0, 0, 0], '
                      '"max": [0, 1, 1]}, "planes": [{"point": [0, 0, 0], "normal": [0, 0, 0]}]}}',
+    "chromatic.json": '{"volume": {"builtin": "cloud"}, "transfer_function": {"points": '
+                      '[{"value": 0, "opacity": 0}, {"value": 1, "opacity": 0.2}], '
+                      '"extinction_color": [1, 2, 4]}}',
+    "mie_spectral.json": '{"volume": {"builtin": "cloud"}, "phase": {"model": "mie", "mie": '
+                         '{"radius_um": 0.1, "wavelengths": 41, "extinction": "spectral"}}}',
+    "bad_chromatic.json": '{"volume": {"builtin": "cloud"}, "transfer_function": '
+                          '{"extinction_color": [1, 1, 65]}, "phase": {"model": "mie", "mie": '
+                          '{"preset": "fog", "extinction": "spectral"}}}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }

@@ -73,21 +73,6 @@ class Clipping : public testing::GpuSuite {
     return frame;
   }
 
-  static testing::FrameError report(const std::string& what, const image::Frame& test,
-                                    const image::Frame& against,
-                                    const render::FrameStats* stats = nullptr) {
-    auto e = testing::compare(test, against);
-    std::printf("    %-52s rel_rmse %.3e max_abs %.3e alpha %.2e", what.c_str(), e.relative_rmse,
-                e.max_abs, e.alpha_max_abs);
-    if (stats)
-      std::printf("  slices %d light %d%s predicted %.2e", stats->plan.slices,
-                  stats->plan.light_resolution,
-                  stats->thin_light ? " thin" : (stats->light_events ? " events" : " no-events"),
-                  stats->predicted_error);
-    std::printf("\n");
-    return e;
-  }
-
   // Every pixel whose ray misses the cut region, exactly 0 (the cut's shape), and every pixel
   // whose ray crosses it by more than `margin` world units, not (silhouette pixels between).
   static void expect_shape(const scene::FrameSetup& f, const image::Frame& frame, double margin) {

@@ -241,9 +241,9 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
          {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
           "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
-          "X-Penumbra-Light-Events", "X-Penumbra-Thin-Light", "X-Penumbra-Predicted-Error",
-          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Early-Termination",
-          "X-Penumbra-Estimate-Ms", "ETag"})
+          "X-Penumbra-Light-Events", "X-Penumbra-Thin-Light", "X-Penumbra-Chromatic",
+          "X-Penumbra-Predicted-Error", "X-Penumbra-Predicted-Alpha-Error",
+          "X-Penumbra-Early-Termination", "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.
     const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));
@@ -624,6 +624,96 @@ TEST_F(Daemon, ClipsOverHttpAndNamesBadClipping) {
   ASSERT_TRUE(removed);
   ASSERT_EQ(removed->status, 200) << removed->body;
   EXPECT_FALSE(json::parse(removed->body)["scene"].contains("clip"));
+  expect_serving();
+}
+
+// Chromatic attenuation over HTTP: transfer_function.extinction_color and phase.mie.extinction
+// "spectral" render chromatic frames (X-Penumbra-Chromatic, the provenance's plan), a stored
+// scene takes the colour through PUT, and bad values are 422 naming the field, the stored
+// scene unchanged.
+TEST_F(Daemon, RendersChromaticMediaAndNamesBadExtinction) {
+  start();
+  auto c = client();
+  json scene = small_scene("cloud", 32);
+  scene["image"]["background"] = {1.0, 1.0, 1.0, 1.0};
+  scene["light"] = {{"intensity", 0.0}, {"ambient", 0.0}};  // the background's transmission only
+  auto grey = render(scene);
+  ASSERT_TRUE(grey);
+  ASSERT_EQ(grey->status, 200) << grey->body;
+  EXPECT_EQ(grey->get_header_value("X-Penumbra-Chromatic"), "off");
+  EXPECT_FALSE(json::parse(provenance_of(grey->body)["plan"]).contains("chromatic"));
+  scene["transfer_function"]["extinction_color"] = {1, 2, 4};
+  auto coloured = render(scene);
+  ASSERT_TRUE(coloured);
+  ASSERT_EQ(coloured->status, 200) << coloured->body;
+  EXPECT_EQ(coloured->get_header_value("X-Penumbra-Chromatic"), "on");
+  EXPECT_EQ(json::parse(provenance_of(coloured->body)["plan"])["chromatic"], true);
+  EXPECT_NE(grey->get_header_value("ETag"), coloured->get_header_value("ETag"));
+  // The white background seen through the cloud turns red: more blue is taken out than red.
+  const image::Frame frame = decode_body(coloured->body);
+  double red = 0.0, blue = 0.0;
+  for (int y = 0; y < frame.height; ++y)
+    for (int x = 0; x < frame.width; ++x) {
+      red += frame.pixel(x, y)[0];
+      blue += frame.pixel(x, y)[2];
+    }
+  EXPECT_GT(red, 1.02 * blue);
+
+  json droplets = small_scene("cloud", 32);
+  droplets["phase"] = {
+      {"model", "mie"},
+      {"mie",
+       {{"radius_um", 0.1}, {"wavelengths", 41}, {"table_size", 128}, {"extinction", "spectral"}}}};
+  auto haze = render(droplets);
+  ASSERT_TRUE(haze);
+  ASSERT_EQ(haze->status, 200) << haze->body;
+  EXPECT_EQ(haze->get_header_value("X-Penumbra-Chromatic"), "on");
+
+  auto created = c.Post("/v1/scenes", small_scene("cloud", 32).dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
+  auto put = c.Put(base + "/transfer_function",
+                   R"({"points": [{"value": 0, "opacity": 0}, {"value": 1, "opacity": 0.3}],
+                       "extinction_color": [0.5, 1, 1.5]})",
+                   "application/json");
+  ASSERT_TRUE(put);
+  ASSERT_EQ(put->status, 200) << put->body;
+  const json stored = json::parse(put->body)["scene"];
+  EXPECT_EQ(stored["transfer_function"]["extinction_color"], json({0.5, 1.0, 1.5}));
+
+  struct Bad {
+    json patch;
+    std::string code, field;
+  };
+  const Bad bad[] = {
+      {{{"transfer_function", {{"extinction_color", {0, 1, 1}}}}},
+       "out_of_range",
+       "transfer_function.extinction_color[0]"},
+      {{{"transfer_function", {{"extinction_color", {1, 1, 100}}}}},
+       "out_of_range",
+       "transfer_function.extinction_color"},
+      {{{"phase", {{"model", "mie"}, {"mie", {{"preset", "fog"}, {"extinction", "spectral"}}}}}},
+       "invalid_value",
+       "phase.mie.extinction"},
+      {{{"transfer_function", {{"extinction_color", nullptr}}},
+        {"phase",
+         {{"model", "mie"},
+          {"mie", {{"table", std::string(64, 'a')}, {"extinction", "spectral"}}}}}},
+       "invalid_value",
+       "phase.mie.extinction"},
+  };
+  for (const Bad& b : bad) {
+    SCOPED_TRACE(b.patch.dump());
+    EXPECT_API_ERROR(c.Patch(base, b.patch.dump(), "application/json"), 422, b.code, b.field);
+    json s = small_scene("cloud", 32);
+    s.merge_patch(stored);
+    s.merge_patch(b.patch);
+    EXPECT_API_ERROR(render(s), 422, b.code, b.field);
+  }
+  auto after_bad = c.Get(base);
+  ASSERT_TRUE(after_bad);
+  EXPECT_EQ(json::parse(after_bad->body)["scene"], stored);
   expect_serving();
 }
 

@@ -1,5 +1,6 @@
-// The scenes of the closed-form GPU tests (test_closed_forms, test_clipping): a constant volume
-// under a constant transfer function, and its frame by the closed form (closed_form_box.h).
+// The scenes of the closed-form GPU tests (test_closed_forms, test_clipping, test_chromatic): a
+// constant volume under a constant transfer function, and its frame by the closed form
+// (closed_form_box.h).
 #pragma once
 
 #include <string>
@@ -42,16 +43,19 @@ inline protocol::Scene constant_scene(double opacity) {
   return s;
 }
 
-// The closed-form frame of a constant_scene of extinction sigma (nepers per world unit)
-// filling the eye's region, lit through the light's.
-inline image::Frame closed_form_frame(const scene::FrameSetup& f, double sigma,
-                                      const ClipRegion& eye, const ClipRegion& light) {
+// The closed-form frame of a constant_scene filling the eye's region, lit through the light's,
+// over the setup's (premultiplied) background, channel c of extinction sigma[c] (nepers per
+// world unit; a chromatic medium, transfer_function.extinction_color, where they differ):
+// alpha is 1 - T_eye(end) of the channels' mean, as DESIGN.md's model extended per channel.
+inline image::Frame closed_form_chromatic_frame(const scene::FrameSetup& f, glm::dvec3 sigma,
+                                                const ClipRegion& eye, const ClipRegion& light) {
   namespace sm = shared::f64;
   image::Frame out;
   out.width = f.image.width;
   out.height = f.image.height;
   out.rgba.assign(std::size_t(out.width) * out.height * 4, 0.0f);
   const auto& cam = f.camera;
+  const auto& bg = f.image.background;
   const int projection = cam.projection == protocol::Projection::orthographic ? sm::PEN_ORTHOGRAPHIC
                                                                               : sm::PEN_PERSPECTIVE;
   for (int y = 0; y < out.height; ++y)
@@ -59,12 +63,23 @@ inline image::Frame closed_form_frame(const scene::FrameSetup& f, double sigma,
       glm::dvec3 origin, d;
       sm::pen_camera_ray(projection, cam.position, cam.forward, cam.right, cam.up, cam.scale,
                          cam.aspect, sm::pen_pixel_ndc(x, y, out.width, out.height), origin, d);
-      const BoxRay r = box_ray(origin, d, f.light.direction, eye, light, sigma);
       float* p = out.pixel(x, y);
-      for (int c = 0; c < 3; ++c) p[c] = float(kBoxColour[c] * f.light.radiance[c] * r.scatter);
-      p[3] = float(r.alpha);
+      double t_mean = 0.0;
+      for (int c = 0; c < 3; ++c) {
+        const BoxRay r = box_ray(origin, d, f.light.direction, eye, light, sigma[c]);
+        const double t = 1.0 - r.alpha;
+        p[c] = float(kBoxColour[c] * f.light.radiance[c] * r.scatter + t * bg[c]);
+        t_mean += t / 3.0;
+      }
+      p[3] = float(1.0 - t_mean + t_mean * bg[3]);
     }
   return out;
+}
+
+// The same for a grey medium of extinction sigma.
+inline image::Frame closed_form_frame(const scene::FrameSetup& f, double sigma,
+                                      const ClipRegion& eye, const ClipRegion& light) {
+  return closed_form_chromatic_frame(f, glm::dvec3(sigma), eye, light);
 }
 
 }  // namespace penumbra::testing

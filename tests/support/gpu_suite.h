@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cstddef>
+#include <cstdio>
+#include <string>
 
+#include "compare.h"
 #include "penumbra/render/renderer.h"
 
 namespace penumbra::testing {
@@ -49,6 +52,22 @@ class GpuSuite : public ::testing::Test {
     if (!out) return {};
     if (stats) *stats = out->stats;
     return std::move(out->frame);
+  }
+
+  // The error of a frame against another, printed on one line with what the frame modelled
+  // when `stats` is given.
+  static FrameError report(const std::string& what, const image::Frame& test,
+                           const image::Frame& against, const render::FrameStats* stats = nullptr) {
+    auto e = compare(test, against);
+    std::printf("    %-52s rel_rmse %.3e max_abs %.3e alpha %.2e", what.c_str(), e.relative_rmse,
+                e.max_abs, e.alpha_max_abs);
+    if (stats)
+      std::printf("  slices %d light %d%s predicted %.2e", stats->plan.slices,
+                  stats->plan.light_resolution,
+                  stats->thin_light ? " thin" : (stats->light_events ? " events" : " no-events"),
+                  stats->predicted_error);
+    std::printf("\n");
+    return e;
   }
 
   static inline render::Context* context_ = nullptr;

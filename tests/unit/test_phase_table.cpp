@@ -338,6 +338,46 @@ TEST(MiePresets, FogIsNearlyGrey) {
   std::printf("fog: worst channel ratio %.3f away from the coloured regions\n", worst);
 }
 
+// The channels' extinction (phase.mie.extinction "spectral") of droplets far smaller than the
+// wavelength, of a fixed index (no dispersion): Rayleigh's Q_ext = (8/3) x^4 |(m^2 - 1) /
+// (m^2 + 2)|^2, so C_ext goes as lambda^-4 and channel c's extinction relative to the
+// luminance's is sum w_c lambda^-4 / sum w_c over sum ybar lambda^-4 / sum ybar (the table's
+// own colour-matching weights w_c), to O(x^2) = 0.7% here.
+TEST(MieExtinction, SmallDropletsFollowRayleighPerChannel) {
+  mie::MieParams p;
+  p.distribution.radius_um = 0.005;
+  p.fixed_index = std::complex<double>(1.33, 0.0);
+  p.wavelengths = 81;
+  p.table_size = 64;
+  auto t = mie::compute_rgb_table(p);
+  ASSERT_TRUE(t.ok()) << t.error().message;
+  std::array<double, 3> ext{}, weight{};
+  double y_ext = 0.0, y_weight = 0.0;
+  for (int j = 0; j < p.wavelengths; ++j) {
+    const double lambda = 380.0 + 400.0 * j / (p.wavelengths - 1);
+    const double dl = j == 0 || j == p.wavelengths - 1 ? 0.5 : 1.0;
+    const auto xyz = mie::cie1931_xyz(lambda);
+    const auto rgb = mie::xyz_to_linear_srgb(xyz);
+    const double c_ext = std::pow(lambda, -4.0);
+    for (int c = 0; c < 3; ++c) {
+      ext[c] += dl * rgb[c] * c_ext;
+      weight[c] += dl * rgb[c];
+    }
+    y_ext += dl * xyz[1] * c_ext;
+    y_weight += dl * xyz[1];
+  }
+  const mie::GpuPhaseTable gpu = mie::to_gpu_table(*t);
+  ASSERT_TRUE(gpu.has_extinction);
+  for (int c = 0; c < 3; ++c) {
+    const double expected = (ext[c] / weight[c]) / (y_ext / y_weight);
+    std::printf("channel %d: extinction %.4f, Rayleigh %.4f\n", c, gpu.extinction[c], expected);
+    EXPECT_NEAR(gpu.extinction[c] / expected, 1.0, 0.01) << c;
+  }
+  EXPECT_GT(gpu.extinction[2], 2.0 * gpu.extinction[0]);  // blue goes first: haze reddens
+  // A user's table holds no extinction.
+  EXPECT_FALSE(mie::to_gpu_table(mie::ResampledTable{*t, {}}).has_extinction);
+}
+
 TEST(MiePresets, CacheInMemoryAndOnDisk) {
   auto params = mie::preset_params("glory").value();
   params.wavelengths = 8;
@@ -360,6 +400,7 @@ TEST(MiePresets, CacheInMemoryAndOnDisk) {
   auto direct = mie::compute_rgb_table(params);
   ASSERT_TRUE(direct.ok());
   EXPECT_EQ((*loaded)->normalized[0], direct->normalized[0]);  // JSON keeps every digit
+  EXPECT_EQ((*loaded)->channel_qext, direct->channel_qext);
   params.wavelengths = 9;                                      // another key: computed anew
   ASSERT_TRUE(fresh.get(params).ok());
   EXPECT_EQ(fresh.stats().computed, 1u);

@@ -782,6 +782,67 @@ TEST(SceneClip, BadClippingNamesTheField) {
       "out_of_range", "clip.box.min[2]", ""));
 }
 
+TEST(SceneChromatic, ExtinctionColourAndSpectralMieAreReadAndRoundTrip) {
+  const Scene s = parse_ok(R"("transfer_function": {"extinction_color": [1, 2, 4]})");
+  ASSERT_TRUE(s.transfer_function.extinction_color);
+  EXPECT_EQ(*s.transfer_function.extinction_color, (Vec3{1, 2, 4}));
+  auto again = parse_scene(to_json(s));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, s);
+  const Scene mie =
+      parse_ok(R"("phase": {"model": "mie", "mie": {"preset": "fog", "extinction": "spectral"}})");
+  EXPECT_EQ(mie.phase.mie.extinction, MieExtinction::spectral);
+  EXPECT_EQ(to_json(mie)["phase"]["mie"]["extinction"], "spectral");
+  auto mie_again = parse_scene(to_json(mie));
+  ASSERT_TRUE(mie_again.ok());
+  EXPECT_EQ(*mie_again, mie);
+  const Scene droplets =
+      parse_ok(R"("phase": {"model": "mie", "mie": {"radius_um": 0.1, "extinction": "spectral"}})");
+  EXPECT_EQ(droplets.phase.mie.extinction, MieExtinction::spectral);
+  EXPECT_EQ(*parse_scene(to_json(droplets)), droplets);
+  // Grey media keep the documents (and hashes) they had: neither field is written.
+  const Scene plain = parse_ok(R"("phase": {"model": "mie", "mie": {"preset": "fog"}})");
+  EXPECT_FALSE(to_json(plain)["transfer_function"].contains("extinction_color"));
+  EXPECT_FALSE(to_json(plain)["phase"]["mie"].contains("extinction"));
+  EXPECT_EQ(
+      parse_ok(R"("phase": {"model": "mie", "mie": {"preset": "fog", "extinction": "grey"}})"),
+      plain);
+}
+
+TEST(SceneChromatic, BadExtinctionNamesTheField) {
+  const std::pair<const char*, const char*> bad[] = {{"[0, 1, 1]", "[0]"},
+                                                     {"[1, 1, -2]", "[2]"},
+                                                     {"[1, 1, 2000]", "[2]"},
+                                                     {"[1, 1e-4, 1]", "[1]"}};
+  for (const auto& [value, index] : bad)
+    EXPECT_TRUE(fails_with(
+        parse_scene_text(
+            document(std::string(R"("transfer_function": {"extinction_color": )") + value + "}")),
+        "out_of_range", std::string("transfer_function.extinction_color") + index, "[0.001, 1000]"))
+        << value;
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(document(R"("transfer_function": {"extinction_color": [1, 1, 65]})")),
+      "out_of_range", "transfer_function.extinction_color", "64 times"));
+  EXPECT_TRUE(
+      fails_with(parse_scene_text(document(R"("transfer_function": {"extinction_color": [1, 1]})")),
+                 "invalid_value", "transfer_function.extinction_color", "3 numbers"));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(document(R"("phase": {"model": "mie", "mie": {"table": ")" +
+                                std::string(64, 'a') + R"(", "extinction": "spectral"}})")),
+      "invalid_value", "phase.mie.extinction", "computed droplets"));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(
+          document(R"("phase": {"model": "mie", "mie": {"preset": "fog", "extinction": "rgb"}})")),
+      "invalid_value", "phase.mie.extinction", ""));
+  EXPECT_TRUE(
+      fails_with(parse_scene_text(document(R"("transfer_function": {"extinction_color": [1, 2, 3]},
+                      "phase": {"model": "mie", "mie": {"preset": "fog", "extinction": "spectral"}})")),
+                 "invalid_value", "phase.mie.extinction", "keep one"));
+  EXPECT_TRUE(fails_with(
+      parse_scene_text(document(R"("phase": {"model": "hg", "mie": {"extinction": "spectral"}})")),
+      "invalid_value", "phase.mie", ""));
+}
+
 // ---- Malformed text -------------------------------------------------------------------------
 
 TEST(SceneText, MalformedJsonGivesByteOffset) {

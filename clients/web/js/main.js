@@ -86,6 +86,7 @@ function phaseDocument() {
     const source = $('mie-source').value || 'preset:fog';
     const [kind, name] = [source.slice(0, source.indexOf(':')), source.slice(source.indexOf(':') + 1)];
     doc.mie = kind === 'table' ? { table: name } : { preset: name };
+    if (mieSpectral()) doc.mie.extinction = 'spectral';
     doc.hg_weight = Number($('mie-hg-weight').value);
   }
   return doc;
@@ -130,7 +131,7 @@ function buildScene(kind) {
     volume: volumeRef(),
     camera: camera.toScene(),
     light: lightDocument(),
-    transfer_function: tf.toScene(oud > 0 ? oud : 0),
+    transfer_function: tf.toScene(oud > 0 ? oud : 0, mieSpectral() ? undefined : extinctionColour()),
     phase: phaseDocument(),
     image: {
       width: Math.max(8, Math.round(w * scale)),
@@ -189,6 +190,7 @@ const STATS = [
   ['X-Penumbra-Surfaces', 'hard surfaces'],
   ['X-Penumbra-Light-Events', 'light events'],
   ['X-Penumbra-Thin-Light', 'thin light'],
+  ['X-Penumbra-Chromatic', 'chromatic'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],
@@ -366,6 +368,37 @@ $('tf-oud').addEventListener('change', () => {
   lightOrSceneChanged(false);
 });
 
+// Chromatic attenuation: the medium's extinction per channel (the scene's
+// transfer_function.extinction_color), undefined for a grey one; the droplets' own instead
+// where a computed Mie table's spectral extinction is chosen (the daemon takes one or the other).
+const EXTINCTION_IDS = ['tf-ext-r', 'tf-ext-g', 'tf-ext-b'];
+function extinctionColour() {
+  const k = EXTINCTION_IDS.map((id) => Number($(id).value));
+  return k.every((x) => x === 1) ? undefined : k;
+}
+function mieSpectral() {
+  return $('phase-model').value === 'mie' && !($('mie-source').value || '').startsWith('table:') &&
+    $('mie-extinction').value === 'spectral';
+}
+function extinctionChanged() {
+  const k = EXTINCTION_IDS.map((id) => Number($(id).value));
+  const ok = k.every((x) => x >= 0.001 && x <= 1000) && Math.max(...k) <= 64 * Math.min(...k);
+  if (!ok) {
+    showMessage('Each channel\'s extinction must be in [0.001, 1000], the largest at most 64 times the smallest; back to grey (1, 1, 1).', { source: 'input' });
+    for (const id of EXTINCTION_IDS) $(id).value = '1';
+  }
+  showExtinction();
+  lightOrSceneChanged(false);
+}
+function showExtinction() {
+  const spectral = mieSpectral();
+  for (const id of EXTINCTION_IDS) $(id).disabled = spectral;
+  const table = ($('mie-source').value || '').startsWith('table:');
+  $('mie-extinction').disabled = table;
+  $('tf-ext-out').textContent = spectral ? 'the droplets\' own' : extinctionColour() ? 'chromatic' : 'grey';
+}
+for (const id of EXTINCTION_IDS) $(id).addEventListener('change', extinctionChanged);
+
 function showPoint(p) {
   $('tf-point').disabled = !p;
   if (!p) {
@@ -436,6 +469,7 @@ function phaseChanged(interactive) {
   $('mie-controls').hidden = model !== 'mie';
   $('phase-g-out').textContent = Number($('phase-g').value).toFixed(2);
   $('mie-hg-weight-out').textContent = Number($('mie-hg-weight').value).toFixed(2);
+  showExtinction();
   $('pt-g-note').hidden = $('phase-gsource').value === 'transfer_function';
   if (ready) plot.update(plotPhase());
   return interactive;
@@ -444,7 +478,7 @@ for (const id of ['phase-g', 'mie-hg-weight']) {
   $(id).addEventListener('input', () => { phaseChanged(true); lightOrSceneChanged(true); });
   $(id).addEventListener('change', () => { phaseChanged(false); settle(); });
 }
-for (const id of ['phase-model', 'phase-norm', 'phase-gsource', 'mie-source']) {
+for (const id of ['phase-model', 'phase-norm', 'phase-gsource', 'mie-source', 'mie-extinction']) {
   $(id).addEventListener('change', () => { phaseChanged(false); lightOrSceneChanged(false); });
 }
 $('plot-log').addEventListener('change', () => {

@@ -85,13 +85,14 @@ export class TransferFunctionEditor {
     this.points = this.points.map((p) => ({ ...p, value: round(lo + ((p.value - a) / (b - a || 1)) * (hi - lo), 6) }));
   }
 
-  toScene(unitDistance) {
+  toScene(unitDistance, extinctionColour) {
     const tf = {
       points: this.points.map((p) => ({
         value: p.value, color: hexToLinear(p.hex), opacity: round(p.opacity, 4), g: round(p.g, 3),
       })),
     };
     if (unitDistance > 0) tf.opacity_unit_distance = unitDistance;
+    if (extinctionColour) tf.extinction_color = extinctionColour;
     return tf;
   }
 

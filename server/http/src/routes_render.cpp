@@ -49,6 +49,7 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Surfaces", st.surfaces ? "on" : "off");
   res.set_header("X-Penumbra-Light-Events", st.light_events ? "on" : "off");
   res.set_header("X-Penumbra-Thin-Light", st.thin_light ? "on" : "off");
+  res.set_header("X-Penumbra-Chromatic", st.chromatic ? "on" : "off");
   // An error the renderer did not estimate says so rather than print a number.
   res.set_header("X-Penumbra-Predicted-Error",
                  st.error_estimated ? scientific(st.predicted_error) : "not_estimated");

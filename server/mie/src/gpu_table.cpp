@@ -73,6 +73,11 @@ GpuPhaseTable to_gpu_table(const RgbPhaseTable& table) {
     for (int i = 0; i < gpu.size; ++i)
       gpu.rgb[3 * i + c] = static_cast<float>(table.normalized[c][i] / table.peak[c]);
   }
+  const auto& q = table.channel_qext;
+  if (table.mean_qext > 0.0 && q[0] > 0.0 && q[1] > 0.0 && q[2] > 0.0) {
+    for (int c = 0; c < 3; ++c) gpu.extinction[c] = q[c] / table.mean_qext;
+    gpu.has_extinction = true;
+  }
   return gpu;
 }
 
@@ -80,6 +85,8 @@ GpuPhaseTable to_gpu_table(const ResampledTable& resampled) {
   GpuPhaseTable gpu = to_gpu_table(resampled.table);
   gpu.error = resampled.error;
   gpu.key = "table";
+  gpu.extinction = {1.0, 1.0, 1.0};
+  gpu.has_extinction = false;
   return gpu;
 }
 
@@ -111,6 +118,8 @@ std::shared_ptr<const RgbPhaseTable> PhaseTableCache::load(const std::string& ke
     table->clamped_fraction = doc.at("clamped_fraction").get<double>();
     table->mean_qsca = doc.at("mean_qsca").get<double>();
     table->mean_qext = doc.at("mean_qext").get<double>();
+    // Files written before the channels' extinction was kept lack it: a miss, rewritten.
+    table->channel_qext = doc.at("channel_qext").get<std::array<double, 3>>();
     table->wavelengths = doc.at("wavelengths").get<int>();
     table->size_nodes = doc.at("size_nodes").get<int>();
     table->max_terms = doc.at("max_terms").get<int>();
@@ -134,6 +143,7 @@ void PhaseTableCache::store(const std::string& key, const RgbPhaseTable& table) 
                               {"clamped_fraction", table.clamped_fraction},
                               {"mean_qsca", table.mean_qsca},
                               {"mean_qext", table.mean_qext},
+                              {"channel_qext", table.channel_qext},
                               {"wavelengths", table.wavelengths},
                               {"size_nodes", table.size_nodes},
                               {"max_terms", table.max_terms},

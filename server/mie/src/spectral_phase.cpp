@@ -298,6 +298,7 @@ Result<RgbPhaseTable> compute_rgb_table(const MieParams& p) {
   std::array<std::vector<double>, 3> channel;
   for (auto& c : channel) c.assign(size, 0.0);
   double y_weight = 0.0, sca = 0.0, ext = 0.0;
+  std::array<double, 3> channel_ext{}, channel_area{};
   for (int j = 0; j < count; ++j) {
     double dl = 1.0;
     std::array<double, 3> rgb{1.0, 1.0, 1.0};
@@ -313,6 +314,10 @@ Result<RgbPhaseTable> compute_rgb_table(const MieParams& p) {
     y_weight += y * dl * spectra[j].area;
     sca += y * dl * spectra[j].c_sca;
     ext += y * dl * spectra[j].c_ext;
+    for (int c = 0; c < 3; ++c) {
+      channel_ext[c] += rgb[c] * dl * spectra[j].c_ext;
+      channel_area[c] += rgb[c] * dl * spectra[j].area;
+    }
     table.max_terms = std::max(table.max_terms, spectra[j].max_terms);
   }
   int clamped = 0;
@@ -335,6 +340,8 @@ Result<RgbPhaseTable> compute_rgb_table(const MieParams& p) {
   table.clamped_fraction = double(clamped) / (3.0 * size);
   table.mean_qsca = y_weight > 0.0 ? sca / y_weight : 0.0;
   table.mean_qext = y_weight > 0.0 ? ext / y_weight : 0.0;
+  for (int c = 0; c < 3; ++c)
+    table.channel_qext[c] = channel_area[c] > 0.0 ? channel_ext[c] / channel_area[c] : 0.0;
   table.wavelengths = count;
   table.size_nodes = d.kind == DistributionKind::monodisperse ? 1 : d.nodes;
   table.compute_ms =

@@ -54,7 +54,16 @@ struct Marcher {
     target_step = options.step_voxels * voxel;
     inv_unit = 1.0 / s.tf.opacity_unit_distance;
     max_step_depth = kMaxStepDepth * options.step_voxels / Options{}.step_voxels;
+    extinction = s.tf.extinction;
+    const double least = std::min({extinction.x, extinction.y, extinction.z});
+    shadow_depth_cutoff = kShadowDepthCutoff / least;
   }
+
+  // Chromatic attenuation (FrameSetup::tf): channel c's optical depth is extinction[c] times
+  // the densest channel's, which the steps and the shadow rays measure; a shadow ray goes on
+  // until the least dense channel has no light left either.
+  glm::dvec3 extinction{1.0};
+  double shadow_depth_cutoff = kShadowDepthCutoff;
 
   scene::TfSample classify(glm::dvec3 x) const {
     return setup.tf.evaluate(sample_trilinear(volume, scene::world_to_texture(setup, x)));
@@ -137,7 +146,7 @@ struct Marcher {
     }
     double depth = 0.0, hint = target_step;
     scene::TfSample at = classify(x), mid, end;
-    for (double w = 0.0; w < exit && depth < kShadowDepthCutoff;) {
+    for (double w = 0.0; w < exit && depth < shadow_depth_cutoff;) {
       double step_depth = 0.0;
       const double h =
           step_from(x + w * l, l, std::min(target_step, exit - w), hint, at, mid, end, step_depth);
@@ -204,14 +213,16 @@ struct Marcher {
     // extinction with the light's optical depth at its two ends (slab.glsl: exact where the
     // medium is constant, the opaque limit included).
     glm::dvec3 radiance(0.0);
-    double t_eye = 1.0;
+    glm::dvec3 t_eye(1.0);  // per channel (chromatic attenuation)
+    const glm::dvec3 k = extinction;
     const glm::dvec2 span = eye_span(origin, d);
     // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
     const glm::dvec3 entry = origin + span.x * d;
     const double chord = span.y - span.x;
     double depth_a = lit && chord > 0.0 ? light_depth(entry) : 0.0;
     scene::TfSample at = classify(entry), s, end;
-    for (double t = 0.0, hint = target_step; t < chord && t_eye >= kTransmittanceCutoff;) {
+    const auto most = [](const glm::dvec3& v) { return std::max({v.x, v.y, v.z}); };
+    for (double t = 0.0, hint = target_step; t < chord && most(t_eye) >= kTransmittanceCutoff;) {
       double step_depth = 0.0;
       const double h = step_from(entry + t * d, d, std::min(target_step, chord - t), hint, at, s,
                                  end, step_depth);
@@ -223,8 +234,12 @@ struct Marcher {
         depth_a = depth_b;
         continue;
       }
-      const double alpha = -std::expm1(-step_depth);
-      const double scatter = sm::pen_affine_scatter(step_depth, depth_a, step_depth + depth_b);
+      glm::dvec3 alpha, scatter;
+      for (int c = 0; c < 3; ++c) {
+        alpha[c] = -std::expm1(-k[c] * step_depth);
+        scatter[c] = sm::pen_affine_scatter(k[c] * step_depth, k[c] * depth_a,
+                                            k[c] * (step_depth + depth_b));
+      }
       const glm::dvec3 direct =
           lit ? light.radiance * (scatter * phase(omc, opc, s, table)) : glm::dvec3(0.0);
       radiance += t_eye * s.color * (direct + alpha * light.ambient);
@@ -232,10 +247,13 @@ struct Marcher {
       depth_a = depth_b;
     }
     // Below the cut-off the rest of the ray cannot change a float32 result: it is opaque.
-    if (t_eye < kTransmittanceCutoff) t_eye = 0.0;
+    for (int c = 0; c < 3; ++c)
+      if (t_eye[c] < kTransmittanceCutoff) t_eye[c] = 0.0;
 
+    // Alpha is 1 - T_eye(end), of the channels' mean where they differ (chromatic media).
+    const double t_mean = (t_eye.x + t_eye.y + t_eye.z) / 3.0;
     const protocol::Vec4& bg = setup.image.background;  // premultiplied
-    return {radiance + t_eye * glm::dvec3(bg[0], bg[1], bg[2]), (1.0 - t_eye) + t_eye * bg[3]};
+    return {radiance + t_eye * glm::dvec3(bg[0], bg[1], bg[2]), (1.0 - t_mean) + t_mean * bg[3]};
   }
 };
 

@@ -19,13 +19,15 @@ std::string three_digits(double v) {
 
 image::Provenance frame_provenance(const protocol::Scene& scene, const std::string& volume_id,
                                    const FrameStats& stats) {
-  const nlohmann::json plan = {
+  nlohmann::json plan = {
       {"slices", stats.plan.slices},          {"light_resolution", stats.plan.light_resolution},
       {"chunks", stats.plan.chunks},          {"light_pass", stats.light_pass},
       {"phase_path", stats.phase_path},       {"precision", stats.precision},
       {"preintegrated", stats.preintegrated}, {"space_skipping", stats.space_skipping},
       {"surfaces", stats.surfaces},           {"light_events", stats.light_events},
       {"thin_light", stats.thin_light},       {"early_termination", stats.plan.early_termination}};
+  // Only where it is on: a grey frame keeps the bytes it had before chromatic media existed.
+  if (stats.chromatic) plan["chromatic"] = true;
   const auto predicted = [&](double v) {
     return stats.error_estimated ? three_digits(v) : std::string("not_estimated");
   };

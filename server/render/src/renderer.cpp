@@ -206,15 +206,15 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
 }
 
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
-  auto key =
-      std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source, k.preintegration,
-                      k.skipping, k.surfaces, k.light_events, k.thin_light, k.clip_planes);
+  auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
+                             k.preintegration, k.skipping, k.surfaces, k.light_events, k.thin_light,
+                             k.clip_planes, k.chromatic);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 10;
+  constexpr std::uint32_t kCount = 11;
   const std::int32_t values[kCount] = {
-      k.light,    k.phase_path, k.normalization, k.g_source,   k.preintegration,
-      k.skipping, k.surfaces,   k.light_events,  k.thin_light, k.clip_planes};
+      k.light,    k.phase_path,   k.normalization, k.g_source,    k.preintegration, k.skipping,
+      k.surfaces, k.light_events, k.thin_light,    k.clip_planes, k.chromatic};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
@@ -312,10 +312,11 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
   }
 }
 
-Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16) {
+Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16,
+                                  bool chromatic) {
   const bool chunked = plan.chunks > 1;
-  auto key =
-      std::make_tuple(width, height, plan.light_resolution, plan.chunk_slices, fp16, chunked);
+  auto key = std::make_tuple(width, height, plan.light_resolution, plan.chunk_slices, fp16, chunked,
+                             chromatic);
   if (frame && frame->key == key) return Ok{};
   frame.reset();  // give the old frame's memory back before asking for the new one
   FrameResources f;
@@ -346,7 +347,8 @@ Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan
        "light carry"},
       {&f.eye_state,
        {vk::ImageType::e2D, vk::Format::eR32G32B32A32Sfloat,
-        chunked ? vk::Extent3D{std::uint32_t(width), std::uint32_t(height), 1}
+        // A chromatic frame's eye state keeps T per channel in a second half, below.
+        chunked ? vk::Extent3D{std::uint32_t(width), std::uint32_t(height * (chromatic ? 2 : 1)), 1}
                 : vk::Extent3D{1, 1, 1},
         1, U::eStorage, vk::ImageViewType::e2D},
        "eye state"},

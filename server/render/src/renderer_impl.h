@@ -106,7 +106,8 @@ struct ResidentVolume {
 
 // Images and buffers of one frame size, kept between frames of the same size.
 struct FrameResources {
-  std::tuple<int, int, int, int, bool, bool> key;  // w, h, light side, layers, fp16, chunked
+  // w, h, light side, layers, fp16, chunked, chromatic (the eye state holds T per channel)
+  std::tuple<int, int, int, int, bool, bool, bool> key;
   Image light_buffers, light_carry, eye_state, frame_out;
   Buffer readback;
 };
@@ -140,7 +141,8 @@ class RendererImpl {
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int>, vk::raii::Pipeline>
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int>,
+           vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
@@ -154,10 +156,10 @@ class RendererImpl {
 
  private:
   Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
-  Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16);
+  Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events, thin_light, clip_planes;
+        light_events, thin_light, clip_planes, chromatic;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);

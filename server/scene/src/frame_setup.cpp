@@ -175,6 +175,32 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   if (!table) return table.error();
   setup.phase_table = std::move(*table);
   if (setup.phase_table) setup.phase_table_weight = 1.0 - scene.phase.hg_weight;
+
+  // The medium's extinction per channel: the scene's colour, or the droplets' own.
+  glm::dvec3 k(1.0);
+  if (const auto& colour = scene.transfer_function.extinction_color)
+    k = glm::dvec3((*colour)[0], (*colour)[1], (*colour)[2]);
+  if (scene.phase.model == protocol::PhaseModel::mie &&
+      scene.phase.mie.extinction == protocol::MieExtinction::spectral) {
+    if (!setup.phase_table || !setup.phase_table->has_extinction)
+      return Error{"invalid_value",
+                   "phase.mie.extinction \"spectral\" needs computed droplets: this phase table "
+                   "holds no extinction",
+                   "phase.mie.extinction"};
+    const auto& e = setup.phase_table->extinction;
+    k = glm::dvec3(e[0], e[1], e[2]);
+    const double most = std::max({k.x, k.y, k.z}), least = std::min({k.x, k.y, k.z});
+    if (!(least > 0.0) || most > protocol::kMaxExtinctionRatio * least)
+      return Error{"invalid_value",
+                   "phase.mie.extinction \"spectral\": these droplets' extinction differs more "
+                   "than " +
+                       std::to_string(int(protocol::kMaxExtinctionRatio)) +
+                       " times between the channels",
+                   "phase.mie.extinction"};
+  }
+  const double densest = std::max({k.x, k.y, k.z});
+  setup.tf.opacity_unit_distance /= densest;
+  setup.tf.extinction = k / densest;
   return setup;
 }
 

@@ -184,15 +184,17 @@ def headline(scenes, by_scene, results):
             "- **What a scene feature costs where it is used** (issue 16): the demo cloud at "
             "max_error 0.01 with the feature against the same scene without it, median of the "
             "rounds' medians (timed alternately). Errors: the frame's predicted error (the "
-            "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp`)."
+            "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp` and "
+            "`tests/gpu/test_chromatic.cpp`)."
         )
         lines.append("")
-        lines.append("  | feature | ms | vs none | slices | light | predicted |")
-        lines.append("  |---|---:|---:|---:|---:|---:|")
+        lines.append("  | feature | ms | ratio | against | slices | light | predicted |")
+        lines.append("  |---|---:|---:|---|---:|---:|---:|")
         for f in features:
             lines.append(
-                f"  | {f['feature']} | {fmt_ms(f['median_ms'])} | {f['ratio']:.2f}x | {f['slices']} | "
-                f"{f['light_resolution']} | {fmt_err(f['predicted_error'])} |"
+                f"  | {f['feature']} | {fmt_ms(f['median_ms'])} | {f['ratio']:.2f}x | "
+                f"{f.get('against', 'none')} | {f['slices']} | "
+                f"{f['light_resolution']} | {fmt_pred(f['predicted_error'])} |"
             )
     fn = results.get("table_function_error", [])
     img = results.get("table_image_error", [])

@@ -72,11 +72,22 @@ struct TfPoint {
   friend bool operator==(const TfPoint&, const TfPoint&) = default;
 };
 
+inline constexpr double kMinExtinctionColor = 1e-3;
+inline constexpr double kMaxExtinctionColor = 1e3;
+// The largest over the smallest channel's extinction: the light buffer holds the densest
+// channel's, at float16's range (slab.glsl PEN_SIGMA_BAR_MAX), and the others in proportion.
+inline constexpr double kMaxExtinctionRatio = 64.0;
+
 struct TransferFunction {
   // Sorted by value (the parser sorts; equal values are an error). Empty: the default ramp
   // over the volume's value range, resolved where the volume is known (scene module).
   std::vector<TfPoint> points;
   std::optional<double> opacity_unit_distance;  // world units, > 0; default 1 / max(dims)
+  // Chromatic attenuation (issue 16; Kniss et al. 2003): channel c's extinction is
+  // extinction_color[c] * sigma(s), sigma from the opacity as DESIGN.md defines it, so light
+  // through the medium takes its colour and so do its shadows. Each in [kMinExtinctionColor,
+  // kMaxExtinctionColor], their ratio at most kMaxExtinctionRatio; unset: grey, (1, 1, 1).
+  std::optional<Vec3> extinction_color;
 
   friend bool operator==(const TransferFunction&, const TransferFunction&) = default;
 };
@@ -92,6 +103,13 @@ enum class GSource { constant = 0, transfer_function = 1, one_minus_alpha = 2 };
 // server/scene turns them into a table (server/mie computes it).
 enum class MieSource { preset, table, parameters };
 enum class DropletDistribution { mono, lognormal, gamma };
+// phase.mie.extinction: "grey" (the default) takes the medium's extinction as the transfer
+// function gives it, the same in every channel; "spectral" makes it the droplets' own, channel
+// c's extinction k_c * sigma with k_c = <Q_ext>_c / <Q_ext>_Y: the extinction efficiency over
+// the channel's colour-matching weights (the table's) over its luminance-weighted mean, so that
+// the opacity keeps meaning the medium's (luminance) opacity. Computed droplets only (a preset
+// or radius_um); not with transfer_function.extinction_color.
+enum class MieExtinction { grey, spectral };
 
 struct MieSpec {
   MieSource source = MieSource::preset;
@@ -111,6 +129,7 @@ struct MieSpec {
   std::optional<std::array<double, 2>> index;  // n + i k relative to the medium; unset: water
   double temperature_c = 5.0;                  // water only, [0, 100] deg C
   int table_size = 1024;                       // table entries over u, [16, 16384]
+  MieExtinction extinction = MieExtinction::grey;  // any source but table
 
   friend bool operator==(const MieSpec&, const MieSpec&) = default;
 };
@@ -239,6 +258,7 @@ std::string_view to_string(Normalization normalization);
 std::string_view to_string(GSource g_source);
 std::string_view to_string(MieSource source);
 std::string_view to_string(DropletDistribution distribution);
+std::string_view to_string(MieExtinction extinction);
 
 // "png", "exr", "jpeg" or its alias "jpg" (e.g. from an output file's extension); nullopt for
 // anything else.

@@ -35,6 +35,11 @@ struct GpuPhaseTable {
   std::vector<float> rgb;
   std::array<double, 3> to_normalized{};
   std::array<double, 3> g{};  // <cos theta> per channel
+  // Computed droplets: each channel's extinction relative to the luminance-weighted one,
+  // channel_qext / mean_qext (phase.mie.extinction "spectral"); has_extinction false and
+  // (1, 1, 1) for an uploaded table, which holds no extinction.
+  std::array<double, 3> extinction{1.0, 1.0, 1.0};
+  bool has_extinction = false;
   ResampleError error;        // zero for computed tables (sampled, not resampled)
   std::string key;            // cache key (computed) or "table" (imported)
 };

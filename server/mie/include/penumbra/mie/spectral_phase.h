@@ -75,6 +75,11 @@ struct RgbPhaseTable {
   // Cross-section weighted means over the spectrum (equal-energy, 380-780 nm ybar-weighted).
   double mean_qsca = 0.0;
   double mean_qext = 0.0;
+  // The extinction efficiency per linear-sRGB channel: sum of C_ext over sum of the droplets'
+  // area, both over the spectrum with the channel's own colour-matching weights (the table's),
+  // so that <Q_ext>_c / mean_qext is channel c's extinction relative to the luminance's
+  // (phase.mie.extinction "spectral").
+  std::array<double, 3> channel_qext{};
   int wavelengths = 0;
   int size_nodes = 0;
   int max_terms = 0;

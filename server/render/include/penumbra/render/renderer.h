@@ -65,6 +65,7 @@ struct FrameStats {
   bool surfaces = false;        // hard surfaces located inside pieces, lit through their skin
   bool light_events = false;    // pieces cut where the light's way in changes (lit box faces)
   bool thin_light = false;      // light at each slab's middle plane, not the slab integral
+  bool chromatic = false;       // extinction per colour channel (the eye's T per channel)
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was

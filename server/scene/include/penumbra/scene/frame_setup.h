@@ -34,9 +34,16 @@ struct TfSample {
 
 // Piecewise-linear transfer function over control points sorted by value; constant beyond
 // the first and last point.
+// Chromatic attenuation (transfer_function.extinction_color, or phase.mie.extinction
+// "spectral"): channel c's extinction is k_c sigma(s). Both renderers take the densest
+// channel's as the medium's (opacity_unit_distance is the scene's over max_c k_c, so every
+// plan, cut-off and skin test sees the densest channel) and channel c's as extinction[c] times
+// it, extinction in (0, 1] with its largest component 1; (1, 1, 1) for a grey medium.
 struct TransferFunctionSetup {
   std::vector<protocol::TfPoint> points;  // never empty
-  double opacity_unit_distance = 1.0;     // world units
+  double opacity_unit_distance = 1.0;     // world units, of the densest channel
+  glm::dvec3 extinction{1.0};             // per channel, relative to the densest
+  bool chromatic() const { return extinction != glm::dvec3(1.0); }
   TfSample evaluate(double value) const;
   double max_opacity(double lo, double hi) const;  // max of a(s) over [lo, hi]
 };
