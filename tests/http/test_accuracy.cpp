@@ -264,6 +264,12 @@ image::Frame reference_truth(const scene::FrameSetup& setup, const scene::Volume
 
 class Accuracy : public testing::DaemonProcess {
  protected:
+  // These tests measure accuracy, not latency: a frame (its estimate's previews included) may
+  // take more than the daemon's default 30 s deadline under the sanitizers on a busy 2-core
+  // machine (Accuracy.ThinSheetBehindAHardEdge answered 503 deadline_exceeded once so), so
+  // their daemon waits up to 110 s, inside the test client's 120 s read timeout.
+  void start_daemon() { start({"--deadline-ms", "110000"}); }
+
   // Uploads raw uint8 samples and loads the same bytes here as the daemon does; the two must
   // be the same volume (the id is the content hash).
   scene::Volume upload(const std::string& bytes, int n) {
@@ -332,7 +338,7 @@ class Accuracy : public testing::DaemonProcess {
 // integral's error and what the estimate's previews can see of it both depend on resolving
 // voxels, not smooth structure.
 TEST_F(Accuracy, VoxelNoise) {
-  start();
+  start_daemon();
   const scene::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
   ASSERT_FALSE(volume.id.empty());
   const json document = noise_document(volume.id);
@@ -342,7 +348,7 @@ TEST_F(Accuracy, VoxelNoise) {
 // A sheet two voxels thick behind a hard transfer-function edge (sheet_document), lit from the
 // viewer's side and seen obliquely, against its closed form on every pixel.
 TEST_F(Accuracy, ThinSheetBehindAHardEdge) {
-  start();
+  start_daemon();
   const scene::Volume volume = upload(sheet_volume(), kSheetSide);
   ASSERT_FALSE(volume.id.empty());
   const json document = sheet_document(volume.id);
@@ -357,7 +363,7 @@ TEST_F(Accuracy, ThinSheetBehindAHardEdge) {
 // predict their own error. The daemon's renderer keeps its estimates between frames, so a cache
 // keyed by view direction alone would hand the close-up the distant view's estimate.
 TEST_F(Accuracy, CloseUpAfterADistantViewInTheSameDirection) {
-  start();
+  start_daemon();
   const scene::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
   ASSERT_FALSE(volume.id.empty());
   json document = noise_document(volume.id);
