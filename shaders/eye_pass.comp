@@ -15,6 +15,7 @@
 #include "phase_table.glsl"
 #include "camera.glsl"
 #include "slab.glsl"
+#include "surface.glsl"
 #include "pass_common.glsl"
 
 layout(binding = 4) uniform sampler2DArray light_buffers;  // the light pass's mean extinction
@@ -207,6 +208,10 @@ void main() {
                             SPEC_PHASE_PATH == PEN_PHASE_TABLE ||
                             (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT);
     vec3 lit_bound = per_sample_phase ? table_lit + light_radiance * params.phase.y : lit;
+    // The surface term's phase function is at most 2 (renormalized; surface.glsl).
+    if (SPEC_SURFACE_TERM != 0)
+      lit_bound = max(lit_bound, light_radiance * (SPEC_NORMALIZATION == PEN_NORM_NORMALIZED
+                                                       ? 2.0 / PEN_PI : 2.0));
     float remaining_bound = SPEC_LIGHT != 0 ? max(max(lit_bound.r, lit_bound.g), lit_bound.b) : 0.0;
     remaining_bound += ambient;
     float budget = params.slice_step.z;
@@ -497,6 +502,20 @@ void main() {
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
             scatter *= phase_value(one_minus_cos, one_plus_cos, table_u, g);
+          }
+          if (SPEC_SURFACE_TERM != 0) {
+            // The gradient surface term: where the volume's gradient is steep, a share of the
+            // scattering follows the surface's reflectance (surface.glsl), its normal and share
+            // from the gradient half a voxel around the point the piece is lit at.
+            vec3 h = 0.5 * voxel;
+            float v0 = volume_value(xl + h), v1 = volume_value(xl + h * vec3(1.0, -1.0, -1.0));
+            float v2 = volume_value(xl + h * vec3(-1.0, 1.0, -1.0));
+            float v3 = volume_value(xl + h * vec3(-1.0, -1.0, 1.0));
+            vec3 gradient = pen_tetra_gradient(v0, v1, v2, v3, h);
+            float share = pen_surface_share(params.surface.x, length(gradient) * params.surface.y);
+            float surface = pen_surface_phase(pen_facing_normal(gradient, dir), light_dir, -dir,
+                                              params.surface.z, params.surface.w, SPEC_NORMALIZATION);
+            scatter = (1.0 - share) * scatter + share * (light_radiance * surface);
           }
           in_scatter = scatter * shadowed;
         }

@@ -66,6 +66,7 @@ penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS pen
 penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_clipping LABEL gpu SOURCES gpu/test_clipping.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_chromatic LABEL gpu SOURCES gpu/test_chromatic.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
+penumbra_test(test_surface_term LABEL gpu SOURCES gpu/test_surface_term.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::scene penumbra::shared_math)
 penumbra_test(test_estimate LABEL gpu SOURCES gpu/test_estimate.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_dense_media LABEL gpu SOURCES gpu/test_dense_media.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp

@@ -49,7 +49,8 @@ using detail::Range;
 constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 
 constexpr std::string_view kSceneFields[] = {"volume", "camera", "light",   "transfer_function",
-                                             "phase",  "image",  "quality", "clip"};
+                                             "phase",  "image",  "quality", "clip",
+                                             "surface"};
 constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
@@ -65,6 +66,7 @@ constexpr std::string_view kMieFields[] = {
     "temperature_c", "table_size", "extinction"};
 constexpr std::string_view kImageFields[] = {"width", "height", "format", "background", "exposure"};
 constexpr std::string_view kClipFields[] = {"box", "planes", "shadows"};
+constexpr std::string_view kSurfaceFields[] = {"weight", "gradient", "specular", "shininess"};
 constexpr std::string_view kClipBoxFields[] = {"min", "max", "space"};
 constexpr std::string_view kClipPlaneFields[] = {"point", "normal"};
 constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "precision",
@@ -114,6 +116,7 @@ class SceneReader : detail::FieldReader {
       image(at(root, "image"), scene.image);
       quality(at(root, "quality"), scene.quality);
       clip(at(root, "clip"), scene.clip);
+      surface(at(root, "surface"), scene.surface);
       if (!error_ && scene.transfer_function.extinction_color &&
           scene.phase.mie.extinction == MieExtinction::spectral) {
         fail("invalid_value", "phase.mie.extinction",
@@ -481,6 +484,18 @@ class SceneReader : detail::FieldReader {
             quality.light_resolution);
     enumeration(at(field, "precision"), kPrecisions, quality.precision);
     number(at(field, "max_error"), open_closed(0.0, 1.0), quality.max_error);
+  }
+
+  void surface(const Field& field, std::optional<Surface>& out) {
+    if (error_ || !field.value) return;
+    if (!object(field, kSurfaceFields)) return;
+    Surface s;
+    number(at(field, "weight"), kUnit, s.weight, " (the surface's largest share of scattering)");
+    number(at(field, "gradient"), open_closed(0.0, 100.0), s.gradient,
+           " (value range per voxel where the surface takes 63% of weight)");
+    number(at(field, "specular"), kUnit, s.specular);
+    number(at(field, "shininess"), closed(1.0, 1e4), s.shininess);
+    if (!error_) out = s;
   }
 
   void clip(const Field& field, Clip& clip) {

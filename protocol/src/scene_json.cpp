@@ -158,6 +158,12 @@ json to_json(const Scene& scene) {
     }
     document["clip"] = std::move(clip);
   }
+  if (const auto& sf = scene.surface) {
+    document["surface"] = {{"weight", sf->weight},
+                           {"gradient", sf->gradient},
+                           {"specular", sf->specular},
+                           {"shininess", sf->shininess}};
+  }
   return document;
 }
 

@@ -46,6 +46,9 @@ struct PenFrameParams {
                           // tables hold (chromatic attenuation; 1 for a grey medium); w: the
                           // light's optical depth (nepers, densest channel) beyond which the
                           // light pass stops attenuating: 100 over the least of rgb
+  vec4 surface;           // the gradient surface term (SPEC_SURFACE_TERM): x: weight; y: 1 /
+                          // the reference gradient (volume units per world unit); z: specular;
+                          // w: shininess
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame

@@ -17,6 +17,8 @@ layout(constant_id = 9) const int SPEC_CLIP_PLANES = 0;
 // Eye pass: 1 where the medium's extinction differs per channel (params.extinction): the eye's
 // transmittance and each piece's integral per channel. 0: one channel's, as before it existed.
 layout(constant_id = 10) const int SPEC_CHROMATIC = 0;
+// Eye pass: 1 where the scene has a gradient surface term (params.surface, surface.glsl).
+layout(constant_id = 11) const int SPEC_SURFACE_TERM = 0;
 
 float tf_coordinate(float value) {
   return (value - params.tf_domain.x) * params.tf_domain.y + params.tf_domain.z;

@@ -19,11 +19,12 @@ using namespace glm;
 using REAL = float;
 using REAL2 = glm::vec2;
 using REAL3 = glm::vec3;
+#include "camera.glsl"
+#include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
-#include "optics.glsl"
-#include "camera.glsl"
 #include "slab.glsl"
+#include "surface.glsl"
 }  // namespace
 }  // namespace f32
 
@@ -33,11 +34,12 @@ using namespace glm;
 using REAL = double;
 using REAL2 = glm::dvec2;
 using REAL3 = glm::dvec3;
+#include "camera.glsl"
+#include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
-#include "optics.glsl"
-#include "camera.glsl"
 #include "slab.glsl"
+#include "surface.glsl"
 }  // namespace
 }  // namespace f64
 

@@ -402,17 +402,19 @@ int main(int argc, char** argv) {
     // What each scene feature costs where it is used (issue 16), against the same scene
     // without it, at the default target: the demo cloud cut by a clip plane (its light through
     // the cut, or its shadow kept) and by a crop box; chromatic attenuation whose densest
-    // channel is the grey medium's (0.25, 0.5, 1: the same plan, the eye pass per channel).
+    // channel is the grey medium's (0.25, 0.5, 1: the same plan, the eye pass per channel);
+    // the gradient surface term.
     // Timed alternately, several rounds.
     if (b.name == "demo_cloud") {
       struct Feature {
         std::string label;
         protocol::Clip clip;
         std::optional<protocol::Vec3> extinction;
+        std::optional<protocol::Surface> surface;
         bool plan_of_none = false;  // at the plan the scene without features chose, explicit
         std::size_t baseline = 0;   // the feature its ratio is against
       };
-      std::vector<Feature> features(7);
+      std::vector<Feature> features(8);
       features[0].label = "none";
       features[1].label = "clip plane";
       features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
@@ -431,6 +433,8 @@ int main(int argc, char** argv) {
       features[6].extinction = features[4].extinction;
       features[6].plan_of_none = true;
       features[6].baseline = 5;
+      features[7].label = "surface term";
+      features[7].surface = protocol::Surface{.weight = 0.8, .specular = 0.3};
       std::vector<std::vector<double>> medians(features.size());
       std::vector<render::FrameStats> stats(features.size());
       render::Renderer& r = renderer_for(1024);
@@ -446,6 +450,7 @@ int main(int argc, char** argv) {
           s.quality = {};
           s.clip = features[i].clip;
           s.transfer_function.extinction_color = features[i].extinction;
+          s.surface = features[i].surface;
           if (features[i].plan_of_none) {  // (features[0] was timed first in this round)
             s.quality.slices = stats[0].plan.slices;
             s.quality.light_resolution = stats[0].plan.light_resolution;

@@ -611,6 +611,24 @@ describe('the browser client against a real daemon', () => {
     assert.equal(lastScene(rec).transfer_function.extinction_color, undefined);
   });
 
+  test('the surface term reaches the scene and the frame reports it', async () => {
+    await page.locator('#surface-term').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    const stat = (h) => page.locator(`#frame-stats tr[data-header="${h}"] td:last-child`).textContent();
+    assert.ok(await page.locator('#surface-weight').isDisabled());
+    await page.locator('#surface-on').check();
+    await page.locator('#surface-specular').fill('0.3');
+    await page.locator('#surface-specular').dispatchEvent('change');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual(lastScene(rec).surface, { weight: 1, gradient: 0.1, specular: 0.3, shininess: 32 });
+    assert.equal((await stat('X-Penumbra-Surface-Term')).trim(), 'on');
+    await shot(page, '11-surface-term');
+    await page.locator('#surface-on').uncheck();
+    await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).surface, undefined);
+    assert.equal((await stat('X-Penumbra-Surface-Term')).trim(), 'off');
+  });
+
   test('save PNG and EXR, copy the scene JSON', async () => {
     const [png] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.locator('#save-png').click()]);
     const pngBytes = fs.readFileSync(await png.path());

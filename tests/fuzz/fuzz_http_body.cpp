@@ -69,7 +69,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     check(protocol::parse_scene(patched));
   }
   for (const char* part :
-       {"camera", "light", "transfer_function", "phase", "image", "quality", "clip"}) {
+       {"camera", "light", "transfer_function", "phase", "image", "quality", "clip", "surface"}) {
     json replaced = stored_scene();  // PUT /v1/scenes/{id}/{part}
     replaced[part] = doc;
     check(protocol::parse_scene(replaced));

@@ -98,6 +98,8 @@ SCENES = {
     "bad_chromatic.json": '{"volume": {"builtin": "cloud"}, "transfer_function": '
                           '{"extinction_color": [1, 1, 65]}, "phase": {"model": "mie", "mie": '
                           '{"preset": "fog", "extinction": "spectral"}}}',
+    "surface.json": '{"volume": {"builtin": "sphere"}, "surface": {"weight": 0.8, "gradient": 0.1, '
+                    '"specular": 0.3, "shininess": 40}}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }

@@ -242,8 +242,9 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
           "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
           "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
           "X-Penumbra-Light-Events", "X-Penumbra-Thin-Light", "X-Penumbra-Chromatic",
-          "X-Penumbra-Predicted-Error", "X-Penumbra-Predicted-Alpha-Error",
-          "X-Penumbra-Early-Termination", "X-Penumbra-Estimate-Ms", "ETag"})
+          "X-Penumbra-Surface-Term", "X-Penumbra-Predicted-Error",
+          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Early-Termination",
+          "X-Penumbra-Estimate-Ms", "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.
     const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));
@@ -715,6 +716,75 @@ TEST_F(Daemon, RendersChromaticMediaAndNamesBadExtinction) {
   ASSERT_TRUE(after_bad);
   EXPECT_EQ(json::parse(after_bad->body)["scene"], stored);
   expect_serving();
+}
+
+// The gradient surface term over HTTP: a scene with a surface section renders with it
+// (X-Penumbra-Surface-Term, the provenance's plan), PUT /v1/scenes/{id}/surface sets it, a
+// merge patch removes it, and bad values are 422 naming the field, the stored scene unchanged.
+TEST_F(Daemon, RendersTheSurfaceTermAndNamesBadValues) {
+  start();
+  auto c = client();
+  json scene = small_scene("cloud", 32);
+  auto plain = render(scene);
+  ASSERT_TRUE(plain);
+  ASSERT_EQ(plain->status, 200) << plain->body;
+  EXPECT_EQ(plain->get_header_value("X-Penumbra-Surface-Term"), "off");
+  scene["surface"] = {{"weight", 0.8}, {"specular", 0.3}};
+  auto shaded = render(scene);
+  ASSERT_TRUE(shaded);
+  ASSERT_EQ(shaded->status, 200) << shaded->body;
+  EXPECT_EQ(shaded->get_header_value("X-Penumbra-Surface-Term"), "on");
+  EXPECT_EQ(json::parse(provenance_of(shaded->body)["plan"])["surface_term"], true);
+  EXPECT_NE(plain->get_header_value("ETag"), shaded->get_header_value("ETag"));
+  EXPECT_NE(plain->body, shaded->body);
+
+  auto created = c.Post("/v1/scenes", small_scene("cloud", 32).dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
+  auto put = c.Put(base + "/surface", R"({"weight": 0.5, "shininess": 64})", "application/json");
+  ASSERT_TRUE(put);
+  ASSERT_EQ(put->status, 200) << put->body;
+  const json stored = json::parse(put->body)["scene"];
+  EXPECT_EQ(stored["surface"]["weight"], 0.5);
+  EXPECT_EQ(stored["surface"]["shininess"], 64.0);
+  for (const auto& [surface, field] : {std::pair{json{{"weight", 2}}, "surface.weight"},
+                                       std::pair{json{{"gradient", -1}}, "surface.gradient"},
+                                       std::pair{json{{"shininess", 1e5}}, "surface.shininess"}}) {
+    SCOPED_TRACE(surface.dump());
+    EXPECT_API_ERROR(c.Put(base + "/surface", surface.dump(), "application/json"), 422,
+                     "out_of_range", field);
+    json s = small_scene("cloud", 32);
+    s["surface"] = surface;
+    EXPECT_API_ERROR(render(s), 422, "out_of_range", field);
+  }
+  auto after_bad = c.Get(base);
+  ASSERT_TRUE(after_bad);
+  EXPECT_EQ(json::parse(after_bad->body)["scene"], stored);
+  auto removed = c.Patch(base, R"({"surface": null})", "application/json");
+  ASSERT_TRUE(removed);
+  ASSERT_EQ(removed->status, 200) << removed->body;
+  EXPECT_FALSE(json::parse(removed->body)["scene"].contains("surface"));
+  expect_serving();
+}
+
+// The OpenAPI document is JSON (it was not: a brace short since clipping joined the scene)
+// and describes every section of the scene document and every part PUT replaces.
+TEST_F(Daemon, OpenApiIsJsonAndDescribesEverySceneSection) {
+  start();
+  auto r = client().Get("/v1/openapi.json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  const json doc = json::parse(r->body, nullptr, false);
+  ASSERT_FALSE(doc.is_discarded()) << "not JSON";
+  const json& scene = doc["components"]["schemas"]["Scene"]["properties"];
+  for (const char* section : {"volume", "camera", "light", "transfer_function", "phase", "image",
+                              "quality", "clip", "surface"})
+    EXPECT_TRUE(scene.contains(section)) << section;
+  EXPECT_TRUE(scene["transfer_function"]["properties"].contains("extinction_color"));
+  const json parts = doc["paths"]["/v1/scenes/{id}/{part}"]["parameters"][1]["schema"]["enum"];
+  EXPECT_EQ(parts, json({"camera", "light", "transfer_function", "phase", "image", "quality",
+                         "clip", "surface"}));
 }
 
 TEST_F(Daemon, TokenAndCors) {

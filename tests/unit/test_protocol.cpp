@@ -843,6 +843,34 @@ TEST(SceneChromatic, BadExtinctionNamesTheField) {
       "invalid_value", "phase.mie", ""));
 }
 
+TEST(SceneSurface, TheSurfaceTermIsReadAndRoundTrips) {
+  const Scene s = parse_ok(R"("surface": {"weight": 0.7, "specular": 0.25, "shininess": 40})");
+  ASSERT_TRUE(s.surface);
+  EXPECT_EQ(s.surface->weight, 0.7);
+  EXPECT_EQ(s.surface->gradient, 0.1);  // the default
+  EXPECT_EQ(s.surface->specular, 0.25);
+  EXPECT_EQ(s.surface->shininess, 40.0);
+  EXPECT_EQ(*parse_scene(to_json(s)), s);
+  // An empty section turns it on with the defaults; none leaves the document as it was.
+  EXPECT_EQ(parse_ok(R"("surface": {})").surface, Surface{});
+  EXPECT_FALSE(to_json(parse_ok(R"("camera": {"fov_y_deg": 30})")).contains("surface"));
+}
+
+TEST(SceneSurface, BadSurfaceNamesTheField) {
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("surface": {"weight": 1.5})")),
+                         "out_of_range", "surface.weight", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("surface": {"gradient": 0})")),
+                         "out_of_range", "surface.gradient", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("surface": {"shininess": 0.5})")),
+                         "out_of_range", "surface.shininess", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("surface": {"specular": -1})")),
+                         "out_of_range", "surface.specular", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("surface": {"roughness": 1})")),
+                         "unknown_field", "surface.roughness", ""));
+  EXPECT_TRUE(
+      fails_with(parse_scene_text(document(R"("surface": true)")), "invalid_type", "surface", ""));
+}
+
 // ---- Malformed text -------------------------------------------------------------------------
 
 TEST(SceneText, MalformedJsonGivesByteOffset) {

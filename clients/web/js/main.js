@@ -142,8 +142,43 @@ function buildScene(kind) {
     },
     quality,
     clip: clip.toScene(),
+    surface: surfaceDocument(),
   };
 }
+
+// The gradient surface term (the scene's "surface"), undefined when it is off.
+function surfaceDocument() {
+  if (!$('surface-on').checked) return undefined;
+  return {
+    weight: Number($('surface-weight').value),
+    gradient: Number($('surface-gradient').value),
+    specular: Number($('surface-specular').value),
+    shininess: Number($('surface-shininess').value),
+  };
+}
+function surfaceChanged() {
+  const gradient = Number($('surface-gradient').value), shininess = Number($('surface-shininess').value);
+  if (!(gradient > 0 && gradient <= 100)) {
+    showMessage('The surface gradient must be in (0, 100] (value range per voxel); back to 0.1.', { source: 'input' });
+    $('surface-gradient').value = '0.1';
+  }
+  if (!(shininess >= 1 && shininess <= 10000)) {
+    showMessage('The surface shininess must be in [1, 10000]; back to 32.', { source: 'input' });
+    $('surface-shininess').value = '32';
+  }
+  for (const id of ['surface-weight', 'surface-gradient', 'surface-specular', 'surface-shininess'])
+    $(id).disabled = !$('surface-on').checked;
+  $('surface-weight-out').textContent = Number($('surface-weight').value).toFixed(2);
+  $('surface-specular-out').textContent = Number($('surface-specular').value).toFixed(2);
+}
+for (const id of ['surface-weight', 'surface-specular']) {
+  $(id).addEventListener('input', () => { surfaceChanged(); lightOrSceneChanged(true); });
+  $(id).addEventListener('change', () => { surfaceChanged(); settle(); });
+}
+for (const id of ['surface-on', 'surface-gradient', 'surface-shininess']) {
+  $(id).addEventListener('change', () => { surfaceChanged(); lightOrSceneChanged(false); });
+}
+surfaceChanged();
 
 // ---- the view -----------------------------------------------------------------------------
 
@@ -191,6 +226,7 @@ const STATS = [
   ['X-Penumbra-Light-Events', 'light events'],
   ['X-Penumbra-Thin-Light', 'thin light'],
   ['X-Penumbra-Chromatic', 'chromatic'],
+  ['X-Penumbra-Surface-Term', 'surface term'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],

@@ -50,6 +50,7 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Light-Events", st.light_events ? "on" : "off");
   res.set_header("X-Penumbra-Thin-Light", st.thin_light ? "on" : "off");
   res.set_header("X-Penumbra-Chromatic", st.chromatic ? "on" : "off");
+  res.set_header("X-Penumbra-Surface-Term", st.surface_term ? "on" : "off");
   // An error the renderer did not estimate says so rather than print a number.
   res.set_header("X-Penumbra-Predicted-Error",
                  st.error_estimated ? scientific(st.predicted_error) : "not_estimated");
@@ -197,9 +198,9 @@ void add_render_routes(httplib::Server& server, Api& api) {
     send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
   });
 
-  // Replaces one part of a scene: camera, light, transfer_function, phase, image, quality or
-  // clip.
-  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality|clip)",
+  // Replaces one part of a scene: camera, light, transfer_function, phase, image, quality,
+  // clip or surface.
+  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality|clip|surface)",
              [&api](const httplib::Request& req, httplib::Response& res) {
                const std::string id = req.matches[1], part = req.matches[2];
                auto scene = api.service.get_scene(id);

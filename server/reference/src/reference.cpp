@@ -192,6 +192,24 @@ struct Marcher {
             sm::pen_phase_blend(table.z, hg, weight)};
   }
 
+  // The gradient surface term (surface.glsl): the phase function blended with the surface's
+  // by the share its gradient gives, at the step's middle x (the eye's direction d).
+  glm::dvec3 surface_blend(const glm::dvec3& p, const glm::dvec3& x, const glm::dvec3& d) const {
+    const scene::SurfaceSetup& sf = setup.surface;
+    const glm::dvec3 h = sf.step;
+    auto value = [&](glm::dvec3 q) {
+      return sample_trilinear(volume, scene::world_to_texture(setup, q));
+    };
+    const glm::dvec3 gradient = sm::pen_tetra_gradient(
+        value(x + h), value(x + h * glm::dvec3(1, -1, -1)), value(x + h * glm::dvec3(-1, 1, -1)),
+        value(x + h * glm::dvec3(-1, -1, 1)), h);
+    const double share = sm::pen_surface_share(sf.weight, glm::length(gradient) * sf.inv_gradient);
+    const glm::dvec3 n = sm::pen_facing_normal(gradient, d);
+    const double surface = sm::pen_surface_phase(n, setup.light.direction, -d, sf.specular,
+                                                 sf.shininess, int(setup.phase.normalization));
+    return (1.0 - share) * p + share * glm::dvec3(surface);
+  }
+
   glm::dvec4 trace(int px, int py) const {
     const scene::CameraSetup& cam = setup.camera;
     const int projection = cam.projection == protocol::Projection::orthographic
@@ -229,6 +247,7 @@ struct Marcher {
       at = end;
       hint = 2.0 * h;
       const double depth_b = lit ? light_depth(entry + (t + h) * d) : 0.0;
+      const glm::dvec3 middle = entry + (t + 0.5 * h) * d;
       t += h;
       if (!(step_depth > 0.0)) {
         depth_a = depth_b;
@@ -240,8 +259,9 @@ struct Marcher {
         scatter[c] = sm::pen_affine_scatter(k[c] * step_depth, k[c] * depth_a,
                                             k[c] * (step_depth + depth_b));
       }
-      const glm::dvec3 direct =
-          lit ? light.radiance * (scatter * phase(omc, opc, s, table)) : glm::dvec3(0.0);
+      glm::dvec3 p = lit ? phase(omc, opc, s, table) : glm::dvec3(0.0);
+      if (lit && setup.surface.on) p = surface_blend(p, middle, d);
+      const glm::dvec3 direct = lit ? light.radiance * (scatter * p) : glm::dvec3(0.0);
       radiance += t_eye * s.color * (direct + alpha * light.ambient);
       t_eye *= 1.0 - alpha;
       depth_a = depth_b;

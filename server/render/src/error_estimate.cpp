@@ -156,6 +156,9 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
   }
   key_number(key, s.tf.opacity_unit_distance);
   for (double v : {s.tf.extinction.x, s.tf.extinction.y, s.tf.extinction.z}) key_number(key, v);
+  for (double v :
+       {s.surface.weight, s.surface.inv_gradient, s.surface.specular, s.surface.shininess})
+    key_number(key, v);
   for (double v : {s.light.direction.x, s.light.direction.y, s.light.direction.z,
                    s.light.radiance.x, s.light.radiance.y, s.light.radiance.z, s.light.ambient,
                    s.phase.g, double(s.phase.normalization), double(s.phase.g_source),

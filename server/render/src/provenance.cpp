@@ -28,6 +28,7 @@ image::Provenance frame_provenance(const protocol::Scene& scene, const std::stri
       {"thin_light", stats.thin_light},       {"early_termination", stats.plan.early_termination}};
   // Only where it is on: a grey frame keeps the bytes it had before chromatic media existed.
   if (stats.chromatic) plan["chromatic"] = true;
+  if (stats.surface_term) plan["surface_term"] = true;
   const auto predicted = [&](double v) {
     return stats.error_estimated ? three_digits(v) : std::string("not_estimated");
   };

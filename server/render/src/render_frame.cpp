@@ -126,6 +126,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.light_events = choice.light_events;
   stats.thin_light = choice.thin_light;
   stats.chromatic = setup.tf.chromatic();
+  stats.surface_term = choice.light_on && setup.surface.on;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
                               varying_g && setup.phase_table_weight < 1.0
                                   ? "rgb_table_per_ray_hg_per_sample"
@@ -381,6 +382,9 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
   const glm::dvec3 k = setup.tf.extinction;
   p.extinction = v4(k, 100.0 / std::min({k.x, k.y, k.z}));
+  const scene::SurfaceSetup& sf = setup.surface;
+  p.surface =
+      glm::vec4(float(sf.weight), float(sf.inv_gradient), float(sf.specular), float(sf.shininess));
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
   try {
@@ -444,12 +448,12 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     // compiled out of every other frame's passes.
     const int clip_planes = setup.clip.planes.empty() ? 0 : 1;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0})
+        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0, 0})
                  : vk::Pipeline{};
     vk::Pipeline eye_pipeline =
         pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
                      skipping, choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0,
-                     thin, clip_planes, chromatic ? 1 : 0});
+                     thin, clip_planes, chromatic ? 1 : 0, light_on && setup.surface.on ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

@@ -208,13 +208,13 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
                              k.preintegration, k.skipping, k.surfaces, k.light_events, k.thin_light,
-                             k.clip_planes, k.chromatic);
+                             k.clip_planes, k.chromatic, k.surface_term);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 11;
+  constexpr std::uint32_t kCount = 12;
   const std::int32_t values[kCount] = {
       k.light,    k.phase_path,   k.normalization, k.g_source,    k.preintegration, k.skipping,
-      k.surfaces, k.light_events, k.thin_light,    k.clip_planes, k.chromatic};
+      k.surfaces, k.light_events, k.thin_light,    k.clip_planes, k.chromatic,      k.surface_term};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};

@@ -166,6 +166,20 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   setup.tf.opacity_unit_distance =
       scene.transfer_function.opacity_unit_distance.value_or(1.0 / double(max_dim));
 
+  if (const auto& sf = scene.surface; sf && sf->weight > 0.0) {
+    // The scene's gradient is in the value range per voxel of the finest axis.
+    const glm::dvec3 voxel =
+        2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
+    const double finest = std::min({voxel.x, voxel.y, voxel.z});
+    const double range = std::max(double(volume.range[1]) - double(volume.range[0]), 1e-30);
+    setup.surface.on = true;
+    setup.surface.weight = sf->weight;
+    setup.surface.inv_gradient = finest / (sf->gradient * range);
+    setup.surface.specular = sf->specular;
+    setup.surface.shininess = sf->shininess;
+    setup.surface.step = 0.5 * voxel;
+  }
+
   setup.phase = scene.phase;
   setup.image = scene.image;
   setup.quality = scene.quality;

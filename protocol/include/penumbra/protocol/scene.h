@@ -210,6 +210,24 @@ struct Clip {
   friend bool operator==(const Clip&, const Clip&) = default;
 };
 
+// The gradient surface term (issue 16; Kroes et al. 2012's hybrid scattering, in its
+// deterministic form): where the volume's gradient is steep, a share of each sample's
+// scattering follows a surface's reflectance instead of the phase function,
+//   p = (1 - P) p_phase + P p_surface,  P = weight (1 - exp(-(|grad s| / gradient_ref)^3)),
+// |grad s| in the volume's value range per voxel (of the finest axis), gradient_ref =
+// `gradient`. p_surface is the reflectance R = ((1 - specular) + specular (n.h)^shininess) mu0
+// (Lambert and a Blinn-Phong lobe, mu0 = n.l, n the normal facing the eye) over the
+// Lommel-Seeliger factor mu0 / (mu0 + mu) of a plane skin: an opaque body with a sharp
+// boundary returns R exactly (shaders/common/surface.glsl). Off unless the scene has it.
+struct Surface {
+  double weight = 1.0;      // [0, 1]: the surface's largest share
+  double gradient = 0.1;    // (0, 100]: value range per voxel at which P = (1 - 1/e) weight
+  double specular = 0.0;    // [0, 1]: the Blinn-Phong lobe's share of the reflectance
+  double shininess = 32.0;  // [1, 10000]: the lobe's exponent
+
+  friend bool operator==(const Surface&, const Surface&) = default;
+};
+
 struct Scene {
   VolumeRef volume;
   Camera camera;
@@ -219,6 +237,7 @@ struct Scene {
   Image image;
   Quality quality;
   Clip clip;
+  std::optional<Surface> surface;  // unset: no surface term
 
   friend bool operator==(const Scene&, const Scene&) = default;
 };

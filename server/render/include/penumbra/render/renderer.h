@@ -66,6 +66,7 @@ struct FrameStats {
   bool light_events = false;    // pieces cut where the light's way in changes (lit box faces)
   bool thin_light = false;      // light at each slab's middle plane, not the slab integral
   bool chromatic = false;       // extinction per colour channel (the eye's T per channel)
+  bool surface_term = false;    // the gradient surface term blended with the phase function
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was

@@ -60,12 +60,24 @@ struct ClipSetup {
   bool empty() const { return !(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z); }
 };
 
+// The gradient surface term (protocol::Surface; shaders/common/surface.glsl) in world units:
+// the share P = weight (1 - exp(-(|grad s| * inv_gradient)^3)), |grad s| in volume units per
+// world unit from the tetrahedron stencil of half-size `step` (half a voxel per axis).
+struct SurfaceSetup {
+  bool on = false;
+  double weight = 0.0;
+  double inv_gradient = 0.0;  // 1 / (the scene's gradient, in volume units per world unit)
+  double specular = 0.0, shininess = 32.0;
+  glm::dvec3 step{0.0};
+};
+
 struct FrameSetup {
   glm::dvec3 box_half{0.5};  // the volume box is [-box_half, box_half], longest side 1
   ClipSetup clip;
   CameraSetup camera;
   LightSetup light;
   TransferFunctionSetup tf;
+  SurfaceSetup surface;
   protocol::Phase phase;
   protocol::Image image;
   protocol::Quality quality;
