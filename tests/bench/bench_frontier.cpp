@@ -414,7 +414,7 @@ int main(int argc, char** argv) {
         bool plan_of_none = false;  // at the plan the scene without features chose, explicit
         std::size_t baseline = 0;   // the feature its ratio is against
       };
-      std::vector<Feature> features(8);
+      std::vector<Feature> features(9);
       features[0].label = "none";
       features[1].label = "clip plane";
       features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
@@ -435,6 +435,11 @@ int main(int argc, char** argv) {
       features[6].baseline = 5;
       features[7].label = "surface term";
       features[7].surface = protocol::Surface{.weight = 0.8, .specular = 0.3};
+      // Its estimate asks for more slices (the detail it adds): its own work per piece too.
+      features[8].label = "surface term, that plan";
+      features[8].surface = features[7].surface;
+      features[8].plan_of_none = true;
+      features[8].baseline = 5;
       std::vector<std::vector<double>> medians(features.size());
       std::vector<render::FrameStats> stats(features.size());
       render::Renderer& r = renderer_for(1024);
