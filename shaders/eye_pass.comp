@@ -77,6 +77,14 @@ vec3 thin_light(float t) {
   return t > 0.0 ? exp2(log2(t) * params.extinction.rgb) : vec3(0.0);
 }
 
+// The volume's gradient at x from its values on the tetrahedron of half-size h around it
+// (surface.glsl): the skin's normal and the surface term's.
+vec3 volume_gradient(vec3 x, vec3 h) {
+  return pen_tetra_gradient(volume_value(x + h), volume_value(x + h * vec3(1.0, -1.0, -1.0)),
+                            volume_value(x + h * vec3(-1.0, 1.0, -1.0)),
+                            volume_value(x + h * vec3(-1.0, -1.0, 1.0)), h);
+}
+
 void main() {
   ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
   ivec2 size = ivec2(params.image_size.xy);
@@ -394,12 +402,9 @@ void main() {
         // MRI bone, into ones that face away from a light the skin faces: 6.2% off at the
         // automatic plan against 4.7%.)
         vec3 xs = p0 + (tau + s * len) * dir;
-        vec3 h = 0.1 * voxel;
-        float v0 = volume_value(xs + h), v1 = volume_value(xs + h * vec3(1.0, -1.0, -1.0));
-        float v2 = volume_value(xs + h * vec3(-1.0, 1.0, -1.0)), v3 = volume_value(xs + h * vec3(-1.0, -1.0, 1.0));
-        vec3 grad = (vec3(v0 + v1 - v2 - v3, v0 - v1 + v2 - v3, v0 - v1 - v2 + v3)) / h;
+        vec3 grad = volume_gradient(xs, 0.1 * voxel);
         float grad_len = length(grad);
-        vec3 n = grad_len > 0.0 ? grad * ((dot(grad, dir) > 0.0 ? -1.0 : 1.0) / grad_len) : -dir;
+        vec3 n = grad_len > 0.0 ? pen_facing_normal(grad, dir) : -dir;
         float mu = max(-dot(n, dir), 0.0), mu0 = dot(n, light_dir);
         // Eye and light paths below a locally plane skin: the light's one is mu / mu0 times the
         // eye's (no light through a skin that faces away from it).
@@ -507,11 +512,7 @@ void main() {
             // The gradient surface term: where the volume's gradient is steep, a share of the
             // scattering follows the surface's reflectance (surface.glsl), its normal and share
             // from the gradient half a voxel around the point the piece is lit at.
-            vec3 h = 0.5 * voxel;
-            float v0 = volume_value(xl + h), v1 = volume_value(xl + h * vec3(1.0, -1.0, -1.0));
-            float v2 = volume_value(xl + h * vec3(-1.0, 1.0, -1.0));
-            float v3 = volume_value(xl + h * vec3(-1.0, -1.0, 1.0));
-            vec3 gradient = pen_tetra_gradient(v0, v1, v2, v3, h);
+            vec3 gradient = volume_gradient(xl, 0.5 * voxel);
             float share = pen_surface_share(params.surface.x, length(gradient) * params.surface.y);
             float surface = pen_surface_phase(pen_facing_normal(gradient, dir), light_dir, -dir,
                                               params.surface.z, params.surface.w, SPEC_NORMALIZATION);
