@@ -512,6 +512,7 @@ void main() {
             // The gradient surface term: where the volume's gradient is steep, a share of the
             // scattering follows the surface's reflectance (surface.glsl), its normal and share
             // from the gradient half a voxel around the point the piece is lit at.
+            // (Half a voxel: the reference's FrameSetup::surface.step, set in frame_setup.cpp.)
             vec3 gradient = volume_gradient(xl, 0.5 * voxel);
             float share = pen_surface_share(params.surface.x, length(gradient) * params.surface.y);
             float surface = pen_surface_phase(pen_facing_normal(gradient, dir), light_dir, -dir,

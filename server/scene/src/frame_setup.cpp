@@ -177,7 +177,7 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
     setup.surface.inv_gradient = finest / (sf->gradient * range);
     setup.surface.specular = sf->specular;
     setup.surface.shininess = sf->shininess;
-    setup.surface.step = 0.5 * voxel;
+    setup.surface.step = 0.5 * voxel;  // as the eye pass's surface term takes it (eye_pass.comp)
   }
 
   setup.phase = scene.phase;
