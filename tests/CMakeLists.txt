@@ -66,6 +66,7 @@ penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS pen
 penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_clipping LABEL gpu SOURCES gpu/test_clipping.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_chromatic LABEL gpu SOURCES gpu/test_chromatic.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
+penumbra_test(test_lights LABEL gpu SOURCES gpu/test_lights.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_surface_term LABEL gpu SOURCES gpu/test_surface_term.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::scene penumbra::shared_math)
 penumbra_test(test_estimate LABEL gpu SOURCES gpu/test_estimate.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_dense_media LABEL gpu SOURCES gpu/test_dense_media.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
@@ -78,6 +79,10 @@ penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_daemon penumbrad penumbra)
+penumbra_test(test_scene_features LABEL http SOURCES http/test_scene_features.cpp
+  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_scene_features PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_scene_features penumbrad)
 # Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
 # truth computed in the test for the same scene and volume (the CPU reference, a closed form).
 # Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes

@@ -85,37 +85,51 @@ Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
 }
 
 nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceReport& device) {
-  return {{"device", device.chosen},
-          {"slices", s.plan.slices},
-          {"slice_spacing", s.plan.spacing},
-          {"chunks", s.plan.chunks},
-          {"light_pass", s.light_pass},
-          {"light_resolution", s.plan.light_resolution},
-          {"light_on_viewer_side", s.plan.light_on_viewer_side},
-          {"phase_path", s.phase_path},
-          {"precision", s.precision},
-          {"preintegrated", s.preintegrated},
-          {"space_skipping", s.space_skipping},
-          {"surfaces", s.surfaces},
-          {"light_events", s.light_events},
-          {"thin_light", s.thin_light},
-          {"error_estimated", s.error_estimated},
-          {"predicted_error",
-           s.error_estimated ? nlohmann::json(s.predicted_error) : nlohmann::json(nullptr)},
-          {"predicted_light_error",
-           s.error_estimated ? nlohmann::json(s.predicted_light_error) : nlohmann::json(nullptr)},
-          {"predicted_alpha_error",
-           s.error_estimated ? nlohmann::json(s.predicted_alpha_error) : nlohmann::json(nullptr)},
-          {"early_termination", s.plan.early_termination},
-          {"error_order", s.error_order},
-          {"estimate_ms", s.estimate_ms},
-          {"value_per_slab", s.value_per_slab},
-          {"occupied_fraction", s.occupied_fraction},
-          {"upload_ms", s.upload_ms},
-          {"render_ms", s.render_ms},
-          {"light_ms", s.light_ms},
-          {"eye_ms", s.eye_ms},
-          {"device_bytes", s.device_bytes}};
+  nlohmann::json out = {
+      {"device", device.chosen},
+      {"slices", s.plan.slices},
+      {"slice_spacing", s.plan.spacing},
+      {"chunks", s.plan.chunks},
+      {"light_pass", s.light_pass},
+      {"light_resolution", s.plan.light_resolution},
+      {"light_on_viewer_side", s.plan.light_on_viewer_side},
+      {"phase_path", s.phase_path},
+      {"precision", s.precision},
+      {"preintegrated", s.preintegrated},
+      {"space_skipping", s.space_skipping},
+      {"surfaces", s.surfaces},
+      {"light_events", s.light_events},
+      {"thin_light", s.thin_light},
+      {"error_estimated", s.error_estimated},
+      {"predicted_error",
+       s.error_estimated ? nlohmann::json(s.predicted_error) : nlohmann::json(nullptr)},
+      {"predicted_light_error",
+       s.error_estimated ? nlohmann::json(s.predicted_light_error) : nlohmann::json(nullptr)},
+      {"predicted_alpha_error",
+       s.error_estimated ? nlohmann::json(s.predicted_alpha_error) : nlohmann::json(nullptr)},
+      {"early_termination", s.plan.early_termination},
+      {"error_order", s.error_order},
+      {"estimate_ms", s.estimate_ms},
+      {"value_per_slab", s.value_per_slab},
+      {"occupied_fraction", s.occupied_fraction},
+      {"upload_ms", s.upload_ms},
+      {"render_ms", s.render_ms},
+      {"light_ms", s.light_ms},
+      {"eye_ms", s.eye_ms},
+      {"device_bytes", s.device_bytes}};
+  if (!s.lights.empty()) {  // several lights: each one's plan and cost
+    nlohmann::json lights = nlohmann::json::array();
+    for (const render::LightStats& l : s.lights)
+      lights.push_back({{"slices", l.plan.slices},
+                        {"light_resolution", l.plan.light_resolution},
+                        {"light_pass", l.light_pass},
+                        {"predicted_error", l.error_estimated ? nlohmann::json(l.predicted_error)
+                                                              : nlohmann::json(nullptr)},
+                        {"light_ms", l.light_ms},
+                        {"eye_ms", l.eye_ms}});
+    out["lights"] = std::move(lights);
+  }
+  return out;
 }
 
 // Whether the file begins like a PNG, EXR or JPEG image (a frame), from its first bytes only:

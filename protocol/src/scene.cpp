@@ -48,9 +48,9 @@ using detail::Range;
 
 constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 
-constexpr std::string_view kSceneFields[] = {"volume", "camera", "light",   "transfer_function",
-                                             "phase",  "image",  "quality", "clip",
-                                             "surface"};
+constexpr std::string_view kSceneFields[] = {
+    "volume", "camera", "light",   "lights", "transfer_function",
+    "phase",  "image",  "quality", "clip",   "surface"};
 constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
@@ -110,7 +110,7 @@ class SceneReader : detail::FieldReader {
     if (object(root, kSceneFields)) {
       volume(at(root, "volume"), scene.volume);
       camera(at(root, "camera"), scene.camera);
-      light(at(root, "light"), scene.light);
+      lights(root, scene);
       transfer_function(at(root, "transfer_function"), scene.transfer_function);
       phase(at(root, "phase"), scene.phase);
       image(at(root, "image"), scene.image);
@@ -229,12 +229,42 @@ class SceneReader : detail::FieldReader {
     }
   }
 
+  // `light` (one light) or `lights` (an array of 1 to kMaxLights of the same objects).
+  void lights(const Field& root, Scene& scene) {
+    const Field one = at(root, "light"), several = at(root, "lights");
+    if (!several.value) return light(one, scene.light);
+    if (one.value) {
+      return fail("invalid_value", several.name,
+                  "light and lights both given: a scene has either one light (light) or an "
+                  "array of up to " +
+                      std::to_string(kMaxLights) + " (lights)");
+    }
+    const json& array = *several.value;
+    const std::string allowed = "an array of 1 to " + std::to_string(kMaxLights) +
+                                " lights {\"direction\": [x, y, z], \"color\": [r, g, b], ...}";
+    if (!array.is_array())
+      return fail("invalid_type", several.name,
+                  "lights must be " + allowed + ", got " + describe(array));
+    if (array.empty() || array.size() > std::size_t(kMaxLights))
+      return fail("out_of_range", several.name,
+                  "lights must be " + allowed + ", got " + std::to_string(array.size()));
+    for (std::size_t i = 0; i < array.size() && !error_; ++i) {
+      const Field element_field{&array[i], element(several.name, i)};
+      if (!array[i].is_object()) {
+        return fail("invalid_type", element_field.name,
+                    element_field.name + " must be a light object, got " + describe(array[i]));
+      }
+      Light& l = i == 0 ? scene.light : scene.more_lights.emplace_back();
+      light(element_field, l);
+    }
+  }
+
   void light(const Field& field, Light& light) {
     if (object(field, kLightFields)) {
       const Field type = at(field, "type");
       if (string(type, light.type) && light.type != "directional") {
         fail("unsupported", type.name,
-             "light.type " + describe(*type.value) +
+             type.name + " " + describe(*type.value) +
                  " is not supported; the only supported type is \"directional\"");
       }
       vector(at(field, "direction"), kAnyFinite, light.direction);
@@ -247,8 +277,8 @@ class SceneReader : detail::FieldReader {
     const double direction_length = length(light.direction);
     if (!(direction_length > kMinDirectionLength)) {
       return fail("invalid_value", child(field.name, "direction"),
-                  "light.direction must be a non-zero vector (it points from the scene toward "
-                  "the light)");
+                  child(field.name, "direction") +
+                      " must be a non-zero vector (it points from the scene toward the light)");
     }
     if (std::abs(direction_length - 1.0) > kUnitTolerance) {
       light.direction = scaled(light.direction, 1.0 / direction_length);

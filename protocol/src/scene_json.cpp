@@ -92,12 +92,13 @@ json to_json(const Scene& scene) {
                        {"fov_y_deg", c.fov_y_deg},
                        {"height", c.height}};
 
-  const Light& l = scene.light;
-  const json light = {{"type", l.type},
-                      {"direction", l.direction},
-                      {"color", l.color},
-                      {"intensity", l.intensity},
-                      {"ambient", l.ambient}};
+  auto light_json = [](const Light& l) {
+    return json{{"type", l.type},
+                {"direction", l.direction},
+                {"color", l.color},
+                {"intensity", l.intensity},
+                {"ambient", l.ambient}};
+  };
 
   json transfer_function = json::object();
   if (!scene.transfer_function.points.empty()) {
@@ -139,11 +140,17 @@ json to_json(const Scene& scene) {
 
   json document = {{"volume", std::move(volume)},
                    {"camera", camera},
-                   {"light", light},
                    {"transfer_function", std::move(transfer_function)},
                    {"phase", phase},
                    {"image", image},
                    {"quality", std::move(quality)}};
+  if (scene.more_lights.empty()) {
+    document["light"] = light_json(scene.light);
+  } else {
+    json lights = json::array({light_json(scene.light)});
+    for (const Light& l : scene.more_lights) lights.push_back(light_json(l));
+    document["lights"] = std::move(lights);
+  }
   const Clip& cl = scene.clip;
   if (cl.cuts() || cl.shadows != ClipShadows::remove) {
     json clip = {{"shadows", to_string(cl.shadows)}};

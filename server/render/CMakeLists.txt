@@ -8,6 +8,7 @@ add_library(penumbra_render
   src/tf_tables.cpp
   src/renderer.cpp
   src/render_frame.cpp
+  src/lights.cpp
   src/provenance.cpp)
 add_library(penumbra::render ALIAS penumbra_render)
 target_include_directories(penumbra_render PUBLIC include)

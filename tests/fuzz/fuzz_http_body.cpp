@@ -15,6 +15,7 @@
 #include "error_status.h"
 #include "json_body.h"
 #include "penumbra/protocol/scene.h"
+#include "scene_edit.h"
 
 namespace {
 
@@ -63,17 +64,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const json& doc = *document;
   check(protocol::parse_scene(doc));  // POST /v1/render, POST /v1/scenes
 
-  if (doc.is_object()) {  // PATCH /v1/scenes/{id}: an RFC 7386 merge patch
-    json patched = stored_scene();
-    patched.merge_patch(doc);
-    check(protocol::parse_scene(patched));
-  }
-  for (const char* part :
-       {"camera", "light", "transfer_function", "phase", "image", "quality", "clip", "surface"}) {
-    json replaced = stored_scene();  // PUT /v1/scenes/{id}/{part}
-    replaced[part] = doc;
-    check(protocol::parse_scene(replaced));
-  }
+  if (doc.is_object())  // PATCH /v1/scenes/{id}: an RFC 7386 merge patch
+    check(protocol::parse_scene(http::merge_patched(stored_scene(), doc)));
+  for (const char* part : http::kSceneParts)  // PUT /v1/scenes/{id}/{part}
+    check(protocol::parse_scene(http::with_part(stored_scene(), part, doc)));
   if (doc.is_object() && doc.contains("phase")) {  // POST /v1/phase
     json request = {{"volume", {{"builtin", "box"}}}, {"phase", doc["phase"]}};
     check(protocol::parse_scene(request));

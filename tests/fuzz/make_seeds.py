@@ -100,6 +100,9 @@ SCENES = {
                           '{"preset": "fog", "extinction": "spectral"}}}',
     "surface.json": '{"volume": {"builtin": "sphere"}, "surface": {"weight": 0.8, "gradient": 0.1, '
                     '"specular": 0.3, "shininess": 40}}',
+    "lights.json": '{"volume": {"builtin": "cloud"}, "lights": [{"direction": [0, 1, 0], '
+                   '"color": [1, 0.5, 0.2], "ambient": 0.1}, {"direction": [1, 0, 0], '
+                   '"intensity": 2}]}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }

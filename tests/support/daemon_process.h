@@ -25,6 +25,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <regex>
@@ -95,6 +96,24 @@ inline image::Frame decode_body(const std::string& body) {
   auto frame = image::decode(bytes_of(body));
   EXPECT_TRUE(frame) << frame.error().message;
   return frame ? *frame : image::Frame{};
+}
+
+// The provenance fields a frame file carries (image::read_info), by key.
+inline std::map<std::string, std::string> provenance_of(const std::string& body) {
+  auto info = image::read_info(bytes_of(body));
+  EXPECT_TRUE(info) << info.error().message;
+  if (!info) return {};
+  return {info->provenance.begin(), info->provenance.end()};
+}
+
+// A small scene of a builtin volume, lit, as most HTTP tests render it (64 x 64 pixels).
+inline nlohmann::json small_scene(const std::string& builtin = "cloud", int size = 32,
+                                  const std::string& format = "png") {
+  return {{"volume", {{"builtin", builtin}, {"size", size}}},
+          {"light", {{"direction", {-0.5, 0.5, -0.7}}, {"intensity", 3.0}, {"ambient", 0.1}}},
+          {"transfer_function",
+           {{"points", {{{"value", 0}, {"opacity", 0}}, {{"value", 1}, {"opacity", 0.3}}}}}},
+          {"image", {{"width", 64}, {"height", 64}, {"format", format}}}};
 }
 
 // The response is the JSON error of DESIGN.md 2a with this status, code and field (an empty

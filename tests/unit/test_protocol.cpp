@@ -341,8 +341,8 @@ TEST_P(SceneErrors, NamesCodeAndField) {
 
 const ErrorCase kDocumentErrors[] = {
     {"UnknownTopLevel", R"("colour": 1)", "unknown_field", "colour", "is not a known field"},
-    {"UnknownTopLevelListsAllowed", R"("lights": {})", "unknown_field", "lights",
-     "allows volume, camera, light, transfer_function, phase, image, quality"},
+    {"UnknownTopLevelListsAllowed", R"("lighting": {})", "unknown_field", "lighting",
+     "allows volume, camera, light, lights, transfer_function, phase, image, quality"},
     {"MissingVolume", R"({"camera": {}})", "missing_field", "volume", "needs a volume"},
     {"EmptyDocument", R"({})", "missing_field", "volume", ""},
     {"NullSection", R"("camera": null)", "invalid_type", "camera", "must be a JSON object"},
@@ -871,6 +871,50 @@ TEST(SceneSurface, BadSurfaceNamesTheField) {
       fails_with(parse_scene_text(document(R"("surface": true)")), "invalid_type", "surface", ""));
 }
 
+TEST(SceneLights, SeveralLightsAreReadAndRoundTrip) {
+  const Scene s = parse_ok(
+      R"("lights": [{"direction": [0, 0, 2], "color": [1, 0.5, 0.25], "ambient": 0.1},
+                    {"direction": [1, 0, 0], "intensity": 3}])");
+  EXPECT_EQ(s.light.direction, (Vec3{0, 0, 1}));  // normalised, as light's
+  EXPECT_EQ(s.light.color, (Vec3{1, 0.5, 0.25}));
+  EXPECT_EQ(s.light.ambient, 0.1);
+  ASSERT_EQ(s.more_lights.size(), 1u);
+  EXPECT_EQ(s.more_lights[0].direction, (Vec3{1, 0, 0}));
+  EXPECT_EQ(s.more_lights[0].intensity, 3.0);
+  const nlohmann::json doc = to_json(s);
+  EXPECT_TRUE(doc.contains("lights"));
+  EXPECT_FALSE(doc.contains("light"));
+  EXPECT_EQ(*parse_scene(doc), s);
+  // One light in `lights` is the scene of one `light`: the same document and hash.
+  const Scene one = parse_ok(R"("lights": [{"direction": [0, 1, 0]}])");
+  const Scene same = parse_ok(R"("light": {"direction": [0, 1, 0]})");
+  EXPECT_EQ(one, same);
+  EXPECT_EQ(canonical_hash(one), canonical_hash(same));
+  EXPECT_TRUE(to_json(one).contains("light"));
+  EXPECT_FALSE(to_json(one).contains("lights"));
+}
+
+TEST(SceneLights, BadLightsNameTheField) {
+  const std::string five = R"("lights": [{}, {}, {}, {}, {}])";
+  EXPECT_TRUE(fails_with(parse_scene_text(document(five)), "out_of_range", "lights", "got 5"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [])")), "out_of_range", "lights",
+                         "1 to 4"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": {"direction": [0, 1, 0]})")),
+                         "invalid_type", "lights", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{}, 3])")), "invalid_type",
+                         "lights[1]", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{}, {"direction": [0, 0, 0]}])")),
+                         "invalid_value", "lights[1].direction", "lights[1].direction must be"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"intensity": -1}])")),
+                         "out_of_range", "lights[0].intensity", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"type": "point"}])")),
+                         "unsupported", "lights[0].type", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"colour": [1, 1, 1]}])")),
+                         "unknown_field", "lights[0].colour", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("light": {}, "lights": [{}])")),
+                         "invalid_value", "lights", "both given"));
+}
+
 // ---- Malformed text -------------------------------------------------------------------------
 
 TEST(SceneText, MalformedJsonGivesByteOffset) {
@@ -1141,7 +1185,9 @@ INSTANTIATE_TEST_SUITE_P(
                        "lognormal", "sigma_ln": 0.35, "nodes": 7, "index": [1.31, 1e-9],
                        "wavelength_nm": [390.5, 710], "wavelengths": 3, "table_size": 17}})",
                     R"("phase": {"model": "mie", "mie": {"radius_um": 12, "distribution":
-                       "gamma", "v_eff": 0.05, "temperature_c": 0.1}, "hg_weight": 1})"));
+                       "gamma", "v_eff": 0.05, "temperature_c": 0.1}, "hg_weight": 1})",
+                    R"("lights": [{"direction": [1, 2, 3]}, {"color": [0, 1, 0]}, {},
+                                  {"intensity": 0, "ambient": 0.5}])"));
 
 TEST(SceneJson, EnumNames) {
   EXPECT_EQ(to_string(ImageFormat::png), "png");

@@ -9,6 +9,7 @@
 #include "connections.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/api.h"
+#include "scene_edit.h"
 #include "shared_math.h"
 
 namespace penumbra::http {
@@ -51,6 +52,14 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Thin-Light", st.thin_light ? "on" : "off");
   res.set_header("X-Penumbra-Chromatic", st.chromatic ? "on" : "off");
   res.set_header("X-Penumbra-Surface-Term", st.surface_term ? "on" : "off");
+  // Several lights: how many, and each one's slices ("0" for a light that is off).
+  res.set_header("X-Penumbra-Lights", std::to_string(std::max<std::size_t>(1, st.lights.size())));
+  if (!st.lights.empty()) {
+    std::string slices;
+    for (const auto& light : st.lights)
+      slices += (slices.empty() ? "" : ",") + std::to_string(light.plan.slices);
+    res.set_header("X-Penumbra-Light-Slices", slices);
+  }
   // An error the renderer did not estimate says so rather than print a number.
   res.set_header("X-Penumbra-Predicted-Error",
                  st.error_estimated ? scientific(st.predicted_error) : "not_estimated");
@@ -189,32 +198,30 @@ void add_render_routes(httplib::Server& server, Api& api) {
     if (!body) return send_error(res, body.error());
     if (!body->is_object())
       return send_error(res, {"invalid_type", "a merge patch must be an object", ""});
-    nlohmann::json doc = protocol::to_json(*scene);
-    doc.merge_patch(*body);
-    auto updated = scene_from(doc, api);
+    auto updated = scene_from(merge_patched(protocol::to_json(*scene), *body), api);
     if (!updated) return send_error(res, updated.error());
     Status st = api.service.put_scene(id, *updated);
     if (!st) return send_error(res, st.error());
     send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
   });
 
-  // Replaces one part of a scene: camera, light, transfer_function, phase, image, quality,
-  // clip or surface.
-  server.Put("/v1/scenes/([^/]+)/(camera|light|transfer_function|phase|image|quality|clip|surface)",
-             [&api](const httplib::Request& req, httplib::Response& res) {
-               const std::string id = req.matches[1], part = req.matches[2];
-               auto scene = api.service.get_scene(id);
-               if (!scene) return send_error(res, scene.error());
-               auto body = parse_body(req);
-               if (!body) return send_error(res, body.error());
-               nlohmann::json doc = protocol::to_json(*scene);
-               doc[part] = *body;
-               auto updated = scene_from(doc, api);
-               if (!updated) return send_error(res, updated.error());
-               Status st = api.service.put_scene(id, *updated);
-               if (!st) return send_error(res, st.error());
-               send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
-             });
+  // Replaces one part of a scene: camera, light (or lights: either replaces the other),
+  // transfer_function, phase, image, quality, clip or surface.
+  server.Put(
+      "/v1/scenes/([^/]+)/"
+      "(camera|light|lights|transfer_function|phase|image|quality|clip|surface)",
+      [&api](const httplib::Request& req, httplib::Response& res) {
+        const std::string id = req.matches[1], part = req.matches[2];
+        auto scene = api.service.get_scene(id);
+        if (!scene) return send_error(res, scene.error());
+        auto body = parse_body(req);
+        if (!body) return send_error(res, body.error());
+        auto updated = scene_from(with_part(protocol::to_json(*scene), part, *body), api);
+        if (!updated) return send_error(res, updated.error());
+        Status st = api.service.put_scene(id, *updated);
+        if (!st) return send_error(res, st.error());
+        send_json(res, 200, {{"id", id}, {"scene", protocol::to_json(*updated)}});
+      });
 
   server.Delete("/v1/scenes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
     Status st = api.service.delete_scene(req.matches[1]);

@@ -57,8 +57,8 @@ const std::vector<Route>& routes() {
       {std::regex("/v1/phase-tables/[^/]+"), "GET,DELETE"},
       {std::regex("/v1/scenes"), "GET,POST"},
       {std::regex("/v1/scenes/[^/]+"), "GET,PATCH,DELETE"},
-      {std::regex(
-           "/v1/scenes/[^/]+/(camera|light|transfer_function|phase|image|quality|clip|surface)"),
+      {std::regex("/v1/scenes/[^/]+/"
+                  "(camera|light|lights|transfer_function|phase|image|quality|clip|surface)"),
        "PUT"},
       {std::regex("/v1/scenes/[^/]+/(frame|phase)"), "GET"},
       // The browser client's files (routes_static.cpp): every other path outside /v1/.
@@ -93,7 +93,7 @@ constexpr const char* kExposedHeaders =
     "X-Penumbra-Light-Pass, X-Penumbra-Phase-Path, X-Penumbra-Precision, "
     "X-Penumbra-Preintegrated, X-Penumbra-Space-Skipping, X-Penumbra-Surfaces, "
     "X-Penumbra-Light-Events, X-Penumbra-Thin-Light, X-Penumbra-Chromatic, "
-    "X-Penumbra-Surface-Term, "
+    "X-Penumbra-Surface-Term, X-Penumbra-Lights, X-Penumbra-Light-Slices, "
     "X-Penumbra-Early-Termination, "
     "X-Penumbra-Predicted-Error, X-Penumbra-Predicted-Light-Error, "
     "X-Penumbra-Predicted-Alpha-Error, X-Penumbra-Chunks, X-Penumbra-Load-Ms, "

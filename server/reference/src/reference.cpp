@@ -315,10 +315,35 @@ double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordina
   return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
 }
 
+namespace {
+
+// One marcher per light (scene::single_light_setup: the first over the background, the others
+// over transparent black): the integral is linear in the lights, each with its own shadows.
+struct Lights {
+  std::vector<scene::FrameSetup> setups;
+  std::vector<Marcher> marchers;
+  Lights(const scene::FrameSetup& setup, const scene::Volume& volume, const Options& options) {
+    const std::size_t n = 1 + setup.more_lights.size();
+    setups.reserve(n);
+    for (std::size_t i = 0; i < n; ++i)
+      setups.push_back(n == 1 ? setup : scene::single_light_setup(setup, i));
+    marchers.reserve(n);
+    for (const scene::FrameSetup& one : setups) marchers.emplace_back(one, volume, options);
+  }
+  glm::dvec4 trace(int px, int py) const {
+    glm::dvec4 c = marchers[0].trace(px, py);
+    for (std::size_t i = 1; i < marchers.size(); ++i)
+      c += glm::dvec4(glm::dvec3(marchers[i].trace(px, py)), 0.0);
+    return c;
+  }
+};
+
+}  // namespace
+
 glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
                        const Options& options) {
   check_supported(setup, volume);
-  return Marcher(setup, volume, options).trace(px, py);
+  return Lights(setup, volume, options).trace(px, py);
 }
 
 image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
@@ -329,7 +354,7 @@ image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
   frame.height = setup.image.height;
   frame.rgba.assign(std::size_t(frame.width) * frame.height * 4, 0.0f);
 
-  const Marcher marcher(setup, volume, options);
+  const Lights marcher(setup, volume, options);
   const int stride = std::max(1, options.pixel_stride);
   const int rows = (frame.height + stride - 1) / stride;  // rows on the stride grid
   int threads = options.threads > 0 ? options.threads : int(std::thread::hardware_concurrency());

@@ -29,6 +29,16 @@ image::Provenance frame_provenance(const protocol::Scene& scene, const std::stri
   // Only where it is on: a grey frame keeps the bytes it had before chromatic media existed.
   if (stats.chromatic) plan["chromatic"] = true;
   if (stats.surface_term) plan["surface_term"] = true;
+  if (!stats.lights.empty()) {  // several lights: each one's own plan (lights.cpp)
+    nlohmann::json lights = nlohmann::json::array();
+    for (const LightStats& l : stats.lights)
+      lights.push_back({{"slices", l.plan.slices},
+                        {"light_resolution", l.plan.light_resolution},
+                        {"light_pass", l.light_pass},
+                        {"light_events", l.light_events},
+                        {"thin_light", l.thin_light}});
+    plan["lights"] = std::move(lights);
+  }
   const auto predicted = [&](double v) {
     return stats.error_estimated ? three_digits(v) : std::string("not_estimated");
   };

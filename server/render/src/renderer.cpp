@@ -389,7 +389,8 @@ Result<std::unique_ptr<Renderer>> Renderer::create(Context& context,
 Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scene::Volume& volume,
                                       const std::function<bool()>& cancelled) {
   impl_->cancel = cancelled ? &cancelled : nullptr;
-  auto out = impl_->render(setup, volume);
+  auto out = setup.more_lights.empty() ? impl_->render(setup, volume)
+                                       : render_lights(*impl_, setup, volume);
   impl_->cancel = nullptr;
   return out;
 }

@@ -199,4 +199,9 @@ class RendererImpl {
   std::map<std::string, Planned> estimates;  // by estimate_key, see plan_frame
 };
 
+// A frame of several lights (lights.cpp): each light's frame (scene::single_light_setup) by
+// impl.render, their radiance summed over the first's background and alpha.
+Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& setup,
+                                   const scene::Volume& volume);
+
 }  // namespace penumbra::render

@@ -155,6 +155,11 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   auto light = make_light(scene.light);
   if (!light) return light.error();
   setup.light = *light;
+  for (const protocol::Light& more : scene.more_lights) {
+    auto extra = make_light(more);
+    if (!extra) return extra.error();
+    setup.more_lights.push_back(*extra);
+  }
 
   setup.tf.points = scene.transfer_function.points;
   if (setup.tf.points.empty()) setup.tf.points = default_transfer_function(volume);
@@ -216,6 +221,22 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   setup.tf.opacity_unit_distance /= densest;
   setup.tf.extinction = k / densest;
   return setup;
+}
+
+double light_error_share(std::size_t lights) {
+  return 1.0 / std::sqrt(double(std::max<std::size_t>(lights, 1)));
+}
+
+FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i) {
+  FrameSetup one = setup;
+  const std::size_t lights = 1 + setup.more_lights.size();
+  if (i > 0) {
+    one.light = setup.more_lights.at(i - 1);
+    one.image.background = {0.0, 0.0, 0.0, 0.0};
+  }
+  one.more_lights.clear();
+  one.quality.max_error = setup.quality.max_error * light_error_share(lights);
+  return one;
 }
 
 }  // namespace penumbra::scene

@@ -53,6 +53,12 @@ struct Camera {
   friend bool operator==(const Camera&, const Camera&) = default;
 };
 
+// A directional light (DESIGN.md section 1). A scene has one (`light`) or up to kMaxLights
+// (`lights`, an array of the same objects): each adds its own in-scattering, lit through its
+// own shadows, and its own ambient term, so a frame of several lights is the sum of its lights'
+// frames (over one background).
+inline constexpr int kMaxLights = 4;
+
 struct Light {
   std::string type = "directional";
   Vec3 direction{0.48, 0.8, 0.36};  // toward the light, unit (the parser normalizes input)
@@ -231,7 +237,8 @@ struct Surface {
 struct Scene {
   VolumeRef volume;
   Camera camera;
-  Light light;
+  Light light;                     // the first light (the only one of a `light` document)
+  std::vector<Light> more_lights;  // `lights` beyond the first: at most kMaxLights - 1
   TransferFunction transfer_function;
   Phase phase;
   Image image;
@@ -258,6 +265,7 @@ Result<Scene> parse_scene_text(std::string_view text, const Limits& limits = {})
 // of a model other than mie, left at their defaults). phase.mie and phase.hg_weight are
 // written for model mie only; clip only where it differs from the default (no clipping), so
 // that a scene without clipping keeps the document, hash and ETag it had before clipping.
+// One light is written as `light`, several as `lights` (then without `light`).
 nlohmann::json to_json(const Scene& scene);
 
 // FNV-1a 64 of `text`, as 16 lower-case hex digits: stable across runs, machines and replicas.

@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "penumbra/image/frame.h"
 #include "penumbra/render/context.h"
@@ -54,6 +55,15 @@ struct RendererOptions {
   ThinLight thin_light = ThinLight::automatic;
 };
 
+// One light's part of a frame of several (scene::FrameSetup::more_lights).
+struct LightStats {
+  SlicingPlan plan;
+  bool light_pass = false, light_events = false, thin_light = false;
+  bool error_estimated = true;
+  double predicted_error = 0.0;  // relative RMSE of this light's frame, as FrameStats'
+  double light_ms = 0.0, eye_ms = 0.0, estimate_ms = 0.0;
+};
+
 // What a frame modelled and what it cost; reported with every frame.
 struct FrameStats {
   SlicingPlan plan;
@@ -88,6 +98,11 @@ struct FrameStats {
   double light_ms = 0.0;           // GPU time of the light passes (device timestamps)
   double eye_ms = 0.0;             // GPU time of the eye passes
   std::uint64_t device_bytes = 0;  // device memory in use after the frame
+  // A frame of several lights: each light's plan and cost, in the scene's order (empty for one
+  // light). The fields above are then the first light's, but for the timings and
+  // estimate_ms (the lights' sum), light_pass (any light's) and the predicted errors: of
+  // the sum, bounded from the lights' (render_lights in lights.cpp).
+  std::vector<LightStats> lights;
 };
 
 struct RenderOutput {

@@ -76,6 +76,10 @@ struct FrameSetup {
   ClipSetup clip;
   CameraSetup camera;
   LightSetup light;
+  // The scene's lights after the first (protocol::Scene::more_lights). A frame is the sum of
+  // its lights' frames: each rendered with its own half-angle slicing (the slice axis halves
+  // the angle between the view and that light), over the background once (both renderers).
+  std::vector<LightSetup> more_lights;
   TransferFunctionSetup tf;
   SurfaceSetup surface;
   protocol::Phase phase;
@@ -95,6 +99,15 @@ struct FrameSetup {
   // phase_table_weight = 1 - phase.hg_weight (1: table only, no HG evaluation needed).
   double phase_table_weight = 0.0;
 };
+
+// The frame setup of light i alone (0: the first light, with the background; the others over a
+// transparent black one, to be added), its error target quality.max_error shared between the
+// lights (light_error_share). setup.more_lights must be non-empty or i 0.
+FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i);
+// Each light's share of a several-light frame's max_error: 1/sqrt(n). The lights' radiances are
+// non-negative, so the frame's RMS is at least the root of the sum of their squared RMS, and
+// errors e_i RMS_i with e_i = max_error/sqrt(n) sum to at most max_error times it.
+double light_error_share(std::size_t lights);
 
 class PhaseTableStore;
 

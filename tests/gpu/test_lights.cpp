@@ -1,0 +1,172 @@
+// Several lights (issue 16): `lights`, up to four, each rendered with its own half-angle slicing
+// and shadows and summed (server/render/src/lights.cpp). On the slicer and the CPU reference
+// against the closed form of a constant box lit by each light, and against the single-light
+// frames the sum is made of, with lights on either side of the view (both slicing branches).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "../support/constant_box.h"
+#include "../support/gpu_suite.h"
+#include "penumbra/reference/reference.h"
+#include "penumbra/render/renderer.h"
+
+namespace penumbra {
+namespace {
+
+constexpr int kSide = 32;
+
+double opacity_for(double sigma) { return -std::expm1(-sigma / kSide); }
+
+// A constant box seen face on along -z, orthographic, lit by `lights`.
+protocol::Scene box_scene(double sigma, const std::vector<protocol::Light>& lights) {
+  protocol::Scene s = testing::constant_scene(opacity_for(sigma));
+  s.camera.projection = protocol::Projection::orthographic;
+  s.camera.position = {0.0, 0.0, 3.0};
+  s.camera.height = 1.1;
+  s.light = lights.at(0);
+  s.more_lights.assign(lights.begin() + 1, lights.end());
+  return s;
+}
+
+protocol::Light light(protocol::Vec3 direction, protocol::Vec3 color, double intensity = 1.0) {
+  protocol::Light l;
+  const double n = std::hypot(direction[0], direction[1], direction[2]);
+  l.direction = {direction[0] / n, direction[1] / n, direction[2] / n};
+  l.color = color;
+  l.intensity = intensity;
+  l.ambient = 0.0;
+  return l;
+}
+
+// Behind the viewer (theta > 90 degrees: the slices' inverse half-angle branch) and behind the
+// box (forward scattering: the other branch), of different colours.
+const protocol::Light kFront = light({0.5, 0.3, 0.81}, {1.0, 0.4, 0.2});
+const protocol::Light kBehind = light({-0.45, 0.2, -0.87}, {0.2, 0.5, 1.0}, 2.0);
+const protocol::Light kSide_ = light({0.95, -0.1, 0.2}, {0.6, 1.0, 0.6});
+
+testing::ClipRegion whole_box() { return {glm::dvec3(-0.5), glm::dvec3(0.5), {}}; }
+
+// The closed form of the lights' sum: each light's over the first's background.
+image::Frame closed_form_lights(const scene::FrameSetup& f, double sigma) {
+  image::Frame sum =
+      testing::closed_form_frame(scene::single_light_setup(f, 0), sigma, whole_box(), whole_box());
+  for (std::size_t i = 1; i <= f.more_lights.size(); ++i) {
+    const image::Frame one = testing::closed_form_frame(scene::single_light_setup(f, i), sigma,
+                                                        whole_box(), whole_box());
+    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
+      if (k % 4 != 3) sum.rgba[k] += one.rgba[k];
+  }
+  return sum;
+}
+
+class Lights : public testing::GpuSuite {};
+
+// The frame of two lights is the sum of the frames of each light alone, over the background
+// once, to float rounding, at an explicit plan (the lights' own, as the scene of one light
+// would have it at the same target): one light in front of the view and one behind, so both
+// branches of the half-angle slicing, over a background.
+TEST_F(Lights, TwoLightsAreTheSumOfEachLightsFrame) {
+  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  for (double sigma : {2.0, 12.0}) {
+    protocol::Scene s = box_scene(sigma, {kFront, kBehind});
+    s.quality.slices = 48;
+    s.quality.light_resolution = 96;
+    s.image.background = {0.1, 0.2, 0.3, 1.0};
+    render::FrameStats stats;
+    const image::Frame both = gpu(setup_of(s, v), v, &stats);
+    ASSERT_EQ(stats.lights.size(), 2u);
+    for (const auto& l : stats.lights) {
+      EXPECT_EQ(l.plan.slices, 48);
+      EXPECT_TRUE(l.light_pass);
+    }
+
+    // Each light in a scene of its own, at the share of the target each light gets.
+    protocol::Scene front = s, behind = s;
+    front.more_lights.clear();
+    behind.light = kBehind;
+    behind.more_lights.clear();
+    behind.image.background = {0.0, 0.0, 0.0, 0.0};
+    front.quality.max_error = behind.quality.max_error =
+        s.quality.max_error * scene::light_error_share(2);
+    image::Frame sum = gpu(setup_of(front, v), v);
+    const image::Frame second = gpu(setup_of(behind, v), v);
+    ASSERT_EQ(sum.rgba.size(), second.rgba.size());
+    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
+      if (k % 4 != 3) sum.rgba[k] += second.rgba[k];
+    const std::string what = "two lights vs the sum, sigma " + std::to_string(int(sigma));
+    const auto e = report("gpu " + what, both, sum, &stats);
+    EXPECT_LT(e.max_abs, 1e-6) << what;
+    EXPECT_EQ(e.alpha_max_abs, 0.0) << what;  // the first light's frame's alpha
+
+    // The two lights are told apart: either alone is far from both.
+    EXPECT_GT(testing::compare(second, both).relative_rmse, 0.2) << what;
+  }
+}
+
+// Three coloured lights on a thin and a dense box at the automatic plan: the slicer within its
+// predicted error of the closed form (and within 1.5%), its prediction at most the target; the
+// CPU reference within 2e-3.
+TEST_F(Lights, ThreeLightsMatchTheClosedForm) {
+  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  for (double sigma : {1.6, 11.0}) {
+    const protocol::Scene s = box_scene(sigma, {kFront, kBehind, kSide_});
+    const scene::FrameSetup f = setup_of(s, v);
+    ASSERT_EQ(f.more_lights.size(), 2u);
+    const image::Frame truth = closed_form_lights(f, sigma);
+    render::FrameStats stats;
+    const image::Frame frame = gpu(f, v, &stats);
+    const std::string what = "three lights, sigma " + std::to_string(sigma).substr(0, 4);
+    const auto e = report("gpu " + what, frame, truth, &stats);
+    ASSERT_EQ(stats.lights.size(), 3u);
+    EXPECT_TRUE(stats.error_estimated);
+    EXPECT_LE(stats.predicted_error, s.quality.max_error) << what;
+    EXPECT_LT(e.relative_rmse, 1.5e-2) << what;
+    EXPECT_LT(e.relative_rmse, 2.0 * stats.predicted_error) << what;
+    const image::Frame ref = reference::render(f, v, {.step_voxels = 0.25});
+    EXPECT_LT(report("reference " + what, ref, truth).relative_rmse, 2e-3) << what;
+
+    // The first light alone is far from it: the test sees each light's part.
+    EXPECT_GT(testing::compare(testing::closed_form_frame(scene::single_light_setup(f, 0), sigma,
+                                                          whole_box(), whole_box()),
+                               truth)
+                  .relative_rmse,
+              0.2)
+        << what;
+  }
+}
+
+// A light that is off costs nothing: it is not rendered, and its ambient term goes with the
+// first light's frame, which is then the frame of one light with the ambient summed.
+TEST_F(Lights, ALightThatIsOffIsNotRendered) {
+  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  protocol::Light off = kSide_;
+  off.intensity = 0.0;
+  off.ambient = 0.25;
+  protocol::Light first = kFront;
+  first.ambient = 0.5;
+  protocol::Scene s = box_scene(3.0, {first, off});
+  s.quality.slices = 40;
+  s.quality.light_resolution = 64;
+  render::FrameStats stats;
+  const image::Frame frame = gpu(setup_of(s, v), v, &stats);
+  ASSERT_EQ(stats.lights.size(), 2u);
+  EXPECT_EQ(stats.lights[1].plan.slices, 0);
+  EXPECT_FALSE(stats.lights[1].light_pass);
+
+  protocol::Scene one = s;
+  one.more_lights.clear();
+  one.light.ambient = 0.75;
+  one.quality.max_error = s.quality.max_error * scene::light_error_share(2);
+  const image::Frame single = gpu(setup_of(one, v), v);
+  EXPECT_LT(report("gpu a light off vs one light", frame, single).max_abs, 1e-7);
+  // The reference agrees: ambient is additive over the lights.
+  const scene::FrameSetup f = setup_of(s, v);
+  const image::Frame ref = reference::render(f, v);
+  const image::Frame ref_one = reference::render(setup_of(one, v), v);
+  EXPECT_LT(report("reference a light off vs one light", ref, ref_one).max_abs, 1e-6);
+}
+
+}  // namespace
+}  // namespace penumbra
