@@ -514,6 +514,48 @@ describe('the browser client against a real daemon', () => {
     assert.equal(lastScene(rec).light.intensity, 5);
   });
 
+  test('a light list: added lights reach the scene as lights, each editable, and go again', async () => {
+    await page.locator('#panel-light').scrollIntoViewIfNeeded();
+    const stat = (h) => page.locator(`#frame-stats tr[data-header="${h}"] td:last-child`).textContent();
+    let frame = await frameState(page);
+    const one = lastScene(rec);
+    assert.ok(one.light && !one.lights, 'one light is written as light');
+    assert.ok(await page.locator('#light-remove').isDisabled(), 'the only light cannot go');
+    await page.locator('#light-add').click();
+    const two = await fullFrameAfter(page, frame.seq);
+    let scene = lastScene(rec);
+    assert.equal(scene.light, undefined);
+    assert.equal(scene.lights.length, 2);
+    assert.deepEqual(scene.lights[0], one.light, 'the first light is kept as it was');
+    assert.notDeepEqual(scene.lights[1].direction, one.light.direction);
+    assert.equal((await stat('X-Penumbra-Lights')).trim(), '2');
+    assert.match((await stat('X-Penumbra-Light-Slices')).trim(), /^\d+,\d+$/);
+    assert.ok(difference(frame, two) > 0.01, 'the second light shows in the frame');
+    // The new light is the selected one: the panel edits it, not the first.
+    await page.locator('#light-intensity').fill('7');
+    frame = await fullFrameAfter(page, two.seq);
+    scene = lastScene(rec);
+    assert.equal(scene.lights[1].intensity, 7);
+    assert.equal(scene.lights[0].intensity, one.light.intensity);
+    await page.locator('#light-tabs button').first().click();
+    assert.equal(await page.locator('#light-intensity').inputValue(), String(one.light.intensity));
+    await page.locator('#light-add').click();
+    await page.locator('#light-add').click();
+    assert.ok(await page.locator('#light-add').isDisabled(), 'four lights at most');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).lights.length, 4);
+    await page.locator('#light-gizmo').screenshot({ path: path.join(ARTIFACTS, '08-four-lights.png') });
+    for (let n = 3; n >= 1; n--) {
+      await page.locator('#light-tabs button').nth(n).click();
+      await page.locator('#light-remove').click();
+    }
+    await fullFrameAfter(page, frame.seq);
+    scene = lastScene(rec);
+    assert.deepEqual(scene.light, one.light, 'back to the one light as it was');
+    assert.equal(scene.lights, undefined);
+    assert.equal((await stat('X-Penumbra-Lights')).trim(), '1');
+  });
+
   test('quality: explicit slices are what the frame reports', async () => {
     await page.locator('#panel-quality').scrollIntoViewIfNeeded();
     let frame = await frameState(page);

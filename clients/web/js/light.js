@@ -50,6 +50,7 @@ export class LightGizmo {
     this.ambient = 0.06;
     this.intensity = 4;
     this.dragSide = 1;
+    this.others = [];  // the scene's other lights, {index, dir, colorHex} (lights.js)
     this.attach();
   }
 
@@ -190,6 +191,24 @@ export class LightGizmo {
     ctx.strokeStyle = 'rgba(255,255,255,0.12)';
     ctx.stroke();
     ctx.setLineDash([]);
+
+    // The other lights: small numbered suns in their colour, dashed behind the volume.
+    const basis = this.getBasis();
+    for (const o of this.others) {
+      const u = toView(o.dir, basis);
+      const ox = cx + u[0] * R, oy = cy - u[1] * R;
+      ctx.beginPath();
+      ctx.arc(ox, oy, 6, 0, 2 * Math.PI);
+      ctx.setLineDash(u[2] >= 0 ? [] : [2, 2]);
+      ctx.strokeStyle = o.colorHex;
+      ctx.lineWidth = 1.5;
+      ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillStyle = 'rgba(255,255,255,0.7)';
+      ctx.font = '9px system-ui, sans-serif';
+      ctx.textAlign = 'center';
+      ctx.fillText(String(o.index + 1), ox, oy + 3);
+    }
 
     // The sun, and a line from it to the centre: the way the light travels.
     const sx = cx + v[0] * R, sy = cy - v[1] * R;

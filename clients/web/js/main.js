@@ -7,7 +7,8 @@ import { Api, ApiError, describeError } from './api.js';
 import { OrbitCamera, attachOrbitControls } from './camera.js';
 import { ClipPanel } from './clip.js';
 import { FrameScheduler } from './frames.js';
-import { LightGizmo, describeLight, fromView, toView } from './light.js';
+import { LightGizmo, describeLight } from './light.js';
+import { LightList } from './lights.js';
 import { PhasePlot } from './phase.js';
 import { PRESETS, TransferFunctionEditor } from './tf.js';
 import { clamp, debounce, fingerprint, hexToLinear, round } from './util.js';
@@ -38,8 +39,6 @@ const state = {
   exposure: 1,
   background: '#0b0d12',
   transparent: false,
-  lightFollows: false,
-  lightView: null,
 };
 
 // ---- messages -----------------------------------------------------------------------------
@@ -92,16 +91,6 @@ function phaseDocument() {
   return doc;
 }
 
-function lightDocument() {
-  return {
-    type: 'directional',
-    direction: gizmo.dir.map((x) => round(x, 5)),
-    color: hexToLinear($('light-color').value),
-    intensity: Number($('light-intensity').value),
-    ambient: Number($('light-ambient').value),
-  };
-}
-
 function volumeRef() {
   return state.volume ? state.volume.ref : { builtin: 'cloud', size: 64 };
 }
@@ -130,7 +119,7 @@ function buildScene(kind) {
   return {
     volume: volumeRef(),
     camera: camera.toScene(),
-    light: lightDocument(),
+    ...lights.toScene(),
     transfer_function: tf.toScene(oud > 0 ? oud : 0, mieSpectral() ? undefined : extinctionColour()),
     phase: phaseDocument(),
     image: {
@@ -227,6 +216,8 @@ const STATS = [
   ['X-Penumbra-Thin-Light', 'thin light'],
   ['X-Penumbra-Chromatic', 'chromatic'],
   ['X-Penumbra-Surface-Term', 'surface term'],
+  ['X-Penumbra-Lights', 'lights'],
+  ['X-Penumbra-Light-Slices', 'slices per light'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],
@@ -263,7 +254,7 @@ let settleTimer = 0;
 let holding = false;  // a pointer gesture is under way: the full frame waits for its end
 function viewChanged(interactive) {
   clearTimeout(settleTimer);
-  if (state.lightFollows && state.lightView) gizmo.dir = fromView(state.lightView, camera.basis());
+  lights.cameraMoved();
   refreshLightPanel();
   syncViewControls();
   if (interactive) {
@@ -317,18 +308,27 @@ $('fov').addEventListener('change', settle);
 const gizmo = new LightGizmo($('light-gizmo'), {
   getBasis: () => camera.basis(),
   onChange: (dir, interactive) => {
-    if (state.lightFollows) state.lightView = toView(dir, camera.basis());
+    lights.moved();
     refreshLightPanel();
     lightOrSceneChanged(interactive);
   },
   onSettle: () => settle(),
 });
 
+const lights = new LightList(gizmo, {
+  tabs: $('light-tabs'),
+  add: $('light-add'),
+  remove: $('light-remove'),
+  controls: { color: $('light-color'), intensity: $('light-intensity'), ambient: $('light-ambient') },
+  onChange: () => { refreshLightPanel(); lightOrSceneChanged(false); },
+});
+
 function refreshLightPanel() {
   gizmo.colorHex = $('light-color').value;
   gizmo.intensity = Number($('light-intensity').value);
   gizmo.ambient = Number($('light-ambient').value);
-  gizmo.draw();
+  lights.store();
+  lights.render();
   $('light-where').textContent = describeLight(gizmo.viewVector());
   $('light-intensity-out').textContent = Number($('light-intensity').value).toFixed(2);
   $('light-ambient-out').textContent = Number($('light-ambient').value).toFixed(2);
@@ -356,10 +356,7 @@ liveInput('light-ambient', refreshLightPanel);
 $('light-color').addEventListener('input', () => { refreshLightPanel(); lightOrSceneChanged(true); });
 $('light-color').addEventListener('change', () => { refreshLightPanel(); settle(); });
 $('light-flip').addEventListener('click', () => gizmo.flip());
-$('light-follow').addEventListener('change', () => {
-  state.lightFollows = $('light-follow').checked;
-  state.lightView = state.lightFollows ? gizmo.viewVector() : null;
-});
+$('light-follow').addEventListener('change', () => lights.follow($('light-follow').checked));
 
 // ---- transfer function --------------------------------------------------------------------
 
@@ -842,4 +839,4 @@ syncViewControls();
 connect();
 
 // For tests and the console: the page's parts (read-only use).
-window.penumbra = { api, camera, clip, scheduler, tf, gizmo, plot, state, buildScene };
+window.penumbra = { api, camera, clip, scheduler, tf, gizmo, lights, plot, state, buildScene };
