@@ -120,7 +120,8 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
   if (!s.lights.empty()) {  // several lights: each one's plan and cost
     nlohmann::json lights = nlohmann::json::array();
     for (const render::LightStats& l : s.lights)
-      lights.push_back({{"slices", l.plan.slices},
+      lights.push_back({{"max_error", l.max_error},
+                        {"slices", l.plan.slices},
                         {"light_resolution", l.plan.light_resolution},
                         {"light_pass", l.light_pass},
                         {"predicted_error", l.error_estimated ? nlohmann::json(l.predicted_error)

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "../support/constant_box.h"
@@ -50,11 +51,11 @@ testing::ClipRegion whole_box() { return {glm::dvec3(-0.5), glm::dvec3(0.5), {}}
 
 // The closed form of the lights' sum: each light's over the first's background.
 image::Frame closed_form_lights(const scene::FrameSetup& f, double sigma) {
-  image::Frame sum =
-      testing::closed_form_frame(scene::single_light_setup(f, 0), sigma, whole_box(), whole_box());
+  image::Frame sum = testing::closed_form_frame(
+      scene::single_light_setup(f, 0, f.quality.max_error), sigma, whole_box(), whole_box());
   for (std::size_t i = 1; i <= f.more_lights.size(); ++i) {
-    const image::Frame one = testing::closed_form_frame(scene::single_light_setup(f, i), sigma,
-                                                        whole_box(), whole_box());
+    const image::Frame one = testing::closed_form_frame(
+        scene::single_light_setup(f, i, f.quality.max_error), sigma, whole_box(), whole_box());
     for (std::size_t k = 0; k < sum.rgba.size(); ++k)
       if (k % 4 != 3) sum.rgba[k] += one.rgba[k];
   }
@@ -82,14 +83,14 @@ TEST_F(Lights, TwoLightsAreTheSumOfEachLightsFrame) {
       EXPECT_TRUE(l.light_pass);
     }
 
-    // Each light in a scene of its own, at the share of the target each light gets.
+    // Each light in a scene of its own, at the share of the target it was given.
     protocol::Scene front = s, behind = s;
     front.more_lights.clear();
     behind.light = kBehind;
     behind.more_lights.clear();
     behind.image.background = {0.0, 0.0, 0.0, 0.0};
-    front.quality.max_error = behind.quality.max_error =
-        s.quality.max_error * scene::light_error_share(2);
+    front.quality.max_error = stats.lights[0].max_error;
+    behind.quality.max_error = stats.lights[1].max_error;
     image::Frame sum = gpu(setup_of(front, v), v);
     const image::Frame second = gpu(setup_of(behind, v), v);
     ASSERT_EQ(sum.rgba.size(), second.rgba.size());
@@ -128,13 +129,42 @@ TEST_F(Lights, ThreeLightsMatchTheClosedForm) {
     EXPECT_LT(report("reference " + what, ref, truth).relative_rmse, 2e-3) << what;
 
     // The first light alone is far from it: the test sees each light's part.
-    EXPECT_GT(testing::compare(testing::closed_form_frame(scene::single_light_setup(f, 0), sigma,
-                                                          whole_box(), whole_box()),
-                               truth)
+    EXPECT_GT(testing::compare(
+                  testing::closed_form_frame(scene::single_light_setup(f, 0, f.quality.max_error),
+                                             sigma, whole_box(), whole_box()),
+                  truth)
                   .relative_rmse,
               0.2)
         << what;
   }
+}
+
+// The frame's target is shared by each light's part of it: a dim light is planned at a looser
+// target of its own frame than a bright one (its error weighs less in the sum), and the sum
+// still meets the frame's target against the closed form.
+TEST_F(Lights, ADimLightIsPlannedCoarserAndTheSumMeetsTheTarget) {
+  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  protocol::Light dim = kSide_;
+  dim.intensity = 0.03;
+  const protocol::Scene s = box_scene(6.0, {kFront, dim});
+  const scene::FrameSetup f = setup_of(s, v);
+  render::FrameStats stats;
+  const image::Frame frame = gpu(f, v, &stats);
+  ASSERT_EQ(stats.lights.size(), 2u);
+  const auto& bright = stats.lights[0];
+  const auto& faint = stats.lights[1];
+  std::printf(
+      "    bright: target %.4f slices %d predicted %.2e; dim: target %.4f slices %d "
+      "predicted %.2e\n",
+      bright.max_error, bright.plan.slices, bright.predicted_error, faint.max_error,
+      faint.plan.slices, faint.predicted_error);
+  EXPECT_GT(faint.max_error, 2.0 * bright.max_error);
+  EXPECT_LE(faint.plan.slices, bright.plan.slices);
+  EXPECT_LE(bright.max_error, s.quality.max_error);
+  const auto e = report("gpu bright and dim light", frame, closed_form_lights(f, 6.0), &stats);
+  EXPECT_LE(stats.predicted_error, s.quality.max_error);
+  EXPECT_LT(e.relative_rmse, 1.5e-2);
+  EXPECT_LT(e.relative_rmse, 2.0 * stats.predicted_error);
 }
 
 // A light that is off costs nothing: it is not rendered, and its ambient term goes with the
@@ -158,7 +188,7 @@ TEST_F(Lights, ALightThatIsOffIsNotRendered) {
   protocol::Scene one = s;
   one.more_lights.clear();
   one.light.ambient = 0.75;
-  one.quality.max_error = s.quality.max_error * scene::light_error_share(2);
+  one.quality.max_error = stats.lights[0].max_error;
   const image::Frame single = gpu(setup_of(one, v), v);
   EXPECT_LT(report("gpu a light off vs one light", frame, single).max_abs, 1e-7);
   // The reference agrees: ambient is additive over the lights.

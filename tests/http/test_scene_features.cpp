@@ -280,7 +280,7 @@ TEST_F(Daemon, OpenApiIsJsonAndDescribesEverySceneSection) {
 }
 
 // Several lights over HTTP: `lights` renders the sum of each light's frame (the EXR's radiance
-// of two lights is the sum of the two one-light frames' at the plan each light gets), the
+// of two lights is the sum of the two one-light frames' at the target each light got), the
 // frame says how many and each one's slices, PUT of `lights` or `light` replaces the other,
 // and bad lights are a 422 naming the field with the stored scene unchanged.
 TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
@@ -301,12 +301,13 @@ TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
   ASSERT_EQ(plan["lights"].size(), 2u);
   EXPECT_EQ(plan["lights"][1]["slices"], 24);
 
-  // Each light alone, at the share of the target each light of two gets (1/sqrt(2)).
+  // Each light alone, at the share of the target it was given (the provenance says which).
   json one = scene;
   one.erase("lights");
-  one["quality"]["max_error"] = 0.01 / std::sqrt(2.0);
+  one["quality"]["max_error"] = plan["lights"][0]["max_error"];
   one["light"] = first;
   auto a = render(one);
+  one["quality"]["max_error"] = plan["lights"][1]["max_error"];
   one["light"] = second;
   auto b = render(one);
   ASSERT_TRUE(a && b);

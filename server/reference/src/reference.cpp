@@ -326,7 +326,7 @@ struct Lights {
     const std::size_t n = 1 + setup.more_lights.size();
     setups.reserve(n);
     for (std::size_t i = 0; i < n; ++i)
-      setups.push_back(n == 1 ? setup : scene::single_light_setup(setup, i));
+      setups.push_back(scene::single_light_setup(setup, i, setup.quality.max_error));
     marchers.reserve(n);
     for (const scene::FrameSetup& one : setups) marchers.emplace_back(one, volume, options);
   }

@@ -12,6 +12,16 @@
 namespace penumbra::render {
 namespace {
 
+// The previews that share the target between the lights (light_targets): at most this many
+// pixels on the longest side, at a fixed coarse plan (not estimated: cheaper than a frame's
+// estimate previews).
+constexpr int kLightPreviewSide = 64;
+constexpr int kLightPreviewSlices = 32;
+constexpr int kLightPreviewTexels = 64;
+// No light is planned coarser than this relative error of its own frame (a dim light's share
+// may be large; the planner's coarsest plans are no better known than this).
+constexpr double kMaxLightTarget = 0.25;
+
 // RMS over the frame of the volume's radiance (all three channels), the measure the estimate's
 // relative errors are taken in (error_estimate.h). The first light's frame carries the
 // background: its share is taken away, (1 - alpha) * background, exact for a grey medium (a
@@ -30,37 +40,102 @@ double radiance_rms(const image::Frame& frame, const protocol::Vec4& background)
   return pixels ? std::sqrt(sum / (3.0 * double(pixels))) : 0.0;
 }
 
+// The lights' shares of the frame's target. The sum's error is at most sum_i e_i RMS_i (the
+// triangle inequality), so targets t_i with sum_i t_i RMS_i <= max_error RMS(sum) meet the
+// frame's; of those, t_i proportional to RMS_i^(-2/3) costs least (a light's slices go as
+// t_i^(-1/2) at the scheme's second order): a dim light is planned coarser than a bright one.
+// RMS_i and RMS(sum) come from small previews of each light at a fixed coarse plan.
+std::vector<double> light_targets(RendererImpl& impl, const scene::Volume& volume,
+                                  const std::vector<scene::FrameSetup>& setups,
+                                  const std::vector<bool>& rendered, double max_error,
+                                  double& preview_ms) {
+  const std::size_t n = setups.size();
+  std::vector<double> rms(n, 0.0);
+  image::Frame sum;
+  const auto t0 = Clock::now();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!rendered[i]) continue;
+    scene::FrameSetup small = setups[i];
+    const double scale =
+        double(kLightPreviewSide) / std::max(small.image.width, small.image.height);
+    if (scale < 1.0) {
+      small.image.width = std::max(8, int(std::lround(small.image.width * scale)));
+      small.image.height = std::max(8, int(std::lround(small.image.height * scale)));
+    }
+    small.image.background = {0.0, 0.0, 0.0, 0.0};
+    small.quality.slices = kLightPreviewSlices;
+    small.quality.light_resolution = kLightPreviewTexels;
+    auto preview = impl.render(small, volume);
+    if (!preview) return {};  // the caller renders at the even shares (cancelled: it stops there)
+    rms[i] = radiance_rms(preview->frame, {0.0, 0.0, 0.0, 0.0});
+    if (sum.rgba.empty()) {
+      sum = std::move(preview->frame);
+    } else {
+      for (std::size_t k = 0; k < sum.rgba.size(); ++k) sum.rgba[k] += preview->frame.rgba[k];
+    }
+  }
+  preview_ms = ms_since(t0);
+  const double total = sum.rgba.empty() ? 0.0 : radiance_rms(sum, {0.0, 0.0, 0.0, 0.0});
+  double cube_roots = 0.0;
+  for (double r : rms) cube_roots += std::cbrt(r);
+  std::vector<double> targets(n, kMaxLightTarget);
+  if (!(total > 0.0) || !(cube_roots > 0.0)) return {};
+  // (The previews' RMS are a coarse plan's, a few percent off: each light's plan aims at
+  // kTargetShare of its target, which covers them.)
+  const double k = max_error * total / cube_roots;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!(rms[i] > 0.0)) continue;  // lights nothing visible: its error adds nothing
+    const double t = k / std::cbrt(rms[i] * rms[i]);
+    // In steps of 2^(1/4), rounded down: a view that moves a little keeps the lights' targets,
+    // and so their cached estimates.
+    const double steps = std::floor(4.0 * std::log2(t / max_error));
+    targets[i] = std::min(kMaxLightTarget, max_error * std::exp2(steps / 4.0));
+  }
+  return targets;
+}
+
 }  // namespace
 
 Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& setup,
                                    const scene::Volume& volume) {
   const std::size_t n = 1 + setup.more_lights.size();
+  const double max_error = setup.quality.max_error;
   std::vector<scene::FrameSetup> setups;
-  for (std::size_t i = 0; i < n; ++i) setups.push_back(scene::single_light_setup(setup, i));
+  for (std::size_t i = 0; i < n; ++i)
+    setups.push_back(scene::single_light_setup(setup, i, max_error));
   // The ambient term does not depend on the light: all of it goes with the first light's frame,
   // so that a light which is off adds nothing and is not rendered.
+  std::vector<bool> rendered(n, true);
   for (std::size_t i = 1; i < n; ++i) {
     setups[0].light.ambient += setups[i].light.ambient;
     setups[i].light.ambient = 0.0;
+    rendered[i] = setups[i].light.enabled();
   }
 
   RenderOutput out;
   FrameStats& total = out.stats;
+  double preview_ms = 0.0;
+  std::vector<double> targets =
+      light_targets(impl, volume, setups, rendered, max_error, preview_ms);
+  // (A preview that failed, cancelled or not, leaves the even shares; a cancelled frame stops
+  // at its first light's first submission.)
+  if (targets.empty()) targets.assign(n, max_error / std::sqrt(double(n)));  // even shares
+
   const protocol::Vec4 black{0.0, 0.0, 0.0, 0.0};
-  // Each light's absolute error bound e_i RMS_i, and RMS_i (for the sum's bound below).
-  double error_sum = 0.0, light_error_sum = 0.0, rms_squares = 0.0;
+  std::vector<double> rms(n, 0.0), errors(n, 0.0), light_errors(n, 0.0);
   bool estimated = true;
   for (std::size_t i = 0; i < n; ++i) {
-    if (i > 0 && !setups[i].light.enabled()) {
-      LightStats off;  // and its ambient went with the first light's frame
-      off.plan.slices = 0;
-      total.lights.push_back(off);
+    LightStats ls;
+    ls.max_error = targets[i];
+    if (!rendered[i]) {  // off, and its ambient went with the first light's frame
+      ls.plan.slices = 0;
+      total.lights.push_back(ls);
       continue;
     }
+    setups[i].quality.max_error = targets[i];
     auto one = impl.render(setups[i], volume);
     if (!one) return one.error();
     const FrameStats& st = one->stats;
-    LightStats ls;
     ls.plan = st.plan;
     ls.light_pass = st.light_pass;
     ls.light_events = st.light_events;
@@ -70,14 +145,14 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
     ls.light_ms = st.light_ms;
     ls.eye_ms = st.eye_ms;
     ls.estimate_ms = st.estimate_ms;
-    const double rms = radiance_rms(one->frame, i == 0 ? setup.image.background : black);
+    rms[i] = radiance_rms(one->frame, i == 0 ? setup.image.background : black);
+    errors[i] = st.predicted_error;
+    light_errors[i] = st.predicted_light_error;
     estimated = estimated && st.error_estimated;
-    error_sum += st.predicted_error * rms;
-    light_error_sum += st.predicted_light_error * rms;
-    rms_squares += rms * rms;
     if (i == 0) {
       out.frame = std::move(one->frame);
       total = st;
+      total.estimate_ms += preview_ms;
     } else {
       float* sum = out.frame.rgba.data();
       const float* add = one->frame.rgba.data();
@@ -94,15 +169,20 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
     total.lights.push_back(ls);
   }
 
-  // The sum's relative error: its absolute error is at most sum_i e_i RMS_i, and its RMS at
-  // least sqrt(sum_i RMS_i^2), the lights' radiances being non-negative. The alpha is the first
-  // light's, with that frame's predicted error.
+  // The sum's relative error: at most sum_i e_i RMS_i over the sum's RMS (both measured on the
+  // frames themselves). The alpha is the first light's, with that frame's predicted error.
   total.error_estimated = estimated;
+  const double sum_rms = radiance_rms(out.frame, setup.image.background);
   if (!estimated) {
     total.predicted_error = total.predicted_light_error = std::numeric_limits<double>::quiet_NaN();
-  } else if (rms_squares > 0.0) {
-    total.predicted_error = std::max(error_sum / std::sqrt(rms_squares), kErrorFloor);
-    total.predicted_light_error = light_error_sum / std::sqrt(rms_squares);
+  } else if (sum_rms > 0.0) {
+    double error = 0.0, light_error = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      error += errors[i] * rms[i];
+      light_error += light_errors[i] * rms[i];
+    }
+    total.predicted_error = std::max(error / sum_rms, kErrorFloor);
+    total.predicted_light_error = light_error / sum_rms;
   }
   return out;
 }

@@ -32,7 +32,8 @@ image::Provenance frame_provenance(const protocol::Scene& scene, const std::stri
   if (!stats.lights.empty()) {  // several lights: each one's own plan (lights.cpp)
     nlohmann::json lights = nlohmann::json::array();
     for (const LightStats& l : stats.lights)
-      lights.push_back({{"slices", l.plan.slices},
+      lights.push_back({{"max_error", l.max_error},
+                        {"slices", l.plan.slices},
                         {"light_resolution", l.plan.light_resolution},
                         {"light_pass", l.light_pass},
                         {"light_events", l.light_events},

@@ -223,19 +223,14 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   return setup;
 }
 
-double light_error_share(std::size_t lights) {
-  return 1.0 / std::sqrt(double(std::max<std::size_t>(lights, 1)));
-}
-
-FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i) {
+FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i, double max_error) {
   FrameSetup one = setup;
-  const std::size_t lights = 1 + setup.more_lights.size();
   if (i > 0) {
     one.light = setup.more_lights.at(i - 1);
     one.image.background = {0.0, 0.0, 0.0, 0.0};
   }
   one.more_lights.clear();
-  one.quality.max_error = setup.quality.max_error * light_error_share(lights);
+  one.quality.max_error = max_error;
   return one;
 }
 

@@ -60,6 +60,7 @@ struct LightStats {
   SlicingPlan plan;
   bool light_pass = false, light_events = false, thin_light = false;
   bool error_estimated = true;
+  double max_error = 0.0;        // the target it was planned at: its share of the frame's
   double predicted_error = 0.0;  // relative RMSE of this light's frame, as FrameStats'
   double light_ms = 0.0, eye_ms = 0.0, estimate_ms = 0.0;
 };

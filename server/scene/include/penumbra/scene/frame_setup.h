@@ -101,13 +101,9 @@ struct FrameSetup {
 };
 
 // The frame setup of light i alone (0: the first light, with the background; the others over a
-// transparent black one, to be added), its error target quality.max_error shared between the
-// lights (light_error_share). setup.more_lights must be non-empty or i 0.
-FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i);
-// Each light's share of a several-light frame's max_error: 1/sqrt(n). The lights' radiances are
-// non-negative, so the frame's RMS is at least the root of the sum of their squared RMS, and
-// errors e_i RMS_i with e_i = max_error/sqrt(n) sum to at most max_error times it.
-double light_error_share(std::size_t lights);
+// transparent black one, to be added), planned at quality.max_error `max_error` (the renderer
+// shares the frame's target between its lights: render/src/lights.cpp). i <= more_lights.size().
+FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i, double max_error);
 
 class PhaseTableStore;
 
