@@ -403,7 +403,7 @@ int main(int argc, char** argv) {
     // without it, at the default target: the demo cloud cut by a clip plane (its light through
     // the cut, or its shadow kept) and by a crop box; chromatic attenuation whose densest
     // channel is the grey medium's (0.25, 0.5, 1: the same plan, the eye pass per channel);
-    // the gradient surface term.
+    // the gradient surface term; two and four lights.
     // Timed alternately, several rounds.
     if (b.name == "demo_cloud") {
       struct Feature {
@@ -411,10 +411,11 @@ int main(int argc, char** argv) {
         protocol::Clip clip;
         std::optional<protocol::Vec3> extinction;
         std::optional<protocol::Surface> surface;
+        std::vector<protocol::Light> more_lights;  // lights beyond the scene's own
         bool plan_of_none = false;  // at the plan the scene without features chose, explicit
         std::size_t baseline = 0;   // the feature its ratio is against
       };
-      std::vector<Feature> features(9);
+      std::vector<Feature> features(12);
       features[0].label = "none";
       features[1].label = "clip plane";
       features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
@@ -440,6 +441,31 @@ int main(int argc, char** argv) {
       features[8].surface = features[7].surface;
       features[8].plan_of_none = true;
       features[8].baseline = 5;
+      // More lights: a dimmer blue fill light from the other side, then a rim light behind the
+      // cloud and one from below; each light is its own half-angle slicing (lights.cpp), at the
+      // target's share 1/sqrt(n) each.
+      protocol::Light fill, rim, below;
+      fill.direction = {-0.6, 0.3, 0.74};
+      fill.color = {0.5, 0.6, 1.0};
+      fill.intensity = 0.5 * b.scene.light.intensity;
+      rim.direction = {0.1, 0.4, -0.91};
+      rim.intensity = b.scene.light.intensity;
+      below.direction = {0.3, -0.9, 0.3};
+      below.color = {1.0, 0.8, 0.6};
+      below.intensity = 0.3 * b.scene.light.intensity;
+      for (protocol::Light* l : {&fill, &rim, &below}) {
+        const double n = std::hypot(l->direction[0], l->direction[1], l->direction[2]);
+        for (double& x : l->direction) x /= n;
+        l->ambient = 0.0;
+      }
+      features[9].label = "2 lights";
+      features[9].more_lights = {fill};
+      features[10].label = "4 lights";
+      features[10].more_lights = {fill, rim, below};
+      features[11].label = "2 lights, that plan";
+      features[11].more_lights = {fill};
+      features[11].plan_of_none = true;
+      features[11].baseline = 5;
       std::vector<std::vector<double>> medians(features.size());
       std::vector<render::FrameStats> stats(features.size());
       render::Renderer& r = renderer_for(1024);
@@ -456,6 +482,7 @@ int main(int argc, char** argv) {
           s.clip = features[i].clip;
           s.transfer_function.extinction_color = features[i].extinction;
           s.surface = features[i].surface;
+          s.more_lights = features[i].more_lights;
           if (features[i].plan_of_none) {  // (features[0] was timed first in this round)
             s.quality.slices = stats[0].plan.slices;
             s.quality.light_resolution = stats[0].plan.light_resolution;
@@ -473,9 +500,16 @@ int main(int argc, char** argv) {
       for (std::size_t i = 0; i < features.size(); ++i) {
         const double ms = median(medians[i]);
         const double base = median(medians[features[i].baseline]);
-        std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f\n",
+        // Several lights: each light's slices (the first's plan is the row's).
+        std::string per_light;
+        nlohmann::json light_slices = nlohmann::json::array();
+        for (const auto& l : stats[i].lights) {
+          per_light += (per_light.empty() ? " lights " : ",") + std::to_string(l.plan.slices);
+          light_slices.push_back(l.plan.slices);
+        }
+        std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f%s\n",
                     features[i].label.c_str(), ms, ms / base, stats[i].plan.slices,
-                    stats[i].plan.light_resolution, stats[i].predicted_error);
+                    stats[i].plan.light_resolution, stats[i].predicted_error, per_light.c_str());
         results["feature_cost"].push_back({{"scene", b.name},
                                            {"feature", features[i].label},
                                            {"median_ms", ms},
@@ -484,6 +518,8 @@ int main(int argc, char** argv) {
                                            {"slices", stats[i].plan.slices},
                                            {"light_resolution", stats[i].plan.light_resolution},
                                            {"predicted_error", stats[i].predicted_error},
+                                           {"lights", 1 + features[i].more_lights.size()},
+                                           {"light_slices", light_slices},
                                            {"rounds", rounds}});
       }
     }

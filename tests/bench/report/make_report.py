@@ -184,8 +184,12 @@ def headline(scenes, by_scene, results):
             "- **What a scene feature costs where it is used** (issue 16): the demo cloud at "
             "max_error 0.01 with the feature against the same scene without it, median of the "
             "rounds' medians (timed alternately). Errors: the frame's predicted error (the "
-            "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp` and "
-            "`tests/gpu/test_chromatic.cpp`)."
+            "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp`, "
+            "`tests/gpu/test_chromatic.cpp`, `tests/gpu/test_surface_term.cpp` and "
+            "`tests/gpu/test_lights.cpp`). Several lights: each light is its own half-angle "
+            "slicing at its share of the target (a dimmer light's looser; README, \"Several "
+            "lights\"), the slices column lists each light's, and the predicted error is the "
+            "sum's bound."
         )
         lines.append("")
         lines.append("  | feature | ms | ratio | against | slices | light | predicted |")
@@ -193,7 +197,8 @@ def headline(scenes, by_scene, results):
         for f in features:
             lines.append(
                 f"  | {f['feature']} | {fmt_ms(f['median_ms'])} | {f['ratio']:.2f}x | "
-                f"{f.get('against', 'none')} | {f['slices']} | "
+                f"{f.get('against', 'none')} | "
+                f"{','.join(map(str, f['light_slices'])) if f.get('light_slices') else f['slices']} | "
                 f"{f['light_resolution']} | {fmt_pred(f['predicted_error'])} |"
             )
     fn = results.get("table_function_error", [])
