@@ -609,6 +609,63 @@ describe('the browser client against a real daemon', () => {
     assert.ok(whole.foreground > cut.foreground, 'the frame is whole again');
   });
 
+  test('the clip gizmo: a crop-box face and the plane dragged in the view', async () => {
+    await page.locator('#panel-clip').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    await page.locator('#clip-box').check();
+    frame = await fullFrameAfter(page, frame.seq);
+    const camera0 = lastScene(rec).camera.position;
+    const box = await page.locator('#frame').boundingBox();
+    // A handle and its screen direction (the way it moves for a drag along it).
+    const handle = (pick) => page.evaluate((pick) => {
+      const g = window.penumbra.clipGizmo;
+      const h = g.handles().find((x) => x.kind === pick.kind && (pick.kind === 'plane' ||
+                                                                 (x.axis === pick.axis && x.end === pick.end)));
+      const b = g.project(h.point.map((v, i) => v + 0.1 * h.dir[i]));
+      const len = Math.hypot(b[0] - h.at[0], b[1] - h.at[1]);
+      return { at: h.at, dir: [(b[0] - h.at[0]) / len, (b[1] - h.at[1]) / len] };
+    }, pick);
+    const drag = async (h, pixels) => {
+      await page.mouse.move(box.x + h.at[0], box.y + h.at[1]);
+      await page.mouse.down();
+      await page.mouse.move(box.x + h.at[0] + h.dir[0] * pixels, box.y + h.at[1] + h.dir[1] * pixels, { steps: 6 });
+      await page.mouse.up();
+    };
+    // The +x face pulled in by 40 pixels: max x falls, the camera stays where it was.
+    await drag(await handle({ kind: 'box', axis: 0, end: 'max' }), -40);
+    frame = await fullFrameAfter(page, frame.seq);
+    let clip = lastScene(rec).clip;
+    assert.ok(clip.box.max[0] < 0.4, `crop box max x ${clip.box.max[0]}`);
+    assert.deepEqual(clip.box.min, [-0.5, -0.5, -0.5]);
+    assert.deepEqual(lastScene(rec).camera.position, camera0, 'dragging a handle does not orbit');
+    assert.equal(Number(await page.locator('#clip-x-max').inputValue()).toFixed(4), clip.box.max[0].toFixed(4));
+    // The plane (keeping +y) dragged along its normal: its offset follows.
+    await page.locator('#clip-plane').check();
+    await page.locator('#clip-normal').selectOption('+y');
+    frame = await fullFrameAfter(page, frame.seq);
+    await drag(await handle({ kind: 'plane' }), 30);
+    frame = await fullFrameAfter(page, frame.seq);
+    clip = lastScene(rec).clip;
+    assert.equal(clip.planes[0].normal[1], 1);
+    assert.ok(clip.planes[0].point[1] > 0.05, `plane point ${clip.planes[0].point}`);
+    await shot(page, '09b-clip-gizmo');
+    // A press away from every handle still orbits.
+    await page.mouse.move(box.x + 12, box.y + box.height - 12);
+    await page.mouse.down();
+    await page.mouse.move(box.x + 60, box.y + box.height - 12, { steps: 4 });
+    await page.mouse.up();
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.notDeepEqual(lastScene(rec).camera.position, camera0, 'a drag elsewhere orbits');
+    // Back as it was, then off (the rows hide their controls once off).
+    await page.locator('#clip-normal').selectOption('view');
+    await page.locator('#clip-offset').fill('0');
+    await page.locator('#clip-x-max').fill('0.5');
+    await page.locator('#clip-box').uncheck();
+    await page.locator('#clip-plane').uncheck();
+    await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).clip, undefined);
+  });
+
   test('chromatic attenuation: the extinction per channel and the droplets\' own reach the scene', async () => {
     await page.locator('#tf-extinction').scrollIntoViewIfNeeded();
     let frame = await frameState(page);

@@ -6,6 +6,7 @@
 import { Api, ApiError, describeError } from './api.js';
 import { OrbitCamera, attachOrbitControls } from './camera.js';
 import { ClipPanel } from './clip.js';
+import { ClipGizmo } from './clip_gizmo.js';
 import { FrameScheduler } from './frames.js';
 import { LightGizmo, describeLight } from './light.js';
 import { LightList } from './lights.js';
@@ -28,7 +29,7 @@ const api = new Api();
 const camera = new OrbitCamera();
 // Clipping (clip.js): the plane "away from the camera" takes the view direction when set.
 const clip = new ClipPanel($, () => camera.basis().back.map((x) => -x),
-                           (interactive) => lightOrSceneChanged(interactive));
+                           (interactive) => { clipGizmo.draw(); lightOrSceneChanged(interactive); });
 
 const state = {
   volume: null,          // {ref, info} info: {range, histogram, dims, dtype} or null (builtin)
@@ -192,6 +193,7 @@ function drawFrame(bitmap, wish, headers) {
   ctx.imageSmoothingQuality = 'high';
   ctx.clearRect(0, 0, canvas.width, canvas.height);
   ctx.drawImage(bitmap, 0, 0, canvas.width, canvas.height);
+  clipGizmo.draw();  // the image's place in the view may have changed with its size
   canvas.dataset.seq = String(wish.seq);
   canvas.dataset.kind = wish.kind;
   canvas.dataset.key = wish.key;
@@ -255,6 +257,7 @@ let holding = false;  // a pointer gesture is under way: the full frame waits fo
 function viewChanged(interactive) {
   clearTimeout(settleTimer);
   lights.cameraMoved();
+  clipGizmo.draw();
   refreshLightPanel();
   syncViewControls();
   if (interactive) {
@@ -282,6 +285,11 @@ function requestFrame(kind) {
 }
 
 canvas.addEventListener('pointerdown', () => { holding = true; });
+// The clip gizmo sees a press first: on one of its handles it drags that, elsewhere it orbits.
+const clipGizmo = new ClipGizmo($('clip-overlay'), canvas, camera, clip, {
+  onChange: (interactive) => lightOrSceneChanged(interactive),
+  onSettle: () => settle(),
+});
 attachOrbitControls(canvas, camera, { onChange: viewChanged, onSettle: settle });
 
 function syncViewControls() {
@@ -612,6 +620,7 @@ for (const panel of document.querySelectorAll('details.panel')) {
 window.addEventListener('resize', debounce(() => {
   tf.draw();
   plot.draw();
+  clipGizmo.draw();
   if (state.size === 'fit') requestFrame('full');
 }, 250));
 
@@ -839,4 +848,4 @@ syncViewControls();
 connect();
 
 // For tests and the console: the page's parts (read-only use).
-window.penumbra = { api, camera, clip, scheduler, tf, gizmo, lights, plot, state, buildScene };
+window.penumbra = { api, camera, clip, clipGizmo, scheduler, tf, gizmo, lights, plot, state, buildScene };
