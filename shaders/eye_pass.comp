@@ -264,14 +264,14 @@ void main() {
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
-      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0 && !have_exit) {
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0 && !have_exit) {
         exit_front =
             max((exit_face - (p0 + tau * dir - light_centre)) * exit_scale, vec3(0.0)) +
             exit_parallel;
         have_exit = true;
       }
-      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
-      if (SPEC_LIGHT != 0 && SPEC_LIGHT_EVENTS != 0) {
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0) f_front = clamp(q0 + tau * dq - float(k), 0.0, 1.0) * dl;
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_LIGHT_EVENTS != 0) {
         // Light events: the piece also ends where the light's way in changes, where an exit
         // distance e_i crosses f (the light now reaches x through that face, or through the
         // plane) or another exit distance (the face it leaves through changes). Between events
@@ -414,7 +414,7 @@ void main() {
       }
       float len_front = s * len, len_own = len - len_front;
       vec3 exit_back = vec3(0.0);
-      if (SPEC_LIGHT != 0 && SPEC_THIN_LIGHT == 0)
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0)
         exit_back =
             max((exit_face - (p0 + tau_end * dir - light_centre)) * exit_scale, vec3(0.0)) +
             exit_parallel;
@@ -424,77 +424,83 @@ void main() {
         vec3 alpha_front = vec3(0.0), shadowed_front = vec3(0.0);
         vec3 scatter = lit;
         if (SPEC_LIGHT != 0) {
-          // Light paths from the slab's front plane to the piece's ends.
-          float f_a = f_front;
-          float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
-          float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
-          float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
-          if (light_planes) {  // a clip plane the light leaves through first (issue 16)
-            e_a = min(e_a, light_plane_exit(p0 + tau * dir, light_dir));
-            e_b = min(e_b, light_plane_exit(p0 + tau_end * dir, light_dir));
+          // An unshadowed light (SPEC_LIGHT 2, light.shadows false): T_light = 1, so the piece
+          // in-scatters its own opacity, as the ambient term does; no light buffer is read.
+          vec3 xl = x;
+          vec3 shadowed = alpha;
+          if (SPEC_LIGHT == PEN_LIGHT_SHADOWED) {
+            // Light paths from the slab's front plane to the piece's ends.
+            float f_a = f_front;
+            float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
+            float e_a = min(min(exit_front.x, exit_front.y), exit_front.z);
+            float e_b = min(min(exit_back.x, exit_back.y), exit_back.z);
+            if (light_planes) {  // a clip plane the light leaves through first (issue 16)
+              e_a = min(e_a, light_plane_exit(p0 + tau * dir, light_dir));
+              e_b = min(e_b, light_plane_exit(p0 + tau_end * dir, light_dir));
+            }
+            float sigma = pen_sigma(tf.a, inv_u);
+            // One way in throughout (the light events above): through a face where e < f at the
+            // piece's middle, else through the plane, the light buffer read there (at an entered
+            // surface: where the light meets the skin).
+            bool face = e_a + e_b < f_a + f_b;
+            // Without the events (SPEC_LIGHT_EVENTS 0) a piece may straddle e = f: each end then
+            // takes its own way in, so that its light depth is right and never negative (the
+            // plane's formula where e < f is sigma_bar (e - f) + sigma f, below 0 in an opaque
+            // medium, whose transmittance would overflow), and the piece is affine between them.
+            bool face_a = SPEC_LIGHT_EVENTS != 0 ? face : e_a < f_a;
+            bool face_b = SPEC_LIGHT_EVENTS != 0 ? face : e_b < f_b;
+            xl = SPEC_SURFACES != 0 && entering ? p0 + (tau + len_front) * dir : x;
+            vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
+                            (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
+            // The buffer's texel: the mean extinction up to the slab's front plane, or with thin
+            // light (SPEC_THIN_LIGHT) the light's transmittance at the slab's middle plane.
+            float light_texel = texture(light_buffers, vec3(luv, float(k - k0))).r;
+            float sigma_bar = light_texel;
+            if (SPEC_SURFACES != 0 && entering) {
+              // At a surface the buffer's texels on the far side of it (their light crossed the
+              // skin) would darken the skin wherever the bilinear footprint reaches them: the
+              // least of the four. The point lies outside a convex caster, so one of them does.
+              // (Reading the buffer off the skin along its normal instead, as normal-offset shadow
+              // maps do, darkened the opaque sphere's skin: 14-18% from the reference at 128
+              // slices against 11.5%.)
+              vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
+              sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
+            }
+            float depth_a = pen_light_depth(face_a, sigma, sigma_bar, e_a, f_a);
+            float depth_b = pen_light_depth(face_b, sigma, sigma_bar, e_b, f_b);
+            if (SPEC_SURFACES != 0) {
+              // In front of the surface: the medium there lit through the plane (or a face) up to
+              // the surface point. Behind it, the skin's light depth (the buffer was read for the
+              // surface point, not for the piece's end); in the dense pieces that follow, the
+              // lesser of the plane's (sigma f takes the slab as dense up to the plane) and the
+              // skin's, carried on.
+              float sigma_f = pen_sigma(tf_front.a, inv_u);
+              float e_s = mix(e_a, e_b, s), f_s = mix(f_a, f_b, s);
+              float front_a = pen_light_depth(face_a, sigma_start, sigma_bar, e_a, f_a);
+              // The light reaching the surface point crosses the layer the part in front spans
+              // (a light path of len_front mu / mu0 below a plane skin, in its mean medium), then
+              // the medium at the piece's start up to the plane (or the face), then the buffer's.
+              bool face_s = SPEC_LIGHT_EVENTS != 0 ? face : e_s < f_s;
+              float path = face_s ? e_s : f_s;
+              float layer = min(path, len_front * skin_ratio_here);
+              float front_s = (face_s ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
+                              sigma_start * (path - layer);
+              shadowed_front = piece_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
+              alpha_front = piece_opacity(tf_front.a, len_front * inv_u);
+              float ratio = entering ? skin_ratio_here : skin_ratio;
+              float skin_start = entering ? front_s : skin_depth;
+              float skin_end = skin_start + sigma * len_own * ratio;
+              bool in_skin = entering || skin_start < 1.0e38;
+              depth_a = in_skin ? skin_start : depth_a;
+              depth_b = in_skin ? skin_end : depth_b;
+              skin_depth = dense_b ? skin_end : 3.0e38;
+              skin_ratio = ratio;
+            }
+            // Thin light: the transmittance at the slab's middle plane, for the whole piece.
+            shadowed = SPEC_THIN_LIGHT != 0
+                                ? alpha * thin_light(light_texel)
+                                : piece_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           }
-          float sigma = pen_sigma(tf.a, inv_u);
-          // One way in throughout (the light events above): through a face where e < f at the
-          // piece's middle, else through the plane, the light buffer read there (at an entered
-          // surface: where the light meets the skin).
-          bool face = e_a + e_b < f_a + f_b;
-          // Without the events (SPEC_LIGHT_EVENTS 0) a piece may straddle e = f: each end then
-          // takes its own way in, so that its light depth is right and never negative (the
-          // plane's formula where e < f is sigma_bar (e - f) + sigma f, below 0 in an opaque
-          // medium, whose transmittance would overflow), and the piece is affine between them.
-          bool face_a = SPEC_LIGHT_EVENTS != 0 ? face : e_a < f_a;
-          bool face_b = SPEC_LIGHT_EVENTS != 0 ? face : e_b < f_b;
-          vec3 xl = SPEC_SURFACES != 0 && entering ? p0 + (tau + len_front) * dir : x;
-          vec2 luv = vec2((dot(xl, params.light_u.xyz) - params.light_u.w) * params.light_extent.x,
-                          (dot(xl, params.light_v.xyz) - params.light_v.w) * params.light_extent.y);
-          // The buffer's texel: the mean extinction up to the slab's front plane, or with thin
-          // light (SPEC_THIN_LIGHT) the light's transmittance at the slab's middle plane.
-          float light_texel = texture(light_buffers, vec3(luv, float(k - k0))).r;
-          float sigma_bar = light_texel;
-          if (SPEC_SURFACES != 0 && entering) {
-            // At a surface the buffer's texels on the far side of it (their light crossed the
-            // skin) would darken the skin wherever the bilinear footprint reaches them: the
-            // least of the four. The point lies outside a convex caster, so one of them does.
-            // (Reading the buffer off the skin along its normal instead, as normal-offset shadow
-            // maps do, darkened the opaque sphere's skin: 14-18% from the reference at 128
-            // slices against 11.5%.)
-            vec4 texels = textureGather(light_buffers, vec3(luv, float(k - k0)), 0);
-            sigma_bar = min(min(texels.x, texels.y), min(texels.z, texels.w));
-          }
-          float depth_a = pen_light_depth(face_a, sigma, sigma_bar, e_a, f_a);
-          float depth_b = pen_light_depth(face_b, sigma, sigma_bar, e_b, f_b);
-          if (SPEC_SURFACES != 0) {
-            // In front of the surface: the medium there lit through the plane (or a face) up to
-            // the surface point. Behind it, the skin's light depth (the buffer was read for the
-            // surface point, not for the piece's end); in the dense pieces that follow, the
-            // lesser of the plane's (sigma f takes the slab as dense up to the plane) and the
-            // skin's, carried on.
-            float sigma_f = pen_sigma(tf_front.a, inv_u);
-            float e_s = mix(e_a, e_b, s), f_s = mix(f_a, f_b, s);
-            float front_a = pen_light_depth(face_a, sigma_start, sigma_bar, e_a, f_a);
-            // The light reaching the surface point crosses the layer the part in front spans
-            // (a light path of len_front mu / mu0 below a plane skin, in its mean medium), then
-            // the medium at the piece's start up to the plane (or the face), then the buffer's.
-            bool face_s = SPEC_LIGHT_EVENTS != 0 ? face : e_s < f_s;
-            float path = face_s ? e_s : f_s;
-            float layer = min(path, len_front * skin_ratio_here);
-            float front_s = (face_s ? 0.0 : sigma_bar * (e_s - f_s)) + sigma_f * layer +
-                            sigma_start * (path - layer);
-            shadowed_front = piece_scatter(sigma_f * len_front, front_a, sigma_f * len_front + front_s);
-            alpha_front = piece_opacity(tf_front.a, len_front * inv_u);
-            float ratio = entering ? skin_ratio_here : skin_ratio;
-            float skin_start = entering ? front_s : skin_depth;
-            float skin_end = skin_start + sigma * len_own * ratio;
-            bool in_skin = entering || skin_start < 1.0e38;
-            depth_a = in_skin ? skin_start : depth_a;
-            depth_b = in_skin ? skin_end : depth_b;
-            skin_depth = dense_b ? skin_end : 3.0e38;
-            skin_ratio = ratio;
-          }
-          // Thin light: the transmittance at the slab's middle plane, for the whole piece.
-          vec3 shadowed = SPEC_THIN_LIGHT != 0
-                              ? alpha * thin_light(light_texel)
-                              : piece_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;

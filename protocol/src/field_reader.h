@@ -182,6 +182,17 @@ class FieldReader {
     return true;
   }
 
+  bool boolean(const Field& field, bool& out) {
+    if (error_ || !field.value) return false;
+    if (!field.value->is_boolean()) {
+      fail("invalid_type", field.name,
+           field.name + " must be true or false, got " + describe(*field.value));
+      return false;
+    }
+    out = field.value->get<bool>();
+    return true;
+  }
+
   template <class E, std::size_t N>
   void enumeration(const Field& field, const EnumName<E> (&names)[N], E& out) {
     std::string text;

@@ -54,7 +54,8 @@ constexpr std::string_view kSceneFields[] = {
 constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
-constexpr std::string_view kLightFields[] = {"type", "direction", "color", "intensity", "ambient"};
+constexpr std::string_view kLightFields[] = {"type",      "direction", "color",
+                                             "intensity", "ambient",   "shadows"};
 constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance",
                                                         "extinction_color"};
 constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g"};
@@ -271,6 +272,7 @@ class SceneReader : detail::FieldReader {
       vector(at(field, "color"), kRadiance, light.color);
       number(at(field, "intensity"), kRadiance, light.intensity);
       number(at(field, "ambient"), kRadiance, light.ambient);
+      boolean(at(field, "shadows"), light.shadows);
     }
     if (error_) return;
     // The default direction is normalised here too, so code downstream never has to.

@@ -93,11 +93,13 @@ json to_json(const Scene& scene) {
                        {"height", c.height}};
 
   auto light_json = [](const Light& l) {
-    return json{{"type", l.type},
+    json out = {{"type", l.type},
                 {"direction", l.direction},
                 {"color", l.color},
                 {"intensity", l.intensity},
                 {"ambient", l.ambient}};
+    if (!l.shadows) out["shadows"] = false;  // a shadowed light keeps its document and hash
+    return out;
   };
 
   json transfer_function = json::object();

@@ -62,12 +62,18 @@ const int PEN_FLAG_FIRST_CHUNK = 1;  // eye state starts at (0, T = 1); light bu
 const int PEN_FLAG_LAST_CHUNK = 2;   // add the background and write the final frame
 
 // Specialization constants (constant_id) shared by both passes.
-const int PEN_SPEC_LIGHT = 0;       // 0: light off (ambient only), 1: light pass + shadows
+const int PEN_SPEC_LIGHT = 0;       // PEN_LIGHT_* below
 const int PEN_SPEC_PHASE_PATH = 1;  // PEN_PHASE_* below
 const int PEN_SPEC_NORMALIZATION = 2;
 const int PEN_SPEC_G_SOURCE = 3;
 const int PEN_SPEC_PREINTEGRATION = 4;  // 0: midpoint samples, 1: pre-integrated slabs
 const int PEN_SPEC_SKIPPING = 5;        // 0: clip box only, 1: empty bricks skipped per ray
+
+// The frame's light (PEN_SPEC_LIGHT): off (ambient only), with its shadows (the light pass and
+// its buffer), or unshadowed (light.shadows false: T_light = 1, no light pass).
+const int PEN_LIGHT_OFF = 0;
+const int PEN_LIGHT_SHADOWED = 1;
+const int PEN_LIGHT_UNSHADOWED = 2;
 
 // How the phase function is modelled for a frame: the cheapest path that is exact for it.
 const int PEN_PHASE_ISOTROPIC = 0;   // constant, folded into the light radiance

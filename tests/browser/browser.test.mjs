@@ -537,8 +537,15 @@ describe('the browser client against a real daemon', () => {
     scene = lastScene(rec);
     assert.equal(scene.lights[1].intensity, 7);
     assert.equal(scene.lights[0].intensity, one.light.intensity);
+    // Its shadows off: a fill light, without a light pass of its own.
+    await page.locator('#light-shadows').uncheck();
+    frame = await fullFrameAfter(page, frame.seq);
+    scene = lastScene(rec);
+    assert.equal(scene.lights[1].shadows, false);
+    assert.equal(scene.lights[0].shadows, undefined);
     await page.locator('#light-tabs button').first().click();
     assert.equal(await page.locator('#light-intensity').inputValue(), String(one.light.intensity));
+    assert.ok(await page.locator('#light-shadows').isChecked(), 'the first light keeps its shadows');
     await page.locator('#light-add').click();
     await page.locator('#light-add').click();
     assert.ok(await page.locator('#light-add').isDisabled(), 'four lights at most');

@@ -102,7 +102,7 @@ SCENES = {
                     '"specular": 0.3, "shininess": 40}}',
     "lights.json": '{"volume": {"builtin": "cloud"}, "lights": [{"direction": [0, 1, 0], '
                    '"color": [1, 0.5, 0.2], "ambient": 0.1}, {"direction": [1, 0, 0], '
-                   '"intensity": 2}]}',
+                   '"intensity": 2, "shadows": false}]}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }

@@ -167,6 +167,71 @@ TEST_F(Lights, ADimLightIsPlannedCoarserAndTheSumMeetsTheTarget) {
   EXPECT_LT(e.relative_rmse, 2.0 * stats.predicted_error);
 }
 
+// The closed form of an unshadowed light on the constant box: T_light = 1, so each pixel is
+// colour E (1 - T_eye), alpha from the shadowed closed form (the eye's part is the same).
+image::Frame closed_form_unshadowed(const scene::FrameSetup& one, double sigma) {
+  image::Frame out = testing::closed_form_frame(one, sigma, whole_box(), whole_box());
+  const auto& bg = one.image.background;
+  for (std::size_t k = 0; k < out.rgba.size(); k += 4) {
+    const double alpha = (out.rgba[k + 3] - bg[3]) / (1.0 - bg[3]);  // 1 - T_eye
+    for (int c = 0; c < 3; ++c)
+      out.rgba[k + c] =
+          float(testing::kBoxColour[c] * one.light.radiance[c] * alpha + (1.0 - alpha) * bg[c]);
+  }
+  return out;
+}
+
+// A light with shadows false lights every point fully (T_light = 1): no light pass, and the
+// frame the closed form's; with a shadowed key light, the sum of the two closed forms.
+TEST_F(Lights, AnUnshadowedLightLightsEveryPointFully) {
+  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  protocol::Light fill = kBehind;
+  fill.shadows = false;
+  for (double sigma : {2.0, 12.0}) {
+    const std::string what = "sigma " + std::to_string(int(sigma));
+    const protocol::Scene alone = box_scene(sigma, {fill});
+    const scene::FrameSetup f = setup_of(alone, v);
+    EXPECT_FALSE(f.light.shadows);
+    render::FrameStats stats;
+    const image::Frame frame = gpu(f, v, &stats);
+    EXPECT_FALSE(stats.light_pass) << what;
+    EXPECT_EQ(stats.phase_path, "isotropic") << what;
+    const image::Frame truth = closed_form_unshadowed(f, sigma);
+    const auto e = report("gpu unshadowed light, " + what, frame, truth, &stats);
+    EXPECT_LT(e.relative_rmse, 1e-3) << what;
+    EXPECT_LT(
+        report("reference unshadowed light, " + what, reference::render(f, v), truth).relative_rmse,
+        1e-4)
+        << what;
+    // The same light with its shadows is far from it.
+    protocol::Scene shadowed = alone;
+    shadowed.light.shadows = true;
+    EXPECT_GT(testing::compare(gpu(setup_of(shadowed, v), v), truth).relative_rmse, 0.2) << what;
+
+    // A shadowed key light and the unshadowed fill: the sum of their closed forms.
+    const protocol::Scene both = box_scene(sigma, {kFront, fill});
+    const scene::FrameSetup fb = setup_of(both, v);
+    image::Frame sum = testing::closed_form_frame(scene::single_light_setup(fb, 0, 0.01), sigma,
+                                                  whole_box(), whole_box());
+    const image::Frame second =
+        closed_form_unshadowed(scene::single_light_setup(fb, 1, 0.01), sigma);
+    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
+      if (k % 4 != 3) sum.rgba[k] += second.rgba[k];
+    const image::Frame key_and_fill = gpu(fb, v, &stats);
+    ASSERT_EQ(stats.lights.size(), 2u);
+    EXPECT_TRUE(stats.lights[0].light_pass);
+    EXPECT_FALSE(stats.lights[1].light_pass);
+    const auto eb = report("gpu key and unshadowed fill, " + what, key_and_fill, sum, &stats);
+    EXPECT_LT(eb.relative_rmse, 1.5e-2) << what;
+    EXPECT_LT(eb.relative_rmse, 2.0 * stats.predicted_error) << what;
+    EXPECT_LT(report("reference key and unshadowed fill, " + what,
+                     reference::render(fb, v, {.step_voxels = 0.25}), sum)
+                  .relative_rmse,
+              2e-3)
+        << what;
+  }
+}
+
 // A light that is off costs nothing: it is not rendered, and its ambient term goes with the
 // first light's frame, which is then the frame of one light with the ambient summed.
 TEST_F(Lights, ALightThatIsOffIsNotRendered) {

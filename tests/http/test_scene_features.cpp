@@ -333,16 +333,23 @@ TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
   ASSERT_TRUE(created);
   ASSERT_EQ(created->status, 201) << created->body;
   const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
-  auto put = c.Put(base + "/lights", json({first, second, second}).dump(), "application/json");
+  json unshadowed = second;
+  unshadowed["shadows"] = false;  // a fill light: no light pass
+  auto put = c.Put(base + "/lights", json({first, second, unshadowed}).dump(), "application/json");
   ASSERT_TRUE(put);
   ASSERT_EQ(put->status, 200) << put->body;
   const json stored = json::parse(put->body)["scene"];
   EXPECT_FALSE(stored.contains("light"));
   ASSERT_EQ(stored["lights"].size(), 3u);
+  EXPECT_FALSE(stored["lights"][1].contains("shadows"));
+  EXPECT_EQ(stored["lights"][2]["shadows"], false);
   auto frame = c.Get(base + "/frame");
   ASSERT_TRUE(frame);
   ASSERT_EQ(frame->status, 200) << frame->body;
   EXPECT_EQ(frame->get_header_value("X-Penumbra-Lights"), "3");
+  const json stored_plan = json::parse(provenance_of(frame->body)["plan"]);
+  EXPECT_EQ(stored_plan["lights"][1]["light_pass"], true);
+  EXPECT_EQ(stored_plan["lights"][2]["light_pass"], false);
 
   const json five = json::array({first, first, first, first, first});
   for (const auto& [lights, code, field] :
@@ -359,6 +366,10 @@ TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
     s["lights"] = lights;
     EXPECT_API_ERROR(render(s), 422, code, field);
   }
+  // A wrong type is a 400, as every type error is.
+  EXPECT_API_ERROR(
+      c.Put(base + "/lights", json({first, {{"shadows", "off"}}}).dump(), "application/json"), 400,
+      "invalid_type", "lights[1].shadows");
   json with_both = small_scene("cloud", 32);
   with_both["lights"] = {first};
   EXPECT_API_ERROR(render(with_both), 422, "invalid_value", "lights");

@@ -894,6 +894,24 @@ TEST(SceneLights, SeveralLightsAreReadAndRoundTrip) {
   EXPECT_FALSE(to_json(one).contains("lights"));
 }
 
+TEST(SceneLights, ALightWithoutShadowsRoundTripsAndOnlyThenIsWritten) {
+  const Scene s = parse_ok(R"("lights": [{}, {"shadows": false}])");
+  EXPECT_TRUE(s.light.shadows);
+  ASSERT_EQ(s.more_lights.size(), 1u);
+  EXPECT_FALSE(s.more_lights[0].shadows);
+  const nlohmann::json doc = to_json(s);
+  EXPECT_FALSE(doc["lights"][0].contains("shadows"));
+  EXPECT_EQ(doc["lights"][1]["shadows"], false);
+  EXPECT_EQ(*parse_scene(doc), s);
+  // "shadows": true is the default: the document and hash of a light without the field.
+  EXPECT_EQ(canonical_hash(parse_ok(R"("light": {"shadows": true})")),
+            canonical_hash(parse_ok(R"("light": {})")));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("light": {"shadows": 1})")), "invalid_type",
+                         "light.shadows", "true or false"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{}, {"shadows": "no"}])")),
+                         "invalid_type", "lights[1].shadows", ""));
+}
+
 TEST(SceneLights, BadLightsNameTheField) {
   const std::string five = R"("lights": [{}, {}, {}, {}, {}])";
   EXPECT_TRUE(fails_with(parse_scene_text(document(five)), "out_of_range", "lights", "got 5"));

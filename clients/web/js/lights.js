@@ -8,7 +8,7 @@ import { fromView, toView } from './light.js';
 export const MAX_LIGHTS = 4;
 
 export class LightList {
-  // gizmo: the LightGizmo; controls: {color, intensity, ambient} inputs; tabs: the element the
+  // gizmo: the LightGizmo; controls: {color, intensity, ambient, shadows} inputs; tabs: the element the
   // light buttons go in; onChange(): a light was added, removed or selected.
   constructor(gizmo, { tabs, add, remove, controls, onChange }) {
     this.gizmo = gizmo;
@@ -32,6 +32,7 @@ export class LightList {
       colorHex: this.controls.color.value,
       intensity: Number(this.controls.intensity.value),
       ambient: Number(this.controls.ambient.value),
+      shadows: this.controls.shadows.checked,
     };
   }
 
@@ -50,6 +51,7 @@ export class LightList {
     this.controls.color.value = l.colorHex;
     this.controls.intensity.value = String(l.intensity);
     this.controls.ambient.value = String(l.ambient);
+    this.controls.shadows.checked = l.shadows;
     this.render();
     this.onChange();
   }
@@ -67,7 +69,8 @@ export class LightList {
     const place = places.map((p) => vec.normalize(p))
       .reduce((best, p) => (nearest(p) < nearest(best) ? p : best));
     const dir = fromView(place, basis);
-    this.lights.push({ dir, colorHex: s.colorHex, intensity: Math.max(0.5, s.intensity / 2), ambient: 0 });
+    this.lights.push({ dir, colorHex: s.colorHex, intensity: Math.max(0.5, s.intensity / 2), ambient: 0,
+                       shadows: true });
     if (this.views) this.views.push(toView(dir, basis));
     this.select(this.lights.length - 1);
   }
@@ -127,13 +130,17 @@ export class LightList {
   // The scene's part: {light} for one light, {lights} for several.
   toScene() {
     this.store();
-    const docs = this.lights.map((l) => ({
-      type: 'directional',
-      direction: l.dir.map((x) => round(x, 5)),
-      color: hexToLinear(l.colorHex),
-      intensity: l.intensity,
-      ambient: l.ambient,
-    }));
+    const docs = this.lights.map((l) => {
+      const doc = {
+        type: 'directional',
+        direction: l.dir.map((x) => round(x, 5)),
+        color: hexToLinear(l.colorHex),
+        intensity: l.intensity,
+        ambient: l.ambient,
+      };
+      if (!l.shadows) doc.shadows = false;  // a fill light: no light pass
+      return doc;
+    });
     return docs.length === 1 ? { light: docs[0] } : { lights: docs };
   }
 }

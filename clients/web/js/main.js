@@ -327,7 +327,8 @@ const lights = new LightList(gizmo, {
   tabs: $('light-tabs'),
   add: $('light-add'),
   remove: $('light-remove'),
-  controls: { color: $('light-color'), intensity: $('light-intensity'), ambient: $('light-ambient') },
+  controls: { color: $('light-color'), intensity: $('light-intensity'), ambient: $('light-ambient'),
+              shadows: $('light-shadows') },
   onChange: () => { refreshLightPanel(); lightOrSceneChanged(false); },
 });
 
@@ -364,6 +365,7 @@ liveInput('light-ambient', refreshLightPanel);
 $('light-color').addEventListener('input', () => { refreshLightPanel(); lightOrSceneChanged(true); });
 $('light-color').addEventListener('change', () => { refreshLightPanel(); settle(); });
 $('light-flip').addEventListener('click', () => gizmo.flip());
+$('light-shadows').addEventListener('change', () => { refreshLightPanel(); settle(); });
 $('light-follow').addEventListener('change', () => lights.follow($('light-follow').checked));
 
 // ---- transfer function --------------------------------------------------------------------

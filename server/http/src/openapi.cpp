@@ -14,7 +14,7 @@ const char* openapi_document() {
       "Error": {"type": "object", "required": ["error"], "properties": {"error": {"type": "object",
         "required": ["code", "message"], "properties": {"code": {"type": "string"}, "message": {"type": "string"}, "field": {"type": "string", "nullable": true}}}}},
       "Vec3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-      "Light": {"type": "object", "additionalProperties": false, "properties": {"type": {"enum": ["directional"]}, "direction": {"$ref": "#/components/schemas/Vec3"}, "color": {"$ref": "#/components/schemas/Vec3"}, "intensity": {"type": "number", "minimum": 0}, "ambient": {"type": "number", "minimum": 0}}},
+      "Light": {"type": "object", "additionalProperties": false, "properties": {"type": {"enum": ["directional"]}, "direction": {"$ref": "#/components/schemas/Vec3"}, "color": {"$ref": "#/components/schemas/Vec3"}, "intensity": {"type": "number", "minimum": 0}, "ambient": {"type": "number", "minimum": 0}, "shadows": {"type": "boolean", "default": true, "description": "false: the light casts no shadow (T_light = 1 everywhere), and needs no light pass"}}},
       "Scene": {"type": "object", "required": ["volume"], "additionalProperties": false, "properties": {
         "volume": {"type": "object", "description": "exactly one of id, builtin (with size), path (allowlisted directories only)",
                    "properties": {"id": {"type": "string"}, "builtin": {"enum": ["cloud", "box", "sphere", "shell"]}, "size": {"type": "integer", "minimum": 1, "maximum": 512}, "path": {"type": "string"}}},

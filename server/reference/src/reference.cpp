@@ -237,7 +237,9 @@ struct Marcher {
     // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
     const glm::dvec3 entry = origin + span.x * d;
     const double chord = span.y - span.x;
-    double depth_a = lit && chord > 0.0 ? light_depth(entry) : 0.0;
+    // An unshadowed light (light.shadows false) reaches every point: its optical depth is 0.
+    const bool shadowed = lit && light.shadows;
+    double depth_a = shadowed && chord > 0.0 ? light_depth(entry) : 0.0;
     scene::TfSample at = classify(entry), s, end;
     const auto most = [](const glm::dvec3& v) { return std::max({v.x, v.y, v.z}); };
     for (double t = 0.0, hint = target_step; t < chord && most(t_eye) >= kTransmittanceCutoff;) {
@@ -246,7 +248,7 @@ struct Marcher {
                                  end, step_depth);
       at = end;
       hint = 2.0 * h;
-      const double depth_b = lit ? light_depth(entry + (t + h) * d) : 0.0;
+      const double depth_b = shadowed ? light_depth(entry + (t + h) * d) : 0.0;
       const glm::dvec3 middle = entry + (t + 0.5 * h) * d;
       t += h;
       if (!(step_depth > 0.0)) {

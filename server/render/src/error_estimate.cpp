@@ -159,11 +159,12 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
   for (double v :
        {s.surface.weight, s.surface.inv_gradient, s.surface.specular, s.surface.shininess})
     key_number(key, v);
-  for (double v : {s.light.direction.x, s.light.direction.y, s.light.direction.z,
-                   s.light.radiance.x, s.light.radiance.y, s.light.radiance.z, s.light.ambient,
-                   s.phase.g, double(s.phase.normalization), double(s.phase.g_source),
-                   s.image.background[0], s.image.background[1], s.image.background[2],
-                   s.image.background[3], s.camera.aspect, double(s.camera.projection)})
+  for (double v :
+       {s.light.direction.x, s.light.direction.y, s.light.direction.z, s.light.radiance.x,
+        s.light.radiance.y, s.light.radiance.z, s.light.ambient, double(s.light.shadows), s.phase.g,
+        double(s.phase.normalization), double(s.phase.g_source), s.image.background[0],
+        s.image.background[1], s.image.background[2], s.image.background[3], s.camera.aspect,
+        double(s.camera.projection)})
     key_number(key, v);
   for (double v : {s.camera.forward.x, s.camera.forward.y, s.camera.forward.z})
     key_number(key, std::round(v * 8.0) + 0.0);  // + 0.0: -0 is 0

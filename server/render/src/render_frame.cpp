@@ -37,7 +37,8 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
 
   FrameChoice choice;
   choice.fp16 = setup.quality.precision == protocol::Precision::float16;
-  choice.light_on = setup.light.enabled() && visible;
+  choice.lit = setup.light.enabled() && visible;
+  choice.light_on = choice.lit && setup.light.shadows;
   // Skipping costs an occupancy lookup per brick crossed and pays where most of the clip box
   // is empty (hollow shells); a solid or mostly full block keeps the plain march.
   choice.skipping = options.space_skipping == SpaceSkipping::on ||
@@ -126,12 +127,12 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   stats.light_events = choice.light_events;
   stats.thin_light = choice.thin_light;
   stats.chromatic = setup.tf.chromatic();
-  stats.surface_term = choice.light_on && setup.surface.on;
+  stats.surface_term = choice.lit && setup.surface.on;
   const char* path_names[] = {"isotropic", "per_ray", "per_sample_analytic", "per_sample_table",
                               varying_g && setup.phase_table_weight < 1.0
                                   ? "rgb_table_per_ray_hg_per_sample"
                                   : "rgb_table_per_ray"};
-  stats.phase_path = choice.light_on ? path_names[choice.phase_path] : "none";
+  stats.phase_path = choice.lit ? path_names[choice.phase_path] : "none";
 
   auto frame_out = dispatch(in, choice, plan, setup.image.width, setup.image.height, stats);
   if (!frame_out) return frame_out.error();
@@ -451,9 +452,12 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
         light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0, 0})
                  : vk::Pipeline{};
     vk::Pipeline eye_pipeline =
-        pipeline(1, {light_on ? 1 : 0, phase_path, normalization, g_source, preintegration,
-                     skipping, choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0,
-                     thin, clip_planes, chromatic ? 1 : 0, light_on && setup.surface.on ? 1 : 0});
+        pipeline(1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
+                     : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
+                                  : gpu::PEN_LIGHT_OFF,
+                     phase_path, normalization, g_source, preintegration, skipping,
+                     choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin,
+                     clip_planes, chromatic ? 1 : 0, choice.lit && setup.surface.on ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

@@ -176,8 +176,10 @@ class RendererImpl {
     glm::dvec3 light_lo{0.0}, light_hi{0.0};  // the light's (the same, or uncropped: keep)
   };
   struct FrameChoice {
-    bool fp16 = false, light_on = false, preint = false, skipping = false, surfaces = false,
-         light_events = true, thin_light = false;
+    // light_on: the light pass runs (the light is on, visible and casts shadows); lit: the
+    // light scatters at all (also when unshadowed: light.shadows false, T_light = 1).
+    bool fp16 = false, light_on = false, lit = false, preint = false, skipping = false,
+         surfaces = false, light_events = true, thin_light = false;
     int phase_path = 0;
   };
 

@@ -52,6 +52,7 @@ Result<LightSetup> make_light(const protocol::Light& light) {
   setup.direction = glm::normalize(direction);
   setup.radiance = to_glm(light.color) * light.intensity;
   setup.ambient = light.ambient;
+  setup.shadows = light.shadows;
   return setup;
 }
 

@@ -65,6 +65,9 @@ struct Light {
   Vec3 color{1.0, 1.0, 1.0};        // each >= 0
   double intensity = 1.0;           // >= 0
   double ambient = 0.0;             // >= 0
+  // false: the light casts no shadow (T_light = 1 everywhere: a fill light), and its frame
+  // needs no light pass. Written in the canonical document only when false.
+  bool shadows = true;
 
   friend bool operator==(const Light&, const Light&) = default;
 };

@@ -23,6 +23,7 @@ struct LightSetup {
   glm::dvec3 direction{0, 1, 0};  // unit, from the scene toward the light
   glm::dvec3 radiance{1.0};       // color * intensity
   double ambient = 0.0;
+  bool shadows = true;  // false: T_light = 1 everywhere (no light pass; render_frame.cpp)
   bool enabled() const { return radiance.x > 0 || radiance.y > 0 || radiance.z > 0; }
 };
 
