@@ -165,6 +165,15 @@ TEST_F(Lights, ADimLightIsPlannedCoarserAndTheSumMeetsTheTarget) {
   EXPECT_LE(stats.predicted_error, s.quality.max_error);
   EXPECT_LT(e.relative_rmse, 1.5e-2);
   EXPECT_LT(e.relative_rmse, 2.0 * stats.predicted_error);
+
+  // The same scene again (an interactive session's next frame): the lights' shares and their
+  // estimates are kept, so nothing is previewed, and the frame is the same.
+  EXPECT_GT(stats.estimate_ms, 0.0);
+  render::FrameStats again;
+  const image::Frame second = gpu(f, v, &again);
+  EXPECT_EQ(again.estimate_ms, 0.0);
+  EXPECT_EQ(again.lights[1].max_error, faint.max_error);
+  EXPECT_EQ(testing::compare(second, frame).max_abs, 0.0);
 }
 
 // The closed form of an unshadowed light on the constant box: T_light = 1, so each pixel is

@@ -43,13 +43,15 @@ TEST_F(Daemon, ClipsOverHttpAndNamesBadClipping) {
   ASSERT_TRUE(cut);
   ASSERT_EQ(cut->status, 200) << cut->body;
   const image::Frame before = decode_body(plain->body), after = decode_body(cut->body);
-  // Right of the plane (x > 0: columns past the middle, a pixel of margin) nothing is left.
+  // Right of the plane (x > 0: columns past the middle, a pixel of margin) nothing is left;
+  // left of it the volume is as it was, up to each frame's own plan (the cut frame is
+  // estimated on its own: its plan may differ).
   int kept = 0;
   for (int y = 0; y < after.height; ++y)
     for (int x = 0; x < after.width; ++x) {
       if (x > after.width / 2 + 1) EXPECT_EQ(after.pixel(x, y)[3], 0.0f) << x << "," << y;
       if (x < after.width / 2 - 1 && before.pixel(x, y)[3] > 0.1f) {
-        EXPECT_GT(after.pixel(x, y)[3], 0.1f) << x << "," << y;
+        EXPECT_GT(after.pixel(x, y)[3], 0.8f * before.pixel(x, y)[3]) << x << "," << y;
         ++kept;
       }
     }

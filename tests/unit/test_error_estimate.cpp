@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
+#include <string>
 #include <vector>
 
 #include "error_estimate.h"
@@ -81,6 +83,33 @@ TEST(ErrorEstimate, CacheKeyTellsACloseUpFromADistantView) {
   const PreviewWindow wo = preview_window(orbit, glm::dvec3(-0.5), glm::dvec3(0.5));
   EXPECT_EQ(estimate_key(close, "v", false, false, false, wc),
             estimate_key(orbit, "v", false, false, false, wo));
+}
+
+// A clip plane or crop-box face moved a little (the browser's gizmo drags them), whether the
+// cut still shadows, and a light's shadows are other frames: their estimates are not shared.
+TEST(ErrorEstimate, CacheKeyTellsClippingAndShadowsApart) {
+  const scene::FrameSetup base = setup_at({0, 0, 2.5}, 30.0);
+  const PreviewWindow w = preview_window(base, glm::dvec3(-0.5), glm::dvec3(0.5));
+  const std::string key = estimate_key(base, "v", false, false, false, w);
+  scene::FrameSetup plane = base;
+  plane.clip.planes = {glm::dvec4(0.0, 1.0, 0.0, 0.0)};
+  scene::FrameSetup moved = plane;
+  moved.clip.planes[0].w = -0.01;
+  scene::FrameSetup kept = plane;
+  kept.clip.light_clipped = false;
+  scene::FrameSetup cropped = base;
+  cropped.clip.hi.x = 0.49;
+  scene::FrameSetup fill = base;
+  fill.light.shadows = false;
+  const std::string keys[] = {key,
+                              estimate_key(plane, "v", false, false, false, w),
+                              estimate_key(moved, "v", false, false, false, w),
+                              estimate_key(kept, "v", false, false, false, w),
+                              estimate_key(cropped, "v", false, false, false, w),
+                              estimate_key(fill, "v", false, false, false, w)};
+  for (std::size_t i = 0; i < std::size(keys); ++i)
+    for (std::size_t j = i + 1; j < std::size(keys); ++j)
+      EXPECT_NE(keys[i], keys[j]) << i << " " << j;
 }
 
 SlicingPlan plan_of(int slices, int light) {

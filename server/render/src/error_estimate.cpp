@@ -174,6 +174,13 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
     key += s.phase_table->key;
     key_number(key, s.phase_table_weight);
   }
+  // The crop box, the clip planes and whether the light sees the cut: a face or a plane moved
+  // is another frame to estimate (the window below sees the crop box only to 1/16th).
+  for (double v : {s.clip.lo.x, s.clip.lo.y, s.clip.lo.z, s.clip.hi.x, s.clip.hi.y, s.clip.hi.z})
+    key_number(key, v);
+  for (const glm::dvec4& p : s.clip.planes)
+    for (double v : {p.x, p.y, p.z, p.w}) key_number(key, v);
+  key_number(key, double(s.clip.light_clipped));
   key_number(key, s.quality.slices.value_or(0));
   key_number(key, s.quality.light_resolution.value_or(0));
   for (int v : {int(fp16), int(preint), int(skipping)}) key_number(key, v);

@@ -12,7 +12,7 @@
 namespace penumbra::render {
 namespace {
 
-// The previews that share the target between the lights (light_targets): at most this many
+// The previews that share the target between the lights (share_targets): at most this many
 // pixels on the longest side, at a fixed coarse plan (not estimated: cheaper than a frame's
 // estimate previews).
 constexpr int kLightPreviewSide = 64;
@@ -45,7 +45,7 @@ double radiance_rms(const image::Frame& frame, const protocol::Vec4& background)
 // frame's; of those, t_i proportional to RMS_i^(-2/3) costs least (a light's slices go as
 // t_i^(-1/2) at the scheme's second order): a dim light is planned coarser than a bright one.
 // RMS_i and RMS(sum) come from small previews of each light at a fixed coarse plan.
-std::vector<double> light_targets(RendererImpl& impl, const scene::Volume& volume,
+std::vector<double> share_targets(RendererImpl& impl, const scene::Volume& volume,
                                   const std::vector<scene::FrameSetup>& setups,
                                   const std::vector<bool>& rendered, double max_error,
                                   double& preview_ms) {
@@ -114,9 +114,23 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
 
   RenderOutput out;
   FrameStats& total = out.stats;
+  // The targets are kept per scene and view, as the lights' estimates are (estimate_key: the
+  // view direction to ~7 degrees), so that an orbit renders their previews once.
+  std::string key = volume.id;
+  const PreviewWindow window = preview_window(setup, setup.clip.lo, setup.clip.hi);
+  for (std::size_t i = 0; i < n; ++i)
+    key += "|light " + estimate_key(setups[i], volume.id, false, false, false, window);
   double preview_ms = 0.0;
-  std::vector<double> targets =
-      light_targets(impl, volume, setups, rendered, max_error, preview_ms);
+  std::vector<double> targets;
+  if (auto it = impl.light_targets.find(key); it != impl.light_targets.end()) {
+    targets = it->second;
+  } else {
+    targets = share_targets(impl, volume, setups, rendered, max_error, preview_ms);
+    if (!targets.empty()) {
+      if (impl.light_targets.size() >= 256) impl.light_targets.clear();  // bounded
+      impl.light_targets.emplace(key, targets);
+    }
+  }
   // (A preview that failed, cancelled or not, leaves the even shares; a cancelled frame stops
   // at its first light's first submission.)
   if (targets.empty()) targets.assign(n, max_error / std::sqrt(double(n)));  // even shares

@@ -153,6 +153,9 @@ class RendererImpl {
   std::map<std::string, ResidentVolume> volumes;
   std::uint64_t use_counter = 0;
   std::optional<FrameResources> frame;
+  // Several lights: each light's share of the frame's target (lights.cpp), by the lights'
+  // estimate keys.
+  std::map<std::string, std::vector<double>> light_targets;
 
  private:
   Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
