@@ -140,8 +140,9 @@ class Estimator {
 // first() and verify() in one.
 Result<Estimate> estimate_error(const EstimateProblem& problem);
 
-// Everything the error of a frame depends on: the volume, the transfer function, the light,
-// the phase function, the quality, the view direction and field of view (rounded: an orbit
+// Everything the error of a frame depends on: the volume, the transfer function, the light
+// (its shadows too), the phase function, the clipping (crop box, planes, whether the cut
+// shadows), the quality, the view direction and field of view (rounded: an orbit
 // reuses estimates), and the camera's distance and the volume's footprint in the frame (a
 // close-up after a distant view in the same direction is estimated anew).
 std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_id, bool fp16,

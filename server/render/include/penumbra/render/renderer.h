@@ -137,7 +137,8 @@ class Renderer {
   // 4096 pixels at 1, 2 and 4 times the spacing and 1.4 and 2 times the texel: the differences
   // give each knob's order and, by Richardson extrapolation, its error) picks the cheapest pair
   // that meets the target. Estimates are cached per
-  // scene (volume, transfer function, phase, light, quality, view direction to ~7 degrees), so an
+  // scene (volume, transfer function, phase, light, clipping, quality, view direction to ~7
+  // degrees), so an
   // interactive session pays it once per edit, not per frame. Not thread-safe: one frame at a time
   // per Renderer. `cancelled`, when given, is asked before each device submission (each of the
   // estimate's previews, each chunk of slices of the frame, then submitted one at a time): once
