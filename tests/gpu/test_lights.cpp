@@ -56,8 +56,7 @@ image::Frame closed_form_lights(const scene::FrameSetup& f, double sigma) {
   for (std::size_t i = 1; i <= f.more_lights.size(); ++i) {
     const image::Frame one = testing::closed_form_frame(
         scene::single_light_setup(f, i, f.quality.max_error), sigma, whole_box(), whole_box());
-    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
-      if (k % 4 != 3) sum.rgba[k] += one.rgba[k];
+    image::add_radiance(sum, one);
   }
   return sum;
 }
@@ -94,8 +93,7 @@ TEST_F(Lights, TwoLightsAreTheSumOfEachLightsFrame) {
     image::Frame sum = gpu(setup_of(front, v), v);
     const image::Frame second = gpu(setup_of(behind, v), v);
     ASSERT_EQ(sum.rgba.size(), second.rgba.size());
-    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
-      if (k % 4 != 3) sum.rgba[k] += second.rgba[k];
+    image::add_radiance(sum, second);
     const std::string what = "two lights vs the sum, sigma " + std::to_string(int(sigma));
     const auto e = report("gpu " + what, both, sum, &stats);
     EXPECT_LT(e.max_abs, 1e-6) << what;
@@ -224,8 +222,7 @@ TEST_F(Lights, AnUnshadowedLightLightsEveryPointFully) {
                                                   whole_box(), whole_box());
     const image::Frame second =
         closed_form_unshadowed(scene::single_light_setup(fb, 1, 0.01), sigma);
-    for (std::size_t k = 0; k < sum.rgba.size(); ++k)
-      if (k % 4 != 3) sum.rgba[k] += second.rgba[k];
+    image::add_radiance(sum, second);
     const image::Frame key_and_fill = gpu(fb, v, &stats);
     ASSERT_EQ(stats.lights.size(), 2u);
     EXPECT_TRUE(stats.lights[0].light_pass);

@@ -68,11 +68,10 @@ std::vector<double> share_targets(RendererImpl& impl, const scene::Volume& volum
     auto preview = impl.render(small, volume);
     if (!preview) return {};  // the caller renders at the even shares (cancelled: it stops there)
     rms[i] = radiance_rms(preview->frame, {0.0, 0.0, 0.0, 0.0});
-    if (sum.rgba.empty()) {
+    if (sum.rgba.empty())
       sum = std::move(preview->frame);
-    } else {
-      for (std::size_t k = 0; k < sum.rgba.size(); ++k) sum.rgba[k] += preview->frame.rgba[k];
-    }
+    else
+      image::add_radiance(sum, preview->frame);
   }
   preview_ms = ms_since(t0);
   const double total = sum.rgba.empty() ? 0.0 : radiance_rms(sum, {0.0, 0.0, 0.0, 0.0});
@@ -136,7 +135,8 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
   if (targets.empty()) targets.assign(n, max_error / std::sqrt(double(n)));  // even shares
 
   const protocol::Vec4 black{0.0, 0.0, 0.0, 0.0};
-  std::vector<double> rms(n, 0.0), errors(n, 0.0), light_errors(n, 0.0);
+  // Each light's error bound e_i RMS_i, summed (for the sum's bound below).
+  double error_sum = 0.0, light_error_sum = 0.0;
   bool estimated = true;
   for (std::size_t i = 0; i < n; ++i) {
     LightStats ls;
@@ -159,19 +159,16 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
     ls.light_ms = st.light_ms;
     ls.eye_ms = st.eye_ms;
     ls.estimate_ms = st.estimate_ms;
-    rms[i] = radiance_rms(one->frame, i == 0 ? setup.image.background : black);
-    errors[i] = st.predicted_error;
-    light_errors[i] = st.predicted_light_error;
+    const double rms = radiance_rms(one->frame, i == 0 ? setup.image.background : black);
+    error_sum += st.predicted_error * rms;
+    light_error_sum += st.predicted_light_error * rms;
     estimated = estimated && st.error_estimated;
     if (i == 0) {
       out.frame = std::move(one->frame);
       total = st;
       total.estimate_ms += preview_ms;
     } else {
-      float* sum = out.frame.rgba.data();
-      const float* add = one->frame.rgba.data();
-      for (std::size_t k = 0; k < out.frame.rgba.size(); k += 4)
-        for (int c = 0; c < 3; ++c) sum[k + c] += add[k + c];
+      image::add_radiance(out.frame, one->frame);
       total.light_pass = total.light_pass || st.light_pass;
       total.upload_ms += st.upload_ms;
       total.estimate_ms += st.estimate_ms;
@@ -190,13 +187,8 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
   if (!estimated) {
     total.predicted_error = total.predicted_light_error = std::numeric_limits<double>::quiet_NaN();
   } else if (sum_rms > 0.0) {
-    double error = 0.0, light_error = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      error += errors[i] * rms[i];
-      light_error += light_errors[i] * rms[i];
-    }
-    total.predicted_error = std::max(error / sum_rms, kErrorFloor);
-    total.predicted_light_error = light_error / sum_rms;
+    total.predicted_error = std::max(error_sum / sum_rms, kErrorFloor);
+    total.predicted_light_error = light_error_sum / sum_rms;
   }
   return out;
 }

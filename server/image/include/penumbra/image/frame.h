@@ -20,6 +20,13 @@ struct Frame {
   const float* pixel(int x, int y) const { return rgba.data() + (std::size_t(y) * width + x) * 4; }
 };
 
+// Adds b's radiance (RGB) to a's, pixel by pixel, a's alpha kept: the frame of two lights from
+// each light's (render/src/lights.cpp). The frames have the same size.
+inline void add_radiance(Frame& a, const Frame& b) {
+  for (std::size_t k = 0; k < a.rgba.size() && k < b.rgba.size(); k += 4)
+    for (int c = 0; c < 3; ++c) a.rgba[k + c] += b.rgba[k + c];
+}
+
 // Text fields a frame file carries about what produced it (render::frame_provenance), in
 // order: key -> value. Stored as "penumbra:<key>" PNG text chunks and EXR header attributes,
 // and in JPEG (whose writer keeps no custom fields) as its ImageDescription, a JSON object of
