@@ -35,6 +35,8 @@ find_package(Vulkan REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OpenImageIO REQUIRED IMPORTED_TARGET OpenImageIO)
 find_package(Threads REQUIRED)
+# zlib: gzip for NRRD and .nii.gz (server/scene), CRC-32 for PNG text chunks (server/image).
+find_package(ZLIB REQUIRED)
 
 include(cmake/embed_spirv.cmake)
 

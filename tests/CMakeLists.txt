@@ -30,7 +30,10 @@ penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::s
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)
 penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
-penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp LIBS penumbra::image)
+# With OpenImageIO itself, to count its interned strings, and the private text_fields.h.
+penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp
+  LIBS penumbra::image PkgConfig::OpenImageIO)
+target_include_directories(test_image PRIVATE ${PROJECT_SOURCE_DIR}/server/image/src)
 if(PENUMBRA_SANITIZE)
   # OpenImageIO leaks a string on a truncated PNG (tests/sanitizers/lsan.supp); the slow unwinder
   # sees through the libraries without frame pointers to the frame the suppression names.

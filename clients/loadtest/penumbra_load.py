@@ -64,6 +64,7 @@ SELECTED_METRICS = (
     "penumbra_render_ms_sum",
     "penumbra_volumes",
     "penumbra_volume_host_cache_bytes",
+    "penumbra_frame_cache_bytes",
     "penumbra_device_memory_used_bytes",
 )
 

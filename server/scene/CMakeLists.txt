@@ -2,7 +2,6 @@
 # Content hashes (SHA-256) come from OpenSSL's EVP API; NRRD and .nii.gz gzip from zlib;
 # DICOM from GDCM, zipped DICOM series from libzip, OpenVDB through OpenImageIO's reader.
 find_package(OpenSSL REQUIRED)
-find_package(ZLIB REQUIRED)
 find_package(GDCM REQUIRED CONFIG)
 pkg_check_modules(libzip REQUIRED IMPORTED_TARGET libzip)
 

@@ -42,15 +42,29 @@ DEFAULT_FLAGS = ["--host-cache-mib", "32", "--device-budget-mib", "64", "--frame
 DEFAULT_MIX = "preview=60,final=5,tf=15,upload=5,stateless=15"
 
 
+# What the daemon's bounded stores hold (bytes), from its /metrics: each fills up to its flag's
+# bound over the first part of a run, as fast as the machine serves the load.
+HELD_SERIES = ("penumbra_volume_host_cache_bytes", "penumbra_frame_cache_bytes",
+               "penumbra_device_memory_used_bytes")
+
+
 class MemorySampler:
-    """Samples the daemon's VmRSS (KiB) every `period` seconds in a thread."""
+    """Samples the daemon's VmRSS (KiB) every `period` seconds in a thread, and beside it what
+    its bounded stores hold (KiB, HELD_SERIES)."""
 
     def __init__(self, daemon, period=0.5):
         self.daemon, self.period = daemon, period
-        self.samples = []  # (seconds since start, KiB)
+        self.samples = []  # (seconds since start, RSS KiB, stores' KiB or None)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self.t0 = time.monotonic()
+
+    def _held_kib(self):
+        try:
+            m = self.daemon.metrics()
+            return sum(m[name] for name in HELD_SERIES) / 1024.0
+        except (OSError, KeyError, ValueError, AttributeError):
+            return None
 
     def _run(self):
         while not self._stop.is_set():
@@ -59,7 +73,7 @@ class MemorySampler:
             except (OSError, TypeError):
                 rss = None
             if rss:
-                self.samples.append((time.monotonic() - self.t0, rss))
+                self.samples.append((time.monotonic() - self.t0, rss, self._held_kib()))
             self._stop.wait(self.period)
 
     def __enter__(self):
@@ -71,18 +85,34 @@ class MemorySampler:
         self._thread.join()
 
     def between(self, t_from, t_to):
-        return [kib for t, kib in self.samples if t_from <= t < t_to]
+        return [kib for t, kib, _ in self.samples if t_from <= t < t_to]
+
+    def beyond_stores_between(self, t_from, t_to):
+        """RSS less the most the stores have held so far (KiB), where that is known: memory
+        that is not the caches and device budget filling towards their bounds (freed memory a
+        process keeps is counted once, at the stores' high-water mark)."""
+        out, most = [], 0.0
+        for t, rss, held in self.samples:
+            if held is not None:
+                most = max(most, held)
+                if t_from <= t < t_to:
+                    out.append(rss - most)
+        return out
 
 
 def memory_summary(sampler, t_start, t_end, warmup_s):
     """MiB: the first sample after the warm-up, the peak, the last, and the growth from the
     peak of the phase's first half to the peak of its second half (a leak shows as growth that
-    does not level off; caches filling level off in the first half)."""
+    does not level off; caches filling level off, on a fast machine in the first half). And
+    the same growth of the memory beyond the bounded stores (MemorySampler), which their
+    filling does not move whenever it happens: a leak's measure on a slow machine too."""
     mib = 1024.0
     mid = t_start + (t_end - t_start) / 2
     warm = sampler.between(t_start + warmup_s, t_end) or sampler.between(t_start, t_end)
     first = sampler.between(t_start, mid)
     second = sampler.between(mid, t_end)
+    first_beyond = sampler.beyond_stores_between(t_start, mid)
+    second_beyond = sampler.beyond_stores_between(mid, t_end)
     return {
         "after_warmup_mib": round(warm[0] / mib, 1) if warm else None,
         "peak_mib": round(max(warm) / mib, 1) if warm else None,
@@ -91,6 +121,8 @@ def memory_summary(sampler, t_start, t_end, warmup_s):
         "second_half_peak_mib": round(max(second) / mib, 1) if second else None,
         "second_half_growth_mib": round((max(second) - max(first)) / mib, 1)
         if first and second else None,
+        "beyond_stores_growth_mib": round((max(second_beyond) - max(first_beyond)) / mib, 1)
+        if first_beyond and second_beyond else None,
         "samples": len(warm),
     }
 
@@ -179,12 +211,13 @@ def format_phase(p):
     return ("%3d clients %5.0f s: %6d requests (%5.1f/s), served %d: p50 %s p95 %s p99 %s ms; "
             "shed %d; failures %d; bad frames %d; mismatched %d\n"
             "                 memory MiB: after warm-up %s, peak %s, end %s, second-half growth "
-            "%s; recovered in %s s; %s threads\n"
+            "%s (beyond the stores %s); recovered in %s s; %s threads\n"
             "                 held: host cache %s MiB, device %s MiB, %d volumes stored" % (
                 p["concurrency"], p["seconds"], p["requests"], p["throughput_rps"], p["served"],
                 p["served_p50_ms"], p["served_p95_ms"], p["served_p99_ms"], p["shed"],
                 p["failures"], p["bad_frames"], p["mismatches"], m["after_warmup_mib"],
-                m["peak_mib"], m["end_mib"], m["second_half_growth_mib"], p["recovered_s"],
+                m["peak_mib"], m["end_mib"], m["second_half_growth_mib"],
+                m["beyond_stores_growth_mib"], p["recovered_s"],
                 p["threads_after"], p["held_mib"]["host_cache"], p["held_mib"]["device"],
                 p["held_mib"]["volumes_stored"]))
 

@@ -37,9 +37,9 @@ class Overload(harness.DaemonTestCase):
         harness.record("overload (64 clients, queue 4, 30 s)", {
             k: p[k] for k in ("requests", "served", "shed", "served_p50_ms", "served_p99_ms",
                               "failures", "mismatches", "recovered_s")})
-        harness.record("overload memory MiB (idle, peak, second-half growth)", [
+        harness.record("overload memory MiB (idle, peak, second-half growth, beyond the stores)", [
             round(idle_kib / MIB, 1), p["memory"]["peak_mib"],
-            p["memory"]["second_half_growth_mib"]])
+            p["memory"]["second_half_growth_mib"], p["memory"]["beyond_stores_growth_mib"]])
 
         # Shed: 64 clients against 4 queue slots must be refused in part, each refusal a 503
         # with Retry-After (penumbra_load counts a 503 without it as a failure).
@@ -53,7 +53,12 @@ class Overload(harness.DaemonTestCase):
         bound_mib = (idle_kib / MIB + self.HOST_CACHE_MIB + self.DEVICE_MIB +
                      self.FRAME_CACHE_MIB + self.SLACK_MIB)
         self.assertLess(p["memory"]["peak_mib"], bound_mib, p["memory"])
-        self.assertLess(p["memory"]["second_half_growth_mib"], 32, p["memory"])
+        # No leak: the memory beyond the caches and device budget (which fill towards their
+        # bounds as fast as the machine serves, on a slow one into the second half) levels
+        # off. What still grows is the store's index of the volumes uploaded meanwhile, a few
+        # KiB each (~1 MiB over the second half here). A frame's provenance left in OIIO's
+        # string table was ~1.5 KB a frame.
+        self.assertLess(p["memory"]["beyond_stores_growth_mib"], 12, p["memory"])
         # Recovered: the queue empties and a new frame is served once the load stops.
         self.assertIsNotNone(p["recovered_s"], "the queue did not drain after the load")
         self.assertLessEqual(p["threads_after"], 128 + 32, "request threads beyond the pool")

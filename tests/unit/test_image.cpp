@@ -1,4 +1,5 @@
 // Frame encodings: EXR bit-exact, PNG sRGB with straight alpha, JPEG over black, and errors.
+#include <OpenImageIO/ustring.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -7,6 +8,7 @@
 #include <limits>
 
 #include "penumbra/image/frame.h"
+#include "text_fields.h"
 
 namespace penumbra::image {
 namespace {
@@ -232,6 +234,112 @@ TEST(Provenance, RoundTripsThroughEachFormatWithoutTouchingPixels) {
   }
   EXPECT_FALSE(is_image({'{', '"'}));
   EXPECT_FALSE(read_info({1, 2, 3}).ok());
+}
+
+// A value that is not ASCII (a PNG iTXt chunk, UTF-8) comes back byte for byte from each format.
+TEST(Provenance, UnicodeValuesRoundTrip) {
+  const Frame frame = uniform_frame(4, 4, {0.2f, 0.1f, 0.05f, 0.5f});
+  const Provenance provenance = {{"scene", "{\"note\":\"caf\xc3\xa9 \xe2\x80\x94 \xce\xbb\"}"},
+                                 {"version", "0.1.0"}};
+  for (ImageFormat format : {ImageFormat::png, ImageFormat::exr, ImageFormat::jpeg}) {
+    SCOPED_TRACE(int(format));
+    auto tagged = encode(frame, format, 1.0, provenance);
+    ASSERT_TRUE(tagged.ok()) << tagged.error().message;
+    auto info = read_info(*tagged);
+    ASSERT_TRUE(info.ok()) << info.error().message;
+    EXPECT_EQ(info->provenance, provenance);
+  }
+}
+
+// The daemon encodes every frame with its own provenance (hash, plan, scene document): none of
+// it may stay behind in OpenImageIO's string table, which never frees what it holds. Before
+// text_fields, each frame of a new scene added its ~10 fields there for the process's life.
+TEST(Provenance, FramesOfNewScenesLeaveNothingInOiiosStringTable) {
+  const Frame frame = uniform_frame(8, 8, {0.2f, 0.1f, 0.05f, 0.5f});
+  const auto provenance = [](int i) {
+    return Provenance{{"version", "0.1.0"},
+                      {"scene_hash", "hash-" + std::to_string(i)},
+                      {"plan", "{\"slices\":" + std::to_string(100 + i) + "}"},
+                      {"scene", "{\"frame\":" + std::to_string(i) + "}"}};
+  };
+  const ImageFormat formats[] = {ImageFormat::png, ImageFormat::exr, ImageFormat::jpeg};
+  for (ImageFormat format : formats) ASSERT_TRUE(encode(frame, format, 1.0, provenance(0)).ok());
+  const std::size_t interned = OIIO::ustring::total_ustrings();
+  for (int i = 1; i <= 20; ++i)
+    for (ImageFormat format : formats) ASSERT_TRUE(encode(frame, format, 1.0, provenance(i)).ok());
+  EXPECT_EQ(OIIO::ustring::total_ustrings(), interned);
+}
+
+// The same frame and provenance give the same bytes, whenever encoded: the EXR header carries
+// no capDate (OIIO stamps the wall-clock second of writing there).
+TEST(Provenance, ExrHeaderHasNoCaptureDate) {
+  const Frame frame = uniform_frame(3, 40, {0.2f, 0.1f, 0.05f, 0.5f});  // 3 chunks of 16 rows
+  auto exr = encode(frame, ImageFormat::exr, 1.0, {{"version", "0.1.0"}});
+  ASSERT_TRUE(exr.ok());
+  const std::string bytes(exr->begin(), exr->end());
+  EXPECT_EQ(bytes.find("capDate"), std::string::npos);
+  EXPECT_NE(bytes.find("penumbra:version"), std::string::npos);
+  auto back = decode(*exr);
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  EXPECT_EQ(back->rgba, frame.rgba);
+}
+
+// Text fields into bytes that are not what they should be: a clear error, the bytes untouched.
+TEST(TextFields, RefuseWhatTheyCannotPlace) {
+  const text_fields::Fields fields = {{"penumbra:a", "b"}};
+  const Frame frame = uniform_frame(2, 2, {0.2f, 0.1f, 0.05f, 0.5f});
+  auto png = encode(frame, ImageFormat::png, 1.0);
+  auto exr = encode(frame, ImageFormat::exr, 1.0);
+  auto jpeg = encode(frame, ImageFormat::jpeg, 1.0);
+  ASSERT_TRUE(png.ok() && exr.ok() && jpeg.ok());
+  const auto refuses = [](std::vector<std::uint8_t> bytes, auto add, const std::string& what) {
+    const auto before = bytes;
+    auto status = add(bytes);
+    EXPECT_FALSE(status.ok()) << what;
+    if (!status.ok()) {
+      EXPECT_EQ(status.error().code, "encode_failed") << what;
+      EXPECT_NE(status.error().message.find(what), std::string::npos) << status.error().message;
+    }
+    EXPECT_EQ(bytes, before) << what;
+  };
+  const auto to_png = [&](const text_fields::Fields& f) {
+    return [f](std::vector<std::uint8_t>& b) { return text_fields::add_to_png(b, f); };
+  };
+  const auto to_exr = [&](const text_fields::Fields& f) {
+    return [f](std::vector<std::uint8_t>& b) { return text_fields::add_to_exr(b, f); };
+  };
+  // PNG: cut before its IDAT, a bad keyword, a NUL in a value, not a PNG.
+  refuses(std::vector<std::uint8_t>(png->begin(), png->begin() + 40), to_png(fields), "IDAT");
+  refuses(*png, to_png({{"", "b"}}), "keyword");
+  refuses(*png, to_png({{"penumbra:a", std::string("b\0c", 3)}}), "NUL");
+  refuses(*exr, to_png(fields), "signature");
+  // EXR: tiled, cut inside its header, cut inside its offset table, an offset outside the file.
+  auto tiled = *exr;
+  tiled[5] |= 0x02;
+  refuses(tiled, to_exr(fields), "scanline");
+  refuses(std::vector<std::uint8_t>(exr->begin(), exr->begin() + 60), to_exr(fields), "header");
+  // OIIO's header ends with screenWindowWidth (name, type, size, a float): the offset table
+  // of the one chunk follows the header's NUL.
+  const std::string text(exr->begin(), exr->end());
+  const std::size_t last = text.rfind("screenWindowWidth");
+  ASSERT_NE(last, std::string::npos);
+  const std::size_t table = last + 18 + 6 + 4 + 4 + 1;
+  ASSERT_EQ(text[table - 1], '\0');
+  refuses(std::vector<std::uint8_t>(exr->begin(), exr->begin() + std::ptrdiff_t(table + 4)),
+          to_exr(fields), "offset table");
+  auto far = *exr;
+  far[table + 7] = 0x7f;
+  refuses(far, to_exr(fields), "outside the file");
+  refuses(*png, to_exr(fields), "magic");
+  // JPEG: too long a comment, not a JPEG.
+  refuses(
+      *jpeg,
+      [](std::vector<std::uint8_t>& b) {
+        return text_fields::add_to_jpeg(b, std::string(text_fields::kMaxJpegComment + 1, 'x'));
+      },
+      "65533");
+  refuses(
+      *png, [](std::vector<std::uint8_t>& b) { return text_fields::add_to_jpeg(b, "x"); }, "SOI");
 }
 
 }  // namespace

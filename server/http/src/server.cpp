@@ -318,6 +318,8 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           double(api.service.device_bytes()));
     gauge("penumbra_device_memory_budget_bytes", "Device memory budget.",
           double(api.service.device_budget()));
+    gauge("penumbra_frame_cache_bytes", "Encoded frames cached (--frame-cache-mib).",
+          double(api.service.frame_cache_bytes()));
     gauge("penumbra_frame_cache_hits_total", "Frames served from the cache.",
           double(m.frame_cache_hits), "counter");
     gauge("penumbra_frame_cache_misses_total", "Frames rendered.", double(m.frame_cache_misses),

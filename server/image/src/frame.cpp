@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "shared_math.h"
+#include "text_fields.h"
 
 namespace penumbra::image {
 namespace {
@@ -91,23 +92,36 @@ std::string_view sniff_format(const std::vector<std::uint8_t>& bytes) {
   return {};
 }
 
-// The provenance into the spec: one "penumbra:<key>" string attribute per field (PNG text
-// chunks, EXR header attributes), or for JPEG, whose writer keeps only its standard fields, a
-// JSON object of them as the ImageDescription.
-void add_provenance(oiio::ImageSpec& spec, const Provenance& provenance, bool as_description) {
-  if (provenance.empty()) return;
-  nlohmann::ordered_json fields = nlohmann::ordered_json::object();
-  for (const auto& [key, value] : provenance) {
+// The provenance as "penumbra:<key>" text fields (PNG text chunks, EXR header attributes).
+text_fields::Fields provenance_fields(const Provenance& provenance) {
+  text_fields::Fields fields;
+  for (const auto& [key, value] : provenance) fields.emplace_back(kProvenancePrefix + key, value);
+  return fields;
+}
+
+// JPEG, whose writer keeps no custom fields: the provenance as a JSON object in its comment,
+// which readers take as its ImageDescription. A scene document too long for the one segment is
+// left out (the scene_hash names it).
+Result<std::string> jpeg_description(const Provenance& provenance) {
+  const auto dump = [](bool with_scene, const Provenance& fields) {
+    nlohmann::ordered_json object = nlohmann::ordered_json::object();
+    for (const auto& [key, value] : fields)
+      if (with_scene || key != "scene") object[key] = value;
+    return object.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
+  };
+  std::string text = dump(true, provenance);
+  if (text.size() > text_fields::kMaxJpegComment) text = dump(false, provenance);
+  if (text.size() > text_fields::kMaxJpegComment)
+    return encode_error("jpg", "its provenance is " + std::to_string(text.size()) +
+                                   " bytes, more than a JPEG comment holds");
+  return text;
+}
+
+// "Software": "penumbra <version>" in all three formats. One string per process, so OIIO may
+// keep it (text_fields.h says why nothing else goes through the spec).
+void add_software(oiio::ImageSpec& spec, const Provenance& provenance) {
+  for (const auto& [key, value] : provenance)
     if (key == "version") spec.attribute("Software", "penumbra " + value);
-    if (as_description)
-      fields[key] = value;
-    else
-      spec.attribute(kProvenancePrefix + key, value);
-  }
-  if (as_description) {
-    spec.attribute("ImageDescription",
-                   fields.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
-  }
 }
 
 // The plugin and its opened input for the bytes; the proxy must outlive the input.
@@ -152,7 +166,7 @@ Result<ImageInfo> read_info(const std::vector<std::uint8_t>& bytes) {
     if (name.rfind(prefix, 0) == 0 && p.type() == oiio::TypeDesc::STRING)
       info.provenance.emplace_back(name.substr(prefix.size()), p.get_string());
   }
-  // JPEG: the fields as a JSON object in the description (add_provenance).
+  // JPEG: the fields as a JSON object in the description (jpeg_description).
   const std::string description = spec.get_string_attribute("ImageDescription");
   if (info.provenance.empty() && !description.empty() && description.front() == '{') {
     const auto fields = nlohmann::ordered_json::parse(description, nullptr, false);
@@ -182,8 +196,12 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       oiio::ImageSpec spec(frame.width, frame.height, 4, oiio::TypeDesc::FLOAT);
       spec.attribute("compression", "zip");
       spec.attribute("oiio:ColorSpace", "Linear");
-      add_provenance(spec, provenance, false);
-      return write_in_memory(name, spec, frame.rgba.data());
+      add_software(spec, provenance);
+      auto bytes = write_in_memory(name, spec, frame.rgba.data());
+      if (!bytes || provenance.empty()) return bytes;
+      if (auto added = text_fields::add_to_exr(*bytes, provenance_fields(provenance)); !added)
+        return added.error();
+      return bytes;
     }
     case protocol::ImageFormat::png: {
       const std::vector<std::uint8_t> pixels = to_png_pixels(frame, exposure);
@@ -191,16 +209,25 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       spec.attribute("oiio:ColorSpace", "sRGB");
       // Our values are already straight: without this OIIO would un-premultiply them again.
       spec.attribute("oiio:UnassociatedAlpha", 1);
-      add_provenance(spec, provenance, false);
-      return write_in_memory(name, spec, pixels.data());
+      add_software(spec, provenance);
+      auto bytes = write_in_memory(name, spec, pixels.data());
+      if (!bytes || provenance.empty()) return bytes;
+      if (auto added = text_fields::add_to_png(*bytes, provenance_fields(provenance)); !added)
+        return added.error();
+      return bytes;
     }
     case protocol::ImageFormat::jpeg: {
       const std::vector<std::uint8_t> pixels = to_jpeg_pixels(frame, exposure);
       oiio::ImageSpec spec(frame.width, frame.height, 3, oiio::TypeDesc::UINT8);
       spec.attribute("oiio:ColorSpace", "sRGB");
       spec.attribute("Compression", "jpeg:90");
-      add_provenance(spec, provenance, true);
-      return write_in_memory(name, spec, pixels.data());
+      add_software(spec, provenance);
+      auto bytes = write_in_memory(name, spec, pixels.data());
+      if (!bytes || provenance.empty()) return bytes;
+      auto description = jpeg_description(provenance);
+      if (!description) return description.error();
+      if (auto added = text_fields::add_to_jpeg(*bytes, *description); !added) return added.error();
+      return bytes;
     }
   }
   return encode_error(name, "unknown image format");

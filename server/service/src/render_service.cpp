@@ -397,6 +397,10 @@ int RenderService::queue_depth() const {
 bool RenderService::rendering() const { return impl_->rendering; }
 std::uint64_t RenderService::device_bytes() const { return impl_->renderer->device_bytes(); }
 std::uint64_t RenderService::device_budget() const { return impl_->options.device_budget; }
+std::uint64_t RenderService::frame_cache_bytes() const {
+  std::lock_guard lock(impl_->cache_mutex);
+  return impl_->cache_bytes;
+}
 void RenderService::shutdown() { impl_->stop_worker(); }
 
 }  // namespace penumbra::service

@@ -88,6 +88,7 @@ class RenderService {
   bool rendering() const;  // a frame is on the device now
   std::uint64_t device_bytes() const;
   std::uint64_t device_budget() const;
+  std::uint64_t frame_cache_bytes() const;  // encoded frames held (options.frame_cache_bytes)
 
   // Stops taking frames: queued ones fail with "shutting_down", the one rendering finishes.
   void shutdown();
