@@ -25,6 +25,9 @@ function(penumbra_test name)
 endfunction()
 
 penumbra_test(test_protocol LABEL unit SOURCES unit/test_protocol.cpp LIBS penumbra::protocol)
+penumbra_test(test_scene_errors LABEL unit SOURCES unit/test_scene_errors.cpp LIBS penumbra::protocol)
+penumbra_test(test_scene_json_features LABEL unit SOURCES unit/test_scene_json_features.cpp
+  LIBS penumbra::protocol)
 penumbra_test(test_api LABEL unit SOURCES unit/test_api.cpp LIBS penumbra::protocol)
 penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
@@ -82,6 +85,10 @@ penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_daemon penumbrad penumbra)
+penumbra_test(test_phase_http LABEL http SOURCES http/test_phase_http.cpp
+  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_phase_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_phase_http penumbrad)
 penumbra_test(test_scene_features LABEL http SOURCES http/test_scene_features.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_scene_features PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")

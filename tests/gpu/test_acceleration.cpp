@@ -183,7 +183,9 @@ TEST_F(Acceleration, PreintegrationKeepsOpaqueAndEmptyFinite) {
                 e.alpha_max_abs);
     EXPECT_TRUE(e.finite);
     for (float v : out.frame.rgba) ASSERT_TRUE(v >= 0.0f && v <= 1.0f + 1e-6f) << v;
-    if (a == 0.0) EXPECT_LT(e.max_abs, 1e-6);
+    if (a == 0.0) {
+      EXPECT_LT(e.max_abs, 1e-6);
+    }
   }
 }
 

@@ -244,12 +244,15 @@ TEST_F(Estimate, ThinLightOnlyWhereTheWholeMediumIsThin) {
         c.name, st.thin_light ? "on" : "off", st.plan.slices, st.plan.light_resolution, achieved,
         st.predicted_error, thin_error, integral_error, d);
     EXPECT_EQ(st.thin_light, c.thin) << c.name;
-    if (st.thin_light) EXPECT_FALSE(st.light_events);
+    if (st.thin_light) {
+      EXPECT_FALSE(st.light_events);
+    }
     EXPECT_LT(achieved, 0.01) << c.name;
     EXPECT_LT(st.predicted_error, 2.0 * achieved + 1e-5) << c.name;
     EXPECT_GT(st.predicted_error, achieved / 2.0) << c.name;
-    if (!c.thin)
+    if (!c.thin) {
       EXPECT_GT(thin_error, 1.5 * integral_error) << c.name << ": the integral is the better one";
+    }
   }
 }
 

@@ -49,7 +49,9 @@ TEST_F(Daemon, ClipsOverHttpAndNamesBadClipping) {
   int kept = 0;
   for (int y = 0; y < after.height; ++y)
     for (int x = 0; x < after.width; ++x) {
-      if (x > after.width / 2 + 1) EXPECT_EQ(after.pixel(x, y)[3], 0.0f) << x << "," << y;
+      if (x > after.width / 2 + 1) {
+        EXPECT_EQ(after.pixel(x, y)[3], 0.0f) << x << "," << y;
+      }
       if (x < after.width / 2 - 1 && before.pixel(x, y)[3] > 0.1f) {
         EXPECT_GT(after.pixel(x, y)[3], 0.8f * before.pixel(x, y)[3]) << x << "," << y;
         ++kept;

@@ -40,6 +40,11 @@
 
 namespace penumbra::testing {
 
+// A store id: 64 lowercase hex digits.
+inline bool is_hex64(const std::string& s) {
+  return std::regex_match(s, std::regex("[0-9a-f]{64}"));
+}
+
 inline std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream s;

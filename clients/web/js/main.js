@@ -12,7 +12,8 @@ import { LightGizmo, describeLight } from './light.js';
 import { LightList } from './lights.js';
 import { PhasePlot } from './phase.js';
 import { PRESETS, TransferFunctionEditor } from './tf.js';
-import { clamp, debounce, fingerprint, hexToLinear, round } from './util.js';
+import { VolumeUpload } from './upload.js';
+import { clamp, debounce, fingerprint, hexToLinear, mib, round } from './util.js';
 
 const $ = (id) => document.getElementById(id);
 const PREVIEW_SIDE = 128;   // pixels on the longer side of a preview frame
@@ -683,77 +684,12 @@ $('volume-select').addEventListener('change', () => {
     showMessage(describeError(e, 'The volume could not be opened'), { source: 'volume' }));
 });
 
-function rawQuery() {
-  const dims = $('raw-dims').value.trim(), dtype = $('raw-dtype').value;
-  if (!dtype && !dims) return '';
-  const q = new URLSearchParams();
-  if (dims) q.set('dims', dims.replace(/\s+/g, ''));
-  if (dtype) q.set('dtype', dtype);
-  const spacing = $('raw-spacing').value.trim();
-  if (spacing) q.set('spacing', spacing.replace(/\s+/g, ''));
-  return '?' + q.toString();
-}
-
-function mib(n) {
-  return (n / (1 << 20)).toFixed(n < 10 << 20 ? 2 : 1) + ' MiB';
-}
-
-async function uploadVolume(file) {
-  const box = $('upload');
-  box.hidden = false;
-  $('upload-progress').value = 0;
-  $('upload-text').textContent = `${file.name}: starting`;
-  clearMessage('upload');
-  try {
-    const answer = await api.upload('/v1/volumes' + rawQuery(), file, (loaded, total) => {
-      $('upload-progress').value = total ? loaded / total : 0;
-      $('upload-text').textContent = `${file.name}: ${mib(loaded)} of ${mib(total)}` +
-        (loaded >= total ? ' sent, the daemon is reading it' : '');
-    });
-    $('upload-progress').value = 1;
-    $('upload-text').textContent = `${file.name}: stored`;
-    const shrunk = answer.downsample && answer.downsample.some((f) => f > 1)
-      ? `, box-averaged by ${answer.downsample.join('×')} from ${answer.source_dims.join('×')}` : '';
-    showMessage(`Uploaded ${file.name}: ${answer.format} ${answer.dims.join('×')} ${answer.dtype}${shrunk}.`,
-                { kind: 'info', source: 'upload' });
-    await loadVolumes('id:' + answer.id);
-  } catch (e) {
-    $('upload-text').textContent = `${file.name}: refused`;
-    showMessage(describeError(e, `The upload of ${file.name} failed`), { source: 'upload' });
-  }
-}
-
-$('volume-file').addEventListener('change', () => {
-  const file = $('volume-file').files[0];
-  $('volume-file').value = '';
-  if (file) uploadVolume(file);
+// Uploads (upload.js): a file chosen or dropped on the view; the stored volume is selected.
+new VolumeUpload($, api, {
+  showMessage,
+  clearMessage,
+  stored: (id) => loadVolumes('id:' + id),
 });
-$('dropzone').addEventListener('keydown', (e) => {
-  if (e.key === 'Enter' || e.key === ' ') {
-    e.preventDefault();
-    $('volume-file').click();
-  }
-});
-// Drag and drop onto the view or the drop zone.
-for (const target of [$('stage'), $('dropzone')]) {
-  target.addEventListener('dragover', (e) => {
-    if (!e.dataTransfer || ![...e.dataTransfer.types].includes('Files')) return;
-    e.preventDefault();
-    target.classList.add('dragover');
-    if (target === $('stage')) $('drop-hint').hidden = false;
-  });
-  target.addEventListener('dragleave', () => {
-    target.classList.remove('dragover');
-    $('drop-hint').hidden = true;
-  });
-  target.addEventListener('drop', (e) => {
-    e.preventDefault();
-    target.classList.remove('dragover');
-    $('drop-hint').hidden = true;
-    const file = e.dataTransfer && e.dataTransfer.files[0];
-    if (file) uploadVolume(file);
-  });
-}
 
 // ---- save and copy ------------------------------------------------------------------------
 

@@ -87,3 +87,8 @@ export function fingerprint(text) {
   }
   return h.toString(16).padStart(8, '0');
 }
+
+// Bytes as MiB for messages: two decimals below 10 MiB, one above.
+export function mib(n) {
+  return (n / (1 << 20)).toFixed(n < 10 << 20 ? 2 : 1) + ' MiB';
+}

@@ -1,0 +1,85 @@
+// Volume uploads from the page: a file chosen in the drop zone or dropped onto the view goes to
+// POST /v1/volumes (with the raw-volume fields where the user gave them), its progress shown
+// while it is sent and read; once stored, `stored(id)` selects it, and what the daemon made of
+// it (format, dims, a box-average) is said in a message.
+import { describeError } from './api.js';
+import { mib } from './util.js';
+
+export class VolumeUpload {
+  // $: the page's element lookup; api: its Api; on: { showMessage, clearMessage, stored }.
+  constructor($, api, on) {
+    this.$ = $;
+    this.api = api;
+    this.on = on;
+    $('volume-file').addEventListener('change', () => {
+      const file = $('volume-file').files[0];
+      $('volume-file').value = '';
+      if (file) this.upload(file);
+    });
+    $('dropzone').addEventListener('keydown', (e) => {
+      if (e.key === 'Enter' || e.key === ' ') {
+        e.preventDefault();
+        $('volume-file').click();
+      }
+    });
+    // Drag and drop onto the view or the drop zone.
+    for (const target of [$('stage'), $('dropzone')]) {
+      target.addEventListener('dragover', (e) => {
+        if (!e.dataTransfer || ![...e.dataTransfer.types].includes('Files')) return;
+        e.preventDefault();
+        target.classList.add('dragover');
+        if (target === $('stage')) $('drop-hint').hidden = false;
+      });
+      target.addEventListener('dragleave', () => {
+        target.classList.remove('dragover');
+        $('drop-hint').hidden = true;
+      });
+      target.addEventListener('drop', (e) => {
+        e.preventDefault();
+        target.classList.remove('dragover');
+        $('drop-hint').hidden = true;
+        const file = e.dataTransfer && e.dataTransfer.files[0];
+        if (file) this.upload(file);
+      });
+    }
+  }
+
+  // The raw-volume fields as the upload's query ('' when none is given: the daemon detects
+  // the format from the content).
+  rawQuery() {
+    const $ = this.$;
+    const dims = $('raw-dims').value.trim(), dtype = $('raw-dtype').value;
+    if (!dtype && !dims) return '';
+    const q = new URLSearchParams();
+    if (dims) q.set('dims', dims.replace(/\s+/g, ''));
+    if (dtype) q.set('dtype', dtype);
+    const spacing = $('raw-spacing').value.trim();
+    if (spacing) q.set('spacing', spacing.replace(/\s+/g, ''));
+    return '?' + q.toString();
+  }
+
+  async upload(file) {
+    const { $, on } = this;
+    $('upload').hidden = false;
+    $('upload-progress').value = 0;
+    $('upload-text').textContent = `${file.name}: starting`;
+    on.clearMessage('upload');
+    try {
+      const answer = await this.api.upload('/v1/volumes' + this.rawQuery(), file, (loaded, total) => {
+        $('upload-progress').value = total ? loaded / total : 0;
+        $('upload-text').textContent = `${file.name}: ${mib(loaded)} of ${mib(total)}` +
+          (loaded >= total ? ' sent, the daemon is reading it' : '');
+      });
+      $('upload-progress').value = 1;
+      $('upload-text').textContent = `${file.name}: stored`;
+      const shrunk = answer.downsample && answer.downsample.some((f) => f > 1)
+        ? `, box-averaged by ${answer.downsample.join('×')} from ${answer.source_dims.join('×')}` : '';
+      on.showMessage(`Uploaded ${file.name}: ${answer.format} ${answer.dims.join('×')} ${answer.dtype}${shrunk}.`,
+                     { kind: 'info', source: 'upload' });
+      await on.stored(answer.id);
+    } catch (e) {
+      $('upload-text').textContent = `${file.name}: refused`;
+      on.showMessage(describeError(e, `The upload of ${file.name} failed`), { source: 'upload' });
+    }
+  }
+}
