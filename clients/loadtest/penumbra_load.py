@@ -65,6 +65,7 @@ SELECTED_METRICS = (
     "penumbra_volumes",
     "penumbra_volume_host_cache_bytes",
     "penumbra_frame_cache_bytes",
+    "penumbra_loaded_volume_cache_bytes",
     "penumbra_device_memory_used_bytes",
 )
 

@@ -95,8 +95,12 @@ int main(int argc, char** argv) {
       {"shared-data-dir",
        {"shared-data-dir", "1: other daemons (replicas) use the same --data-dir at once", "0"}},
       {"device-budget-mib", {"device-budget-mib", "device memory for volumes and frames", "4096"}},
-      {"host-cache-mib", {"host-cache-mib", "volumes kept in host memory", "2048"}},
+      {"host-cache-mib",
+       {"host-cache-mib",
+        "volumes kept in host memory: uploaded ones, and builtin and file ones, each", "2048"}},
       {"frame-cache-mib", {"frame-cache-mib", "encoded frames kept by ETag", "256"}},
+      {"mie-cache-mib",
+       {"mie-cache-mib", "computed Mie tables kept on disk (least recently used go)", "256"}},
       {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
       {"deadline-ms", {"deadline-ms", "per-request deadline, queueing included", "30000"}},
       {"max-body-mib", {"max-body-mib", "largest request body", "1024"}},
@@ -195,6 +199,7 @@ int main(int argc, char** argv) {
   options.device_budget = std::uint64_t(number("device-budget-mib")) << 20;
   options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
   options.frame_cache_bytes = std::uint64_t(number("frame-cache-mib")) << 20;
+  options.mie_cache_bytes = std::uint64_t(number("mie-cache-mib")) << 20;
   options.queue_length = int(number("queue-length"));
   options.deadline = std::chrono::milliseconds(number("deadline-ms"));
   for (const auto& dir : list("import-allowlist")) options.import_allowlist.push_back(dir);

@@ -1,6 +1,7 @@
 // Phase tables and Mie phase functions over HTTP: a real penumbrad (tests/support/
 // daemon_process.h) storing uploaded tables whole or not at all, rendering Mie scenes from
-// presets and tables, and answering phase curves per channel.
+// presets and tables, answering phase curves per channel, and keeping its cache of computed
+// tables within --mie-cache-mib.
 #include <gtest/gtest.h>
 #include <httplib.h>
 
@@ -218,6 +219,33 @@ TEST_F(Daemon, PhaseCurvesOfMieHaveAValuePerChannel) {
   missing["mie"]["table"] = std::string(64, 'd');
   EXPECT_API_ERROR(c.Post("/v1/phase", json{{"phase", missing}}.dump(), "application/json"), 404,
                    "not_found", "phase.mie.table");
+}
+
+// Each new droplet size is a table computed and written to data-dir/mie-cache; the files stay
+// within --mie-cache-mib, the least recently used going first. At 0 only the newest stays.
+TEST_F(Daemon, KeepsComputedMieTablesWithinTheirDiskBudget) {
+  start({"--mie-cache-mib", "0"});
+  const fs::path cache = data_dir() / "mie-cache";
+  const auto tables = [&] {
+    std::vector<fs::path> out;
+    if (fs::exists(cache))
+      for (const auto& entry : fs::directory_iterator(cache))
+        if (entry.path().extension() == ".json") out.push_back(entry.path());
+    return out;
+  };
+  std::set<std::string> etags;
+  for (double radius : {0.5, 0.6, 0.7}) {
+    auto r = render(mie_scene({{"radius_um", radius}, {"wavelengths", 8}}));
+    ASSERT_TRUE(r) << httplib::to_string(r.error());
+    ASSERT_EQ(r->status, 200) << r->body;
+    etags.insert(r->get_header_value("ETag"));
+    EXPECT_EQ(tables().size(), 1u) << radius;
+  }
+  EXPECT_EQ(etags.size(), 3u);  // three droplet sizes, three frames
+  auto metrics = client().Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_NE(metrics->body.find("penumbra_mie_tables_computed_total 3\n"), std::string::npos)
+      << metrics->body;
 }
 
 }  // namespace

@@ -44,8 +44,8 @@ DEFAULT_MIX = "preview=60,final=5,tf=15,upload=5,stateless=15"
 
 # What the daemon's bounded stores hold (bytes), from its /metrics: each fills up to its flag's
 # bound over the first part of a run, as fast as the machine serves the load.
-HELD_SERIES = ("penumbra_volume_host_cache_bytes", "penumbra_frame_cache_bytes",
-               "penumbra_device_memory_used_bytes")
+HELD_SERIES = ("penumbra_volume_host_cache_bytes", "penumbra_loaded_volume_cache_bytes",
+               "penumbra_frame_cache_bytes", "penumbra_device_memory_used_bytes")
 
 
 class MemorySampler:

@@ -216,3 +216,38 @@ def read_response(sock, timeout=30):
             break
         body += chunk
     return harness.Response(status, headers, body)
+
+
+class NamedVolumes(harness.DaemonTestCase):
+    def test_builtin_volumes_of_many_sizes_stay_within_the_host_cache(self):
+        """A client walking through builtin sizes (each a new volume the daemon makes) is held
+        to --host-cache-mib: the least recently used leave, and a builtin asked for again
+        after it left is made again and gives the same frame. Before the bound, every size
+        asked for stayed in memory for the daemon's life (20 sizes of ~3.5 MiB here)."""
+        cache_mib = 12
+        # No frame cache: a frame asked for again is rendered again, from the volume.
+        d = self.daemon(["--host-cache-mib", str(cache_mib), "--device-budget-mib", "48",
+                         "--frame-cache-mib", "0"])
+        first = d.render(harness.scene(size=32, slices=16, builtin="sphere", builtin_size=96))
+        self.assertEqual(first.status, 200, first)
+        idle_kib = d.rss_kib()
+        peak_kib, held = idle_kib, []
+        for edge in range(97, 117):  # 97^3..116^3 float32: 3.5 to 5.9 MiB each, 92 MiB in all
+            r = d.render(harness.scene(size=32, slices=16, builtin="sphere", builtin_size=edge))
+            self.assertEqual(r.status, 200, (edge, r))
+            held.append(d.metrics()["penumbra_loaded_volume_cache_bytes"] / 2.0 ** 20)
+            peak_kib = max(peak_kib, d.rss_kib())
+        harness.record("builtin volumes: 20 sizes, cache MiB held at most, RSS growth MiB",
+                       [round(max(held), 1), round((peak_kib - idle_kib) / 1024.0, 1)])
+        self.assertLessEqual(max(held), cache_mib, held)
+        self.assertGreater(max(held), cache_mib / 3.0, held)  # it does keep what fits
+        # RSS: the cache, the device's copies within --device-budget-mib, one volume being
+        # made, and slack; all 20 kept would be 92 MiB above idle, and their device copies
+        # up to 48 more.
+        self.assertLess((peak_kib - idle_kib) / 1024.0, cache_mib + 48 + 40)
+        # The first size left the cache long ago: made again, the same frame.
+        again = d.render(harness.scene(size=32, slices=16, builtin="sphere", builtin_size=96))
+        self.assertEqual(again.status, 200, again)
+        self.assertEqual(again.header("X-Penumbra-Cache"), "miss")
+        self.assertEqual(again.body, first.body)
+        self.assertServing(d)

@@ -4,9 +4,13 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
@@ -405,6 +409,71 @@ TEST(MiePresets, CacheInMemoryAndOnDisk) {
   ASSERT_TRUE(fresh.get(params).ok());
   EXPECT_EQ(fresh.stats().computed, 1u);
   std::filesystem::remove_all(dir);
+}
+
+// The disk cache stays within its bytes: the least recently used file goes, a table read back
+// counts as used, and the table just written always stays.
+TEST(MiePresets, DiskCacheStaysWithinItsBytes) {
+  namespace fs = std::filesystem;
+  const auto dir = fs::temp_directory_path() / ("penumbra_mie_prune_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  auto params = mie::preset_params("glory").value();
+  const auto with = [&](int wavelengths) {
+    auto p = params;
+    p.wavelengths = wavelengths;
+    return p;
+  };
+  const auto files = [&] {
+    std::map<std::string, fs::path> out;  // by the key's wavelength count
+    for (const auto& entry : fs::directory_iterator(dir)) {
+      std::ifstream in(entry.path());
+      const auto doc = nlohmann::json::parse(in);
+      out[std::to_string(doc.at("wavelengths").get<int>())] = entry.path();
+    }
+    return out;
+  };
+  // File times a second apart, oldest first, whatever the clock's granularity.
+  const auto age = [&](const std::string& wavelengths, int seconds) {
+    fs::last_write_time(files().at(wavelengths),
+                        fs::file_time_type::clock::now() - std::chrono::seconds(seconds));
+  };
+  std::uintmax_t one = 0;
+  {
+    mie::PhaseTableCache probe(dir.string());
+    ASSERT_TRUE(probe.get(with(8)).ok());
+    one = fs::file_size(files().at("8"));
+  }
+  fs::remove_all(dir);
+  {
+    mie::PhaseTableCache cache(dir.string(), 32, 2 * one + one / 2);  // room for two
+    ASSERT_TRUE(cache.get(with(8)).ok());
+    age("8", 30);
+    ASSERT_TRUE(cache.get(with(9)).ok());
+    age("9", 20);
+    ASSERT_TRUE(cache.get(with(10)).ok());  // a third: the oldest (8) goes
+    age("10", 10);
+    auto held = files();
+    EXPECT_EQ(held.size(), 2u);
+    EXPECT_FALSE(held.count("8"));
+    EXPECT_TRUE(held.count("9") && held.count("10"));
+  }
+  {
+    mie::PhaseTableCache fresh(dir.string(), 32, 2 * one + one / 2);
+    ASSERT_TRUE(fresh.get(with(9)).ok());  // read back: 9 is now the most recently used
+    EXPECT_EQ(fresh.stats().disk_hits, 1u);
+    ASSERT_TRUE(fresh.get(with(11)).ok());  // so 10 goes
+    auto held = files();
+    EXPECT_EQ(held.size(), 2u);
+    EXPECT_TRUE(held.count("9") && held.count("11"));
+  }
+  {
+    mie::PhaseTableCache tiny(dir.string(), 32, 1);  // smaller than one table: keeps the last
+    ASSERT_TRUE(tiny.get(with(12)).ok());
+    auto held = files();
+    EXPECT_EQ(held.size(), 1u);
+    EXPECT_TRUE(held.count("12"));
+  }
+  fs::remove_all(dir);
 }
 
 TEST(MiePresets, RejectsBadParametersAndBudget) {

@@ -12,6 +12,7 @@
 #include <random>
 #include <thread>
 
+#include "penumbra/scene/host_cache.h"
 #include "penumbra/scene/loaders.h"
 #include "penumbra/scene/volume_store.h"
 
@@ -397,6 +398,39 @@ TEST_F(VolumeStoreTest, HostCacheStaysWithinItsBudget) {
   EXPECT_EQ(store.cached_bytes(), 3 * one);
   ASSERT_TRUE(store.remove(ids[9]).ok());  // the most recent: in the cache
   EXPECT_EQ(store.cached_bytes(), 2 * one);
+}
+
+// The cache itself (the store's, and the render service's for builtin and path volumes):
+// least recently used first out, a find counts as a use, a volume past the budget not kept.
+TEST(HostCache, EvictsTheLeastRecentlyUsedWithinItsBudget) {
+  const auto volume = [](int edge) {
+    auto v = std::make_shared<Volume>();
+    v->values.assign(std::size_t(edge) * edge * edge, 0.5f);
+    return std::shared_ptr<const Volume>(std::move(v));
+  };
+  const std::uint64_t one = 8 * 8 * 8 * sizeof(float);
+  HostCache cache(3 * one);
+  cache.insert("a", volume(8));
+  cache.insert("b", volume(8));
+  cache.insert("c", volume(8));
+  EXPECT_EQ(cache.bytes(), 3 * one);
+  ASSERT_NE(cache.find("a"), nullptr);  // a is now the most recent; b the least
+  cache.insert("d", volume(8));
+  EXPECT_EQ(cache.find("b"), nullptr);
+  EXPECT_NE(cache.find("a"), nullptr);
+  EXPECT_NE(cache.find("c"), nullptr);
+  EXPECT_NE(cache.find("d"), nullptr);
+  EXPECT_EQ(cache.size(), 3u);
+  cache.insert("big", volume(12));  // 6912 bytes > the budget: not kept, nothing evicted
+  EXPECT_EQ(cache.find("big"), nullptr);
+  EXPECT_EQ(cache.size(), 3u);
+  cache.insert("a", volume(8));  // already there: no second copy
+  EXPECT_EQ(cache.bytes(), 3 * one);
+  cache.erase("c");
+  EXPECT_EQ(cache.bytes(), 2 * one);
+  HostCache none(0);  // a budget of 0 keeps nothing
+  none.insert("a", volume(8));
+  EXPECT_EQ(none.size(), 0u);
 }
 
 TEST_F(VolumeStoreTest, MalformedIdsAreNotFoundWithoutTouchingTheFilesystem) {

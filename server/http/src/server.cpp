@@ -351,6 +351,9 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
     gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
           double(api.service.volumes().cached_bytes()));
+    gauge("penumbra_loaded_volume_cache_bytes",
+          "Builtin and imported-file volumes cached in host memory.",
+          double(api.service.loaded_volume_bytes()));
     gauge("penumbra_phase_tables", "Phase tables uploaded.",
           double(api.service.phase_tables().list().size()));
     const auto mie = api.service.phase_tables().computed().stats();

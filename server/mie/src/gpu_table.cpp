@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <vector>
 
 #include "penumbra/mie/optics_data.h"
 #include "penumbra/mie/table_grid.h"
@@ -90,8 +91,11 @@ GpuPhaseTable to_gpu_table(const ResampledTable& resampled) {
   return gpu;
 }
 
-PhaseTableCache::PhaseTableCache(std::string disk_dir, std::size_t max_entries)
-    : disk_dir_(std::move(disk_dir)), max_entries_(std::max<std::size_t>(1, max_entries)) {}
+PhaseTableCache::PhaseTableCache(std::string disk_dir, std::size_t max_entries,
+                                 std::uint64_t max_disk_bytes)
+    : disk_dir_(std::move(disk_dir)),
+      max_entries_(std::max<std::size_t>(1, max_entries)),
+      max_disk_bytes_(max_disk_bytes) {}
 
 PhaseTableCache::Stats PhaseTableCache::stats() const {
   std::lock_guard lock(mutex_);
@@ -100,7 +104,8 @@ PhaseTableCache::Stats PhaseTableCache::stats() const {
 
 std::shared_ptr<const RgbPhaseTable> PhaseTableCache::load(const std::string& key) const {
   if (disk_dir_.empty()) return nullptr;
-  std::ifstream in(disk_path(disk_dir_, key));
+  const std::string path = disk_path(disk_dir_, key);
+  std::ifstream in(path);
   if (!in) return nullptr;
   try {
     const nlohmann::json doc = nlohmann::json::parse(in);
@@ -124,6 +129,9 @@ std::shared_ptr<const RgbPhaseTable> PhaseTableCache::load(const std::string& ke
     table->size_nodes = doc.at("size_nodes").get<int>();
     table->max_terms = doc.at("max_terms").get<int>();
     table->compute_ms = doc.at("compute_ms").get<double>();
+    // Used now: the last the pruning removes (prune orders by modification time).
+    std::error_code ec;
+    std::filesystem::last_write_time(path, std::filesystem::file_time_type::clock::now(), ec);
     return table;
   } catch (const std::exception&) {
     return nullptr;  // a damaged or foreign file is a miss, and is rewritten
@@ -167,6 +175,43 @@ void PhaseTableCache::store(const std::string& key, const RgbPhaseTable& table) 
   // The disk cache is best effort: either way the table is returned.
   if (written) std::filesystem::rename(temporary, path, ec);  // readers see old or new
   if (!written || ec) std::filesystem::remove(temporary, ec);
+  if (written && !ec) prune(path);
+}
+
+// One listing of the directory per table written, which costs far less than computing it.
+// Replicas sharing the directory prune it too: a file removed while another reads it is
+// still read whole (the open descriptor keeps it), and a file missing is only a miss.
+void PhaseTableCache::prune(const std::string& kept) const {
+  namespace fs = std::filesystem;
+  struct File {
+    fs::file_time_type time;
+    std::uintmax_t bytes;
+    fs::path path;
+  };
+  std::vector<File> files;
+  std::uintmax_t total = 0;
+  std::error_code ec;
+  for (fs::directory_iterator it(disk_dir_, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind("mie-", 0) != 0 || name.size() < 5 ||
+        name.compare(name.size() - 5, 5, ".json") != 0)
+      continue;
+    std::error_code size_ec, time_ec;
+    const std::uintmax_t bytes = it->file_size(size_ec);
+    const fs::file_time_type time = it->last_write_time(time_ec);
+    if (size_ec || time_ec) continue;
+    files.push_back({time, bytes, it->path()});
+    total += bytes;
+  }
+  if (total <= max_disk_bytes_) return;
+  std::sort(files.begin(), files.end(),
+            [](const File& a, const File& b) { return a.time < b.time; });  // oldest first
+  for (const File& file : files) {
+    if (total <= max_disk_bytes_) break;
+    if (file.path == fs::path(kept)) continue;  // the table just written stays
+    std::error_code remove_ec;
+    if (fs::remove(file.path, remove_ec)) total -= file.bytes;
+  }
 }
 
 Result<std::shared_ptr<const RgbPhaseTable>> PhaseTableCache::get(const MieParams& params) {

@@ -119,23 +119,26 @@ std::string_view to_string(Kind kind) {
 }
 
 PhaseTableStore::PhaseTableStore(fs::path dir, std::string cache_dir,
-                                 const protocol::PhaseTableLimits& limits)
+                                 const protocol::PhaseTableLimits& limits,
+                                 std::uint64_t mie_cache_bytes)
     : dir_(std::move(dir)),
       limits_(limits),
-      computed_(std::make_unique<mie::PhaseTableCache>(std::move(cache_dir))) {}
+      computed_(std::make_unique<mie::PhaseTableCache>(std::move(cache_dir), 32, mie_cache_bytes)) {
+}
 
 PhaseTableStore::~PhaseTableStore() = default;
 
 Result<std::unique_ptr<PhaseTableStore>> PhaseTableStore::open(
-    const fs::path& data_dir, const protocol::PhaseTableLimits& limits, Sharing sharing) {
+    const fs::path& data_dir, const protocol::PhaseTableLimits& limits, Sharing sharing,
+    std::uint64_t mie_cache_bytes) {
   if (data_dir.empty())
-    return std::unique_ptr<PhaseTableStore>(new PhaseTableStore({}, {}, limits));
+    return std::unique_ptr<PhaseTableStore>(new PhaseTableStore({}, {}, limits, mie_cache_bytes));
   const fs::path dir = data_dir / "phase-tables";
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return io_error("cannot create", dir, ec.value());
   std::unique_ptr<PhaseTableStore> store(
-      new PhaseTableStore(dir, (data_dir / "mie-cache").string(), limits));
+      new PhaseTableStore(dir, (data_dir / "mie-cache").string(), limits, mie_cache_bytes));
   store->shared_ = sharing == Sharing::shared;
   if (Status loaded = store->load_existing(); !loaded) return loaded.error();
   // A computed Mie table's cache write cut short by a crash (mie-cache/*.tmp, see

@@ -19,6 +19,7 @@
 #include <system_error>
 #include <unordered_map>
 
+#include "penumbra/scene/host_cache.h"
 #include "penumbra/scene/loaders.h"
 #include "volume_file.h"
 
@@ -50,51 +51,6 @@ std::string random_suffix() {
   std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(generator()));
   return text;
 }
-
-// Least-recently-used volumes in host memory, bounded by the bytes of their float values.
-class HostCache {
- public:
-  explicit HostCache(std::uint64_t budget) : budget_(budget) {}
-
-  SharedVolume find(const std::string& id) {
-    const auto it = by_id_.find(id);
-    if (it == by_id_.end()) return nullptr;
-    lru_.splice(lru_.begin(), lru_, it->second);  // now the most recently used
-    return it->second->volume;
-  }
-
-  // Keeps `volume`, evicting the least recently used until within budget. A volume larger
-  // than the whole budget is not kept (it would evict everything and still not fit).
-  void insert(SharedVolume volume) {
-    if (find(volume->id)) return;
-    const std::uint64_t bytes = volume->values.size() * sizeof(float);
-    if (bytes > budget_) return;
-    while (bytes_ + bytes > budget_) erase(lru_.back().volume->id);
-    lru_.push_front(Entry{std::move(volume), bytes});
-    by_id_[lru_.front().volume->id] = lru_.begin();
-    bytes_ += bytes;
-  }
-
-  void erase(const std::string& id) {
-    const auto it = by_id_.find(id);
-    if (it == by_id_.end()) return;
-    bytes_ -= it->second->bytes;
-    lru_.erase(it->second);
-    by_id_.erase(it);
-  }
-
-  std::uint64_t bytes() const { return bytes_; }
-
- private:
-  struct Entry {
-    SharedVolume volume;
-    std::uint64_t bytes;
-  };
-  std::uint64_t budget_;
-  std::uint64_t bytes_ = 0;
-  std::list<Entry> lru_;  // most recently used first
-  std::unordered_map<std::string, std::list<Entry>::iterator> by_id_;
-};
 
 }  // namespace
 
@@ -356,7 +312,7 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
     store.writing.erase(id);
     if (stored) {
       store.index[id] = *stored;
-      store.cache.insert(std::make_shared<const Volume>(std::move(volume)));
+      store.cache.insert(id, std::make_shared<const Volume>(std::move(volume)));
     }
   }
   store.put_done.notify_all();
@@ -390,7 +346,7 @@ Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
     store.loading.erase(id);
     if (!result && result.error().code == "corrupt_volume") store.drop_corrupt(id);
     if (!result && result.error().code == "not_found") result = not_found(id);
-    if (result && store.index.contains(id)) store.cache.insert(*result);  // unless removed
+    if (result && store.index.contains(id)) store.cache.insert(id, *result);  // unless removed
   }
   promise.set_value(result);
   return result;

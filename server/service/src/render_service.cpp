@@ -17,6 +17,7 @@
 #include <unordered_map>
 
 #include "penumbra/image/frame.h"
+#include "penumbra/scene/host_cache.h"
 
 namespace penumbra::service {
 namespace {
@@ -76,8 +77,11 @@ class RenderServiceImpl {
   std::atomic<bool> rendering{false};  // the worker has a frame on the device
   std::thread worker;
 
-  std::mutex volumes_mutex;  // builtin and path volumes, loaded once
-  std::map<std::string, std::shared_ptr<const scene::Volume>> loaded;
+  // Builtin and path volumes, least recently used first out once they pass
+  // options.host_cache_bytes (a client walking through builtin sizes, or a file edited again
+  // and again, would otherwise keep every one it ever asked for); made again when needed.
+  mutable std::mutex volumes_mutex;
+  scene::HostCache loaded{0};
 
   mutable std::mutex scenes_mutex;
   std::map<std::string, protocol::Scene> scenes;
@@ -164,8 +168,7 @@ class RenderServiceImpl {
       key = "path:" + file.string() + path_stamp(file);
     }
     std::lock_guard lock(volumes_mutex);
-    auto it = loaded.find(key);
-    if (it != loaded.end()) return it->second;
+    if (auto hit = loaded.find(key)) return hit;
     Result<scene::Volume> volume = Error{"internal", "", ""};
     if (ref.kind == Kind::builtin) {
       volume = scene::make_builtin(ref.builtin, ref.size);
@@ -180,7 +183,7 @@ class RenderServiceImpl {
     }
     if (!volume) return volume.error();
     auto shared = std::make_shared<const scene::Volume>(std::move(*volume));
-    loaded.emplace(key, shared);
+    loaded.insert(key, shared);
     return shared;
   }
 
@@ -213,11 +216,13 @@ RenderService::~RenderService() = default;
 Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOptions& options) {
   auto impl = std::make_unique<RenderServiceImpl>();
   impl->options = options;
+  impl->loaded = scene::HostCache(options.host_cache_bytes);
   const auto sharing = options.shared_data_dir ? scene::Sharing::shared : scene::Sharing::exclusive;
   auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing);
   if (!store) return store.error();
   impl->store = std::move(*store);
-  auto phase_tables = scene::PhaseTableStore::open(options.data_dir, {}, sharing);
+  auto phase_tables =
+      scene::PhaseTableStore::open(options.data_dir, {}, sharing, options.mie_cache_bytes);
   if (!phase_tables) return phase_tables.error();
   impl->phase_tables = std::move(*phase_tables);
   auto context = render::Context::create(options.device);
@@ -397,6 +402,10 @@ int RenderService::queue_depth() const {
 bool RenderService::rendering() const { return impl_->rendering; }
 std::uint64_t RenderService::device_bytes() const { return impl_->renderer->device_bytes(); }
 std::uint64_t RenderService::device_budget() const { return impl_->options.device_budget; }
+std::uint64_t RenderService::loaded_volume_bytes() const {
+  std::lock_guard lock(impl_->volumes_mutex);
+  return impl_->loaded.bytes();
+}
 std::uint64_t RenderService::frame_cache_bytes() const {
   std::lock_guard lock(impl_->cache_mutex);
   return impl_->cache_bytes;

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <list>
 #include <map>
 #include <memory>
@@ -48,11 +49,15 @@ GpuPhaseTable to_gpu_table(const RgbPhaseTable& table);
 
 // Computed tables by cache_key(params): in memory (least recently used dropped beyond
 // max_entries) and, if disk_dir is not empty, as JSON files there (mie-<hash>.json), read
-// back when the key in the file matches. Thread-safe; two threads missing the same key at
-// once both compute it.
+// back when the key in the file matches. The files stay within max_disk_bytes: past it the
+// least recently used go (a table read back counts as used), so a client sweeping droplet
+// sizes cannot fill the disk. Thread-safe; two threads missing the same key at once both
+// compute it.
+inline constexpr std::uint64_t kDefaultDiskCacheBytes = 256ull << 20;
 class PhaseTableCache {
  public:
-  explicit PhaseTableCache(std::string disk_dir = {}, std::size_t max_entries = 32);
+  explicit PhaseTableCache(std::string disk_dir = {}, std::size_t max_entries = 32,
+                           std::uint64_t max_disk_bytes = kDefaultDiskCacheBytes);
   Result<std::shared_ptr<const RgbPhaseTable>> get(const MieParams& params);
 
   struct Stats {
@@ -63,9 +68,11 @@ class PhaseTableCache {
  private:
   std::shared_ptr<const RgbPhaseTable> load(const std::string& key) const;
   void store(const std::string& key, const RgbPhaseTable& table) const;
+  void prune(const std::string& kept) const;  // the files within max_disk_bytes_
 
   std::string disk_dir_;
   std::size_t max_entries_;
+  std::uint64_t max_disk_bytes_;
   mutable std::mutex mutex_;
   std::list<std::string> order_;  // most recent first
   std::map<std::string, std::shared_ptr<const RgbPhaseTable>> tables_;

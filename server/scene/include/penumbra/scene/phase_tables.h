@@ -53,9 +53,11 @@ class PhaseTableStore {
   static constexpr int kTableSize = 1024;          // entries the uploads are resampled to
 
   // data_dir empty: in memory only (nothing written). Errors: "io_error".
+  // mie_cache_bytes bounds the computed tables' files (mie::PhaseTableCache).
   static Result<std::unique_ptr<PhaseTableStore>> open(
       const std::filesystem::path& data_dir, const protocol::PhaseTableLimits& limits = {},
-      Sharing sharing = Sharing::exclusive);
+      Sharing sharing = Sharing::exclusive,
+      std::uint64_t mie_cache_bytes = mie::kDefaultDiskCacheBytes);
 
   // Parses, validates and resamples a CSV or JSON table (protocol/phase_table.h) and stores it.
   // Storing the same table again (even spelt differently) is a no-op returning the same info;
@@ -81,7 +83,7 @@ class PhaseTableStore {
     std::shared_ptr<const mie::GpuPhaseTable> table;
   };
   PhaseTableStore(std::filesystem::path dir, std::string cache_dir,
-                  const protocol::PhaseTableLimits& limits);
+                  const protocol::PhaseTableLimits& limits, std::uint64_t mie_cache_bytes);
   Status load_existing();
   Result<Entry> make_entry(std::string_view text) const;
   Result<Entry> read_entry(const std::filesystem::path& path) const;

@@ -26,8 +26,10 @@ struct ServiceOptions {
   std::filesystem::path data_dir = "penumbra-data";
   bool shared_data_dir = false;  // replicas use data_dir at once (scene::Sharing::shared)
   std::uint64_t device_budget = 4ull << 30;        // device memory for volumes and frames
-  std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory
+  std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory: uploaded ones,
+                                                   // and builtin and path ones, each this much
   std::uint64_t frame_cache_bytes = 256ull << 20;  // encoded frames kept by ETag
+  std::uint64_t mie_cache_bytes = 256ull << 20;    // computed Mie tables' files on disk
   int queue_length = 32;                           // frames waiting for the device
   std::chrono::milliseconds deadline{30000};       // per request, queueing included
   protocol::Limits limits;
@@ -89,6 +91,9 @@ class RenderService {
   std::uint64_t device_bytes() const;
   std::uint64_t device_budget() const;
   std::uint64_t frame_cache_bytes() const;  // encoded frames held (options.frame_cache_bytes)
+  // Builtin and path volumes held in host memory (bounded by options.host_cache_bytes, as the
+  // store's cache of uploaded volumes is).
+  std::uint64_t loaded_volume_bytes() const;
 
   // Stops taking frames: queued ones fail with "shutting_down", the one rendering finishes.
   void shutdown();
