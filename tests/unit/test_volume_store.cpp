@@ -134,6 +134,7 @@ TEST_F(VolumeStoreTest, PutIsIdempotentAndInfoListRemoveWork) {
 
   const auto listed = store.list();
   ASSERT_EQ(listed.size(), 5u);
+  EXPECT_EQ(store.size(), 5u);  // counted without the copies (/metrics)
   std::sort(ids.begin(), ids.end());
   for (std::size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(listed[i].id, ids[i]);
 
@@ -152,6 +153,7 @@ TEST_F(VolumeStoreTest, PutIsIdempotentAndInfoListRemoveWork) {
   EXPECT_EQ(store.get(ids[0]).error().code, "not_found");
   EXPECT_EQ(store.remove(ids[0]).error().code, "not_found");
   EXPECT_EQ(store.list().size(), 4u);
+  EXPECT_EQ(store.size(), 4u);
   EXPECT_FALSE(fs::exists(dir_ / "volumes" / (ids[0] + ".pvol")));
 }
 
@@ -233,6 +235,7 @@ TEST_F(VolumeStoreTest, ASharedStoreFindsWhatAnotherStoredAndNoticesWhatItRemove
   EXPECT_TRUE(bit_equal((*loaded)->values, original.values));
   const Volume second = cloud(10, Dtype::uint8, 4);
   const std::string second_id = a->put(second).value().id;
+  EXPECT_EQ(b->size(), 2u);  // a shared store counts what the directory holds now
   auto listed = b->list();
   ASSERT_EQ(listed.size(), 2u);
   EXPECT_TRUE(listed[0].id == second_id || listed[1].id == second_id);
@@ -247,7 +250,9 @@ TEST_F(VolumeStoreTest, ASharedStoreFindsWhatAnotherStoredAndNoticesWhatItRemove
   ASSERT_FALSE(gone.ok());
   EXPECT_EQ(gone.error().code, "not_found");
   EXPECT_EQ(b->list().size(), 1u);
+  EXPECT_EQ(b->size(), 1u);
   ASSERT_TRUE(b->remove(second_id).ok());  // one a stored, never asked for by b before
+  EXPECT_EQ(a->size(), 0u);
   EXPECT_TRUE(a->list().empty());
   ASSERT_TRUE(a->put(original).ok());
   EXPECT_TRUE(b->get(id).ok());

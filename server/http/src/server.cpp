@@ -348,7 +348,7 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           double(connections.timed_out), "counter");
     gauge("penumbra_http_evicted_total", "Connections closed to stay within --max-connections.",
           double(connections.evicted), "counter");
-    gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().list().size()));
+    gauge("penumbra_volumes", "Volumes stored.", double(api.service.volumes().size()));
     gauge("penumbra_volume_host_cache_bytes", "Volumes cached in host memory.",
           double(api.service.volumes().cached_bytes()));
     gauge("penumbra_loaded_volume_cache_bytes",

@@ -370,6 +370,12 @@ std::vector<VolumeInfo> VolumeStore::list() const {
   return infos;
 }
 
+std::size_t VolumeStore::size() const {
+  impl_->rescan();
+  std::lock_guard lock(impl_->mutex);
+  return impl_->index.size();
+}
+
 Status VolumeStore::remove(const std::string& id) {
   VolumeStoreImpl& store = *impl_;
   store.refresh(id);

@@ -78,6 +78,7 @@ class VolumeStore {
   Result<std::shared_ptr<const Volume>> get(const std::string& id);
   std::optional<VolumeInfo> info(const std::string& id) const;
   std::vector<VolumeInfo> list() const;  // sorted by id
+  std::size_t size() const;              // how many list() would give, without copying them
   Status remove(const std::string& id);
   std::vector<std::string> skipped() const;        // files that failed their check at open
   std::vector<SkippedFile> skipped_files() const;  // the same, with where they went and why
