@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <limits>
+#include <thread>
 
 #include "penumbra/image/frame.h"
 #include "text_fields.h"
@@ -267,6 +270,12 @@ TEST(Provenance, FramesOfNewScenesLeaveNothingInOiiosStringTable) {
   const std::size_t interned = OIIO::ustring::total_ustrings();
   for (int i = 1; i <= 20; ++i)
     for (ImageFormat format : formats) ASSERT_TRUE(encode(frame, format, 1.0, provenance(i)).ok());
+  EXPECT_EQ(OIIO::ustring::total_ustrings(), interned);
+  // Nor the time of writing: OIIO's EXR writer would intern each new second's capDate. Wait for
+  // the clock's second to turn, then encode again.
+  const std::time_t second = std::time(nullptr);
+  while (std::time(nullptr) == second) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (ImageFormat format : formats) ASSERT_TRUE(encode(frame, format, 1.0, provenance(21)).ok());
   EXPECT_EQ(OIIO::ustring::total_ustrings(), interned);
 }
 

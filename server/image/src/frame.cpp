@@ -196,6 +196,9 @@ Result<std::vector<std::uint8_t>> encode(const Frame& frame, protocol::ImageForm
       oiio::ImageSpec spec(frame.width, frame.height, 4, oiio::TypeDesc::FLOAT);
       spec.attribute("compression", "zip");
       spec.attribute("oiio:ColorSpace", "Linear");
+      // Left unset, OIIO's EXR writer stamps the wall-clock second as capDate, interning each
+      // new second's string for the life of the process; empty, it writes none.
+      spec.attribute("DateTime", "");
       add_software(spec, provenance);
       auto bytes = write_in_memory(name, spec, frame.rgba.data());
       if (!bytes || provenance.empty()) return bytes;
