@@ -6,7 +6,7 @@ target_link_libraries(penumbra_shared_math INTERFACE glm::glm)
 
 file(GLOB shared_glsl CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.glsl)
 penumbra_embed_shaders(TARGET penumbra_shaders
-  SOURCES light_pass.comp eye_pass.comp
+  SOURCES light_pass.comp eye_pass.comp light_grid.comp
   INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/common
   DEPENDS ${shared_glsl})
 add_library(penumbra::shaders ALIAS penumbra_shaders)

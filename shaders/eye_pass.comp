@@ -13,6 +13,7 @@
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
+#include "point_light.glsl"
 #include "camera.glsl"
 #include "slab.glsl"
 #include "surface.glsl"
@@ -24,6 +25,47 @@ layout(binding = 6, rgba32f) uniform image2D eye_state;    // (C.rgb, T) between
 layout(binding = 7) uniform writeonly image2D frame_out;   // final premultiplied RGBA
 layout(binding = 11) uniform sampler1D mie_table;  // linear RGB over phase_table.glsl's u,
                                                    // renormalized (max 1 per channel)
+layout(binding = 12) uniform sampler3D light_grid;  // SPEC_POINT: optical depth to the light
+
+// A point or spot light's optical depth at x (nepers, densest channel), from the grid's nodes.
+float grid_depth(vec3 x) {
+  vec3 n = vec3(params.grid_nodes.xyz);
+  return texture(light_grid, ((x - params.grid_min.xyz) * params.grid_scale.xyz + 0.5) / n).r;
+}
+
+// The light as a ray (or, for a point light, a piece of it) sees it: the cosines of the phase
+// angle in cancellation-free form, the 2D table's u, and the radiance times what of the phase
+// function does not vary along it (all of it for a constant g; the Mie table's part otherwise).
+struct RayLight {
+  float one_minus_cos, one_plus_cos, table_u;
+  vec3 lit, table_lit;
+};
+RayLight ray_light(vec3 dir, vec3 light_dir, vec3 light_radiance) {
+  RayLight r;
+  vec3 to_light_minus = dir - light_dir;
+  vec3 to_light_plus = dir + light_dir;
+  r.one_minus_cos = 0.5 * dot(to_light_minus, to_light_minus);
+  r.one_plus_cos = 0.5 * dot(to_light_plus, to_light_plus);
+  r.table_u = SPEC_PHASE_PATH == PEN_PHASE_TABLE ? pen_phase_table_u(r.one_minus_cos, r.one_plus_cos) : 0.0;
+  r.lit = light_radiance;
+  if (SPEC_PHASE_PATH == PEN_PHASE_ISOTROPIC) r.lit *= pen_isotropic(SPEC_NORMALIZATION);
+  if (SPEC_PHASE_PATH == PEN_PHASE_PER_PIXEL)
+    r.lit *= pen_hg(r.one_minus_cos, r.one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
+  // Tabulated (Mie) phase: one lookup per ray, per channel; HG's share of the blend per ray
+  // for constant g, per sample otherwise.
+  r.table_lit = vec3(0.0);
+  float hg_share = 1.0 - params.phase_table.w;
+  if (SPEC_PHASE_PATH == PEN_PHASE_MIE) {
+    float u = pen_phase1d_u(r.one_minus_cos, r.one_plus_cos);
+    vec3 p = texture(mie_table, pen_phase1d_texcoord(u, textureSize(mie_table, 0))).rgb;
+    r.table_lit = light_radiance * params.phase_table.w * p * params.phase_table.rgb;
+    r.lit = r.table_lit;
+    if (SPEC_G_SOURCE == PEN_G_CONSTANT && hg_share > 0.0)
+      r.lit += light_radiance * hg_share *
+               pen_hg(r.one_minus_cos, r.one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
+  }
+  return r;
+}
 
 float phase_value(float one_minus_cos, float one_plus_cos, float table_u, float g) {
   if (SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
@@ -182,29 +224,12 @@ void main() {
     vec3 light_radiance = params.light_radiance.rgb;
     float ambient = params.light_dir.w;
 
-    vec3 to_light_minus = dir - light_dir;
-    vec3 to_light_plus = dir + light_dir;
-    float one_minus_cos = 0.5 * dot(to_light_minus, to_light_minus);
-    float one_plus_cos = 0.5 * dot(to_light_plus, to_light_plus);
-    float table_u = SPEC_PHASE_PATH == PEN_PHASE_TABLE ? pen_phase_table_u(one_minus_cos, one_plus_cos) : 0.0;
-    // Constant phase paths are evaluated once per ray (theta only changes between rays).
-    vec3 lit = light_radiance;
-    if (SPEC_PHASE_PATH == PEN_PHASE_ISOTROPIC) lit *= pen_isotropic(SPEC_NORMALIZATION);
-    if (SPEC_PHASE_PATH == PEN_PHASE_PER_PIXEL)
-      lit *= pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
-    // Tabulated (Mie) phase: one lookup per ray, per channel; HG's share of the blend per ray
-    // for constant g, per sample otherwise.
-    vec3 table_lit = vec3(0.0);
+    // Constant phase paths are evaluated once per ray (theta only changes between rays); for a
+    // point or spot light once per piece, at its middle (SPEC_POINT, below).
+    RayLight rl = ray_light(dir, light_dir, light_radiance);
+    float one_minus_cos = rl.one_minus_cos, one_plus_cos = rl.one_plus_cos, table_u = rl.table_u;
+    vec3 lit = rl.lit, table_lit = rl.table_lit;
     float hg_share = 1.0 - params.phase_table.w;
-    if (SPEC_PHASE_PATH == PEN_PHASE_MIE) {
-      float u = pen_phase1d_u(one_minus_cos, one_plus_cos);
-      vec3 p = texture(mie_table, pen_phase1d_texcoord(u, textureSize(mie_table, 0))).rgb;
-      table_lit = light_radiance * params.phase_table.w * p * params.phase_table.rgb;
-      lit = table_lit;
-      if (SPEC_G_SOURCE == PEN_G_CONSTANT && hg_share > 0.0)
-        lit += light_radiance * hg_share *
-               pen_hg(one_minus_cos, one_plus_cos, params.phase.x, SPEC_NORMALIZATION);
-    }
     // Early termination from the error budget: what the rest of the ray can still add is at
     // most T * (the largest in-scattered plus ambient radiance, colour <= 1), and what it can
     // still take from the background T * background; the ray stops once that is below
@@ -216,9 +241,17 @@ void main() {
                             SPEC_PHASE_PATH == PEN_PHASE_TABLE ||
                             (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT);
     vec3 lit_bound = per_sample_phase ? table_lit + light_radiance * params.phase.y : lit;
+    // A point light's: any phase angle, its falloff and cone at their largest over the box.
+    if (SPEC_POINT != 0) {
+      vec3 k = params.phase_table.rgb;
+      float table_most = SPEC_PHASE_PATH == PEN_PHASE_MIE ? params.phase_table.w * max(max(k.r, k.g), k.b) : 0.0;
+      float hg_most = SPEC_PHASE_PATH == PEN_PHASE_MIE ? hg_share * params.phase.y : params.phase.y;
+      lit_bound = vec3(light_radiance * params.light_cone.z * (hg_most + table_most));
+    }
     // The surface term's phase function is at most 2 (renormalized; surface.glsl).
     if (SPEC_SURFACE_TERM != 0)
-      lit_bound = max(lit_bound, light_radiance * (SPEC_NORMALIZATION == PEN_NORM_NORMALIZED
+      lit_bound = max(lit_bound, light_radiance * (SPEC_POINT != 0 ? params.light_cone.z : 1.0) *
+                                     (SPEC_NORMALIZATION == PEN_NORM_NORMALIZED
                                                        ? 2.0 / PEN_PI : 2.0));
     float remaining_bound = SPEC_LIGHT != 0 ? max(max(lit_bound.r, lit_bound.g), lit_bound.b) : 0.0;
     remaining_bound += ambient;
@@ -264,7 +297,7 @@ void main() {
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
-      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0 && !have_exit) {
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0 && SPEC_POINT == 0 && !have_exit) {
         exit_front =
             max((exit_face - (p0 + tau * dir - light_centre)) * exit_scale, vec3(0.0)) +
             exit_parallel;
@@ -414,7 +447,7 @@ void main() {
       }
       float len_front = s * len, len_own = len - len_front;
       vec3 exit_back = vec3(0.0);
-      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0)
+      if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0 && SPEC_POINT == 0)
         exit_back =
             max((exit_face - (p0 + tau_end * dir - light_centre)) * exit_scale, vec3(0.0)) +
             exit_parallel;
@@ -423,12 +456,35 @@ void main() {
         vec3 in_scatter = vec3(0.0);
         vec3 alpha_front = vec3(0.0), shadowed_front = vec3(0.0);
         vec3 scatter = lit;
+        vec3 radiance_here = light_radiance;  // a point light's falloff and cone applied
+        if (SPEC_LIGHT != 0 && SPEC_POINT != 0) {
+          // A point or spot light: its direction, falloff and cone at the piece's middle, and
+          // the phase function's constant part for that direction.
+          vec3 to = params.light_position.xyz - x;
+          float r2 = dot(to, to);
+          light_dir = r2 > 0.0 ? to * inversesqrt(r2) : params.light_dir.xyz;
+          float reach = pen_point_falloff_mean(params.light_position.xyz - p0, dir, tau, tau_end,
+                                               params.light_position.w, int(params.light_cone.y)) *
+                        pen_spot_factor(-dot(light_dir, params.light_spot.xyz),
+                                        params.light_spot.w, params.light_cone.x);
+          radiance_here = light_radiance * reach;
+          rl = ray_light(dir, light_dir, radiance_here);
+          one_minus_cos = rl.one_minus_cos, one_plus_cos = rl.one_plus_cos, table_u = rl.table_u;
+          scatter = rl.lit;
+          table_lit = rl.table_lit;
+        }
         if (SPEC_LIGHT != 0) {
           // An unshadowed light (SPEC_LIGHT 2, light.shadows false): T_light = 1, so the piece
           // in-scatters its own opacity, as the ambient term does; no light buffer is read.
           vec3 xl = x;
           vec3 shadowed = alpha;
-          if (SPEC_LIGHT == PEN_LIGHT_SHADOWED) {
+          if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_POINT != 0) {
+            // The light's optical depth at the piece's ends from the grid, affine between them.
+            float sigma = pen_sigma(tf.a, inv_u);
+            shadowed = piece_scatter(sigma * len_own, grid_depth(p0 + tau * dir),
+                                     sigma * len_own + grid_depth(p0 + tau_end * dir));
+          }
+          if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_POINT == 0) {
             // Light paths from the slab's front plane to the piece's ends.
             float f_a = f_front;
             float f_b = clamp(q0 + tau_end * dq - float(k), 0.0, 1.0) * dl;
@@ -505,7 +561,7 @@ void main() {
             float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
-            scatter = table_lit + light_radiance * hg_share *
+            scatter = table_lit + radiance_here * hg_share *
                       pen_hg(one_minus_cos, one_plus_cos, g, SPEC_NORMALIZATION);
           }
           if (SPEC_PHASE_PATH == PEN_PHASE_ANALYTIC || SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
@@ -523,7 +579,7 @@ void main() {
             float share = pen_surface_share(params.surface.x, length(gradient) * params.surface.y);
             float surface = pen_surface_phase(pen_facing_normal(gradient, dir), light_dir, -dir,
                                               params.surface.z, params.surface.w, SPEC_NORMALIZATION);
-            scatter = (1.0 - share) * scatter + share * (light_radiance * surface);
+            scatter = (1.0 - share) * scatter + share * (radiance_here * surface);
           }
           in_scatter = scatter * shadowed;
         }

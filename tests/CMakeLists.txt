@@ -31,7 +31,7 @@ penumbra_test(test_scene_json_features LABEL unit SOURCES unit/test_scene_json_f
 penumbra_test(test_api LABEL unit SOURCES unit/test_api.cpp LIBS penumbra::protocol)
 penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
-penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene)
+penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene penumbra::shared_math)
 penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
 # With OpenImageIO itself, to count its interned strings, and the private text_fields.h.
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp
@@ -73,6 +73,7 @@ penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS
 penumbra_test(test_clipping LABEL gpu SOURCES gpu/test_clipping.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_chromatic LABEL gpu SOURCES gpu/test_chromatic.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_lights LABEL gpu SOURCES gpu/test_lights.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
+penumbra_test(test_point_lights LABEL gpu SOURCES gpu/test_point_lights.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_surface_term LABEL gpu SOURCES gpu/test_surface_term.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::scene penumbra::shared_math)
 penumbra_test(test_estimate LABEL gpu SOURCES gpu/test_estimate.cpp LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_dense_media LABEL gpu SOURCES gpu/test_dense_media.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <span>
 #include <vector>
 
 #include "field_reader.h"
@@ -34,6 +35,7 @@ using detail::join;
 using detail::kAnyFinite;
 using detail::kClipShadows;
 using detail::kClipSpaces;
+using detail::kFalloffs;
 using detail::kGSources;
 using detail::kImageFormats;
 using detail::kNormalizations;
@@ -54,8 +56,13 @@ constexpr std::string_view kSceneFields[] = {
 constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
-constexpr std::string_view kLightFields[] = {"type",      "direction", "color",
-                                             "intensity", "ambient",   "shadows"};
+constexpr std::string_view kLightFields[] = {
+    "type",     "direction", "color",  "intensity",      "ambient",      "shadows",
+    "position", "falloff",   "target", "cone_angle_deg", "cone_softness"};
+// The fields of each type besides type, color, intensity, ambient and shadows.
+constexpr std::string_view kDirectionalOnly[] = {"direction"};
+constexpr std::string_view kPositionalOnly[] = {"position", "falloff"};
+constexpr std::string_view kSpotOnly[] = {"target", "cone_angle_deg", "cone_softness"};
 constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance",
                                                         "extinction_color"};
 constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g"};
@@ -263,18 +270,67 @@ class SceneReader : detail::FieldReader {
   void light(const Field& field, Light& light) {
     if (object(field, kLightFields)) {
       const Field type = at(field, "type");
-      if (string(type, light.type) && light.type != "directional") {
+      if (string(type, light.type) && light.type != "directional" && light.type != "point" &&
+          light.type != "spot") {
         fail("unsupported", type.name,
              type.name + " " + describe(*type.value) +
-                 " is not supported; the only supported type is \"directional\"");
+                 " is not supported; the supported types are \"directional\", \"point\" and "
+                 "\"spot\"");
       }
-      vector(at(field, "direction"), kAnyFinite, light.direction);
+      if (error_) return;
+      const bool positional = light.type != "directional", spot = light.type == "spot";
+      // A field of another type's is an error, not ignored: a user who sets a point light's
+      // direction expects it to do something.
+      const auto not_for = [&](std::span<const std::string_view> names, const char* which) {
+        for (std::string_view name : names) {
+          const Field f = at(field, std::string(name));
+          if (f.value && !error_)
+            fail("invalid_value", f.name,
+                 f.name + " is for " + which + " lights; this light is \"" + light.type + "\"" +
+                     (name == "direction" ? " (it lights each point from its position)" : ""));
+        }
+      };
+      if (positional) not_for(kDirectionalOnly, "directional");
+      if (!positional) not_for(kPositionalOnly, "point and spot");
+      if (!spot) not_for(kSpotOnly, "spot");
+      if (error_) return;
+      const Range coordinate = closed(-limits_.max_abs_coordinate, limits_.max_abs_coordinate);
+      if (positional) {
+        const Field position = at(field, "position");
+        if (!position.value)
+          return fail("missing_field", position.name,
+                      position.name + " is required for a " + light.type +
+                          " light: where the light is, [x, y, z] in world units");
+        vector(position, coordinate, light.position);
+        enumeration(at(field, "falloff"), kFalloffs, light.falloff);
+      } else {
+        vector(at(field, "direction"), kAnyFinite, light.direction);
+      }
+      if (spot) {
+        vector(at(field, "target"), coordinate, light.target);
+        number(at(field, "cone_angle_deg"), open_closed(0.0, 180.0), light.cone_angle_deg);
+        number(at(field, "cone_softness"), kUnit, light.cone_softness);
+      }
       vector(at(field, "color"), kRadiance, light.color);
       number(at(field, "intensity"), kRadiance, light.intensity);
       number(at(field, "ambient"), kRadiance, light.ambient);
       boolean(at(field, "shadows"), light.shadows);
     }
     if (error_) return;
+    if (light.type == "spot" && !(length(light.target - light.position) > kMinCameraDistance)) {
+      return fail("invalid_value", child(field.name, "target"),
+                  child(field.name, "target") + " must differ from " +
+                      child(field.name, "position") + " (the spot is aimed from one at the other)");
+    }
+    if (light.type != "directional") {
+      // Toward the light from the box centre, or from the light's aim where it sits at the centre.
+      const Vec3 from_centre = light.position, from_aim = light.position - light.target;
+      const Vec3 toward = length(from_centre) > kMinDirectionLength ? from_centre
+                          : length(from_aim) > kMinDirectionLength  ? from_aim
+                                                                    : Vec3{0.0, 1.0, 0.0};
+      light.direction = scaled(toward, 1.0 / length(toward));
+      return;
+    }
     // The default direction is normalised here too, so code downstream never has to.
     const double direction_length = length(light.direction);
     if (!(direction_length > kMinDirectionLength)) {

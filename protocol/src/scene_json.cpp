@@ -15,6 +15,7 @@ using detail::EnumName;
 using detail::kClipShadows;
 using detail::kClipSpaces;
 using detail::kDistributions;
+using detail::kFalloffs;
 using detail::kGSources;
 using detail::kImageFormats;
 using detail::kMieExtinctions;
@@ -93,11 +94,19 @@ json to_json(const Scene& scene) {
                        {"height", c.height}};
 
   auto light_json = [](const Light& l) {
-    json out = {{"type", l.type},
-                {"direction", l.direction},
-                {"color", l.color},
-                {"intensity", l.intensity},
-                {"ambient", l.ambient}};
+    json out = {
+        {"type", l.type}, {"color", l.color}, {"intensity", l.intensity}, {"ambient", l.ambient}};
+    if (l.type == "directional") {
+      out["direction"] = l.direction;
+    } else {
+      out["position"] = l.position;
+      out["falloff"] = name_of<Falloff>(kFalloffs, l.falloff);
+    }
+    if (l.type == "spot") {
+      out["target"] = l.target;
+      out["cone_angle_deg"] = l.cone_angle_deg;
+      out["cone_softness"] = l.cone_softness;
+    }
     if (!l.shadows) out["shadows"] = false;  // a shadowed light keeps its document and hash
     return out;
   };

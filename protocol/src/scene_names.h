@@ -15,6 +15,8 @@ struct EnumName {
   bool alias = false;  // accepted on input, never written or listed
 };
 
+inline constexpr EnumName<Falloff> kFalloffs[] = {{"inverse_square", Falloff::inverse_square},
+                                                  {"none", Falloff::none}};
 inline constexpr EnumName<Projection> kProjections[] = {{"perspective", Projection::perspective},
                                                         {"orthographic", Projection::orthographic}};
 inline constexpr EnumName<PhaseModel> kPhaseModels[] = {

@@ -10,7 +10,7 @@ add_library(penumbra_scene src/volume.cpp src/builtin_volumes.cpp src/frame_setu
   src/dicom_check.cpp src/dicom_sources.cpp src/vdb.cpp src/detect.cpp)
 add_library(penumbra::scene ALIAS penumbra_scene)
 target_include_directories(penumbra_scene PUBLIC include)
-target_link_libraries(penumbra_scene PUBLIC penumbra::protocol glm::glm PRIVATE penumbra::warnings
+target_link_libraries(penumbra_scene PUBLIC penumbra::protocol glm::glm PRIVATE penumbra::warnings penumbra::shared_math
   OpenSSL::Crypto ZLIB::ZLIB gdcmMSFF PkgConfig::libzip PkgConfig::OpenImageIO)
 # GDCM's config names its headers' folder but exports no usage requirements for it.
 target_include_directories(penumbra_scene SYSTEM PRIVATE ${GDCM_INCLUDE_DIRS})

@@ -49,6 +49,17 @@ struct PenFrameParams {
   vec4 surface;           // the gradient surface term (SPEC_SURFACE_TERM): x: weight; y: 1 /
                           // the reference gradient (volume units per world unit); z: specular;
                           // w: shininess
+  // A point or spot light (SPEC_POINT; point_light.glsl). Its light's optical depth comes from
+  // the light grid (light_grid.comp), a node grid over the light's box.
+  vec4 light_position;    // xyz: the light's position (world); w: r_min^2 of its falloff
+  vec4 light_spot;        // xyz: the spot's unit axis (the way it shines); w: cos of the cone's
+                          // half-angle (-2: no cone)
+  vec4 light_cone;        // x: cos of the cone's unfaded part (-2: no cone); y: falloff
+                          // (PEN_POINT_INVERSE_SQUARE or 0); z: a bound on falloff * spot over
+                          // the eye's clip box (early termination); w: -
+  vec4 grid_min;          // xyz: the grid's first node (world); w: -
+  vec4 grid_scale;        // xyz: (nodes - 1) / extent per axis (nodes per world unit); w: -
+  ivec4 grid_nodes;       // xyz: nodes per axis; w: -
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame
@@ -61,7 +72,7 @@ struct PenChunk {
 const int PEN_FLAG_FIRST_CHUNK = 1;  // eye state starts at (0, T = 1); light buffer at 1
 const int PEN_FLAG_LAST_CHUNK = 2;   // add the background and write the final frame
 
-// Specialization constants (constant_id) shared by both passes.
+// Specialization constants (constant_id) shared by both passes (12: SPEC_POINT, eye pass).
 const int PEN_SPEC_LIGHT = 0;       // PEN_LIGHT_* below
 const int PEN_SPEC_PHASE_PATH = 1;  // PEN_PHASE_* below
 const int PEN_SPEC_NORMALIZATION = 2;

@@ -107,6 +107,10 @@ layout(constant_id = 7) const int SPEC_LIGHT_EVENTS = 1;
 // piece's middle (the midpoint rule); 0: the mean extinction up to the slab's front plane and
 // the closed-form slab integral (slab.glsl).
 layout(constant_id = 8) const int SPEC_THIN_LIGHT = 0;
+// Eye pass: 1 for a point or spot light (point_light.glsl): the light's optical depth from the
+// light grid (light_grid.comp), its direction, falloff and cone per piece. No light events,
+// thin light or hard surfaces with it (render_frame.cpp).
+layout(constant_id = 12) const int SPEC_POINT = 0;
 
 const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
 

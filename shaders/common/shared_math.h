@@ -23,6 +23,7 @@ using REAL3 = glm::vec3;
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
+#include "point_light.glsl"
 #include "slab.glsl"
 #include "surface.glsl"
 }  // namespace
@@ -38,6 +39,7 @@ using REAL3 = glm::dvec3;
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
+#include "point_light.glsl"
 #include "slab.glsl"
 #include "surface.glsl"
 }  // namespace

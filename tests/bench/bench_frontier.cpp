@@ -28,6 +28,7 @@
 #include "frame_timing.h"
 #include "frontier_configs.h"
 #include "frontier_scenes.h"
+#include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 #include "shared_math.h"
 
@@ -403,7 +404,8 @@ int main(int argc, char** argv) {
     // without it, at the default target: the demo cloud cut by a clip plane (its light through
     // the cut, or its shadow kept) and by a crop box; chromatic attenuation whose densest
     // channel is the grey medium's (0.25, 0.5, 1: the same plan, the eye pass per channel);
-    // the gradient surface term; two and four lights.
+    // the gradient surface term; two and four lights; the light as a point light and as a spot
+    // where the sun is (its falloff making up for the distance), and a point light inside.
     // Timed alternately, several rounds.
     if (b.name == "demo_cloud") {
       struct Feature {
@@ -412,10 +414,11 @@ int main(int argc, char** argv) {
         std::optional<protocol::Vec3> extinction;
         std::optional<protocol::Surface> surface;
         std::vector<protocol::Light> more_lights;  // lights beyond the scene's own
+        std::optional<protocol::Light> light;      // instead of the scene's own
         bool plan_of_none = false;  // at the plan the scene without features chose, explicit
         std::size_t baseline = 0;   // the feature its ratio is against
       };
-      std::vector<Feature> features(12);
+      std::vector<Feature> features(15);
       features[0].label = "none";
       features[1].label = "clip plane";
       features[1].clip.planes = {{{0.0, 0.0, 0.0}, {-0.957826, 0.0, 0.287348}}};
@@ -466,6 +469,26 @@ int main(int argc, char** argv) {
       features[11].more_lights = {fill};
       features[11].plan_of_none = true;
       features[11].baseline = 5;
+      // Point and spot lights (their light pass is the light grid): at 2 units toward the sun,
+      // its intensity times 4 + r_min^2 (the same radiance at the centre), and one inside.
+      protocol::Light point = b.scene.light;
+      point.type = "point";
+      point.position = {2.0 * point.direction[0], 2.0 * point.direction[1],
+                        2.0 * point.direction[2]};
+      point.intensity *= 4.0;
+      features[12].label = "point light";
+      features[12].light = point;
+      protocol::Light spot = point;
+      spot.type = "spot";
+      spot.cone_angle_deg = 30.0;
+      spot.cone_softness = 0.3;
+      features[13].label = "spot light (30 degrees)";
+      features[13].light = spot;
+      protocol::Light inside = point;
+      inside.position = {0.05, 0.1, 0.0};
+      inside.intensity = 0.02 * b.scene.light.intensity;
+      features[14].label = "point light inside";
+      features[14].light = inside;
       std::vector<std::vector<double>> medians(features.size());
       std::vector<render::FrameStats> stats(features.size());
       render::Renderer& r = renderer_for(1024);
@@ -483,6 +506,7 @@ int main(int argc, char** argv) {
           s.transfer_function.extinction_color = features[i].extinction;
           s.surface = features[i].surface;
           s.more_lights = features[i].more_lights;
+          if (features[i].light) s.light = *features[i].light;
           if (features[i].plan_of_none) {  // (features[0] was timed first in this round)
             s.quality.slices = stats[0].plan.slices;
             s.quality.light_resolution = stats[0].plan.light_resolution;
@@ -497,6 +521,24 @@ int main(int argc, char** argv) {
         std::sort(v.begin(), v.end());
         return v[v.size() / 2];
       };
+      // The point and spot lights' frames against the CPU reference (on a transparent
+      // background, every 4th pixel each way): the error their time comes with.
+      std::vector<double> achieved(features.size(), -1.0);
+      for (std::size_t i = 0; i < features.size(); ++i) {
+        if (!features[i].light) continue;
+        protocol::Scene s = b.scene;
+        s.quality = {};
+        s.light = *features[i].light;
+        s.image.background = {0.0, 0.0, 0.0, 0.0};
+        auto fs = scene::make_frame_setup(s, b.volume);
+        if (!fs) die(fs.error().message);
+        auto out = r.render(*fs, b.volume);
+        if (!out) die(out.error().message);
+        const int stride = options.quick ? 8 : 4;
+        const image::Frame ref =
+            reference::render(*fs, b.volume, {.step_voxels = 0.5, .pixel_stride = stride});
+        achieved[i] = testing::compare(out->frame, ref, stride).relative_rmse;
+      }
       for (std::size_t i = 0; i < features.size(); ++i) {
         const double ms = median(medians[i]);
         const double base = median(medians[features[i].baseline]);
@@ -507,20 +549,27 @@ int main(int argc, char** argv) {
           per_light += (per_light.empty() ? " lights " : ",") + std::to_string(l.plan.slices);
           light_slices.push_back(l.plan.slices);
         }
-        std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f%s\n",
+        char against_reference[48] = "";
+        if (achieved[i] >= 0.0)
+          std::snprintf(against_reference, sizeof against_reference, " achieved %.4f", achieved[i]);
+        std::printf("feature %-26s %8.1f ms  %.2fx  slices %d light %d predicted %.4f%s%s\n",
                     features[i].label.c_str(), ms, ms / base, stats[i].plan.slices,
-                    stats[i].plan.light_resolution, stats[i].predicted_error, per_light.c_str());
-        results["feature_cost"].push_back({{"scene", b.name},
-                                           {"feature", features[i].label},
-                                           {"median_ms", ms},
-                                           {"ratio", ms / base},
-                                           {"against", features[features[i].baseline].label},
-                                           {"slices", stats[i].plan.slices},
-                                           {"light_resolution", stats[i].plan.light_resolution},
-                                           {"predicted_error", stats[i].predicted_error},
-                                           {"lights", 1 + features[i].more_lights.size()},
-                                           {"light_slices", light_slices},
-                                           {"rounds", rounds}});
+                    stats[i].plan.light_resolution, stats[i].predicted_error, against_reference,
+                    per_light.c_str());
+        results["feature_cost"].push_back(
+            {{"scene", b.name},
+             {"feature", features[i].label},
+             {"median_ms", ms},
+             {"ratio", ms / base},
+             {"against", features[features[i].baseline].label},
+             {"slices", stats[i].plan.slices},
+             {"light_resolution", stats[i].plan.light_resolution},
+             {"predicted_error", stats[i].predicted_error},
+             {"lights", 1 + features[i].more_lights.size()},
+             {"light_slices", light_slices},
+             {"achieved_error",
+              achieved[i] >= 0.0 ? nlohmann::json(achieved[i]) : nlohmann::json()},
+             {"rounds", rounds}});
       }
     }
     save();

@@ -5,211 +5,15 @@
 //
 //   PENUMBRAD=build/penumbrad node --test tests/browser/   (CTest runs it as browser_client)
 import assert from 'node:assert/strict';
-import { spawn } from 'node:child_process';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
 import { after, before, describe, test } from 'node:test';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
-
-const here = path.dirname(fileURLToPath(import.meta.url));
-const repo = path.resolve(here, '..', '..');
-const PENUMBRAD = process.env.PENUMBRAD || path.join(repo, 'build', 'penumbrad');
-const WEB_ROOT = process.env.PENUMBRA_WEB_ROOT || path.join(repo, 'clients', 'web');
-const ARTIFACTS = process.env.PENUMBRA_BROWSER_ARTIFACTS || path.join(repo, 'build', 'browser-artifacts');
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const SIZE = 256;  // frames of the tests: small, so that lavapipe renders them quickly
-
-// ---- the daemon ----------------------------------------------------------------------------
-
-// Starts penumbrad on --port 0 and reads the port (and the demo volume's id) it prints.
-async function startDaemon(extra = []) {
-  const dir = fs.mkdtempSync(path.join(os.tmpdir(), 'penumbra-browser-'));
-  const child = spawn(PENUMBRAD, ['--port', '0', '--data-dir', path.join(dir, 'data'),
-                                  '--web-root', WEB_ROOT, '--access-log', '0', ...extra],
-                      { stdio: ['ignore', 'pipe', 'pipe'] });
-  let out = '', err = '';
-  child.stdout.on('data', (d) => { out += d; });
-  child.stderr.on('data', (d) => { err += d; });
-  const port = await new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error('penumbrad printed no port in 60 s:\n' + out + err)), 60000);
-    const check = () => {
-      const m = /listening on http:\/\/[0-9.]+:([0-9]+)\//.exec(out);
-      if (m) {
-        clearTimeout(timer);
-        resolve(Number(m[1]));
-      }
-    };
-    child.stdout.on('data', check);
-    child.on('exit', (code) => reject(new Error(`penumbrad exited (${code}):\n${out}${err}`)));
-  });
-  const demo = /demo volume: ([0-9a-f]{64})/.exec(out);
-  return {
-    port, dir, child, demoId: demo ? demo[1] : null, url: `http://127.0.0.1:${port}`,
-    log: () => out + err,
-    async stop() {
-      if (child.exitCode === null) {
-        const exited = new Promise((resolve) => child.on('exit', resolve));
-        child.kill('SIGTERM');
-        await Promise.race([exited, new Promise((r) => setTimeout(r, 10000))]);
-        if (child.exitCode === null) child.kill('SIGKILL');
-      }
-      fs.rmSync(dir, { recursive: true, force: true });
-    },
-  };
-}
-
-// ---- the page ------------------------------------------------------------------------------
+import {
+  ARTIFACTS, CHROMIUM, PENUMBRAD, SIZE, difference, drag, frameState, fullFrameAfter, lastScene,
+  launch, maxInflight, openPage, plotDifference, plotState, shot, startDaemon,
+} from './helpers.mjs';
 
 let browser, daemon;
-
-async function launch() {
-  return chromium.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-           '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-  });
-}
-
-// A page with everything it says and sends recorded: console errors, uncaught exceptions,
-// render requests (with their scene), and the most render requests ever in flight at once.
-async function openPage(url, { permissions = [] } = {}) {
-  const context = await browser.newContext({ viewport: { width: 1280, height: 860 }, acceptDownloads: true });
-  if (permissions.length) await context.grantPermissions(permissions, { origin: url });
-  const page = await context.newPage();
-  // Render requests outstanding on the page's side (a fetch ends when it settles or is
-  // aborted), counted where the page makes them: at most one is the rule.
-  await context.addInitScript(() => {
-    const fetch = window.fetch.bind(window);
-    const count = { inflight: 0, max: 0 };
-    window.__renderFetches = count;
-    window.fetch = (input, init = {}) => {
-      const url = typeof input === 'string' ? input : input.url;
-      if (!url.endsWith('/v1/render')) return fetch(input, init);
-      count.inflight++;
-      count.max = Math.max(count.max, count.inflight);
-      const done = () => { count.inflight--; };
-      const p = fetch(input, init);
-      p.then(done, done);
-      return p;
-    };
-  });
-  const rec = { errors: [], expectedFailures: [], renders: [], page, context };
-  page.on('console', (m) => {
-    if (m.type() !== 'error') return;
-    const where = m.location() && m.location().url ? m.location().url : '';
-    // A request the test makes fail on purpose logs "Failed to load resource" for its URL.
-    if (rec.expectedFailures.some((p) => where.includes(p))) return;
-    rec.errors.push(`${m.text()} (${where})`);
-  });
-  page.on('pageerror', (e) => rec.errors.push('uncaught: ' + e.message));
-  page.on('request', (r) => {
-    if (!r.url().endsWith('/v1/render') || r.method() !== 'POST') return;
-    const scene = JSON.parse(r.postData());
-    if (scene.image.format === 'exr') return;  // a download, not a view frame
-    rec.renders.push({ scene, request: r });
-  });
-  return rec;
-}
-
-// The frame on screen: the canvas's dataset and pixel statistics against its corner colour
-// (the background).
-async function frameState(page) {
-  return page.evaluate(() => {
-    const c = document.getElementById('frame');
-    const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
-    const bg = [data[0], data[1], data[2]];
-    let differ = 0, sum = 0, sum2 = 0;
-    const n = data.length / 4;
-    for (let i = 0; i < data.length; i += 4) {
-      const y = 0.2126 * data[i] + 0.7152 * data[i + 1] + 0.0722 * data[i + 2];
-      sum += y;
-      sum2 += y * y;
-      if (Math.abs(data[i] - bg[0]) + Math.abs(data[i + 1] - bg[1]) + Math.abs(data[i + 2] - bg[2]) > 24) differ++;
-    }
-    const mean = sum / n;
-    return {
-      seq: Number(c.dataset.seq || 0), kind: c.dataset.kind || '', key: c.dataset.key || '',
-      wanted: c.dataset.wanted || '', width: c.width, height: c.height,
-      foreground: differ / n, stddev: Math.sqrt(Math.max(0, sum2 / n - mean * mean)),
-      pixels: Array.from(data.filter((_, i) => i % 4 !== 3)),
-    };
-  });
-}
-
-const maxInflight = (page) => page.evaluate(() => window.__renderFetches.max);
-
-// The fraction of pixels whose colour differs between two frames by more than noise
-// (|dR| + |dG| + |dB| > 12 of 765): how much of the picture changed.
-function difference(a, b) {
-  assert.equal(a.pixels.length, b.pixels.length, 'frames of different sizes');
-  let changed = 0;
-  for (let i = 0; i < a.pixels.length; i += 3) {
-    const d = Math.abs(a.pixels[i] - b.pixels[i]) + Math.abs(a.pixels[i + 1] - b.pixels[i + 1]) +
-              Math.abs(a.pixels[i + 2] - b.pixels[i + 2]);
-    if (d > 12) changed++;
-  }
-  return changed / (a.pixels.length / 3);
-}
-
-// Waits until a full frame newer than `after` is on screen and it is the newest scene the page
-// wants (nothing newer pending).
-async function fullFrameAfter(page, after = 0, timeout = 60000) {
-  await page.waitForFunction((seq) => {
-    const c = document.getElementById('frame');
-    return c.dataset.kind === 'full' && Number(c.dataset.seq) > seq && c.dataset.key === c.dataset.wanted;
-  }, after, { timeout, polling: 50 });
-  return frameState(page);
-}
-
-async function plotState(page) {
-  return page.evaluate(() => {
-    const c = document.getElementById('phase-plot');
-    const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
-    // Pixels by dominant hue: the three Mie channels draw in red, green and blue.
-    let red = 0, green = 0, blue = 0;
-    for (let i = 0; i < data.length; i += 4) {
-      const [r, g, b, a] = [data[i], data[i + 1], data[i + 2], data[i + 3]];
-      if (a < 128) continue;
-      if (r > 180 && g < 140 && b < 140) red++;
-      if (g > 180 && r < 140 && b < 160) green++;
-      if (b > 200 && r < 140 && g < 190) blue++;
-    }
-    return { key: c.dataset.key || '', pixels: Array.from(data), red, green, blue };
-  });
-}
-
-function plotDifference(a, b) {
-  let n = 0;
-  for (let i = 0; i < a.pixels.length; i++) if (a.pixels[i] !== b.pixels[i]) n++;
-  return n / a.pixels.length;
-}
-
-async function shot(page, name) {
-  fs.mkdirSync(ARTIFACTS, { recursive: true });
-  await page.screenshot({ path: path.join(ARTIFACTS, name + '.png') });
-}
-
-function lastScene(rec, kind = 'full') {
-  const list = rec.renders.filter((r) => (kind === 'full' ? r.scene.image.format === 'png' : r.scene.image.format === 'jpeg'));
-  return list.length ? list[list.length - 1].scene : null;
-}
-
-// Drags with the mouse from (x0, y0) to (x1, y1) in steps, inside an element's box.
-async function drag(page, selector, from, to, { steps = 12, button = 'left' } = {}) {
-  const box = await page.locator(selector).boundingBox();
-  const at = (p) => [box.x + p[0] * box.width, box.y + p[1] * box.height];
-  await page.mouse.move(...at(from));
-  await page.mouse.down({ button });
-  for (let i = 1; i <= steps; i++) {
-    const t = i / steps;
-    await page.mouse.move(...at([from[0] + (to[0] - from[0]) * t, from[1] + (to[1] - from[1]) * t]));
-    await page.waitForTimeout(30);
-  }
-  await page.mouse.up({ button });
-}
 
 // ---- the tests -----------------------------------------------------------------------------
 
@@ -234,7 +38,7 @@ describe('the browser client against a real daemon', () => {
   let rec, page;
 
   before(async () => {
-    rec = await openPage(daemon.url, { permissions: ['clipboard-read', 'clipboard-write'] });
+    rec = await openPage(browser, daemon.url, { permissions: ['clipboard-read', 'clipboard-write'] });
     page = rec.page;
   });
   after(async () => {
@@ -563,6 +367,41 @@ describe('the browser client against a real daemon', () => {
     assert.equal((await stat('X-Penumbra-Lights')).trim(), '1');
   });
 
+  test('a point and a spot light: the type reaches the scene with its position and cone', async () => {
+    await page.locator('#panel-light').scrollIntoViewIfNeeded();
+    const stat = (h) => page.locator(`#frame-stats tr[data-header="${h}"] td:last-child`).textContent();
+    let frame = await frameState(page);
+    const sun = lastScene(rec).light;
+    assert.ok(await page.locator('#light-distance').isHidden(), 'a directional light has no distance');
+    await page.locator('#light-type').selectOption('point');
+    assert.ok(await page.locator('#light-distance').isVisible());
+    assert.ok(await page.locator('#light-cone').isHidden(), 'a point light has no cone');
+    frame = await fullFrameAfter(page, frame.seq);
+    await page.locator('#light-distance').fill('2');
+    const point = await fullFrameAfter(page, frame.seq);
+    let light = lastScene(rec).light;
+    assert.equal(light.type, 'point');
+    assert.equal(light.direction, undefined);
+    // At 2 units toward the sun on the gizmo.
+    const norm = Math.hypot(...sun.direction);
+    light.position.forEach((x, i) => assert.ok(Math.abs(x - 2 * sun.direction[i] / norm) < 1e-3, `position[${i}]`));
+    assert.match((await stat('X-Penumbra-Light-Grid')).trim(), /^\d+x\d+x\d+$/);
+    assert.ok(difference(frame, point) > 0.01, 'the point light gives another frame');
+    await page.locator('#light-type').selectOption('spot');
+    frame = await fullFrameAfter(page, point.seq);
+    await page.locator('#light-cone').fill('20');
+    const spot = await fullFrameAfter(page, frame.seq);
+    light = lastScene(rec).light;
+    assert.equal(light.type, 'spot');
+    assert.equal(light.cone_angle_deg, 20);
+    assert.deepEqual(light.target, [0, 0, 0]);
+    assert.ok(difference(point, spot) > 0.005, 'a narrow cone lights less');
+    await page.locator('#light-type').selectOption('directional');
+    await fullFrameAfter(page, spot.seq);
+    assert.deepEqual(lastScene(rec).light, sun, 'back to the sun as it was');
+    assert.equal((await stat('X-Penumbra-Light-Grid')).trim(), 'off');
+  });
+
   test('quality: explicit slices are what the frame reports', async () => {
     await page.locator('#panel-quality').scrollIntoViewIfNeeded();
     let frame = await frameState(page);
@@ -809,7 +648,7 @@ describe('a daemon with a token', () => {
   let tokenDaemon, rec;
   before(async () => {
     tokenDaemon = await startDaemon(['--token', 'open-sesame']);
-    rec = await openPage(tokenDaemon.url);
+    rec = await openPage(browser, tokenDaemon.url);
   });
   after(async () => {
     await rec.context.close();

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -362,7 +363,14 @@ TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
         std::tuple{json({first, {{"direction", {0, 0, 0}}}}), "invalid_value",
                    "lights[1].direction"},
         std::tuple{json({first, {{"intensity", -2}}}), "out_of_range", "lights[1].intensity"},
-        std::tuple{json({{{"type", "spot"}}}), "unsupported", "lights[0].type"}}) {
+        std::tuple{json({{{"type", "area"}}}), "unsupported", "lights[0].type"},
+        std::tuple{
+            json({first, {{"type", "spot"}, {"position", {1, 1, 1}}, {"cone_angle_deg", 0}}}),
+            "out_of_range", "lights[1].cone_angle_deg"},
+        std::tuple{json({{{"type", "spot"}, {"position", {1, 1, 1}}, {"cone_angle_deg", 180.5}}}),
+                   "out_of_range", "lights[0].cone_angle_deg"},
+        std::tuple{json({{{"type", "point"}, {"position", {1, 1, 1}}, {"direction", {0, 1, 0}}}}),
+                   "invalid_value", "lights[0].direction"}}) {
     SCOPED_TRACE(lights.dump());
     EXPECT_API_ERROR(c.Put(base + "/lights", lights.dump(), "application/json"), 422, code, field);
     json s = small_scene("cloud", 32);
@@ -389,6 +397,65 @@ TEST_F(Daemon, RendersSeveralLightsAndNamesBadLights) {
   ASSERT_TRUE(patched);
   ASSERT_EQ(patched->status, 200) << patched->body;
   EXPECT_EQ(json::parse(patched->body)["scene"]["lights"].size(), 2u);
+  expect_serving();
+}
+
+// Point and spot lights over HTTP (issue 16): a point light's frame is lit from its position
+// through its grid of shadows (X-Penumbra-Light-Grid), a spot lights only what its cone holds,
+// the stored scene keeps each light's own fields, and a light without its position is a 400
+// naming the field, the stored scene unchanged.
+TEST_F(Daemon, RendersPointAndSpotLights) {
+  start();
+  auto c = client();
+  json scene = small_scene("cloud", 32, "exr");
+  scene["light"] = {{"type", "point"}, {"position", {0.2, 0.9, 0.6}}, {"intensity", 2.0}};
+  auto point = render(scene);
+  ASSERT_TRUE(point);
+  ASSERT_EQ(point->status, 200) << point->body;
+  const std::string grid = point->get_header_value("X-Penumbra-Light-Grid");
+  EXPECT_NE(grid, "off");
+  EXPECT_EQ(std::count(grid.begin(), grid.end(), 'x'), 2) << grid;
+  EXPECT_EQ(point->get_header_value("X-Penumbra-Light-Pass"), "on");
+  EXPECT_NE(point->get_header_value("X-Penumbra-Predicted-Error"), "not_estimated");
+
+  // A narrow spot from the same place, aimed a little off the centre: less light than the
+  // point light's, and some.
+  json spot = scene;
+  spot["light"] = {{"type", "spot"},         {"position", {0.2, 0.9, 0.6}},
+                   {"intensity", 2.0},       {"target", {0.1, 0.0, 0.1}},
+                   {"cone_angle_deg", 20.0}, {"cone_softness", 0.0}};
+  auto narrow = render(spot);
+  ASSERT_TRUE(narrow);
+  ASSERT_EQ(narrow->status, 200) << narrow->body;
+  const image::Frame fp = decode_body(point->body), fs = decode_body(narrow->body);
+  ASSERT_EQ(fp.rgba.size(), fs.rgba.size());
+  double sum_point = 0.0, sum_spot = 0.0;
+  for (std::size_t k = 0; k < fp.rgba.size(); ++k)
+    if (k % 4 != 3) sum_point += fp.rgba[k], sum_spot += fs.rgba[k];
+  EXPECT_GT(sum_spot, 0.0);
+  EXPECT_LT(sum_spot, 0.8 * sum_point);
+  // A directional frame has no grid.
+  auto sun = render(small_scene("cloud", 32, "exr"));
+  ASSERT_TRUE(sun);
+  EXPECT_EQ(sun->get_header_value("X-Penumbra-Light-Grid"), "off");
+
+  auto created = c.Post("/v1/scenes", spot.dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
+  const json stored = json::parse(created->body)["scene"];
+  EXPECT_EQ(stored["light"]["type"], "spot");
+  EXPECT_EQ(stored["light"]["cone_angle_deg"], 20.0);
+  EXPECT_EQ(stored["light"]["falloff"], "inverse_square");
+  EXPECT_FALSE(stored["light"].contains("direction"));
+  EXPECT_API_ERROR(c.Put(base + "/light", json({{"type", "point"}}).dump(), "application/json"),
+                   400, "missing_field", "light.position");
+  EXPECT_API_ERROR(
+      c.Patch(base, json({{"light", {{"cone_angle_deg", 0}}}}).dump(), "application/json"), 422,
+      "out_of_range", "light.cone_angle_deg");
+  auto after_bad = c.Get(base);
+  ASSERT_TRUE(after_bad);
+  EXPECT_EQ(json::parse(after_bad->body)["scene"], stored);
   expect_serving();
 }
 

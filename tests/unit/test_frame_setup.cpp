@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "penumbra/scene/frame_setup.h"
+#include "shared_math.h"
 
 namespace penumbra::scene {
 namespace {
@@ -131,6 +132,82 @@ TEST(FrameSetup, LightNormalizedAndRadiance) {
   EXPECT_TRUE(setup->light.enabled());
   scene.light.intensity = 0.0;
   EXPECT_FALSE(make_frame_setup(scene, make_volume({8, 8, 8}))->light.enabled());
+}
+
+// A point or spot light: its position, the softening of its falloff (half the smallest voxel),
+// its cone's cosines, and its direction toward it from the box centre.
+TEST(FrameSetup, PointAndSpotLights) {
+  protocol::Scene scene;
+  scene.light.type = "spot";
+  scene.light.position = {0.0, 2.0, 0.0};
+  scene.light.direction = {0.0, 1.0, 0.0};  // as the parser sets it
+  scene.light.target = {0.0, 0.0, 0.0};
+  scene.light.cone_angle_deg = 60.0;
+  scene.light.cone_softness = 0.5;
+  auto setup = make_frame_setup(scene, make_volume({16, 32, 8}));
+  ASSERT_TRUE(setup.ok());
+  const LightSetup& l = setup->light;
+  EXPECT_TRUE(l.positional);
+  EXPECT_EQ(l.position, glm::dvec3(0.0, 2.0, 0.0));
+  EXPECT_DOUBLE_EQ(l.min_distance, 0.5 / 32.0);
+  EXPECT_NEAR(glm::length(l.spot_axis - glm::dvec3(0.0, -1.0, 0.0)), 0.0, 1e-15);
+  EXPECT_NEAR(l.cos_outer, std::cos(30.0 * M_PI / 180.0), 1e-12);
+  EXPECT_NEAR(l.cos_inner, std::cos(15.0 * M_PI / 180.0), 1e-12);
+  EXPECT_EQ(l.falloff, shared::f64::PEN_POINT_INVERSE_SQUARE);
+  scene.light.type = "point";
+  setup = make_frame_setup(scene, make_volume({8, 8, 8}));
+  ASSERT_TRUE(setup.ok());
+  EXPECT_EQ(setup->light.cos_outer, -2.0);  // no cone
+  scene.light.type = "directional";
+  EXPECT_FALSE(make_frame_setup(scene, make_volume({8, 8, 8}))->light.positional);
+}
+
+// The falloff's mean over a straight piece (point_light.glsl) against the integral of
+// 1 / (r^2 + r_min^2) by fine quadrature: pieces far from the light, through it, next to it,
+// short and long, in double and in the shaders' float.
+TEST(PointLightMath, FalloffMeanIsTheIntegralOverThePiece) {
+  namespace f64 = shared::f64;
+  namespace f32 = shared::f32;
+  const double r_min2 = 1e-4;
+  struct Piece {
+    glm::dvec3 w;  // light minus the piece's origin
+    double ta, tb;
+  };
+  const glm::dvec3 d = glm::normalize(glm::dvec3(0.3, -0.2, 0.93));
+  for (const Piece& p :
+       {Piece{{0.4, 0.9, 0.8}, 0.0, 0.05}, Piece{{0.4, 0.9, 0.8}, 0.2, 1.4},
+        Piece{0.5 * d, 0.0, 1.0}, Piece{0.5 * d + glm::dvec3(0.003, 0, 0), 0.45, 0.52},
+        Piece{{2.0, -1.0, 0.5}, 0.1, 0.1001}, Piece{{0.0, 0.02, 0.0}, -0.3, 0.3}}) {
+    const int n = 200000;
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double t = p.ta + (i + 0.5) * (p.tb - p.ta) / n;
+      const glm::dvec3 r = p.w - t * d;
+      sum += f64::pen_point_falloff(glm::dot(r, r), r_min2, f64::PEN_POINT_INVERSE_SQUARE);
+    }
+    const double want = sum / n;
+    const double got =
+        f64::pen_point_falloff_mean(p.w, d, p.ta, p.tb, r_min2, f64::PEN_POINT_INVERSE_SQUARE);
+    const double single =
+        f32::pen_point_falloff_mean(glm::vec3(p.w), glm::vec3(d), float(p.ta), float(p.tb),
+                                    float(r_min2), f32::PEN_POINT_INVERSE_SQUARE);
+    EXPECT_NEAR(got / want, 1.0, 4e-4) << p.ta << " " << p.tb;
+    EXPECT_NEAR(single / want, 1.0, 2e-3) << p.ta << " " << p.tb;
+    EXPECT_EQ(f64::pen_point_falloff_mean(p.w, d, p.ta, p.tb, r_min2, 0), 1.0);  // "none"
+  }
+}
+
+// The cone: 1 inside its unfaded part, 0 beyond its rim, smoothstep between; a hard rim; none.
+TEST(PointLightMath, SpotFactor) {
+  namespace f64 = shared::f64;
+  const double outer = std::cos(0.5), inner = std::cos(0.25);
+  EXPECT_EQ(f64::pen_spot_factor(1.0, outer, inner), 1.0);
+  EXPECT_EQ(f64::pen_spot_factor(std::cos(0.2), outer, inner), 1.0);
+  EXPECT_EQ(f64::pen_spot_factor(std::cos(0.6), outer, inner), 0.0);
+  EXPECT_NEAR(f64::pen_spot_factor(0.5 * (outer + inner), outer, inner), 0.5, 1e-12);
+  EXPECT_EQ(f64::pen_spot_factor(std::cos(0.49), outer, outer), 1.0);
+  EXPECT_EQ(f64::pen_spot_factor(std::cos(0.51), outer, outer), 0.0);
+  EXPECT_EQ(f64::pen_spot_factor(-1.0, -2.0, -2.0), 1.0);  // a point light
 }
 
 TEST(FrameSetup, OpacityUnitDistanceDefaultAndExplicit) {

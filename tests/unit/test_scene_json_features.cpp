@@ -221,7 +221,7 @@ TEST(SceneLights, BadLightsNameTheField) {
                          "invalid_value", "lights[1].direction", "lights[1].direction must be"));
   EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"intensity": -1}])")),
                          "out_of_range", "lights[0].intensity", ""));
-  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"type": "point"}])")),
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"type": "area"}])")),
                          "unsupported", "lights[0].type", ""));
   EXPECT_TRUE(fails_with(parse_scene_text(document(R"("lights": [{"colour": [1, 1, 1]}])")),
                          "unknown_field", "lights[0].colour", ""));
@@ -312,6 +312,40 @@ TEST(SceneMie, CanonicalParametersHaveEveryUsedField) {
                          "distribution": "monodisperse"}})")
                 .phase.mie.distribution,
             DropletDistribution::mono);
+}
+
+// Point and spot lights (issue 16): read, written back with only their own fields, their
+// direction set toward them from the box centre (what the slicer is oriented by).
+TEST(SceneLights, PointAndSpotLightsRoundTrip) {
+  const Scene s = parse_ok(
+      R"("lights": [{"type": "point", "position": [0, 2, 0], "intensity": 3},)"
+      R"( {"type": "spot", "position": [1, 0, 0], "target": [0, 0.5, 0], "cone_angle_deg": 40,)"
+      R"(  "cone_softness": 0.5, "falloff": "none"}])");
+  EXPECT_EQ(s.light.type, "point");
+  EXPECT_EQ(s.light.position, (Vec3{0, 2, 0}));
+  EXPECT_EQ(s.light.direction, (Vec3{0, 1, 0}));
+  EXPECT_EQ(s.light.falloff, Falloff::inverse_square);
+  ASSERT_EQ(s.more_lights.size(), 1u);
+  const Light& spot = s.more_lights[0];
+  EXPECT_EQ(spot.type, "spot");
+  EXPECT_EQ(spot.target, (Vec3{0, 0.5, 0}));
+  EXPECT_EQ(spot.cone_angle_deg, 40.0);
+  EXPECT_EQ(spot.cone_softness, 0.5);
+  EXPECT_EQ(spot.falloff, Falloff::none);
+  const json doc = to_json(s);
+  const json& point = doc["lights"][0];
+  EXPECT_EQ(point["falloff"], "inverse_square");
+  EXPECT_FALSE(point.contains("direction"));
+  EXPECT_FALSE(point.contains("cone_angle_deg"));
+  EXPECT_EQ(doc["lights"][1]["cone_angle_deg"], 40.0);
+  // The canonical document reads back as the same scene.
+  auto again = parse_scene(doc);
+  ASSERT_TRUE(again.ok()) << again.error().message;
+  EXPECT_EQ(*again, s);
+  // A directional light's document keeps its fields only.
+  const json sun = to_json(parse_ok(R"("light": {"direction": [0, 1, 0]})"))["light"];
+  EXPECT_FALSE(sun.contains("position"));
+  EXPECT_FALSE(sun.contains("falloff"));
 }
 
 }  // namespace

@@ -1,14 +1,17 @@
 // The scene's lights, up to four (the daemon's `lights`): the light panel edits the selected
 // one (the gizmo's sun and the colour, intensity and ambient controls); the gizmo shows the
 // others as small numbered suns. Each light costs about one frame more (the daemon renders
-// each light's half-angle slicing and sums them), which the add button says.
+// each light's half-angle slicing and sums them), which the add button says. A light is
+// directional, or a point or spot light at a distance from the volume's centre in the gizmo's
+// direction (a spot aimed at the centre, within its cone).
 import { hexToLinear, round, vec } from './util.js';
 import { fromView, toView } from './light.js';
 
 export const MAX_LIGHTS = 4;
 
 export class LightList {
-  // gizmo: the LightGizmo; controls: {color, intensity, ambient, shadows} inputs; tabs: the element the
+  // gizmo: the LightGizmo; controls: {color, intensity, ambient, shadows, type, distance, cone}
+  // inputs; tabs: the element the
   // light buttons go in; onChange(): a light was added, removed or selected.
   constructor(gizmo, { tabs, add, remove, controls, onChange }) {
     this.gizmo = gizmo;
@@ -33,6 +36,9 @@ export class LightList {
       intensity: Number(this.controls.intensity.value),
       ambient: Number(this.controls.ambient.value),
       shadows: this.controls.shadows.checked,
+      type: this.controls.type.value,
+      distance: Number(this.controls.distance.value),
+      cone: Number(this.controls.cone.value),
     };
   }
 
@@ -52,6 +58,9 @@ export class LightList {
     this.controls.intensity.value = String(l.intensity);
     this.controls.ambient.value = String(l.ambient);
     this.controls.shadows.checked = l.shadows;
+    this.controls.type.value = l.type;
+    this.controls.distance.value = String(l.distance);
+    this.controls.cone.value = String(l.cone);
     this.render();
     this.onChange();
   }
@@ -70,7 +79,7 @@ export class LightList {
       .reduce((best, p) => (nearest(p) < nearest(best) ? p : best));
     const dir = fromView(place, basis);
     this.lights.push({ dir, colorHex: s.colorHex, intensity: Math.max(0.5, s.intensity / 2), ambient: 0,
-                       shadows: true });
+                       shadows: true, type: 'directional', distance: s.distance, cone: s.cone });
     if (this.views) this.views.push(toView(dir, basis));
     this.select(this.lights.length - 1);
   }
@@ -131,13 +140,17 @@ export class LightList {
   toScene() {
     this.store();
     const docs = this.lights.map((l) => {
-      const doc = {
-        type: 'directional',
-        direction: l.dir.map((x) => round(x, 5)),
-        color: hexToLinear(l.colorHex),
-        intensity: l.intensity,
-        ambient: l.ambient,
-      };
+      const doc = { type: l.type, color: hexToLinear(l.colorHex), intensity: l.intensity, ambient: l.ambient };
+      if (l.type === 'directional') {
+        doc.direction = l.dir.map((x) => round(x, 5));
+      } else {
+        doc.position = l.dir.map((x) => round(x * l.distance, 5));
+      }
+      if (l.type === 'spot') {
+        doc.target = [0, 0, 0];
+        doc.cone_angle_deg = l.cone;
+        doc.cone_softness = 0.2;
+      }
       if (!l.shadows) doc.shadows = false;  // a fill light: no light pass
       return doc;
     });

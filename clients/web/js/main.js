@@ -221,6 +221,7 @@ const STATS = [
   ['X-Penumbra-Surface-Term', 'surface term'],
   ['X-Penumbra-Lights', 'lights'],
   ['X-Penumbra-Light-Slices', 'slices per light'],
+  ['X-Penumbra-Light-Grid', 'point-light grid'],
   ['X-Penumbra-Predicted-Error', 'predicted error'],
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],
@@ -329,7 +330,8 @@ const lights = new LightList(gizmo, {
   add: $('light-add'),
   remove: $('light-remove'),
   controls: { color: $('light-color'), intensity: $('light-intensity'), ambient: $('light-ambient'),
-              shadows: $('light-shadows') },
+              shadows: $('light-shadows'), type: $('light-type'), distance: $('light-distance'),
+              cone: $('light-cone') },
   onChange: () => { refreshLightPanel(); lightOrSceneChanged(false); },
 });
 
@@ -342,6 +344,11 @@ function refreshLightPanel() {
   $('light-where').textContent = describeLight(gizmo.viewVector());
   $('light-intensity-out').textContent = Number($('light-intensity').value).toFixed(2);
   $('light-ambient-out').textContent = Number($('light-ambient').value).toFixed(2);
+  const type = $('light-type').value;
+  for (const el of document.querySelectorAll('.light-positional')) el.hidden = type === 'directional';
+  for (const el of document.querySelectorAll('.light-spot')) el.hidden = type !== 'spot';
+  $('light-distance-out').textContent = Number($('light-distance').value).toFixed(2);
+  $('light-cone-out').textContent = `${$('light-cone').value}°`;
 }
 
 // Any edit other than the camera: a preview while it goes on, the full frame after it.
@@ -363,6 +370,9 @@ function liveInput(id, apply) {
 }
 liveInput('light-intensity', refreshLightPanel);
 liveInput('light-ambient', refreshLightPanel);
+liveInput('light-distance', refreshLightPanel);
+liveInput('light-cone', refreshLightPanel);
+$('light-type').addEventListener('change', () => { refreshLightPanel(); settle(); });
 $('light-color').addEventListener('input', () => { refreshLightPanel(); lightOrSceneChanged(true); });
 $('light-color').addEventListener('change', () => { refreshLightPanel(); settle(); });
 $('light-flip').addEventListener('click', () => gizmo.flip());

@@ -43,6 +43,12 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Slices", std::to_string(st.plan.slices));
   res.set_header("X-Penumbra-Light-Resolution", std::to_string(st.plan.light_resolution));
   res.set_header("X-Penumbra-Light-Pass", st.light_pass ? "on" : "off");
+  // A point or spot light's grid of optical depths (its light pass), nodes per axis.
+  const glm::ivec3 grid = st.plan.grid_nodes;
+  res.set_header("X-Penumbra-Light-Grid", grid.x > 0 ? std::to_string(grid.x) + "x" +
+                                                           std::to_string(grid.y) + "x" +
+                                                           std::to_string(grid.z)
+                                                     : "off");
   res.set_header("X-Penumbra-Phase-Path", st.phase_path);
   res.set_header("X-Penumbra-Precision", st.precision);
   res.set_header("X-Penumbra-Preintegrated", st.preintegrated ? "on" : "off");

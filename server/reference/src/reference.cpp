@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -131,12 +132,21 @@ struct Marcher {
 
   // Optical depth (nepers) from x toward the light to the exit of the light's region (the box
   // the light is attenuated in, and its clip planes): T_light(x) = e^-depth.
+  // A point or spot light's path ends at the light where it lies inside that region.
   double light_depth(glm::dvec3 x) const {
-    const glm::dvec3 l = setup.light.direction;
+    const scene::LightSetup& light = setup.light;
+    glm::dvec3 l = light.direction;
+    double reach = std::numeric_limits<double>::infinity();
+    if (light.positional) {
+      const glm::dvec3 to = light.position - x;
+      reach = glm::length(to);
+      if (!(reach > 0.0)) return 0.0;
+      l = to / reach;
+    }
     // x is inside the box or on it (on a face parallel to the light it is inside: the light
     // runs along the face).
     const glm::dvec3 lo = light_lo(), hi = light_hi();
-    double exit = sm::pen_light_exit(x - 0.5 * (lo + hi), l, 0.5 * (hi - lo));
+    double exit = std::min(sm::pen_light_exit(x - 0.5 * (lo + hi), l, 0.5 * (hi - lo)), reach);
     if (setup.clip.light_clipped) {
       for (const glm::dvec4& p : setup.clip.planes) {
         const double rate = glm::dot(glm::dvec3(p), l);
@@ -194,7 +204,8 @@ struct Marcher {
 
   // The gradient surface term (surface.glsl): the phase function blended with the surface's
   // by the share its gradient gives, at the step's middle x (the eye's direction d).
-  glm::dvec3 surface_blend(const glm::dvec3& p, const glm::dvec3& x, const glm::dvec3& d) const {
+  glm::dvec3 surface_blend(const glm::dvec3& p, const glm::dvec3& x, const glm::dvec3& d,
+                           const glm::dvec3& l) const {
     const scene::SurfaceSetup& sf = setup.surface;
     const glm::dvec3 h = sf.step;
     auto value = [&](glm::dvec3 q) {
@@ -205,8 +216,8 @@ struct Marcher {
         value(x + h * glm::dvec3(-1, -1, 1)), h);
     const double share = sm::pen_surface_share(sf.weight, glm::length(gradient) * sf.inv_gradient);
     const glm::dvec3 n = sm::pen_facing_normal(gradient, d);
-    const double surface = sm::pen_surface_phase(n, setup.light.direction, -d, sf.specular,
-                                                 sf.shininess, int(setup.phase.normalization));
+    const double surface =
+        sm::pen_surface_phase(n, l, -d, sf.specular, sf.shininess, int(setup.phase.normalization));
     return (1.0 - share) * p + share * glm::dvec3(surface);
   }
 
@@ -222,10 +233,16 @@ struct Marcher {
 
     const scene::LightSetup& light = setup.light;
     const bool lit = light.enabled();
-    // cos theta = dot(d, l) in the cancellation-free form phase.glsl expects.
-    const glm::dvec3 dm = d - light.direction, dp = d + light.direction;
-    const double omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
-    const glm::dvec3 table = setup.phase_table ? table_phase(omc, opc) : glm::dvec3(0.0);
+    // cos theta = dot(d, l) in the cancellation-free form phase.glsl expects; per step for a
+    // point or spot light (l and its radiance are those at the step's middle).
+    double omc = 0.0, opc = 0.0;
+    glm::dvec3 table(0.0);
+    const auto toward = [&](const glm::dvec3& l) {
+      const glm::dvec3 dm = d - l, dp = d + l;
+      omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
+      if (setup.phase_table) table = table_phase(omc, opc);
+    };
+    if (!light.positional) toward(light.direction);
 
     // Steps of at most target_step and max_step_depth, each integrated in closed form for its
     // extinction with the light's optical depth at its two ends (slab.glsl: exact where the
@@ -261,9 +278,20 @@ struct Marcher {
         scatter[c] = sm::pen_affine_scatter(k[c] * step_depth, k[c] * depth_a,
                                             k[c] * (step_depth + depth_b));
       }
+      glm::dvec3 l = light.direction, radiance_here = light.radiance;
+      if (lit && light.positional) {
+        const glm::dvec3 to = light.position - middle;
+        const double r2 = glm::dot(to, to);
+        l = r2 > 0.0 ? to / std::sqrt(r2) : light.direction;
+        radiance_here *=
+            sm::pen_point_falloff_mean(light.position - entry, d, t - h, t,
+                                       light.min_distance * light.min_distance, light.falloff) *
+            sm::pen_spot_factor(-glm::dot(l, light.spot_axis), light.cos_outer, light.cos_inner);
+        toward(l);
+      }
       glm::dvec3 p = lit ? phase(omc, opc, s, table) : glm::dvec3(0.0);
-      if (lit && setup.surface.on) p = surface_blend(p, middle, d);
-      const glm::dvec3 direct = lit ? light.radiance * (scatter * p) : glm::dvec3(0.0);
+      if (lit && setup.surface.on) p = surface_blend(p, middle, d, l);
+      const glm::dvec3 direct = lit ? radiance_here * (scatter * p) : glm::dvec3(0.0);
       radiance += t_eye * s.color * (direct + alpha * light.ambient);
       t_eye *= 1.0 - alpha;
       depth_a = depth_b;

@@ -166,6 +166,12 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
         s.image.background[1], s.image.background[2], s.image.background[3], s.camera.aspect,
         double(s.camera.projection)})
     key_number(key, v);
+  // A point or spot light: where it is and how it falls off and is aimed.
+  if (s.light.positional)
+    for (double v : {s.light.position.x, s.light.position.y, s.light.position.z,
+                     s.light.spot_axis.x, s.light.spot_axis.y, s.light.spot_axis.z,
+                     s.light.cos_outer, s.light.cos_inner, double(s.light.falloff)})
+      key_number(key, v);
   for (double v : {s.camera.forward.x, s.camera.forward.y, s.camera.forward.z})
     key_number(key, std::round(v * 8.0) + 0.0);  // + 0.0: -0 is 0
   key_number(key, std::round(s.camera.scale * 16.0));

@@ -29,15 +29,21 @@ image::Provenance frame_provenance(const protocol::Scene& scene, const std::stri
   // Only where it is on: a grey frame keeps the bytes it had before chromatic media existed.
   if (stats.chromatic) plan["chromatic"] = true;
   if (stats.surface_term) plan["surface_term"] = true;
+  const auto grid = [](const SlicingPlan& p) {
+    return nlohmann::json::array({p.grid_nodes.x, p.grid_nodes.y, p.grid_nodes.z});
+  };
+  if (stats.plan.grid_nodes.x > 0) plan["light_grid"] = grid(stats.plan);  // a point light's
   if (!stats.lights.empty()) {  // several lights: each one's own plan (lights.cpp)
     nlohmann::json lights = nlohmann::json::array();
-    for (const LightStats& l : stats.lights)
+    for (const LightStats& l : stats.lights) {
       lights.push_back({{"max_error", l.max_error},
                         {"slices", l.plan.slices},
                         {"light_resolution", l.plan.light_resolution},
                         {"light_pass", l.light_pass},
                         {"light_events", l.light_events},
                         {"thin_light", l.thin_light}});
+      if (l.plan.grid_nodes.x > 0) lights.back()["light_grid"] = grid(l.plan);
+    }
     plan["lights"] = std::move(lights);
   }
   const auto predicted = [&](double v) {

@@ -13,6 +13,22 @@ bool RendererImpl::choose_preintegration(const scene::FrameSetup& setup, const R
   return narrowest_opacity_feature(setup.tf) < value_per_slab;
 }
 
+// A point light's grid nodes per axis over the light's box: about the plan's light texel apart
+// (so that the estimate, varying the light buffer, varies the grid: a floor at the voxel would
+// hide the grid's error from it), at most kMaxGridNodes.
+namespace {
+constexpr int kMaxGridNodes = 160;
+glm::ivec3 point_grid_nodes(const SlicingPlan& plan, glm::dvec3 lo, glm::dvec3 hi) {
+  const double texel = std::max(plan.u_max - plan.u_min, plan.v_max - plan.v_min) /
+                       std::max(1, plan.light_resolution);
+  const glm::dvec3 extent = hi - lo;
+  glm::ivec3 nodes;
+  for (int a = 0; a < 3; ++a)
+    nodes[a] = int(std::clamp(std::ceil(extent[a] / texel) + 1.0, 2.0, double(kMaxGridNodes)));
+  return nodes;
+}
+}  // namespace
+
 Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
                                           const scene::Volume& volume) {
   RenderOutput out;
@@ -39,6 +55,9 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   choice.fp16 = setup.quality.precision == protocol::Precision::float16;
   choice.lit = setup.light.enabled() && visible;
   choice.light_on = choice.lit && setup.light.shadows;
+  // A point or spot light: its shadows from the light grid (light_grid.comp), the eye pass
+  // lighting each piece from its own direction.
+  choice.point = setup.light.positional;
   // Skipping costs an occupancy lookup per brick crossed and pays where most of the clip box
   // is empty (hollow shells); a solid or mostly full block keeps the plain march.
   choice.skipping = options.space_skipping == SpaceSkipping::on ||
@@ -47,7 +66,9 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   // Hard surfaces (a medium that turns opaque within a voxel: bone in a CT preset) are located
   // inside their pieces and lit through their skin (eye_pass.comp, SPEC_SURFACES); a volume
   // with no such transition in its transfer function keeps the plain march.
-  choice.surfaces = choice.light_on && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
+  // (Not with a point light: its skin model assumes one light direction per ray.)
+  choice.surfaces =
+      choice.light_on && !choice.point && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
   // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
   choice.phase_path = gpu::PEN_PHASE_PER_PIXEL;
   const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
@@ -63,13 +84,26 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   limits.light_buffer_bytes = options.light_buffer_bytes;
   limits.light_texel_bytes = choice.fp16 ? 2 : 4;
   limits.max_array_layers = int(std::min<std::uint32_t>(ctx.limits.maxImageArrayLayers, 1u << 16));
+  // A point light's frame is sliced across the view (no light pass runs between its slices,
+  // so no half-angle is needed: the eye's samples are spaced best).
+  std::optional<scene::FrameSetup> view_sliced;
+  if (choice.point) {
+    view_sliced = setup;
+    view_sliced->light.direction = -setup.camera.forward;
+  }
+  const scene::FrameSetup& sliced = view_sliced ? *view_sliced : setup;
   auto plan_for = [&](double spacing_scale, double light_scale) {
     SlicingLimits l = limits;
     l.spacing_scale = spacing_scale;
     l.light_scale = light_scale;
     // The slabs span the light's box (it holds the eye's): the light pass attenuates through
     // all of it.
-    SlicingPlan plan = plan_slicing(setup, dims, in.light_lo, in.light_hi, l);
+    SlicingPlan plan = plan_slicing(sliced, dims, in.light_lo, in.light_hi, l);
+    if (choice.point) {
+      plan.chunk_slices = plan.slices;
+      plan.chunks = 1;
+      if (choice.light_on) plan.grid_nodes = point_grid_nodes(plan, in.light_lo, in.light_hi);
+    }
     if (!choice.light_on) {  // no light pass: a minimal light buffer keeps the descriptors valid
       plan.light_resolution = 8;
       plan.chunk_slices = plan.slices;
@@ -84,9 +118,11 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   // 2.4% from the reference with them, 3.0% with the midpoint rule).
   if (choice.surfaces && options.preintegration == Preintegration::automatic) choice.preint = true;
   // Light events (eye_pass.comp): kept where the scene needs them, which the estimate decides.
-  choice.light_events = choice.light_on && options.light_events != LightEvents::off;
+  choice.light_events =
+      choice.light_on && !choice.point && options.light_events != LightEvents::off;
   // Thin light: forced, or chosen by the estimate below (never with hard surfaces).
-  choice.thin_light = choice.light_on && !choice.surfaces && options.thin_light == ThinLight::on;
+  choice.thin_light =
+      choice.light_on && !choice.surfaces && !choice.point && options.thin_light == ThinLight::on;
   if (choice.thin_light) choice.light_events = false;
   stats.tf_feature = narrowest_opacity_feature(setup.tf);
   if (visible) {
@@ -233,8 +269,8 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
   // plan it chooses. The demo cloud at 1% takes it (8.2e-3 from the integral at 27 slices,
   // each 4.1e-2 from the reference), 10-13% of its frame.
   double events_ms = 0.0;
-  const bool automatic_plan =
-      kept_choice.light_on && !kept_choice.surfaces && !setup.quality.slices && !window.empty();
+  const bool automatic_plan = kept_choice.light_on && !kept_choice.surfaces && !kept_choice.point &&
+                              !setup.quality.slices && !window.empty();
   const bool test_thin = automatic_plan && options.thin_light == ThinLight::automatic &&
                          options.light_events != LightEvents::on;
   const bool test_events =
@@ -309,7 +345,13 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   if (cancelled()) return cancelled_error();  // between the estimate's previews and the frame
 
   const bool chromatic = setup.tf.chromatic();
-  Status st = ensure_frame(width, height, plan, fp16, chromatic);
+  // A point light's light pass is its grid: the light buffers stay minimal.
+  SlicingPlan buffers = plan;
+  if (choice.point) buffers.light_resolution = 8;
+  Status st = ensure_frame(width, height, buffers, fp16, chromatic);
+  if (!st) return st.error();
+  const bool grid_pass = choice.point && light_on;
+  if (grid_pass) st = ensure_point_grid(plan.grid_nodes);
   if (!st) return st.error();
   FrameResources& fr = *frame;
 
@@ -386,6 +428,22 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   const scene::SurfaceSetup& sf = setup.surface;
   p.surface =
       glm::vec4(float(sf.weight), float(sf.inv_gradient), float(sf.specular), float(sf.shininess));
+  const scene::LightSetup& light = setup.light;
+  p.light_cone = glm::vec4(-2.0f, 0.0f, 1.0f, 0.0f);
+  if (choice.point) {
+    const double r_min2 = light.min_distance * light.min_distance;
+    p.light_position = v4(light.position, r_min2);
+    p.light_spot = v4(light.spot_axis, light.cos_outer);
+    // The falloff's largest value over the eye's clip box: at its point nearest the light.
+    const glm::dvec3 nearest = glm::clamp(light.position, clip_lo, clip_hi);
+    const glm::dvec3 gap = light.position - nearest;
+    const double most = shared::f64::pen_point_falloff(glm::dot(gap, gap), r_min2, light.falloff);
+    p.light_cone = glm::vec4(float(light.cos_inner), float(light.falloff), float(most), 0.0f);
+    const glm::dvec3 extent = in.light_hi - in.light_lo;
+    p.grid_min = v4(in.light_lo, 0.0);
+    p.grid_scale = v4(glm::dvec3(glm::max(plan.grid_nodes - 1, 1)) / glm::max(extent, 1e-30), 0.0);
+    p.grid_nodes = glm::ivec4(glm::max(plan.grid_nodes, 1), 0);
+  }
   std::memcpy(params_buffer.mapped, &p, sizeof(p));
 
   try {
@@ -404,11 +462,12 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     vk::DescriptorImageInfo shared_infos[] = {sampled(tf_integral_a, ro),
                                               sampled(tf_integral_b, ro),
                                               {*nearest, *vol.occupancy.view, ro}};
-    vk::DescriptorImageInfo light_infos[] = {sampled(vol.image, ro),
-                                             sampled(tf_color, ro),
-                                             sampled(tf_anisotropy, ro),
-                                             {nullptr, *fr.light_buffers.view, general},
-                                             {nullptr, *fr.light_carry.view, general}};
+    vk::DescriptorImageInfo light_infos[] = {
+        sampled(vol.image, ro),
+        sampled(tf_color, ro),
+        sampled(tf_anisotropy, ro),
+        {nullptr, grid_pass ? *point_grid.view : *fr.light_buffers.view, general},
+        {nullptr, *fr.light_carry.view, general}};
     vk::DescriptorImageInfo eye_infos[] = {sampled(vol.image, ro),
                                            sampled(tf_color, ro),
                                            sampled(tf_anisotropy, ro),
@@ -440,6 +499,8 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
         add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
     const vk::DescriptorImageInfo rgb_table_info = sampled(rgb_table, ro);
     add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
+    const vk::DescriptorImageInfo grid_info = sampled(point_grid, general);
+    add(*sets[1], 12, T::eCombinedImageSampler, &grid_info, nullptr);
     device.updateDescriptorSets(writes, {});
 
     const int preintegration = choice.preint ? 1 : 0;
@@ -449,15 +510,18 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     // compiled out of every other frame's passes.
     const int clip_planes = setup.clip.planes.empty() ? 0 : 1;
     vk::Pipeline light_pipeline =
-        light_on ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0, 0})
-                 : vk::Pipeline{};
-    vk::Pipeline eye_pipeline =
-        pipeline(1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
-                     : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
-                                  : gpu::PEN_LIGHT_OFF,
-                     phase_path, normalization, g_source, preintegration, skipping,
-                     choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin,
-                     clip_planes, chromatic ? 1 : 0, choice.lit && setup.surface.on ? 1 : 0});
+        light_on && !choice.point
+            ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0, 0})
+            : vk::Pipeline{};
+    vk::Pipeline grid_pipeline =
+        grid_pass ? pipeline(2, {1, 0, 0, 0, 0, 0, 0, 0, 0, clip_planes, 0, 0, 1}) : vk::Pipeline{};
+    vk::Pipeline eye_pipeline = pipeline(
+        1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
+            : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
+                         : gpu::PEN_LIGHT_OFF,
+            phase_path, normalization, g_source, preintegration, skipping, choice.surfaces ? 1 : 0,
+            light_on && choice.light_events ? 1 : 0, thin, clip_planes, chromatic ? 1 : 0,
+            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next
@@ -491,12 +555,25 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
                           S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
           }
           upload_image(cmd, vol.occupancy_staging, vol.occupancy);
-          for (Image* image : {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out})
+          for (Image* image :
+               {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out, &point_grid})
             image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe,
                           {}, S::eComputeShader, A::eShaderRead | A::eShaderWrite);
           if (timed) {
             cmd.resetQueryPool(*timestamps, 0, kMaxTimestamps);
             cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
+          }
+          // A point light's grid, once for the frame (timed with chunk 0's light pass).
+          if (grid_pass) {
+            const glm::ivec3 n = plan.grid_nodes;
+            cmd.bindPipeline(vk::PipelineBindPoint::eCompute, grid_pipeline);
+            cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
+            cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,
+                                             gpu::PenChunk{});
+            cmd.dispatch(std::uint32_t(n.x + 7) / 8, std::uint32_t(n.y + 7) / 8,
+                         std::uint32_t(n.z));
+            memory_barrier(cmd, S::eComputeShader, A::eShaderWrite, S::eComputeShader,
+                           A::eShaderRead);
           }
         }
         for (int c = first; c < last; ++c) {
@@ -505,7 +582,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
           chunk.range.y = std::min(plan.slices, (c + 1) * plan.chunk_slices);
           chunk.range.z = (c == 0 ? gpu::PEN_FLAG_FIRST_CHUNK : 0) |
                           (c == plan.chunks - 1 ? gpu::PEN_FLAG_LAST_CHUNK : 0);
-          if (light_on) {
+          if (light_on && !choice.point) {
             cmd.bindPipeline(vk::PipelineBindPoint::eCompute, light_pipeline);
             cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *light_layout, 0, *sets[0], {});
             cmd.pushConstants<gpu::PenChunk>(*light_layout, vk::ShaderStageFlagBits::eCompute, 0,

@@ -5,6 +5,8 @@ extern const std::uint32_t light_pass_spv[];
 extern const std::size_t light_pass_spv_words;
 extern const std::uint32_t eye_pass_spv[];
 extern const std::size_t eye_pass_spv_words;
+extern const std::uint32_t light_grid_spv[];
+extern const std::size_t light_grid_spv_words;
 }  // namespace penumbra::shaders
 
 namespace penumbra::render {
@@ -30,8 +32,9 @@ Status RendererImpl::init() {
                                       .maxLod = 0.0f});
     using T = vk::DescriptorType;
     // Bindings 0..n-1 as listed, then 8 .. last_shared of pass_common.glsl: 8, 9 the
-    // pre-integration tables (both passes), 10 the brick occupancy and 11 the RGB phase table
-    // (Mie), which only the eye pass reads.
+    // pre-integration tables (both passes), 10 the brick occupancy, 11 the RGB phase table
+    // (Mie) and 12 a point light's grid, which only the eye pass reads. The light grid's pass
+    // (light_grid.comp) has the light pass's layout, its grid in binding 4.
     auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
@@ -57,7 +60,7 @@ Status RendererImpl::init() {
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eCombinedImageSampler, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eStorageImage, T::eStorageImage},
-                  11);
+                  12);
     vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute,
                                .offset = 0,
                                .size = sizeof(gpu::PenChunk)};
@@ -77,8 +80,11 @@ Status RendererImpl::init() {
     eye_module = vk::raii::ShaderModule(
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::eye_pass_spv_words * 4,
                                            .pCode = shaders::eye_pass_spv});
+    grid_module = vk::raii::ShaderModule(
+        device, vk::ShaderModuleCreateInfo{.codeSize = shaders::light_grid_spv_words * 4,
+                                           .pCode = shaders::light_grid_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 14}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 15}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -136,6 +142,9 @@ Status RendererImpl::init() {
                U::eSampled | U::eTransferDst,
                vk::ImageViewType::e2D},
               "phase table");
+  // A point light's grid, resized per frame (ensure_point_grid); 2^3 nodes until then keep the
+  // eye pass's descriptor valid.
+  if (st) st = ensure_point_grid(glm::ivec3(2));
   if (!st) return st.error();
   {
     mie::GpuPhaseTable white;
@@ -205,26 +214,42 @@ Status RendererImpl::ensure_rgb_table(const mie::GpuPhaseTable& table) {
   return Ok{};
 }
 
+Status RendererImpl::ensure_point_grid(glm::ivec3 nodes) {
+  const vk::Extent3D extent{std::uint32_t(nodes.x), std::uint32_t(nodes.y), std::uint32_t(nodes.z)};
+  if (*point_grid.image && point_grid.desc.extent == extent) return Ok{};
+  point_grid = {};  // the old one's memory back first
+  auto image = memory.create_image(
+      {vk::ImageType::e3D, vk::Format::eR32Sfloat, extent, 1,
+       vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eStorage, vk::ImageViewType::e3D},
+      "point-light grid");
+  if (!image) return image.error();
+  point_grid = std::move(*image);
+  return Ok{};
+}
+
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
                              k.preintegration, k.skipping, k.surfaces, k.light_events, k.thin_light,
-                             k.clip_planes, k.chromatic, k.surface_term);
+                             k.clip_planes, k.chromatic, k.surface_term, k.point);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 12;
+  constexpr std::uint32_t kCount = 13;
   const std::int32_t values[kCount] = {
-      k.light,    k.phase_path,   k.normalization, k.g_source,    k.preintegration, k.skipping,
-      k.surfaces, k.light_events, k.thin_light,    k.clip_planes, k.chromatic,      k.surface_term};
+      k.light,     k.phase_path,   k.normalization, k.g_source,   k.preintegration,
+      k.skipping,  k.surfaces,     k.light_events,  k.thin_light, k.clip_planes,
+      k.chromatic, k.surface_term, k.point};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
   vk::SpecializationInfo spec{
       .mapEntryCount = kCount, .pMapEntries = entries, .dataSize = sizeof(values), .pData = values};
   vk::ComputePipelineCreateInfo info{.stage = {.stage = vk::ShaderStageFlagBits::eCompute,
-                                               .module = pass == 0 ? *light_module : *eye_module,
+                                               .module = pass == 0   ? *light_module
+                                                         : pass == 1 ? *eye_module
+                                                                     : *grid_module,
                                                .pName = "main",
                                                .pSpecializationInfo = &spec},
-                                     .layout = pass == 0 ? *light_layout : *eye_layout};
+                                     .layout = pass == 1 ? *eye_layout : *light_layout};
   auto [pos, _] = pipelines.emplace(key, vk::raii::Pipeline(ctx.device, nullptr, info));
   return *pos->second;
 }

@@ -135,13 +135,14 @@ class RendererImpl {
   vk::raii::Sampler nearest{nullptr};  // integer textures (occupancy) cannot be filtered
   vk::raii::DescriptorSetLayout light_set_layout{nullptr}, eye_set_layout{nullptr};
   vk::raii::PipelineLayout light_layout{nullptr}, eye_layout{nullptr};
-  vk::raii::ShaderModule light_module{nullptr}, eye_module{nullptr};
+  vk::raii::ShaderModule light_module{nullptr}, eye_module{nullptr}, grid_module{nullptr};
   vk::raii::DescriptorPool pool{nullptr};
   // Timestamps around the light and eye passes: [0] start, [1] after light passes of chunk 0..,
   // written as light/eye pairs per chunk; only the totals are reported.
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int>,
+  // By pass (0 light, 1 eye, 2 light grid) and PipelineKey.
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
            vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
@@ -149,6 +150,8 @@ class RendererImpl {
   // until then keeps the descriptor valid.
   Image rgb_table;
   std::string rgb_table_key;
+  // A point or spot light's optical depth over a node grid of the light's box (light_grid.comp).
+  Image point_grid;
   Buffer params_buffer, tf_staging;
   std::map<std::string, ResidentVolume> volumes;
   std::uint64_t use_counter = 0;
@@ -162,10 +165,11 @@ class RendererImpl {
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events, thin_light, clip_planes, chromatic, surface_term;
+        light_events, thin_light, clip_planes, chromatic, surface_term, point = 0;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
+  Status ensure_point_grid(glm::ivec3 nodes);
   bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
                              const SlicingPlan& plan) const;
 
@@ -181,8 +185,9 @@ class RendererImpl {
   struct FrameChoice {
     // light_on: the light pass runs (the light is on, visible and casts shadows); lit: the
     // light scatters at all (also when unshadowed: light.shadows false, T_light = 1).
+    // point: a point or spot light (its light pass is the light grid's).
     bool fp16 = false, light_on = false, lit = false, preint = false, skipping = false,
-         surfaces = false, light_events = true, thin_light = false;
+         surfaces = false, light_events = true, thin_light = false, point = false;
     int phase_path = 0;
   };
 

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "penumbra/scene/phase_tables.h"
+#include "shared_math.h"
 
 namespace penumbra::scene {
 namespace {
@@ -43,7 +44,8 @@ Result<CameraSetup> make_camera(const protocol::Camera& camera, const protocol::
   return setup;
 }
 
-Result<LightSetup> make_light(const protocol::Light& light) {
+// min_distance: r_min of a point light's falloff (point_light.glsl), half the smallest voxel.
+Result<LightSetup> make_light(const protocol::Light& light, double min_distance) {
   LightSetup setup;
   const glm::dvec3 direction = to_glm(light.direction);
   if (glm::length(direction) < kMinDirectionLength) {
@@ -53,6 +55,23 @@ Result<LightSetup> make_light(const protocol::Light& light) {
   setup.radiance = to_glm(light.color) * light.intensity;
   setup.ambient = light.ambient;
   setup.shadows = light.shadows;
+  if (light.type != "directional") {
+    setup.positional = true;
+    setup.position = to_glm(light.position);
+    setup.falloff = light.falloff == protocol::Falloff::inverse_square
+                        ? shared::f64::PEN_POINT_INVERSE_SQUARE
+                        : 0;
+    setup.min_distance = min_distance;
+  }
+  if (light.type == "spot") {
+    const glm::dvec3 aim = to_glm(light.target) - setup.position;
+    if (!(glm::length(aim) > 0.0))
+      return Error{"invalid_value", "light.target must differ from light.position", "light.target"};
+    setup.spot_axis = glm::normalize(aim);
+    const double half = 0.5 * light.cone_angle_deg * 3.14159265358979323846 / 180.0;
+    setup.cos_outer = std::cos(half);
+    setup.cos_inner = std::cos(half * (1.0 - light.cone_softness));
+  }
   return setup;
 }
 
@@ -153,11 +172,14 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& 
   auto camera = make_camera(scene.camera, scene.image);
   if (!camera) return camera.error();
   setup.camera = *camera;
-  auto light = make_light(scene.light);
+  const glm::dvec3 voxel =
+      2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
+  const double min_distance = 0.5 * std::min({voxel.x, voxel.y, voxel.z});
+  auto light = make_light(scene.light, min_distance);
   if (!light) return light.error();
   setup.light = *light;
   for (const protocol::Light& more : scene.more_lights) {
-    auto extra = make_light(more);
+    auto extra = make_light(more, min_distance);
     if (!extra) return extra.error();
     setup.more_lights.push_back(*extra);
   }

@@ -53,15 +53,30 @@ struct Camera {
   friend bool operator==(const Camera&, const Camera&) = default;
 };
 
-// A directional light (DESIGN.md section 1). A scene has one (`light`) or up to kMaxLights
-// (`lights`, an array of the same objects): each adds its own in-scattering, lit through its
-// own shadows, and its own ambient term, so a frame of several lights is the sum of its lights'
-// frames (over one background).
+// A light (DESIGN.md section 1): directional, point or spot. A scene has one (`light`) or up to
+// kMaxLights (`lights`, an array of the same objects): each adds its own in-scattering, lit
+// through its own shadows, and its own ambient term, so a frame of several lights is the sum of
+// its lights' frames (over one background).
 inline constexpr int kMaxLights = 4;
 
+// Light.falloff of a point or spot light.
+enum class Falloff { inverse_square, none };
+
 struct Light {
-  std::string type = "directional";
-  Vec3 direction{0.48, 0.8, 0.36};  // toward the light, unit (the parser normalizes input)
+  std::string type = "directional";  // "directional", "point" or "spot"
+  // Directional: toward the light, unit (the parser normalizes input). A point or spot light
+  // takes no direction: the parser sets it toward the light from the box centre (what the
+  // slicer is oriented by).
+  Vec3 direction{0.48, 0.8, 0.36};
+  // Point and spot lights: where the light is (world units), inside the volume or outside it.
+  Vec3 position{0.0, 0.0, 0.0};
+  // Radiance color * intensity / r^2 at distance r (world units), or color * intensity.
+  Falloff falloff = Falloff::inverse_square;
+  // Spot lights: the point the spot is aimed at (world), the cone's full apex angle in degrees,
+  // (0, 180], and the share of its half-angle over which it fades to 0 at the rim, [0, 1].
+  Vec3 target{0.0, 0.0, 0.0};
+  double cone_angle_deg = 60.0;
+  double cone_softness = 0.2;
   Vec3 color{1.0, 1.0, 1.0};        // each >= 0
   double intensity = 1.0;           // >= 0
   double ambient = 0.0;             // >= 0

@@ -26,6 +26,9 @@ struct SlicingPlan {
   glm::dvec3 light_u{1, 0, 0}, light_v{0, 1, 0};      // light-plane axes, perpendicular to l
   double u_min = 0, u_max = 1, v_min = 0, v_max = 1;  // light buffer extent on that plane
   int light_resolution = 0;                           // light buffer side, texels
+  // A point or spot light's grid (light_grid.comp) over the light's box: nodes per axis, at
+  // about the light buffer's texel (0: a directional light's buffer instead).
+  glm::ivec3 grid_nodes{0};
   int chunk_slices = 0;                               // slices per light-buffer array (<= slices)
   int chunks = 0;
   double slices_per_voxel = 1.0;   // the density chosen

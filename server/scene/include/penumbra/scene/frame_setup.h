@@ -19,11 +19,23 @@ struct CameraSetup {
   double aspect = 1.0;  // width / height
 };
 
+// A directional light, or a point or spot light at `position` (shaders/common/point_light.glsl:
+// the direction, falloff and cone per point lit).
 struct LightSetup {
-  glm::dvec3 direction{0, 1, 0};  // unit, from the scene toward the light
-  glm::dvec3 radiance{1.0};       // color * intensity
+  // Unit, from the scene toward the light; of a point or spot light, from the box centre (the
+  // slicing's orientation and the phase angle's at the centre; each point has its own).
+  glm::dvec3 direction{0, 1, 0};
+  glm::dvec3 radiance{1.0};  // color * intensity (at 1 world unit with inverse-square falloff)
   double ambient = 0.0;
   bool shadows = true;  // false: T_light = 1 everywhere (no light pass; render_frame.cpp)
+  bool positional = false;  // point or spot
+  glm::dvec3 position{0.0};
+  int falloff = 1;            // PEN_POINT_INVERSE_SQUARE or 0 (none)
+  double min_distance = 0.0;  // r_min of the falloff: half the volume's smallest voxel
+  // Spot: the unit axis the light shines along, and the cosines of the cone's half-angle and
+  // of its inner, unfaded part; -2 for a point light (no cone).
+  glm::dvec3 spot_axis{0.0, 0.0, -1.0};
+  double cos_outer = -2.0, cos_inner = -2.0;
   bool enabled() const { return radiance.x > 0 || radiance.y > 0 || radiance.z > 0; }
 };
 
