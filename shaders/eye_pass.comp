@@ -25,12 +25,19 @@ layout(binding = 6, rgba32f) uniform image2D eye_state;    // (C.rgb, T) between
 layout(binding = 7) uniform writeonly image2D frame_out;   // final premultiplied RGBA
 layout(binding = 11) uniform sampler1D mie_table;  // linear RGB over phase_table.glsl's u,
                                                    // renormalized (max 1 per channel)
-layout(binding = 12) uniform sampler3D light_grid;  // SPEC_POINT: optical depth to the light
+layout(binding = 12) uniform sampler3D light_grid;  // SPEC_POINT: mean extinction to the light
 
-// A point or spot light's optical depth at x (nepers, densest channel), from the grid's nodes.
+// A point or spot light's optical depth at x (nepers, densest channel): the grid's mean
+// extinction along the light's path there (light_grid.comp) times that path's exact length,
+// inside the light's box and clip planes, up to the light.
 float grid_depth(vec3 x) {
+  vec3 to = params.light_position.xyz - x;
+  float reach = length(to);
+  if (!(reach > 0.0)) return 0.0;
+  vec2 span = light_chord(x, to / reach);
+  float path = max(min(span.y, reach) - max(span.x, 0.0), 0.0);
   vec3 n = vec3(params.grid_nodes.xyz);
-  return texture(light_grid, ((x - params.grid_min.xyz) * params.grid_scale.xyz + 0.5) / n).r;
+  return path * texture(light_grid, ((x - params.grid_min.xyz) * params.grid_scale.xyz + 0.5) / n).r;
 }
 
 // The light as a ray (or, for a point light, a piece of it) sees it: the cosines of the phase
@@ -278,7 +285,8 @@ void main() {
     // Each piece ends at a plane, the chunk's end or max_piece: a bounded loop however the
     // floats round.
     // Light events (below) cut a ray at most six times per chunk, and each may leave a sliver.
-    int limit = 2 * (k1 - k0) + int(min(chord / max_piece, 8192.0)) + 24;
+    // (A point light's short pieces near it: at most about 120 on a ray through the light.)
+    int limit = 2 * (k1 - k0) + int(min(chord / max_piece, 8192.0)) + 24 + (SPEC_POINT != 0 ? 192 : 0);
     for (int it = 0; it < limit && tau < tau_hi && k >= k0 && k < k1; ++it) {
       if (SPEC_SKIPPING != 0 && tau >= brick_exit) {
         bool empty = !brick_occupied(p0 + (tau + 1e-4 * ds) * dir, p0, dir, brick_enter, brick_exit);
@@ -297,6 +305,12 @@ void main() {
       }
       float plane_tau = abs(dq) > 1e-30 ? (float(k + (k_step > 0 ? 1 : 0)) - q0) * inv_dq : 3e38;
       float tau_end = min(min(plane_tau, tau_hi), tau + max_piece);
+      // A point light's direction turns along a ray that passes it, and the phase function is
+      // taken once per piece: pieces at most an eighth of their distance from the light (the
+      // direction turns by at most ~7 degrees across one), never below an eighth of r_min.
+      if (SPEC_POINT != 0 && SPEC_LIGHT != 0)
+        tau_end = min(tau_end, tau + 0.125 * max(distance(params.light_position.xyz, p0 + tau * dir),
+                                                sqrt(params.light_position.w)));
       if (SPEC_LIGHT == PEN_LIGHT_SHADOWED && SPEC_THIN_LIGHT == 0 && SPEC_POINT == 0 && !have_exit) {
         exit_front =
             max((exit_face - (p0 + tau * dir - light_centre)) * exit_scale, vec3(0.0)) +
@@ -458,13 +472,15 @@ void main() {
         vec3 scatter = lit;
         vec3 radiance_here = light_radiance;  // a point light's falloff and cone applied
         if (SPEC_LIGHT != 0 && SPEC_POINT != 0) {
-          // A point or spot light: its direction, falloff and cone at the piece's middle, and
+          // A point or spot light: its falloff's mean over the piece, its direction and cone at the
+          // falloff's centroid (point_light.glsl), and
           // the phase function's constant part for that direction.
-          vec3 to = params.light_position.xyz - x;
+          vec2 piece = pen_point_falloff_piece(params.light_position.xyz - p0, dir, tau, tau_end,
+                                               params.light_position.w, int(params.light_cone.y));
+          vec3 to = params.light_position.xyz - (p0 + piece.y * dir);
           float r2 = dot(to, to);
           light_dir = r2 > 0.0 ? to * inversesqrt(r2) : params.light_dir.xyz;
-          float reach = pen_point_falloff_mean(params.light_position.xyz - p0, dir, tau, tau_end,
-                                               params.light_position.w, int(params.light_cone.y)) *
+          float reach = piece.x *
                         pen_spot_factor(-dot(light_dir, params.light_spot.xyz),
                                         params.light_spot.w, params.light_cone.x);
           radiance_here = light_radiance * reach;

@@ -22,17 +22,29 @@ REAL pen_point_falloff(REAL r2, REAL r_min2, int falloff) {
 // (atan((tb - tc) / B) - atan((ta - tc) / B)) / B. A piece shorter than B / 16 takes its middle's
 // value instead (relative error at most (1/16)^2 / 12, 3e-4), where the difference of the two
 // arctangents would lose its digits.
-REAL pen_point_falloff_mean(REAL3 w, REAL3 d, REAL ta, REAL tb, REAL r_min2, int falloff) {
-  if (falloff != PEN_POINT_INVERSE_SQUARE) return REAL(1);
+// Also (y) where the falloff's weight lies along the piece, its centroid
+// tc + (1/2) ln(((tb - tc)^2 + B^2) / ((ta - tc)^2 + B^2)) / (the integral): the point at which
+// both renderers take the light's direction (and so the phase function) for the piece, so
+// that a piece passing the light, whose light comes mostly from its part next to it, is not
+// lit from its middle's direction. (The middle, for a short piece or no falloff.)
+REAL2 pen_point_falloff_piece(REAL3 w, REAL3 d, REAL ta, REAL tb, REAL r_min2, int falloff) {
+  REAL middle = REAL(0.5) * (ta + tb);
+  if (falloff != PEN_POINT_INVERSE_SQUARE) return REAL2(REAL(1), middle);
   REAL tc = dot(w, d);
   REAL3 across = w - tc * d;
   REAL b = sqrt(dot(across, across) + r_min2);
   REAL len = tb - ta;
   if (len * REAL(16) < b) {
-    REAL m = REAL(0.5) * (ta + tb) - tc;
-    return REAL(1) / (m * m + b * b);
+    REAL m = middle - tc;
+    return REAL2(REAL(1) / (m * m + b * b), middle);
   }
-  return (atan((tb - tc) / b) - atan((ta - tc) / b)) / (b * len);
+  REAL ya = (ta - tc) / b, yb = (tb - tc) / b;
+  REAL integral = (atan(yb) - atan(ya)) / b;
+  REAL at = tc + REAL(0.5) * log((REAL(1) + yb * yb) / (REAL(1) + ya * ya)) / integral;
+  return REAL2(integral / len, clamp(at, ta, tb));
+}
+REAL pen_point_falloff_mean(REAL3 w, REAL3 d, REAL ta, REAL tb, REAL r_min2, int falloff) {
+  return pen_point_falloff_piece(w, d, ta, tb, r_min2, falloff).x;
 }
 
 REAL pen_spot_factor(REAL cos_axis, REAL cos_outer, REAL cos_inner) {

@@ -7,6 +7,7 @@
 // it, as a spot whose cone cuts the box, unshadowed, and next to a directional light.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -164,6 +165,46 @@ TEST_F(PointLights, UnshadowedHasOnlyItsFalloff) {
   protocol::Light l = point_light({0.4, 0.9, 0.8}, 1.5);
   l.shadows = false;
   check("unshadowed, sigma 5", box_scene(5.0, l), v, 5.0, 0.01);
+}
+
+// In a medium that varies (the builtin cloud, 40^3, perspective, HG g = 0.4), where the grid's
+// mean extinctions are interpolated between nodes: against the reference (converged, step a
+// quarter voxel), a point light outside the box (a thin and a dense cloud) and one inside the
+// cloud (thin, and as dense as still lets its light out); the predicted error within 2x of the
+// achieved one.
+TEST_F(PointLights, InACloudFollowTheReference) {
+  auto built = scene::make_builtin("cloud", 40);
+  ASSERT_TRUE(built);
+  const scene::Volume& v = *built;
+  struct Case {
+    double density;
+    protocol::Vec3 position;
+  };
+  for (const Case& c : {Case{1.0, {0.5, 0.8, 0.9}}, Case{8.0, {0.5, 0.8, 0.9}},
+                        Case{1.0, {0.05, 0.1, 0.0}}, Case{3.0, {0.05, 0.1, 0.0}}}) {
+    const double density = c.density;
+    const protocol::Vec3 position = c.position;
+    protocol::Scene s;
+    s.image.width = s.image.height = 64;
+    s.transfer_function.points = {{0.0, {1.0, 1.0, 1.0}, 0.0, 0.0},
+                                  {1.0, {0.9, 0.85, 0.8}, std::min(1.0, 0.15 * density), 0.0}};
+    s.phase.model = protocol::PhaseModel::hg;
+    s.phase.g = 0.4;
+    const bool inside = position[0] == 0.05;
+    s.light = point_light(position, inside ? 0.05 : 2.0);
+    const scene::FrameSetup f = setup_of(s, v);
+    render::FrameStats stats;
+    const image::Frame slicer = gpu(f, v, &stats);
+    const image::Frame ref = reference::render(f, v);
+    const std::string what =
+        std::string(inside ? "inside" : "outside") + ", density " + std::to_string(int(density));
+    const auto e = report(what, slicer, ref, &stats);
+    std::printf("      grid %dx%dx%d\n", stats.plan.grid_nodes.x, stats.plan.grid_nodes.y,
+                stats.plan.grid_nodes.z);
+    EXPECT_LT(e.relative_rmse, 0.01) << what;
+    EXPECT_LT(e.relative_rmse, 2.0 * stats.predicted_error) << what;
+    EXPECT_GT(e.relative_rmse, 0.5 * stats.predicted_error) << what;
+  }
 }
 
 // A point light and a directional one: the frame is the sum of each one's frame alone.

@@ -179,13 +179,21 @@ TEST(PointLightMath, FalloffMeanIsTheIntegralOverThePiece) {
         Piece{0.5 * d, 0.0, 1.0}, Piece{0.5 * d + glm::dvec3(0.003, 0, 0), 0.45, 0.52},
         Piece{{2.0, -1.0, 0.5}, 0.1, 0.1001}, Piece{{0.0, 0.02, 0.0}, -0.3, 0.3}}) {
     const int n = 200000;
-    double sum = 0.0;
+    double sum = 0.0, moment = 0.0;
     for (int i = 0; i < n; ++i) {
       const double t = p.ta + (i + 0.5) * (p.tb - p.ta) / n;
       const glm::dvec3 r = p.w - t * d;
-      sum += f64::pen_point_falloff(glm::dot(r, r), r_min2, f64::PEN_POINT_INVERSE_SQUARE);
+      const double f =
+          f64::pen_point_falloff(glm::dot(r, r), r_min2, f64::PEN_POINT_INVERSE_SQUARE);
+      sum += f;
+      moment += f * t;
     }
     const double want = sum / n;
+    // The falloff's centroid along the piece, where the direction to the light is taken (a piece
+    // shorter than B/16 takes its middle: off by at most about len / 96).
+    const glm::dvec2 piece =
+        f64::pen_point_falloff_piece(p.w, d, p.ta, p.tb, r_min2, f64::PEN_POINT_INVERSE_SQUARE);
+    EXPECT_NEAR(piece.y, moment / sum, (p.tb - p.ta) / 96.0) << p.ta << " " << p.tb;
     const double got =
         f64::pen_point_falloff_mean(p.w, d, p.ta, p.tb, r_min2, f64::PEN_POINT_INVERSE_SQUARE);
     const double single =

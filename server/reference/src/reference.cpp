@@ -261,8 +261,13 @@ struct Marcher {
     const auto most = [](const glm::dvec3& v) { return std::max({v.x, v.y, v.z}); };
     for (double t = 0.0, hint = target_step; t < chord && most(t_eye) >= kTransmittanceCutoff;) {
       double step_depth = 0.0;
-      const double h = step_from(entry + t * d, d, std::min(target_step, chord - t), hint, at, s,
-                                 end, step_depth);
+      // A point light's direction turns along a ray that passes it: steps at most an eighth of
+      // their distance from it (eye_pass.comp's pieces, which take the phase function once each).
+      double longest = std::min(target_step, chord - t);
+      if (lit && light.positional)
+        longest = std::min(longest, 0.125 * std::max(glm::distance(light.position, entry + t * d),
+                                                     light.min_distance));
+      const double h = step_from(entry + t * d, d, longest, hint, at, s, end, step_depth);
       at = end;
       hint = 2.0 * h;
       const double depth_b = shadowed ? light_depth(entry + (t + h) * d) : 0.0;
@@ -280,13 +285,15 @@ struct Marcher {
       }
       glm::dvec3 l = light.direction, radiance_here = light.radiance;
       if (lit && light.positional) {
-        const glm::dvec3 to = light.position - middle;
+        // The falloff's mean over the step, and the direction at its centroid (point_light.glsl).
+        const glm::dvec2 piece =
+            sm::pen_point_falloff_piece(light.position - entry, d, t - h, t,
+                                        light.min_distance * light.min_distance, light.falloff);
+        const glm::dvec3 to = light.position - (entry + piece.y * d);
         const double r2 = glm::dot(to, to);
         l = r2 > 0.0 ? to / std::sqrt(r2) : light.direction;
-        radiance_here *=
-            sm::pen_point_falloff_mean(light.position - entry, d, t - h, t,
-                                       light.min_distance * light.min_distance, light.falloff) *
-            sm::pen_spot_factor(-glm::dot(l, light.spot_axis), light.cos_outer, light.cos_inner);
+        radiance_here *= piece.x * sm::pen_spot_factor(-glm::dot(l, light.spot_axis),
+                                                       light.cos_outer, light.cos_inner);
         toward(l);
       }
       glm::dvec3 p = lit ? phase(omc, opc, s, table) : glm::dvec3(0.0);
