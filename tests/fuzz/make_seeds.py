@@ -103,6 +103,12 @@ SCENES = {
     "lights.json": '{"volume": {"builtin": "cloud"}, "lights": [{"direction": [0, 1, 0], '
                    '"color": [1, 0.5, 0.2], "ambient": 0.1}, {"direction": [1, 0, 0], '
                    '"intensity": 2, "shadows": false}]}',
+    "point_lights.json": '{"volume": {"builtin": "cloud"}, "lights": [{"type": "point", '
+                         '"position": [0.05, 0.1, 0], "falloff": "none"}, {"type": "spot", '
+                         '"position": [1, 1, 1], "target": [0, 0, 0], "cone_angle_deg": 40, '
+                         '"cone_softness": 0.3}]}',
+    "bad_spot.json": '{"volume": {"builtin": "cloud"}, "light": {"type": "spot", "position": '
+                     '[1, 1, 1], "target": [1, 1, 1], "cone_angle_deg": 0, "direction": [0, 1, 0]}}',
     "phase_curve.json": '{"angles_deg": [0, 90, 180], "values": [[1, 0.5, 0.25]]}',
     "error_body.json": '{"error": {"code": "invalid_value", "message": "no", "field": "x"}}',
 }
