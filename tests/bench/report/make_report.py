@@ -185,21 +185,25 @@ def headline(scenes, by_scene, results):
             "max_error 0.01 with the feature against the same scene without it, median of the "
             "rounds' medians (timed alternately). Errors: the frame's predicted error (the "
             "features' own accuracy is tested against closed forms in `tests/gpu/test_clipping.cpp`, "
-            "`tests/gpu/test_chromatic.cpp`, `tests/gpu/test_surface_term.cpp` and "
-            "`tests/gpu/test_lights.cpp`). Several lights: each light is its own half-angle "
-            "slicing at its share of the target (a dimmer light's looser; README, \"Several "
-            "lights\"), the slices column lists each light's, and the predicted error is the "
-            "sum's bound."
+            "`tests/gpu/test_chromatic.cpp`, `tests/gpu/test_surface_term.cpp`, "
+            "`tests/gpu/test_lights.cpp` and `tests/gpu/test_point_lights.cpp`). Several "
+            "lights: each light is its own half-angle slicing at its share of the target (a "
+            "dimmer light's looser; README, \"Several lights\"), the slices column lists each "
+            "light's, and the predicted error is the sum's bound. Point and spot lights (their "
+            "light pass is the light grid; README, \"Point and spot lights\"): also the error "
+            "achieved against the CPU reference (every 4th pixel each way)."
         )
         lines.append("")
-        lines.append("  | feature | ms | ratio | against | slices | light | predicted |")
-        lines.append("  |---|---:|---:|---|---:|---:|---:|")
+        lines.append("  | feature | ms | ratio | against | slices | light | predicted | achieved |")
+        lines.append("  |---|---:|---:|---|---:|---:|---:|---:|")
         for f in features:
+            achieved = f.get("achieved_error")
             lines.append(
                 f"  | {f['feature']} | {fmt_ms(f['median_ms'])} | {f['ratio']:.2f}x | "
                 f"{f.get('against', 'none')} | "
                 f"{','.join(map(str, f['light_slices'])) if f.get('light_slices') else f['slices']} | "
-                f"{f['light_resolution']} | {fmt_pred(f['predicted_error'])} |"
+                f"{f['light_resolution']} | {fmt_pred(f['predicted_error'])} | "
+                f"{fmt_err(achieved) if achieved is not None else '-'} |"
             )
     fn = results.get("table_function_error", [])
     img = results.get("table_image_error", [])
