@@ -63,6 +63,15 @@ std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const Load
 Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
                                 const std::array<double, 3>& spacing, Dtype dtype,
                                 const RowReader& read_row, const LoadLimits& limits) {
+  // Voxel sizes far from any physical one would overflow (or vanish in) the box-averaged
+  // spacing and the extent dims * spacing: every format's header is held to this range.
+  for (int a = 0; a < 3; ++a) {
+    if (!(spacing[a] >= 1e-30 && spacing[a] <= 1e30))
+      return Error{"out_of_range",
+                   "spacing[" + std::to_string(a) + "] is " + std::to_string(spacing[a]) +
+                       "; voxel sizes must be between 1e-30 and 1e30",
+                   "spacing"};
+  }
   const std::array<std::int64_t, 3> extent{source_dims[0], source_dims[1], source_dims[2]};
   if (auto count = checked_source_voxel_count(extent, limits, "dims"); !count) {
     return count.error();
