@@ -65,7 +65,7 @@ constexpr std::string_view kPositionalOnly[] = {"position", "falloff"};
 constexpr std::string_view kSpotOnly[] = {"target", "cone_angle_deg", "cone_softness"};
 constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance",
                                                         "extinction_color"};
-constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g"};
+constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g", "albedo"};
 constexpr std::string_view kPhaseFields[] = {"model",    "g",   "normalization",
                                              "g_source", "mie", "hg_weight"};
 constexpr std::string_view kMieFields[] = {
@@ -410,7 +410,7 @@ class SceneReader : detail::FieldReader {
       return fail("invalid_type", field.name,
                   field.name +
                       " must be a JSON object {\"value\": v, \"color\": [r, g, b], "
-                      "\"opacity\": a, \"g\": g}, got " +
+                      "\"opacity\": a, \"g\": g, \"albedo\": w}, got " +
                       describe(*field.value));
     }
     if (!object(field, kPointFields)) return;
@@ -423,6 +423,7 @@ class SceneReader : detail::FieldReader {
     vector(at(field, "color"), kUnit, point.color);
     number(at(field, "opacity"), kUnit, point.opacity);
     number(at(field, "g"), kG, point.g, kGNote);
+    number(at(field, "albedo"), kUnit, point.albedo);
   }
 
   void phase(const Field& field, Phase& phase) {

@@ -115,8 +115,9 @@ json to_json(const Scene& scene) {
   if (!scene.transfer_function.points.empty()) {
     json points = json::array();
     for (const TfPoint& p : scene.transfer_function.points) {
-      points.push_back(
-          json{{"value", p.value}, {"color", p.color}, {"opacity", p.opacity}, {"g", p.g}});
+      json point{{"value", p.value}, {"color", p.color}, {"opacity", p.opacity}, {"g", p.g}};
+      if (p.albedo != 1.0) point["albedo"] = p.albedo;  // today's scenes keep their hash
+      points.push_back(std::move(point));
     }
     transfer_function["points"] = std::move(points);
   }

@@ -334,6 +334,21 @@ TEST(TransferFunction, LinearBetweenPoints) {
   EXPECT_NEAR(glm::length(two.color - glm::dvec3(0.5, 0.75, 0.5)), 0.0, 1e-15);
 }
 
+// The albedo scales the colour the medium scatters with, interpolated as the product: the
+// scattering albedo albedo * color is piecewise linear (protocol::TfPoint::albedo).
+TEST(TransferFunction, AlbedoScalesTheScatteringColour) {
+  TransferFunctionSetup tf;
+  protocol::TfPoint a = point(0.0, {1.0, 0.5, 0.25}, 0.1), b = point(1.0, {1.0, 1.0, 1.0}, 0.3);
+  a.albedo = 0.5;
+  b.albedo = 0.9;
+  tf.points = {a, b};
+  EXPECT_EQ(tf.evaluate(0.0).color, glm::dvec3(0.5, 0.25, 0.125));
+  EXPECT_EQ(tf.evaluate(1.0).color, glm::dvec3(0.9));
+  const TfSample half = tf.evaluate(0.5);
+  EXPECT_NEAR(glm::length(half.color - glm::dvec3(0.7, 0.575, 0.5125)), 0.0, 1e-15);
+  EXPECT_DOUBLE_EQ(half.opacity, 0.2);  // extinction is the opacity's alone
+}
+
 TEST(TransferFunction, ConstantBeyondEnds) {
   const TransferFunctionSetup tf = three_point_tf();
   EXPECT_EQ(tf.evaluate(-10.0).opacity, 0.0);

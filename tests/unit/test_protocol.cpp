@@ -286,6 +286,33 @@ TEST(SceneTransferFunction, DuplicateValueNamesTheLaterPoint) {
                          "invalid_value", "transfer_function.points[3].value"));
 }
 
+// The single-scattering albedo (issue 18): 1 unless given, in [0, 1], written only when not 1.
+TEST(SceneTransferFunction, AlbedoPerPoint) {
+  const Scene s = parse_ok(R"("transfer_function": {"points": [
+      {"value": 0}, {"value": 1, "opacity": 0.2, "albedo": 0.99}, {"value": 2, "albedo": 0}]})");
+  ASSERT_EQ(s.transfer_function.points.size(), 3u);
+  EXPECT_EQ(s.transfer_function.points[0].albedo, 1.0);
+  EXPECT_EQ(s.transfer_function.points[1].albedo, 0.99);
+  EXPECT_EQ(s.transfer_function.points[2].albedo, 0.0);
+  const json points = to_json(s)["transfer_function"]["points"];
+  EXPECT_FALSE(points[0].contains("albedo"));
+  EXPECT_EQ(points[1]["albedo"], 0.99);
+  EXPECT_EQ(points[2]["albedo"], 0.0);
+  for (const char* bad : {"1.01", "-0.5", "1e400"}) {
+    SCOPED_TRACE(bad);
+    const Result<Scene> r = parse_scene_text(document(
+        std::string(R"("transfer_function": {"points": [{"value": 0, "albedo": )") + bad + "}]}"));
+    ASSERT_FALSE(r.ok());
+    if (std::string(bad) != "1e400") {
+      EXPECT_EQ(r.error().code, "out_of_range");
+      EXPECT_EQ(r.error().field, "transfer_function.points[0].albedo");
+    }
+  }
+  EXPECT_TRUE(fails_with(parse_scene_text(document(
+                             R"("transfer_function": {"points": [{"value": 0, "albedo": "x"}]})")),
+                         "invalid_type", "transfer_function.points[0].albedo"));
+}
+
 TEST(SceneTransferFunction, SinglePointIsEnough) {
   EXPECT_EQ(parse_ok(R"("transfer_function": {"points": [{"value": 0.5}]})")
                 .transfer_function.points.size(),
@@ -481,7 +508,9 @@ INSTANTIATE_TEST_SUITE_P(
                     R"("phase": {"model": "mie", "mie": {"radius_um": 12, "distribution":
                        "gamma", "v_eff": 0.05, "temperature_c": 0.1}, "hg_weight": 1})",
                     R"("lights": [{"direction": [1, 2, 3]}, {"color": [0, 1, 0]}, {},
-                                  {"intensity": 0, "ambient": 0.5}])"));
+                                  {"intensity": 0, "ambient": 0.5}])",
+                    R"("transfer_function": {"points": [{"value": 0, "albedo": 0.25},
+                                                       {"value": 1, "albedo": 1}]})"));
 
 TEST(SceneJson, EnumNames) {
   EXPECT_EQ(to_string(ImageFormat::png), "png");

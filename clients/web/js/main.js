@@ -459,6 +459,7 @@ function showPoint(p) {
     $('pt-value').value = '';
     $('pt-opacity-out').textContent = '';
     $('pt-g-out').textContent = '';
+    $('pt-albedo-out').textContent = '';
     return;
   }
   $('pt-value').value = String(Number(p.value.toPrecision(5)));
@@ -467,6 +468,9 @@ function showPoint(p) {
   $('pt-opacity-out').textContent = Number(p.opacity).toFixed(3);
   $('pt-g').value = String(p.g);
   $('pt-g-out').textContent = Number(p.g).toFixed(2);
+  const albedo = p.albedo === undefined ? 1 : p.albedo;
+  $('pt-albedo').value = String(albedo);
+  $('pt-albedo-out').textContent = Number(albedo).toFixed(3);
 }
 $('pt-value').addEventListener('change', () => {
   const v = Number($('pt-value').value);
@@ -475,7 +479,7 @@ $('pt-value').addEventListener('change', () => {
 });
 $('pt-color').addEventListener('input', () => tf.updateSelected({ hex: $('pt-color').value }, true));
 $('pt-color').addEventListener('change', () => tf.updateSelected({ hex: $('pt-color').value }, false));
-for (const [id, field, digits] of [['pt-opacity', 'opacity', 3], ['pt-g', 'g', 2]]) {
+for (const [id, field, digits] of [['pt-opacity', 'opacity', 3], ['pt-g', 'g', 2], ['pt-albedo', 'albedo', 3]]) {
   $(id).addEventListener('input', () => {
     tf.updateSelected({ [field]: Number($(id).value) }, true);
     $(id + '-out').textContent = Number($(id).value).toFixed(digits);

@@ -74,7 +74,7 @@ export class TransferFunctionEditor {
     const preset = PRESETS[name];
     if (!preset) return;
     const [lo, hi] = this.range;
-    this.points = preset.map((p) => ({ value: round(lo + p.t * (hi - lo), 6), hex: p.hex, opacity: p.opacity, g: 0 }));
+    this.points = preset.map((p) => ({ value: round(lo + p.t * (hi - lo), 6), hex: p.hex, opacity: p.opacity, g: 0, albedo: 1 }));
     this.select(-1);
   }
 
@@ -87,8 +87,11 @@ export class TransferFunctionEditor {
 
   toScene(unitDistance, extinctionColour) {
     const tf = {
+      // The albedo is written only where it is not 1 (the service's default: the colour is
+      // the albedo), so today's scenes keep their documents.
       points: this.points.map((p) => ({
         value: p.value, color: hexToLinear(p.hex), opacity: round(p.opacity, 4), g: round(p.g, 3),
+        ...(p.albedo !== undefined && p.albedo !== 1 ? { albedo: round(p.albedo, 3) } : {}),
       })),
     };
     if (unitDistance > 0) tf.opacity_unit_distance = unitDistance;
@@ -120,6 +123,7 @@ export class TransferFunctionEditor {
     if ('opacity' in fields) p.opacity = clamp(fields.opacity, 0, 1);
     if ('hex' in fields) p.hex = fields.hex;
     if ('g' in fields) p.g = clamp(fields.g, -0.99, 0.99);
+    if ('albedo' in fields) p.albedo = clamp(fields.albedo, 0, 1);
     this.draw();
     this.onChange(interactive);
     return true;
@@ -161,19 +165,21 @@ export class TransferFunctionEditor {
     return best;
   }
 
-  // The colour and g between points, for a new point.
+  // The colour, g and albedo between points, for a new point.
   sample(value) {
     const pts = this.points;
-    if (!pts.length) return { hex: '#ffffff', g: 0 };
-    if (value <= pts[0].value) return { hex: pts[0].hex, g: pts[0].g };
+    const albedo = (p) => (p.albedo === undefined ? 1 : p.albedo);
+    if (!pts.length) return { hex: '#ffffff', g: 0, albedo: 1 };
+    if (value <= pts[0].value) return { hex: pts[0].hex, g: pts[0].g, albedo: albedo(pts[0]) };
     for (let i = 1; i < pts.length; i++) {
       if (value <= pts[i].value) {
-        const t = (value - pts[i - 1].value) / (pts[i].value - pts[i - 1].value);
-        return { hex: mixHex(pts[i - 1].hex, pts[i].hex, t), g: pts[i - 1].g + (pts[i].g - pts[i - 1].g) * t };
+        const a = pts[i - 1], b = pts[i];
+        const t = (value - a.value) / (b.value - a.value);
+        return { hex: mixHex(a.hex, b.hex, t), g: a.g + (b.g - a.g) * t, albedo: albedo(a) + (albedo(b) - albedo(a)) * t };
       }
     }
     const last = pts[pts.length - 1];
-    return { hex: last.hex, g: last.g };
+    return { hex: last.hex, g: last.g, albedo: albedo(last) };
   }
 
   attach() {
@@ -192,7 +198,7 @@ export class TransferFunctionEditor {
         const value = clamp(this.valueAt(x, g), this.range[0], this.range[1]);
         if (this.points.some((p) => Math.abs(p.value - value) < (this.range[1] - this.range[0]) * 1e-4)) return;
         const s = this.sample(value);
-        this.points.push({ value: round(value, 6), hex: s.hex, opacity: clamp(this.opacityAt(y, g), 0, 1), g: round(s.g, 3) });
+        this.points.push({ value: round(value, 6), hex: s.hex, opacity: clamp(this.opacityAt(y, g), 0, 1), g: round(s.g, 3), albedo: round(s.albedo, 3) });
         this.points.sort((a, b) => a.value - b.value);
         i = this.points.findIndex((p) => p.value === round(value, 6));
         this.onChange(true);

@@ -151,7 +151,7 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
                          bool preint, bool skipping, const PreviewWindow& window) {
   std::string key = volume_id + "|";
   for (const auto& p : s.tf.points) {
-    for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g})
+    for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g, p.albedo})
       key_number(key, v);
   }
   key_number(key, s.tf.opacity_unit_distance);

@@ -75,16 +75,20 @@ Result<LightSetup> make_light(const protocol::Light& light, double min_distance)
   return setup;
 }
 
-glm::dvec3 lerp(const protocol::Vec3& a, const protocol::Vec3& b, double t) {
+// The colour a point scatters with: its colour times its single-scattering albedo (DESIGN.md's
+// c(x) is the albedo; protocol::TfPoint::albedo scales it).
+glm::dvec3 scattering_color(const protocol::TfPoint& p) { return p.albedo * to_glm(p.color); }
+
+glm::dvec3 lerp(const protocol::TfPoint& a, const protocol::TfPoint& b, double t) {
   // (1 - t) a + t b: exact at t = 0 and t = 1, so the TF is exact at its control points.
-  return (1.0 - t) * to_glm(a) + t * to_glm(b);
+  return (1.0 - t) * scattering_color(a) + t * scattering_color(b);
 }
 
 }  // namespace
 
 TfSample TransferFunctionSetup::evaluate(double value) const {
   const auto sample_at = [](const protocol::TfPoint& p) {
-    return TfSample{to_glm(p.color), p.opacity, p.g};
+    return TfSample{scattering_color(p), p.opacity, p.g};
   };
   // Constant beyond the ends; NaN takes the first point rather than poisoning the frame.
   if (!(value > points.front().value)) return sample_at(points.front());
@@ -96,8 +100,7 @@ TfSample TransferFunctionSetup::evaluate(double value) const {
   const protocol::TfPoint& a = *(upper - 1);
   const protocol::TfPoint& b = *upper;
   const double t = (value - a.value) / (b.value - a.value);
-  return TfSample{lerp(a.color, b.color, t), (1.0 - t) * a.opacity + t * b.opacity,
-                  (1.0 - t) * a.g + t * b.g};
+  return TfSample{lerp(a, b, t), (1.0 - t) * a.opacity + t * b.opacity, (1.0 - t) * a.g + t * b.g};
 }
 
 double TransferFunctionSetup::max_opacity(double lo, double hi) const {

@@ -92,6 +92,10 @@ struct TfPoint {
   Vec3 color{1.0, 1.0, 1.0};  // [0, 1]
   double opacity = 0.0;       // [0, 1]
   double g = 0.0;             // (-1, 1)
+  // The single-scattering albedo (issue 18), [0, 1]: of the light the medium removes here it
+  // scatters albedo * color per channel and absorbs the rest. 1 (the default) is DESIGN.md's
+  // model, where the colour is the albedo; written in the canonical document only when not 1.
+  double albedo = 1.0;
 
   friend bool operator==(const TfPoint&, const TfPoint&) = default;
 };
