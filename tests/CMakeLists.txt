@@ -45,6 +45,8 @@ if(PENUMBRA_SANITIZE)
 endif()
 penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
+penumbra_test(test_path_tracer LABEL unit SOURCES unit/test_path_tracer.cpp
+  LIBS penumbra::reference penumbra::protocol penumbra::shared_math)
 penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)
 # The renderer's private CPU-side tables (server/render/src): pure C++, tested without a device.
 penumbra_test(test_tf_tables LABEL unit SOURCES unit/test_tf_tables.cpp LIBS penumbra::render)

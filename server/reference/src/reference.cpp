@@ -11,12 +11,13 @@
 #include <thread>
 #include <vector>
 
-#include "shared_math.h"
+#include "medium.h"
 
 namespace penumbra::reference {
 namespace {
 
-namespace sm = shared::f64;
+using detail::Medium;
+namespace sm = detail::sm;
 
 // Marching stops once the remaining transmittance cannot change a float32 result.
 constexpr double kTransmittanceCutoff = 1e-12;
@@ -28,11 +29,6 @@ constexpr double kShadowDepthCutoff = 60.0;
 // constant media are exact at any step; this bounds the error of Simpson's rule for a varying
 // extinction where the medium is dense.
 constexpr double kMaxStepDepth = 0.25;
-// Opacity 1 is infinite extinction; the reference takes 1e6 bits per opacity_unit_distance, as
-// the GPU does (slab.glsl's PEN_SIGMA_OD_CAP): no light crosses even a millionth of a voxel,
-// and the closed-form steps reach the opaque (Lommel-Seeliger) limit.
-const double kOpaqueDepthPerUnit = sm::PEN_SIGMA_OD_CAP * 0.69314718055994531;
-
 // Clamp-to-edge voxel index.
 int clamp_index(int i, int n) { return std::clamp(i, 0, n - 1); }
 
@@ -40,20 +36,19 @@ int clamp_index(int i, int n) { return std::clamp(i, 0, n - 1); }
 struct Marcher {
   const scene::FrameSetup& setup;
   const scene::Volume& volume;
+  Medium medium;
   double target_step;  // world units: the longest step, in thin media
-  double inv_unit;     // 1 / opacity_unit_distance, per world unit
   // The largest optical depth of one step: kMaxStepDepth at the default step, in proportion
   // to step_voxels otherwise, so that a finer reference is finer in dense media too.
   double max_step_depth;
 
   Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options)
-      : setup(s), volume(v) {
+      : setup(s), volume(v), medium(s, v) {
     // step_voxels of the smallest voxel side in world units (box side / voxel count).
     double voxel = 2.0 * s.box_half.x / v.dims[0];
     voxel = std::min(voxel, 2.0 * s.box_half.y / v.dims[1]);
     voxel = std::min(voxel, 2.0 * s.box_half.z / v.dims[2]);
     target_step = options.step_voxels * voxel;
-    inv_unit = 1.0 / s.tf.opacity_unit_distance;
     max_step_depth = kMaxStepDepth * options.step_voxels / Options{}.step_voxels;
     extinction = s.tf.extinction;
     const double least = std::min({extinction.x, extinction.y, extinction.z});
@@ -66,16 +61,8 @@ struct Marcher {
   glm::dvec3 extinction{1.0};
   double shadow_depth_cutoff = kShadowDepthCutoff;
 
-  scene::TfSample classify(glm::dvec3 x) const {
-    return setup.tf.evaluate(sample_trilinear(volume, scene::world_to_texture(setup, x)));
-  }
-
-  // Extinction in nepers per world unit (DESIGN.md: sigma = -ln(1 - a) / u).
-  double sigma(double opacity) const {
-    if (!(opacity > 0.0)) return 0.0;
-    if (opacity >= 1.0) return kOpaqueDepthPerUnit * inv_unit;
-    return std::min(-std::log1p(-opacity), kOpaqueDepthPerUnit) * inv_unit;
-  }
+  scene::TfSample classify(glm::dvec3 x) const { return medium.classify(x); }
+  double sigma(double opacity) const { return medium.sigma(opacity); }
 
   // One step of at most `longest` from x along dir, short enough that its optical depth is
   // at most max_step_depth by the extinction at its start, middle and end (steps shrink where
@@ -111,25 +98,6 @@ struct Marcher {
     }
   }
 
-  // The scene's clipping (FrameSetup::clip): the eye's region is the crop box cut by the
-  // planes; the light's is the same, or with clip.shadows "keep" the whole box.
-  glm::dvec3 light_lo() const { return setup.clip.light_clipped ? setup.clip.lo : -setup.box_half; }
-  glm::dvec3 light_hi() const { return setup.clip.light_clipped ? setup.clip.hi : setup.box_half; }
-
-  // [t_near, t_far] of the ray origin + t d through the eye's region (empty: x >= y).
-  glm::dvec2 eye_span(glm::dvec3 origin, glm::dvec3 d) const {
-    const glm::dvec3 centre = 0.5 * (setup.clip.lo + setup.clip.hi);
-    glm::dvec2 span = sm::pen_ray_box(origin - centre, d, 0.5 * (setup.clip.hi - setup.clip.lo));
-    for (const glm::dvec4& p : setup.clip.planes) {
-      const double rate = glm::dot(glm::dvec3(p), d),
-                   height = glm::dot(glm::dvec3(p), origin) + p.w;
-      if (rate > 0.0) span.x = std::max(span.x, -height / rate);
-      if (rate < 0.0) span.y = std::min(span.y, -height / rate);
-      if (rate == 0.0 && height < 0.0) span = glm::dvec2(1.0, 0.0);
-    }
-    return span;
-  }
-
   // Optical depth (nepers) from x toward the light to the exit of the light's region (the box
   // the light is attenuated in, and its clip planes): T_light(x) = e^-depth.
   // A point or spot light's path ends at the light where it lies inside that region.
@@ -143,17 +111,7 @@ struct Marcher {
       if (!(reach > 0.0)) return 0.0;
       l = to / reach;
     }
-    // x is inside the box or on it (on a face parallel to the light it is inside: the light
-    // runs along the face).
-    const glm::dvec3 lo = light_lo(), hi = light_hi();
-    double exit = std::min(sm::pen_light_exit(x - 0.5 * (lo + hi), l, 0.5 * (hi - lo)), reach);
-    if (setup.clip.light_clipped) {
-      for (const glm::dvec4& p : setup.clip.planes) {
-        const double rate = glm::dot(glm::dvec3(p), l);
-        if (rate < 0.0)
-          exit = std::min(exit, std::max((glm::dot(glm::dvec3(p), x) + p.w) / -rate, 0.0));
-      }
-    }
+    const double exit = medium.light_exit(x, l, reach);
     double depth = 0.0, hint = target_step;
     scene::TfSample at = classify(x), mid, end;
     for (double w = 0.0; w < exit && depth < shadow_depth_cutoff;) {
@@ -166,40 +124,6 @@ struct Marcher {
       hint = 2.0 * h;
     }
     return depth;
-  }
-
-  // The tabulated part of a mie phase function for one ray (theta is fixed along it): the
-  // table at u(theta), read as a linearly filtered texture with clamp-to-edge reads it (texel
-  // centres at (i + 0.5) / size), per channel, in the frame's normalization.
-  glm::dvec3 table_phase(double omc, double opc) const {
-    const mie::GpuPhaseTable& table = *setup.phase_table;
-    const double u = sm::pen_phase1d_u(omc, opc);
-    const double x = sm::pen_phase1d_texcoord(u, table.size) * table.size - 0.5;  // texel space
-    const int i = std::clamp(int(std::floor(x)), 0, table.size - 2);
-    const double f = std::clamp(x - i, 0.0, 1.0);
-    const bool normalized = setup.phase.normalization == protocol::Normalization::normalized;
-    glm::dvec3 value;
-    for (int c = 0; c < 3; ++c) {
-      value[c] = (1.0 - f) * double(table.rgb[3 * i + c]) + f * double(table.rgb[3 * (i + 1) + c]);
-      if (normalized) value[c] *= table.to_normalized[c];
-    }
-    return value;
-  }
-
-  // p(cos theta, g) per channel for one sample; omc/opc = 1 -/+ cos theta of this ray,
-  // `table` its table_phase() (model mie only).
-  glm::dvec3 phase(double omc, double opc, const scene::TfSample& s,
-                   const glm::dvec3& table) const {
-    const protocol::Phase& ph = setup.phase;
-    const int norm = int(ph.normalization);
-    if (ph.model == protocol::PhaseModel::isotropic) return glm::dvec3(sm::pen_isotropic(norm));
-    const double weight = setup.phase_table_weight;
-    if (ph.model == protocol::PhaseModel::mie && weight >= 1.0) return table;
-    const double g = sm::pen_sample_g(int(ph.g_source), ph.g, s.g, s.opacity);
-    const double hg = sm::pen_hg(omc, opc, g, norm);
-    if (ph.model != protocol::PhaseModel::mie) return glm::dvec3(hg);
-    return {sm::pen_phase_blend(table.x, hg, weight), sm::pen_phase_blend(table.y, hg, weight),
-            sm::pen_phase_blend(table.z, hg, weight)};
   }
 
   // The gradient surface term (surface.glsl): the phase function blended with the surface's
@@ -222,14 +146,8 @@ struct Marcher {
   }
 
   glm::dvec4 trace(int px, int py) const {
-    const scene::CameraSetup& cam = setup.camera;
-    const int projection = cam.projection == protocol::Projection::orthographic
-                               ? sm::PEN_ORTHOGRAPHIC
-                               : sm::PEN_PERSPECTIVE;
-    const glm::dvec2 ndc = sm::pen_pixel_ndc(px, py, setup.image.width, setup.image.height);
     glm::dvec3 origin, d;
-    sm::pen_camera_ray(projection, cam.position, cam.forward, cam.right, cam.up, cam.scale,
-                       cam.aspect, ndc, origin, d);
+    medium.camera_ray(px, py, origin, d);
 
     const scene::LightSetup& light = setup.light;
     const bool lit = light.enabled();
@@ -238,9 +156,8 @@ struct Marcher {
     double omc = 0.0, opc = 0.0;
     glm::dvec3 table(0.0);
     const auto toward = [&](const glm::dvec3& l) {
-      const glm::dvec3 dm = d - l, dp = d + l;
-      omc = 0.5 * glm::dot(dm, dm), opc = 0.5 * glm::dot(dp, dp);
-      if (setup.phase_table) table = table_phase(omc, opc);
+      detail::cosines(d, l, omc, opc);
+      if (setup.phase_table) table = medium.table_phase(omc, opc);
     };
     if (!light.positional) toward(light.direction);
 
@@ -250,7 +167,7 @@ struct Marcher {
     glm::dvec3 radiance(0.0);
     glm::dvec3 t_eye(1.0);  // per channel (chromatic attenuation)
     const glm::dvec3 k = extinction;
-    const glm::dvec2 span = eye_span(origin, d);
+    const glm::dvec2 span = medium.eye_span(origin, d);
     // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
     const glm::dvec3 entry = origin + span.x * d;
     const double chord = span.y - span.x;
@@ -296,7 +213,7 @@ struct Marcher {
                                                        light.cos_outer, light.cos_inner);
         toward(l);
       }
-      glm::dvec3 p = lit ? phase(omc, opc, s, table) : glm::dvec3(0.0);
+      glm::dvec3 p = lit ? medium.phase(omc, opc, s, table) : glm::dvec3(0.0);
       if (lit && setup.surface.on) p = surface_blend(p, middle, d, l);
       const glm::dvec3 direct = lit ? radiance_here * (scatter * p) : glm::dvec3(0.0);
       radiance += t_eye * s.color * (direct + alpha * light.ambient);
@@ -313,19 +230,6 @@ struct Marcher {
     return {radiance + t_eye * glm::dvec3(bg[0], bg[1], bg[2]), (1.0 - t_mean) + t_mean * bg[3]};
   }
 };
-
-void check_supported(const scene::FrameSetup& setup, const scene::Volume& volume) {
-  // make_frame_setup resolves phase.mie into the table; a hand-built setup may lack it.
-  if (setup.phase.model == protocol::PhaseModel::mie) {
-    const mie::GpuPhaseTable* table = setup.phase_table.get();
-    if (!table || table->size < 2 || table->rgb.size() != 3 * std::size_t(table->size))
-      throw std::invalid_argument(
-          "reference: phase model mie needs FrameSetup::phase_table (size >= 2, 3 floats each)");
-  }
-  if (volume.dims[0] < 1 || volume.dims[1] < 1 || volume.dims[2] < 1 ||
-      volume.values.size() != volume.voxel_count())
-    throw std::invalid_argument("reference: volume dims and values disagree");
-}
 
 }  // namespace
 
@@ -379,13 +283,13 @@ struct Lights {
 
 glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
                        const Options& options) {
-  check_supported(setup, volume);
+  detail::check_supported(setup, volume);
   return Lights(setup, volume, options).trace(px, py);
 }
 
 image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
                     const Options& options) {
-  check_supported(setup, volume);  // before any thread starts: workers must not throw
+  detail::check_supported(setup, volume);  // before any thread starts: workers must not throw
   image::Frame frame;
   frame.width = setup.image.width;
   frame.height = setup.image.height;
@@ -394,24 +298,14 @@ image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
   const Lights marcher(setup, volume, options);
   const int stride = std::max(1, options.pixel_stride);
   const int rows = (frame.height + stride - 1) / stride;  // rows on the stride grid
-  int threads = options.threads > 0 ? options.threads : int(std::thread::hardware_concurrency());
-  threads = std::clamp(threads, 1, std::max(1, rows));
-
-  // Rows are dealt out round-robin so that dense and empty parts of the image spread evenly.
-  auto work = [&](int worker) {
-    for (int r = worker; r < rows; r += threads) {
-      const int y = r * stride;
-      for (int x = 0; x < frame.width; x += stride) {
-        const glm::dvec4 c = marcher.trace(x, y);
-        float* out = frame.pixel(x, y);
-        for (int k = 0; k < 4; ++k) out[k] = float(c[k]);
-      }
+  detail::parallel_rows(rows, options.threads, [&](int, int r) {
+    const int y = r * stride;
+    for (int x = 0; x < frame.width; x += stride) {
+      const glm::dvec4 c = marcher.trace(x, y);
+      float* out = frame.pixel(x, y);
+      for (int k = 0; k < 4; ++k) out[k] = float(c[k]);
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (std::thread& t : pool) t.join();
+  });
   return frame;
 }
 
