@@ -19,3 +19,9 @@ target_compile_definitions(bench_frontier PRIVATE PENUMBRA_SOURCE_DIR="${PROJECT
 
 add_executable(bench_mie bench_mie.cpp)
 target_link_libraries(bench_mie PRIVATE penumbra::mie penumbra::warnings)
+
+# Multiple scattering (issue 18): the single-scattering frame against the path-traced ground
+# truth, and the ground truth's cost.
+add_executable(bench_multiple_scattering bench_multiple_scattering.cpp)
+target_link_libraries(bench_multiple_scattering PRIVATE penumbra::render penumbra::reference
+  penumbra::warnings)

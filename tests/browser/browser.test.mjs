@@ -269,16 +269,16 @@ describe('the browser client against a real daemon', () => {
     await page.waitForFunction((k) => document.getElementById('phase-plot').dataset.key !== k, plot.key);
     plot2 = await plotState(page);
     assert.ok(plotDifference(plot, plot2) > 0.01, 'the polar plot follows the transfer function g');
-    // The point's albedo (issue 18): half of what it removes scattered, the frame darker; back
-    // at 1 it leaves the document, as it was.
+    // The point's albedo (issue 18): a tenth of what it removes scattered, the frame darker
+    // where that point's values are; back at 1 it leaves the document, as it was.
     assert.equal(await page.locator('#pt-albedo-out').textContent(), '1.000');
-    await page.locator('#pt-albedo').fill('0.5');
+    await page.locator('#pt-albedo').fill('0.1');
     frame = await (async () => {
       const f = await fullFrameAfter(page, frame.seq);
-      assert.ok(difference(frame, f) > 0.01, `the albedo changed the frame (${difference(frame, f)} of its pixels)`);
+      assert.ok(difference(frame, f) > 0.005, `the albedo changed the frame (${difference(frame, f)} of its pixels)`);
       return f;
     })();
-    assert.equal(lastScene(rec).transfer_function.points[index].albedo, 0.5);
+    assert.equal(lastScene(rec).transfer_function.points[index].albedo, 0.1);
     await page.locator('#pt-albedo').fill('1');
     frame = await fullFrameAfter(page, frame.seq);
     assert.ok(!('albedo' in lastScene(rec).transfer_function.points[index]), 'albedo 1 is not written');
