@@ -123,6 +123,7 @@ def memory_summary(sampler, t_start, t_end, warmup_s):
         if first and second else None,
         "beyond_stores_growth_mib": round((max(second_beyond) - max(first_beyond)) / mib, 1)
         if first_beyond and second_beyond else None,
+        "beyond_stores_peak_mib": round(max(second_beyond) / mib, 1) if second_beyond else None,
         "samples": len(warm),
     }
 
