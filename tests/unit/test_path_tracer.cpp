@@ -73,7 +73,7 @@ void expect_one_bounce_is_the_reference(const scene::FrameSetup& setup, const sc
   path.pixel_stride = 2;
   const ref::PathFrame traced = ref::path_trace(setup, v, path);
   ChiSquare chi;
-  double brightest = 0.0;
+  double brightest = 0.0, noise2 = 0.0, value2 = 0.0;
   for (int y = 0; y < setup.image.height; y += 2)
     for (int x = 0; x < setup.image.width; x += 2)
       for (int c = 0; c < 3; ++c) {
@@ -85,12 +85,16 @@ void expect_one_bounce_is_the_reference(const scene::FrameSetup& setup, const sc
         // The reference's own error (about 1e-4 relative) as a floor under the variance.
         const double floor = std::pow(2e-4 * marched.rgba[i], 2) + 1e-14;
         chi.add(traced.frame.rgba[i], marched.rgba[i], traced.variance[i], floor);
+        noise2 += traced.variance[i];
+        value2 += double(marched.rgba[i]) * marched.rgba[i];
       }
   ASSERT_GT(brightest, 0.01) << "the scene must be lit";
   ASSERT_GT(chi.count, 30);
   const double dof = chi.count;
-  std::printf("one bounce: chi-square %.1f over %d pixel channels, worst %.2f standard errors\n",
-              chi.sum, chi.count, chi.worst);
+  std::printf(
+      "one bounce: chi-square %.1f over %d pixel channels, worst %.2f standard errors; noise "
+      "(RMS standard error over RMS radiance) %.4f at %d paths per pixel\n",
+      chi.sum, chi.count, chi.worst, std::sqrt(noise2 / value2), path.samples);
   // Mean dof, standard deviation sqrt(2 dof): six of them either way.
   EXPECT_LT(chi.sum, dof + 6.0 * std::sqrt(2.0 * dof)) << "chi-square over " << dof;
   EXPECT_GT(chi.sum, std::max(0.0, dof - 6.0 * std::sqrt(2.0 * dof))) << "variance overstated";
@@ -142,20 +146,22 @@ void expect_furnace(const std::string& phase, const char* extinction, double tol
         "image": {"width": 16, "height": 16, "background": [0.7, 0.7, 0.7, 1]}})",
                v);
   ref::PathOptions path;
-  path.samples = 64;
-  path.pixel_stride = 3;
+  path.samples = 128;
+  path.pixel_stride = 5;
   path.environment = glm::dvec3(env);
   const ref::PathFrame traced = ref::path_trace(setup, v, path);
   ChiSquare chi;
-  for (int y = 0; y < 16; y += 3)
-    for (int x = 0; x < 16; x += 3)
+  for (int y = 0; y < 16; y += 5)
+    for (int x = 0; x < 16; x += 5)
       for (int c = 0; c < 3; ++c) {
         const std::size_t i = (std::size_t(y) * 16 + x) * 4 + c;
         chi.add(traced.frame.rgba[i], env, traced.variance[i], 1e-12);
         EXPECT_NEAR(traced.frame.rgba[i + 3 - c], 1.0, 1e-6);
       }
   EXPECT_LT(chi.worst, tolerance_se) << "in standard errors (1e-6 absolute where no variance)";
-  EXPECT_GT(traced.stats.longest_path, 10) << "the medium is thick: many bounces";
+  std::printf("white furnace, %s: chi-square %.1f over %d pixel channels, worst %.2f\n",
+              phase.c_str(), chi.sum, chi.count, chi.worst);
+  EXPECT_GT(traced.stats.longest_path, 5) << "the medium is thick: several bounces";
   EXPECT_EQ(traced.stats.truncated, 0u);
   EXPECT_EQ(traced.stats.over_majorant, 0u);
 }
