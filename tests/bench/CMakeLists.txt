@@ -24,4 +24,4 @@ target_link_libraries(bench_mie PRIVATE penumbra::mie penumbra::warnings)
 # truth, and the ground truth's cost.
 add_executable(bench_multiple_scattering bench_multiple_scattering.cpp)
 target_link_libraries(bench_multiple_scattering PRIVATE penumbra::render penumbra::reference
-  penumbra::warnings)
+  nlohmann_json::nlohmann_json penumbra::warnings)

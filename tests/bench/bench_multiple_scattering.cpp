@@ -6,13 +6,17 @@
 // the discretisation), and the path tracer's time and noise (the RMS of its per-pixel standard
 // errors over the RMS of its radiance, and the time a 1% noise would take at 1 / sqrt(paths)).
 //   build/tests/bench/bench_multiple_scattering [--size 64] [--side 64] [--samples 1024]
-//       [--frames 3] [--opacity 0.55] [--albedo 0.99] [--g 0.8]
+//       [--frames 3] [--opacity 0.55] [--albedo 0.99] [--g 0.8] [--json FILE]
+// --json writes the figures for tests/bench/report/make_report.py (the report's
+// multiple-scattering rows).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -26,6 +30,7 @@ using namespace penumbra;
 namespace {
 
 struct Args {
+  std::string json;
   int size = 64, side = 64, samples = 1024, frames = 3;
   double opacity = 0.55, albedo = 0.99, g = 0.8;  // 0.55: optical depth 24 through the centre
 };
@@ -88,6 +93,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     const double v = std::atof(argv[i + 1]);
+    if (k == "--json") a.json = argv[i + 1];
     if (k == "--size") a.size = int(v);
     if (k == "--side") a.side = int(v);
     if (k == "--samples") a.samples = int(v);
@@ -111,11 +117,19 @@ int main(int argc, char** argv) {
   };
   const Lighting lightings[] = {{"back-lit", {0.3, 0.2, -1.0}}, {"front-lit", {0.3, 0.5, 1.0}}};
   bool first = true;
+  nlohmann::json out = {{"device", (*context)->report().chosen},
+                        {"size", a.size},
+                        {"side", a.side},
+                        {"samples", a.samples},
+                        {"albedo", a.albedo},
+                        {"g", a.g},
+                        {"rows", nlohmann::json::array()}};
   for (const Lighting& l : lightings) {
     const protocol::Scene s = cloud(a, l.direction);
     auto setup = scene::make_frame_setup(s, *volume);
     if (!setup) return std::fprintf(stderr, "%s\n", setup.error().message.c_str()), 1;
     if (first) {
+      out["optical_depth"] = depth_across(*setup, *volume);
       std::printf(
           "scene: builtin cloud %d^3, %dx%d, albedo %.3g, HG g = %.2f normalized, ambient 0, "
           "optical depth %.1f through the centre; path tracer %d paths per pixel\n\n",
@@ -147,10 +161,22 @@ int main(int argc, char** argv) {
                 rel_rmse(t.last.frame, pt.frame), rel_rmse(ss, pt.frame), noise, pt_ms,
                 pt_ms / t.median_ms, pt_ms * (noise / 0.01) * (noise / 0.01), pt.stats.longest_path,
                 (unsigned long long)pt.stats.truncated);
+    out["rows"].push_back({{"lighting", l.name},
+                           {"slicer_ms", t.median_ms},
+                           {"slices", t.last.stats.plan.slices},
+                           {"slicer_vs_ss", rel_rmse(t.last.frame, ss)},
+                           {"slicer_vs_pt", rel_rmse(t.last.frame, pt.frame)},
+                           {"ss_vs_pt", rel_rmse(ss, pt.frame)},
+                           {"pt_noise", noise},
+                           {"pt_ms", pt_ms},
+                           {"pt_ms_at_1pct", pt_ms * (noise / 0.01) * (noise / 0.01)},
+                           {"ss_ms", ss_ms},
+                           {"bounces", pt.stats.longest_path}});
     std::printf(
         "           (single-scattering reference %.0f ms; path tracer %.3g paths, %.3g "
         "scatterings, %.3g tentative collisions)\n",
         ss_ms, double(pt.stats.paths), double(pt.stats.scatterings), double(pt.stats.collisions));
   }
+  if (!a.json.empty()) std::ofstream(a.json) << out.dump(2) << "\n";
   return 0;
 }

@@ -303,12 +303,46 @@ def plot(scenes, by_scene, frontiers, results, path):
     fig.savefig(path, dpi=110)
 
 
+def multiple_scattering_section(path):
+    """The multiple-scattering rows (issue 18): how far single scattering, the slicer's model,
+    is from the path-traced ground truth on a thick cloud, and what the ground truth costs."""
+    with open(path) as f:
+        ms = json.load(f)
+    md = [
+        "## Multiple scattering",
+        "",
+        f"`bench_multiple_scattering`: builtin cloud {ms['size']}^3 at {ms['side']}x{ms['side']}, "
+        f"optical depth {ms['optical_depth']:.1f} through the centre, albedo {ms['albedo']:g}, "
+        f"HG g = {ms['g']:g} (normalized), ambient 0. Ground truth: the path tracer "
+        f"(`server/reference/path_tracer.h`, {ms['samples']} paths per pixel). The slicer renders "
+        "single scattering at max_error 0.01; `SS` is the single-scattering CPU reference. "
+        "Errors are relative RMSE over the volume's radiance; the tracer's noise is the RMS of "
+        "its per-pixel standard errors over the RMS of its radiance, and its time for 1% noise "
+        "extrapolates at 1 / sqrt(paths). The slicer's own multiple-scattering term is still to "
+        "come (issue 18): these rows measure the gap it has to close.",
+        "",
+        "| lighting | slicer ms | slices | slicer vs SS | slicer vs path tracer | SS vs path tracer "
+        "| tracer noise | tracer ms | tracer / frame | tracer ms at 1% noise |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in ms["rows"]:
+        md.append(
+            f"| {r['lighting']} | {fmt_ms(r['slicer_ms'])} | {r['slices']} | "
+            f"{fmt_err(r['slicer_vs_ss'])} | {fmt_err(r['slicer_vs_pt'])} | "
+            f"{fmt_err(r['ss_vs_pt'])} | {fmt_err(r['pt_noise'])} | {fmt_ms(r['pt_ms'])} | "
+            f"{r['pt_ms'] / r['slicer_ms']:.0f}x | {fmt_ms(r['pt_ms_at_1pct'])} |")
+    md.append("")
+    return md
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", required=True)
     parser.add_argument("--markdown", required=True)
     parser.add_argument("--plot", required=True)
     parser.add_argument("--command", default="tests/bench/report/run.sh")
+    parser.add_argument("--multiple-scattering", default=None,
+                        help="bench_multiple_scattering --json output (issue 18)")
     args = parser.parse_args()
     with open(args.results) as f:
         results = json.load(f)
@@ -383,6 +417,9 @@ def main():
         )
     passed = sum(1 for c in checks if c[5] and c[6])
     md += ["", f"{passed} of {len(checks)} scene/target pairs pass both checks.", ""]
+
+    if args.multiple_scattering:
+        md += multiple_scattering_section(args.multiple_scattering)
 
     md += ["## Scenes", ""]
     for s in scenes:

@@ -35,14 +35,21 @@ fi
 if [ ! -f "$build_dir/CMakeCache.txt" ]; then
   cmake -S "$root" -B "$build_dir" -DCMAKE_BUILD_TYPE=Release
 fi
-cmake --build "$build_dir" -j"${JOBS:-2}" --target bench_frontier
+cmake --build "$build_dir" -j"${JOBS:-2}" --target bench_frontier bench_multiple_scattering
 
 mkdir -p "$out_dir"
 # shellcheck disable=SC2086  # BENCH_ARGS is a list of arguments on purpose
 "$build_dir/tests/bench/bench_frontier" --out "$out_dir" $mode ${BENCH_ARGS:-} |
   tee "$out_dir/bench_frontier.log"
 
+# Multiple scattering (issue 18): single scattering against the path tracer on a thick cloud.
+ms_args=()
+[ "$quick" = 1 ] && ms_args=(--size 32 --side 32 --samples 64 --frames 1)
+"$build_dir/tests/bench/bench_multiple_scattering" "${ms_args[@]}" \
+  --json "$out_dir/multiple_scattering.json" | tee "$out_dir/bench_multiple_scattering.log"
+
 command="tests/bench/report/run.sh${mode:+ $mode}"
 /usr/bin/python3 "$here/make_report.py" --results "$out_dir/results.json" \
+  --multiple-scattering "$out_dir/multiple_scattering.json" \
   --markdown "$report_dir/REPORT.md" --plot "$report_dir/frontier.png" --command "$command"
 echo "report: $report_dir/REPORT.md, $report_dir/frontier.png"
