@@ -3,7 +3,6 @@
 #include "penumbra/reference/path_tracer.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -234,40 +233,50 @@ struct Tracer {
     grey = medium.extinction == glm::dvec3(1.0);
   }
 
+  // The tentative collisions along o + t d over [t0, t1]: a Poisson process at each cell's
+  // majorant m. Calls visit(t, sample, sigma per channel, m) at each, in order, until it
+  // returns false; each counts against the path's budget (past it, budget < 0 and the walk
+  // stops).
+  template <class Visit>
+  void tentative(const glm::dvec3& o, const glm::dvec3& d, double t0, double t1, Rng& rng,
+                 std::int64_t& budget, PathStats& stats, Visit&& visit) const {
+    majorant.walk(o, d, t0, t1, [&](double ta, double tb, double m) {
+      if (!(m > 0.0)) return true;
+      for (double t = ta;;) {
+        t += rng.exponential() / m;
+        if (t >= tb) return true;
+        ++stats.collisions;
+        if (--budget < 0) return false;
+        const scene::TfSample s = medium.classify(o + t * d);
+        const glm::dvec3 sigma = medium.extinction * medium.sigma(s.opacity);
+        // The majorant bounds the densest channel (its extinction 1, the others' below).
+        if (std::max({sigma.x, sigma.y, sigma.z}) > m * (1.0 + 1e-12)) ++stats.over_majorant;
+        if (!visit(t, s, sigma, m)) return false;
+      }
+    });
+  }
+
   // Free-flight sampling along o + t d over [t0, t1] by spectral tracking: true at a real
   // collision (t, its sample s), false past t1. w: the path's channel weights, which the
   // null and real collisions of a chromatic medium reweight (grey: unchanged).
   bool fly(const glm::dvec3& o, const glm::dvec3& d, double t0, double t1, Rng& rng, glm::dvec3& w,
            double& t, scene::TfSample& s, std::int64_t& budget, PathStats& stats) const {
     bool hit = false;
-    majorant.walk(o, d, t0, t1, [&](double ta, double tb, double m) {
-      if (!(m > 0.0)) return true;
-      for (double x = ta;;) {
-        x += rng.exponential() / m;
-        if (x >= tb) return true;
-        ++stats.collisions;
-        if (--budget < 0) return false;
-        s = medium.classify(o + x * d);
-        const glm::dvec3 sigma = medium.extinction * medium.sigma(s.opacity);
-        if (sigma.x > m * (1.0 + 1e-12)) ++stats.over_majorant;
-        if (grey) {
-          if (rng.uniform() * m < sigma.x) {
-            hit = true, t = x;
-            return false;
-          }
-          continue;
-        }
-        // The real collision's probability: the weights' mean of sigma_c / m.
-        const double sum = w.x + w.y + w.z;
-        const double real = sum > 0.0 ? std::clamp(glm::dot(w, sigma) / (m * sum), 0.0, 1.0) : 0.0;
-        if (rng.uniform() < real) {
-          w *= sigma / (m * real);
-          hit = true, t = x;
-          return false;
-        }
-        w *= (1.0 - sigma / m) / (1.0 - real);
-      }
-    });
+    tentative(o, d, t0, t1, rng, budget, stats,
+              [&](double x, const scene::TfSample& at, const glm::dvec3& sigma, double m) {
+                const auto collide = [&] { return hit = true, t = x, s = at, false; };
+                if (grey) return rng.uniform() * m < sigma.x ? collide() : true;
+                // The real collision's probability: the weights' mean of sigma_c / m.
+                const double sum = w.x + w.y + w.z;
+                const double real =
+                    sum > 0.0 ? std::clamp(glm::dot(w, sigma) / (m * sum), 0.0, 1.0) : 0.0;
+                if (rng.uniform() < real) {
+                  w *= sigma / (m * real);
+                  return collide();
+                }
+                w *= (1.0 - sigma / m) / (1.0 - real);
+                return true;
+              });
     return hit;
   }
 
@@ -276,30 +285,16 @@ struct Tracer {
   glm::dvec3 transmittance(const glm::dvec3& x, const glm::dvec3& l, double dist, Rng& rng,
                            std::int64_t& budget, PathStats& stats) const {
     glm::dvec3 tr(1.0);
-    majorant.walk(x, l, 0.0, dist, [&](double ta, double tb, double m) {
-      if (!(m > 0.0)) return true;
-      for (double t = ta;;) {
-        t += rng.exponential() / m;
-        if (t >= tb) return true;
-        ++stats.collisions;
-        if (--budget < 0) {
-          tr = glm::dvec3(0.0);
-          return false;
-        }
-        const double sigma = medium.sigma(medium.classify(x + t * l).opacity);
-        if (sigma > m * (1.0 + 1e-12)) ++stats.over_majorant;
-        tr *= glm::max(1.0 - medium.extinction * (sigma / m), 0.0);
-        const double most = std::max({tr.x, tr.y, tr.z});
-        if (most < 1e-3) {
-          if (rng.uniform() < 0.5) {
-            tr = glm::dvec3(0.0);
-            return false;
-          }
-          tr *= 2.0;
-        }
-      }
-    });
-    return tr;
+    tentative(x, l, 0.0, dist, rng, budget, stats,
+              [&](double, const scene::TfSample&, const glm::dvec3& sigma, double m) {
+                tr *= glm::max(1.0 - sigma / m, 0.0);
+                if (std::max({tr.x, tr.y, tr.z}) < 1e-3) {
+                  if (rng.uniform() < 0.5) return tr = glm::dvec3(0.0), false;
+                  tr *= 2.0;
+                }
+                return true;
+              });
+    return budget < 0 ? glm::dvec3(0.0) : tr;
   }
 
   // One path's estimate of the pixel: premultiplied RGBA.

@@ -8,7 +8,6 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "medium.h"
@@ -50,15 +49,13 @@ struct Marcher {
     voxel = std::min(voxel, 2.0 * s.box_half.z / v.dims[2]);
     target_step = options.step_voxels * voxel;
     max_step_depth = kMaxStepDepth * options.step_voxels / Options{}.step_voxels;
-    extinction = s.tf.extinction;
+    const glm::dvec3& extinction = medium.extinction;
     const double least = std::min({extinction.x, extinction.y, extinction.z});
     shadow_depth_cutoff = kShadowDepthCutoff / least;
   }
 
-  // Chromatic attenuation (FrameSetup::tf): channel c's optical depth is extinction[c] times
-  // the densest channel's, which the steps and the shadow rays measure; a shadow ray goes on
-  // until the least dense channel has no light left either.
-  glm::dvec3 extinction{1.0};
+  // Chromatic attenuation (Medium::extinction): a shadow ray goes on until the least dense
+  // channel has no light left either.
   double shadow_depth_cutoff = kShadowDepthCutoff;
 
   scene::TfSample classify(glm::dvec3 x) const { return medium.classify(x); }
@@ -166,7 +163,7 @@ struct Marcher {
     // medium is constant, the opaque limit included).
     glm::dvec3 radiance(0.0);
     glm::dvec3 t_eye(1.0);  // per channel (chromatic attenuation)
-    const glm::dvec3 k = extinction;
+    const glm::dvec3 k = medium.extinction;
     const glm::dvec2 span = medium.eye_span(origin, d);
     // Positions from the entry point, so that steps far smaller than ulp(t) still advance.
     const glm::dvec3 entry = origin + span.x * d;
