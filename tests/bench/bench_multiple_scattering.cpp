@@ -6,9 +6,13 @@
 // the discretisation), and the path tracer's time and noise (the RMS of its per-pixel standard
 // errors over the RMS of its radiance, and the time a 1% noise would take at 1 / sqrt(paths)).
 //   build/tests/bench/bench_multiple_scattering [--size 64] [--side 64] [--samples 1024]
-//       [--frames 3] [--opacity 0.55] [--albedo 0.99] [--g 0.8] [--json FILE]
+//       [--frames 3] [--opacity 0.55] [--albedo 0.99] [--g 0.8] [--json FILE] [--dump DIR]
 // --json writes the figures for tests/bench/report/make_report.py (the report's
-// multiple-scattering rows).
+// multiple-scattering rows); --dump writes, per lighting, what
+// tests/bench/multiple_scattering/formulations.py measures approximations with: DIR/<lighting>
+// .sigma (the extinction per voxel, float64, x fastest), .ss, .pt and .ptvar (the
+// single-scattering reference, the path tracer's means and variances: float32 RGBA) and .json
+// (camera, light, albedo, g).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -30,7 +34,7 @@ using namespace penumbra;
 namespace {
 
 struct Args {
-  std::string json;
+  std::string json, dump;
   int size = 64, side = 64, samples = 1024, frames = 3;
   double opacity = 0.55, albedo = 0.99, g = 0.8;  // 0.55: optical depth 24 through the centre
 };
@@ -94,6 +98,7 @@ int main(int argc, char** argv) {
     const std::string k = argv[i];
     const double v = std::atof(argv[i + 1]);
     if (k == "--json") a.json = argv[i + 1];
+    if (k == "--dump") a.dump = argv[i + 1];
     if (k == "--size") a.size = int(v);
     if (k == "--side") a.side = int(v);
     if (k == "--samples") a.samples = int(v);
@@ -176,6 +181,38 @@ int main(int argc, char** argv) {
         "           (single-scattering reference %.0f ms; path tracer %.3g paths, %.3g "
         "scatterings, %.3g tentative collisions)\n",
         ss_ms, double(pt.stats.paths), double(pt.stats.scatterings), double(pt.stats.collisions));
+    if (!a.dump.empty()) {  // prototype data: extinction per voxel, frames, camera, light
+      const std::string base = a.dump + "/" + l.name;
+      std::vector<double> sig(volume->voxel_count());
+      for (std::size_t i = 0; i < sig.size(); ++i) {
+        const double op = setup->tf.evaluate(volume->values[i]).opacity;
+        sig[i] = -std::log1p(-std::min(op, 1.0 - 1e-15)) / setup->tf.opacity_unit_distance;
+      }
+      std::ofstream(base + ".sigma", std::ios::binary)
+          .write(reinterpret_cast<const char*>(sig.data()), sig.size() * sizeof(double));
+      auto wr = [&](const std::string& n, const std::vector<float>& v) {
+        std::ofstream(base + n, std::ios::binary)
+            .write(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+      };
+      wr(".pt", pt.frame.rgba);
+      wr(".ptvar", pt.variance);
+      wr(".ss", ss.rgba);
+      const auto& c = setup->camera;
+      nlohmann::json m = {
+          {"box_half", {setup->box_half.x, setup->box_half.y, setup->box_half.z}},
+          {"position", {c.position.x, c.position.y, c.position.z}},
+          {"forward", {c.forward.x, c.forward.y, c.forward.z}},
+          {"right", {c.right.x, c.right.y, c.right.z}},
+          {"up", {c.up.x, c.up.y, c.up.z}},
+          {"scale", c.scale},
+          {"aspect", c.aspect},
+          {"light", {setup->light.direction.x, setup->light.direction.y, setup->light.direction.z}},
+          {"radiance", setup->light.radiance.x},
+          {"dims", volume->dims},
+          {"albedo", a.albedo},
+          {"g", a.g}};
+      std::ofstream(base + ".json") << m.dump(2);
+    }
   }
   if (!a.json.empty()) std::ofstream(a.json) << out.dump(2) << "\n";
   return 0;
