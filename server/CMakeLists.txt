@@ -1,6 +1,7 @@
 add_subdirectory(mie)
 add_subdirectory(scene)
 add_subdirectory(image)
+add_subdirectory(diffusion)
 add_subdirectory(reference)
 add_subdirectory(render)
 add_subdirectory(service)

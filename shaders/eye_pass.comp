@@ -13,6 +13,7 @@
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
+#include "multiple.glsl"
 #include "point_light.glsl"
 #include "camera.glsl"
 #include "slab.glsl"
@@ -30,6 +31,24 @@ layout(binding = 12) uniform sampler3D light_grid;  // SPEC_POINT: mean extincti
 // A point or spot light's optical depth at x (nepers, densest channel): the grid's mean
 // extinction along the light's path there (light_grid.comp) times that path's exact length,
 // inside the light's box and clip planes, up to the light.
+// Multiple scattering's diffuse light (SPEC_MULTIPLE): server/diffusion/diffusion.h's Field,
+// cell-centred over the volume box: [0] the fluence (rgb), [1] the similarity beam's excess
+// (rgb), [2..4] each channel's flux (xyz).
+layout(binding = 13) uniform sampler3D multiple_field[5];
+
+// The diffuse light's source at x for an eye ray along dir, per unit of the scattering colour
+// (multiple.glsl), as diffusion::source computes it.
+vec3 multiple_source(vec3 x, vec3 dir, float one_minus_cos, float one_plus_cos) {
+  vec3 u = x / (2.0 * params.box_half.xyz) + 0.5;
+  vec3 to_eye = -dir;
+  vec3 flux = vec3(dot(texture(multiple_field[2], u).xyz, to_eye),
+                   dot(texture(multiple_field[3], u).xyz, to_eye),
+                   dot(texture(multiple_field[4], u).xyz, to_eye));
+  return pen_multiple_source(texture(multiple_field[0], u).rgb, flux,
+                             texture(multiple_field[1], u).rgb, params.multiple.x, one_minus_cos,
+                             one_plus_cos);
+}
+
 float grid_depth(vec3 x) {
   vec3 to = params.light_position.xyz - x;
   float reach = length(to);
@@ -261,7 +280,8 @@ void main() {
                                      (SPEC_NORMALIZATION == PEN_NORM_NORMALIZED
                                                        ? 2.0 / PEN_PI : 2.0));
     float remaining_bound = SPEC_LIGHT != 0 ? max(max(lit_bound.r, lit_bound.g), lit_bound.b) : 0.0;
-    remaining_bound += ambient;
+    // Multiple scattering's diffuse light replaces the ambient term (ambient is 0 then).
+    remaining_bound += ambient + (SPEC_MULTIPLE != 0 ? params.multiple.y : 0.0);
     float budget = params.slice_step.z;
     float max_background = max(max(params.background.r, params.background.g), params.background.b);
     float radiance_floor = params.slice_step.w;
@@ -599,11 +619,15 @@ void main() {
           }
           in_scatter = scatter * shadowed;
         }
+        // Around: what the medium scatters besides the light's own beam, the ambient term or
+        // (SPEC_MULTIPLE) the diffuse light at the piece's middle.
+        vec3 around = vec3(ambient);
+        if (SPEC_MULTIPLE != 0) around = multiple_source(x, dir, one_minus_cos, one_plus_cos);
         if (SPEC_SURFACES != 0) {  // the part in front of an entered surface, then the rest
-          radiance += transmittance * tf_front.rgb * (scatter * shadowed_front + ambient * alpha_front);
+          radiance += transmittance * tf_front.rgb * (scatter * shadowed_front + around * alpha_front);
           transmittance *= 1.0 - alpha_front;
         }
-        radiance += transmittance * tf.rgb * (in_scatter + ambient * alpha);
+        radiance += transmittance * tf.rgb * (in_scatter + around * alpha);
         transmittance *= 1.0 - alpha;
         float so_far = max(max(radiance.r, radiance.g), radiance.b);
         float t_most = max(max(transmittance.r, transmittance.g), transmittance.b);

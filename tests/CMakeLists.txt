@@ -47,6 +47,8 @@ penumbra_test(test_reference LABEL unit SOURCES unit/test_reference.cpp
   LIBS penumbra::reference penumbra::shared_math)
 penumbra_test(test_path_tracer LABEL unit SOURCES unit/test_path_tracer.cpp
   LIBS penumbra::reference penumbra::protocol penumbra::shared_math)
+penumbra_test(test_diffusion LABEL unit SOURCES unit/test_diffusion.cpp
+  LIBS penumbra::diffusion penumbra::reference penumbra::protocol)
 penumbra_test(test_slicing LABEL unit SOURCES unit/test_slicing.cpp LIBS penumbra::render)
 # The renderer's private CPU-side tables (server/render/src): pure C++, tested without a device.
 penumbra_test(test_tf_tables LABEL unit SOURCES unit/test_tf_tables.cpp LIBS penumbra::render)
@@ -74,6 +76,8 @@ penumbra_test(test_hard_cases LABEL gpu SOURCES gpu/test_hard_cases.cpp LIBS pen
 penumbra_test(test_closed_forms LABEL gpu SOURCES gpu/test_closed_forms.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_clipping LABEL gpu SOURCES gpu/test_clipping.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_chromatic LABEL gpu SOURCES gpu/test_chromatic.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
+penumbra_test(test_multiple_scattering LABEL gpu SOURCES gpu/test_multiple_scattering.cpp
+  LIBS penumbra::render penumbra::reference penumbra::image)
 penumbra_test(test_lights LABEL gpu SOURCES gpu/test_lights.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_point_lights LABEL gpu SOURCES gpu/test_point_lights.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::shared_math)
 penumbra_test(test_surface_term LABEL gpu SOURCES gpu/test_surface_term.cpp LIBS penumbra::render penumbra::reference penumbra::image penumbra::scene penumbra::shared_math)

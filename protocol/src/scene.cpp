@@ -38,6 +38,7 @@ using detail::kClipSpaces;
 using detail::kFalloffs;
 using detail::kGSources;
 using detail::kImageFormats;
+using detail::kMultipleScattering;
 using detail::kNormalizations;
 using detail::kPhaseModels;
 using detail::kPrecisions;
@@ -78,7 +79,7 @@ constexpr std::string_view kSurfaceFields[] = {"weight", "gradient", "specular",
 constexpr std::string_view kClipBoxFields[] = {"min", "max", "space"};
 constexpr std::string_view kClipPlaneFields[] = {"point", "normal"};
 constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "precision",
-                                               "max_error"};
+                                               "max_error", "multiple_scattering"};
 
 // ---- Limits that are not in Limits because they are physics, not policy ----------------------
 
@@ -131,6 +132,12 @@ class SceneReader : detail::FieldReader {
              "phase.mie.extinction \"spectral\" and transfer_function.extinction_color both set "
              "the medium's extinction per channel; keep one (the droplets' own, or the colour)");
       }
+      if (!error_ && scene.quality.multiple_scattering == MultipleScattering::on)
+        if (auto why = multiple_scattering_unsupported(scene))
+          fail("unsupported", "quality.multiple_scattering",
+               "quality.multiple_scattering \"on\" models directional lights with shadows and "
+               "phase hg or isotropic \"normalized\" with a constant g; this scene has " +
+                   *why + " (\"auto\" leaves such a scene single-scattering)");
     }
     if (error_) return *error_;
     return scene;
@@ -573,6 +580,7 @@ class SceneReader : detail::FieldReader {
             quality.light_resolution);
     enumeration(at(field, "precision"), kPrecisions, quality.precision);
     number(at(field, "max_error"), open_closed(0.0, 1.0), quality.max_error);
+    enumeration(at(field, "multiple_scattering"), kMultipleScattering, quality.multiple_scattering);
   }
 
   void surface(const Field& field, std::optional<Surface>& out) {

@@ -20,6 +20,7 @@ using detail::kGSources;
 using detail::kImageFormats;
 using detail::kMieExtinctions;
 using detail::kMieSources;
+using detail::kMultipleScattering;
 using detail::kNormalizations;
 using detail::kPhaseModels;
 using detail::kPrecisions;
@@ -149,6 +150,9 @@ json to_json(const Scene& scene) {
   json quality = {{"precision", to_string(q.precision)}, {"max_error", q.max_error}};
   if (q.slices) quality["slices"] = *q.slices;
   if (q.light_resolution) quality["light_resolution"] = *q.light_resolution;
+  // Written only where it is not the default, so that earlier scenes keep their documents.
+  if (q.multiple_scattering != MultipleScattering::off)
+    quality["multiple_scattering"] = to_string(q.multiple_scattering);
 
   json document = {{"volume", std::move(volume)},
                    {"camera", camera},
@@ -192,6 +196,25 @@ std::string_view to_string(ImageFormat format) {
 std::string_view to_string(PhaseModel model) { return name_of<PhaseModel>(kPhaseModels, model); }
 std::string_view to_string(Precision precision) {
   return name_of<Precision>(kPrecisions, precision);
+}
+
+std::string_view to_string(MultipleScattering mode) {
+  return name_of<MultipleScattering>(kMultipleScattering, mode);
+}
+
+std::optional<std::string> multiple_scattering_unsupported(const Scene& scene) {
+  std::vector<const Light*> lights{&scene.light};
+  for (const Light& l : scene.more_lights) lights.push_back(&l);
+  for (const Light* l : lights) {
+    if (l->type != "directional") return "a " + l->type + " light";
+    if (!l->shadows) return std::string("a light with shadows false");
+  }
+  if (scene.phase.model == PhaseModel::mie) return std::string("phase model mie");
+  if (scene.phase.normalization != Normalization::normalized)
+    return std::string("phase normalization \"renormalized\", which does not conserve energy");
+  if (scene.phase.model == PhaseModel::hg && scene.phase.g_source != GSource::constant)
+    return std::string("a g that varies per sample (phase.g_source)");
+  return std::nullopt;
 }
 std::string_view to_string(ClipSpace space) { return name_of<ClipSpace>(kClipSpaces, space); }
 std::string_view to_string(ClipShadows shadows) {

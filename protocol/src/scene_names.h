@@ -48,5 +48,9 @@ inline constexpr EnumName<MieExtinction> kMieExtinctions[] = {
     {"grey", MieExtinction::grey}, {"spectral", MieExtinction::spectral}};
 inline constexpr EnumName<Precision> kPrecisions[] = {{"float32", Precision::float32},
                                                       {"float16", Precision::float16}};
+inline constexpr EnumName<MultipleScattering> kMultipleScattering[] = {
+    {"off", MultipleScattering::off},
+    {"on", MultipleScattering::on},
+    {"auto", MultipleScattering::automatic}};
 
 }  // namespace penumbra::protocol::detail

@@ -60,6 +60,9 @@ struct PenFrameParams {
   vec4 grid_min;          // xyz: the grid's first node (world); w: -
   vec4 grid_scale;        // xyz: (nodes - 1) / extent per axis (nodes per world unit); w: -
   ivec4 grid_nodes;       // xyz: nodes per axis; w: -
+  // Multiple scattering (SPEC_MULTIPLE; multiple.glsl, server/diffusion/diffusion.h).
+  vec4 multiple;          // x: the phase function's g; y: a bound on the source per unit of
+                          // the scattering colour (early termination); z, w: -
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame
@@ -79,6 +82,7 @@ const int PEN_SPEC_NORMALIZATION = 2;
 const int PEN_SPEC_G_SOURCE = 3;
 const int PEN_SPEC_PREINTEGRATION = 4;  // 0: midpoint samples, 1: pre-integrated slabs
 const int PEN_SPEC_SKIPPING = 5;        // 0: clip box only, 1: empty bricks skipped per ray
+const int PEN_SPEC_MULTIPLE = 13;       // eye pass: 1 adds multiple scattering's diffuse light
 
 // The frame's light (PEN_SPEC_LIGHT): off (ambient only), with its shadows (the light pass and
 // its buffer), or unshadowed (light.shadows false: T_light = 1, no light pass).

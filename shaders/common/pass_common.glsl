@@ -111,6 +111,9 @@ layout(constant_id = 8) const int SPEC_THIN_LIGHT = 0;
 // light grid (light_grid.comp), its direction, falloff and cone per piece. No light events,
 // thin light or hard surfaces with it (render_frame.cpp).
 layout(constant_id = 12) const int SPEC_POINT = 0;
+// Eye pass: 1 where the frame models multiple scattering (quality.multiple_scattering): the
+// diffuse light of server/diffusion/diffusion.h on its grid, in place of the ambient term.
+layout(constant_id = 13) const int SPEC_MULTIPLE = 0;
 
 const float PEN_OD_CAP = 1.0e6;  // kPreintegrationOdCap
 

@@ -26,6 +26,8 @@ using REAL3 = glm::vec3;
 #include "point_light.glsl"
 #include "slab.glsl"
 #include "surface.glsl"
+// After phase.glsl, which it uses.
+#include "multiple.glsl"
 }  // namespace
 }  // namespace f32
 
@@ -42,6 +44,8 @@ using REAL3 = glm::dvec3;
 #include "point_light.glsl"
 #include "slab.glsl"
 #include "surface.glsl"
+// After phase.glsl, which it uses.
+#include "multiple.glsl"
 }  // namespace
 }  // namespace f64
 

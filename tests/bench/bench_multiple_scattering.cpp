@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "frame_timing.h"
+#include "penumbra/diffusion/diffusion.h"
 #include "penumbra/reference/path_tracer.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
@@ -145,9 +146,21 @@ int main(int argc, char** argv) {
       first = false;
     }
     const bench::Timing t = bench::time_frames(**renderer, *setup, *volume, a.frames);
+    // The slicer with multiple scattering (quality.multiple_scattering "on"): its first frame
+    // solves the field, the timed ones reuse it, as an orbit does.
+    scene::FrameSetup setup_ms = *setup;
+    setup_ms.quality.multiple_scattering = protocol::MultipleScattering::on;
+    const bench::Timing t_ms = bench::time_frames(**renderer, setup_ms, *volume, a.frames);
     const auto t_ss = std::chrono::steady_clock::now();
     const image::Frame ss = reference::render(*setup, *volume, {.step_voxels = 0.5});
     const double ss_ms = ms_since(t_ss);
+    // The multiple-scattering approximation (penumbra/diffusion) on the reference: its model's
+    // error, whatever the slicer's discretisation.
+    const auto t_field = std::chrono::steady_clock::now();
+    const diffusion::Field field = diffusion::solve(*setup, *volume);
+    const double field_ms = ms_since(t_field);
+    const image::Frame ms_ref =
+        reference::render(*setup, *volume, {.step_voxels = 0.5, .multiple_scattering = true});
     reference::PathOptions po;
     po.samples = a.samples;
     const auto t_pt = std::chrono::steady_clock::now();
@@ -161,6 +174,11 @@ int main(int argc, char** argv) {
       }
     // The noise falls as 1 / sqrt(paths): the time a 1% noise would take.
     const double noise = sum2 > 0.0 ? std::sqrt(var / sum2) : 0.0;
+    // An unbiased tracer's expected squared error is its variance: taken out of a frame's.
+    const auto denoised = [&](const image::Frame& f) {
+      const double e = rel_rmse(f, pt.frame);
+      return std::sqrt(std::max(e * e - noise * noise, 0.0));
+    };
     std::printf("%-10s %9.1f %7d %12.4f %12.4f %12.4f %9.4f %9.0f %10.0f %11.0f %8d %9llu\n",
                 l.name, t.median_ms, t.last.stats.plan.slices, rel_rmse(t.last.frame, ss),
                 rel_rmse(t.last.frame, pt.frame), rel_rmse(ss, pt.frame), noise, pt_ms,
@@ -172,11 +190,34 @@ int main(int argc, char** argv) {
                            {"slicer_vs_ss", rel_rmse(t.last.frame, ss)},
                            {"slicer_vs_pt", rel_rmse(t.last.frame, pt.frame)},
                            {"ss_vs_pt", rel_rmse(ss, pt.frame)},
+                           {"ms_ref_vs_pt", rel_rmse(ms_ref, pt.frame)},
+                           {"ms_ref_vs_pt_denoised", denoised(ms_ref)},
+                           {"field_ms", field_ms},
+                           {"ms_slicer_ms", t_ms.median_ms},
+                           {"ms_slicer_first_ms", t_ms.first_ms},
+                           {"ms_slicer_vs_ms_ref", rel_rmse(t_ms.last.frame, ms_ref)},
+                           {"ms_slicer_vs_pt", rel_rmse(t_ms.last.frame, pt.frame)},
+                           {"ms_slicer_vs_pt_denoised", denoised(t_ms.last.frame)},
+                           {"ss_vs_pt_denoised", denoised(ss)},
+                           {"field_cells", field.cells.x},
                            {"pt_noise", noise},
                            {"pt_ms", pt_ms},
                            {"pt_ms_at_1pct", pt_ms * (noise / 0.01) * (noise / 0.01)},
                            {"ss_ms", ss_ms},
                            {"bounces", pt.stats.longest_path}});
+    std::printf(
+        "           multiple-scattering approximation on the reference: %.4f from the path "
+        "tracer (%.4f with the tracer's noise taken out); its field %d^3 cells, %d CG "
+        "iterations, %.0f ms\n",
+        rel_rmse(ms_ref, pt.frame), denoised(ms_ref), field.cells.x, field.stats.cg_iterations,
+        field_ms);
+    std::printf(
+        "           slicer with it: %.1f ms (%.2fx the single-scattering frame; first frame "
+        "%.0f ms with the solve), %.4f from its reference, %.4f from the path tracer (%.4f "
+        "without the tracer's noise)\n",
+        t_ms.median_ms, t_ms.median_ms / t.median_ms, t_ms.first_ms,
+        rel_rmse(t_ms.last.frame, ms_ref), rel_rmse(t_ms.last.frame, pt.frame),
+        denoised(t_ms.last.frame));
     std::printf(
         "           (single-scattering reference %.0f ms; path tracer %.3g paths, %.3g "
         "scatterings, %.3g tentative collisions)\n",

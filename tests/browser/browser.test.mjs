@@ -569,6 +569,33 @@ describe('the browser client against a real daemon', () => {
     assert.equal(lastScene(rec).transfer_function.extinction_color, undefined);
   });
 
+  test('multiple scattering: the switch reaches the scene and the frame reports it', async () => {
+    await page.locator('#q-multiple').scrollIntoViewIfNeeded();
+    let frame = await frameState(page);
+    const stat = (h) => page.locator(`#frame-stats tr[data-header="${h}"] td:last-child`).textContent();
+    assert.equal((await stat('X-Penumbra-Multiple-Scattering')).trim(), 'off');
+    // "on" needs a normalized phase function: with it the frame changes and says so.
+    await page.locator('#phase-norm').selectOption('normalized');
+    frame = await fullFrameAfter(page, frame.seq);
+    await page.locator('#q-multiple').selectOption('on');
+    const on = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).quality.multiple_scattering, 'on');
+    assert.equal((await stat('X-Penumbra-Multiple-Scattering')).trim(), 'on');
+    assert.match(await stat('X-Penumbra-Multiple-Scattering-Reason'), /of the radiance/);
+    assert.ok(difference(frame, on) > 0.005, `multiple scattering changed the frame (${difference(frame, on)} of its pixels)`);
+    await shot(page, '11a-multiple-scattering');
+    // "auto" decides, and says what it decided and why.
+    await page.locator('#q-multiple').selectOption('auto');
+    frame = await fullFrameAfter(page, on.seq);
+    assert.equal(lastScene(rec).quality.multiple_scattering, 'auto');
+    assert.match(await stat('X-Penumbra-Multiple-Scattering-Reason'), /scattering/);
+    await page.locator('#q-multiple').selectOption('off');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).quality.multiple_scattering, undefined);
+    await page.locator('#phase-norm').selectOption('renormalized');
+    await fullFrameAfter(page, frame.seq);
+  });
+
   test('the surface term reaches the scene and the frame reports it', async () => {
     await page.locator('#surface-term').scrollIntoViewIfNeeded();
     let frame = await frameState(page);

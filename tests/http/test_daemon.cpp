@@ -221,14 +221,26 @@ TEST_F(Daemon, RendersWhatTheCliRendersWithHeadersAndEtag) {
     ASSERT_TRUE(r) << httplib::to_string(r.error());
     ASSERT_EQ(r->status, 200) << r->body;
     EXPECT_EQ(r->get_header_value("Content-Type"), format == "exr" ? "image/x-exr" : "image/png");
-    for (const char* h :
-         {"X-Penumbra-Slices", "X-Penumbra-Light-Resolution", "X-Penumbra-Phase-Path",
-          "X-Penumbra-Precision", "X-Penumbra-Render-Ms", "X-Penumbra-Encode-Ms",
-          "X-Penumbra-Preintegrated", "X-Penumbra-Space-Skipping", "X-Penumbra-Surfaces",
-          "X-Penumbra-Light-Events", "X-Penumbra-Thin-Light", "X-Penumbra-Chromatic",
-          "X-Penumbra-Surface-Term", "X-Penumbra-Predicted-Error",
-          "X-Penumbra-Predicted-Alpha-Error", "X-Penumbra-Early-Termination",
-          "X-Penumbra-Estimate-Ms", "ETag"})
+    for (const char* h : {"X-Penumbra-Slices",
+                          "X-Penumbra-Light-Resolution",
+                          "X-Penumbra-Phase-Path",
+                          "X-Penumbra-Precision",
+                          "X-Penumbra-Render-Ms",
+                          "X-Penumbra-Encode-Ms",
+                          "X-Penumbra-Preintegrated",
+                          "X-Penumbra-Space-Skipping",
+                          "X-Penumbra-Surfaces",
+                          "X-Penumbra-Light-Events",
+                          "X-Penumbra-Thin-Light",
+                          "X-Penumbra-Chromatic",
+                          "X-Penumbra-Surface-Term",
+                          "X-Penumbra-Multiple-Scattering",
+                          "X-Penumbra-Multiple-Ms",
+                          "X-Penumbra-Predicted-Error",
+                          "X-Penumbra-Predicted-Alpha-Error",
+                          "X-Penumbra-Early-Termination",
+                          "X-Penumbra-Estimate-Ms",
+                          "ETag"})
       EXPECT_FALSE(r->get_header_value(h).empty()) << h << " missing";
     // The default quality (max_error 0.01) predicts an error under its target.
     const double predicted = std::stod(r->get_header_value("X-Penumbra-Predicted-Error"));

@@ -215,6 +215,66 @@ TEST_F(Daemon, RendersChromaticMediaAndNamesBadExtinction) {
   expect_serving();
 }
 
+// Multiple scattering over HTTP (issue 18): quality.multiple_scattering "on" renders the
+// diffuse light (X-Penumbra-Multiple-Scattering, its reason, the provenance's plan), "auto"
+// leaves a thin medium single-scattering and says why, and what it cannot model or a bad value
+// is a 422 naming the field, the stored scene unchanged.
+TEST_F(Daemon, RendersMultipleScatteringAndNamesWhatItCannotModel) {
+  start();
+  auto c = client();
+  json scene = small_scene("cloud", 32);
+  scene["phase"] = {{"model", "hg"}, {"g", 0.8}, {"normalization", "normalized"}};
+  auto plain = render(scene);
+  ASSERT_TRUE(plain);
+  ASSERT_EQ(plain->status, 200) << plain->body;
+  EXPECT_EQ(plain->get_header_value("X-Penumbra-Multiple-Scattering"), "off");
+  EXPECT_FALSE(plain->has_header("X-Penumbra-Multiple-Scattering-Reason"));
+  scene["quality"] = {{"multiple_scattering", "on"}};
+  auto diffuse = render(scene);
+  ASSERT_TRUE(diffuse);
+  ASSERT_EQ(diffuse->status, 200) << diffuse->body;
+  EXPECT_EQ(diffuse->get_header_value("X-Penumbra-Multiple-Scattering"), "on");
+  EXPECT_NE(
+      diffuse->get_header_value("X-Penumbra-Multiple-Scattering-Reason").find("of the radiance"),
+      std::string::npos);
+  EXPECT_GT(std::stod(diffuse->get_header_value("X-Penumbra-Multiple-Ms")), 0.0);
+  // The approximation's error against the path tracer: a share of what it models.
+  EXPECT_EQ(plain->get_header_value("X-Penumbra-Model-Error"), "not_estimated");
+  const double model_error = std::stod(diffuse->get_header_value("X-Penumbra-Model-Error"));
+  EXPECT_GT(model_error, 0.0);
+  EXPECT_LT(model_error, 0.3);
+  EXPECT_EQ(json::parse(provenance_of(diffuse->body)["plan"])["multiple_scattering"], true);
+  EXPECT_NE(plain->get_header_value("ETag"), diffuse->get_header_value("ETag"));
+  EXPECT_NE(plain->body, diffuse->body);
+  scene["transfer_function"]["points"][1]["opacity"] = 0.0002;
+  scene["quality"] = {{"multiple_scattering", "auto"}};
+  auto thin = render(scene);
+  ASSERT_TRUE(thin);
+  ASSERT_EQ(thin->status, 200) << thin->body;
+  EXPECT_EQ(thin->get_header_value("X-Penumbra-Multiple-Scattering"), "off")
+      << thin->get_header_value("X-Penumbra-Multiple-Scattering-Reason");
+  EXPECT_NE(
+      thin->get_header_value("X-Penumbra-Multiple-Scattering-Reason").find("within max_error"),
+      std::string::npos);
+
+  auto created = c.Post("/v1/scenes", small_scene("cloud", 32).dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 201) << created->body;
+  const std::string base = "/v1/scenes/" + json::parse(created->body).at("id").get<std::string>();
+  auto before = c.Get(base);
+  ASSERT_TRUE(before);
+  // The stored scene's phase is the renormalized default: "on" cannot model it.
+  EXPECT_API_ERROR(
+      c.Patch(base, R"({"quality": {"multiple_scattering": "on"}})", "application/json"), 422,
+      "unsupported", "quality.multiple_scattering");
+  EXPECT_API_ERROR(
+      c.Patch(base, R"({"quality": {"multiple_scattering": "always"}})", "application/json"), 422,
+      "invalid_value", "quality.multiple_scattering");
+  auto after = c.Get(base);
+  ASSERT_TRUE(after);
+  EXPECT_EQ(json::parse(after->body)["scene"], json::parse(before->body)["scene"]);
+}
+
 // The gradient surface term over HTTP: a scene with a surface section renders with it
 // (X-Penumbra-Surface-Term, the provenance's plan), PUT /v1/scenes/{id}/surface sets it, a
 // merge patch removes it, and bad values are 422 naming the field, the stored scene unchanged.

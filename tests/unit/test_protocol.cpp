@@ -313,6 +313,54 @@ TEST(SceneTransferFunction, AlbedoPerPoint) {
                          "invalid_type", "transfer_function.points[0].albedo"));
 }
 
+TEST(SceneQuality, MultipleScatteringModes) {
+  EXPECT_EQ(parse_ok(kMinimal).quality.multiple_scattering, MultipleScattering::off);
+  EXPECT_FALSE(to_json(parse_ok(kMinimal))["quality"].contains("multiple_scattering"));
+  const std::string normalized =
+      R"("phase": {"model": "hg", "g": 0.8, "normalization": "normalized"},)";
+  for (const auto& [name, mode] : {std::pair{"off", MultipleScattering::off},
+                                   {"on", MultipleScattering::on},
+                                   {"auto", MultipleScattering::automatic}}) {
+    SCOPED_TRACE(name);
+    const Scene s =
+        parse_ok(normalized + R"("quality": {"multiple_scattering": ")" + name + R"("})");
+    EXPECT_EQ(s.quality.multiple_scattering, mode);
+    const json q = to_json(s)["quality"];
+    EXPECT_EQ(q.contains("multiple_scattering"), mode != MultipleScattering::off);
+    if (mode != MultipleScattering::off) EXPECT_EQ(q["multiple_scattering"], name);
+  }
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("quality": {"multiple_scattering": "yes"})")),
+                         "invalid_value", "quality.multiple_scattering"));
+  EXPECT_TRUE(fails_with(parse_scene_text(document(R"("quality": {"multiple_scattering": true})")),
+                         "invalid_type", "quality.multiple_scattering"));
+  // "on" only where the approximation models the scene: the renormalized default, a point
+  // light, mie or a varying g are refused with the reason; "auto" accepts them (and stays off).
+  const std::pair<const char*, const char*> refused[] = {
+      {R"("phase": {"model": "hg", "g": 0.8},)", "renormalized"},
+      {R"("phase": {"model": "hg", "g": 0.8, "normalization": "normalized",
+           "g_source": "transfer_function"},)",
+       "varies per sample"},
+      {R"("phase": {"model": "isotropic", "normalization": "normalized"},
+          "light": {"type": "point", "position": [0, 2, 0]},)",
+       "a point light"},
+      {R"("phase": {"model": "isotropic", "normalization": "normalized"},
+          "light": {"direction": [0, 1, 0], "shadows": false},)",
+       "shadows false"}};
+  for (const auto& [scene, why] : refused) {
+    SCOPED_TRACE(why);
+    EXPECT_TRUE(fails_with(parse_scene_text(document(
+                               std::string(scene) + R"("quality": {"multiple_scattering": "on"})")),
+                           "unsupported", "quality.multiple_scattering", why));
+    EXPECT_EQ(parse_ok(std::string(scene) + R"("quality": {"multiple_scattering": "auto"})")
+                  .quality.multiple_scattering,
+              MultipleScattering::automatic);
+  }
+  EXPECT_EQ(parse_ok(R"("phase": {"model": "isotropic", "normalization": "normalized"},
+                        "quality": {"multiple_scattering": "on"})")
+                .quality.multiple_scattering,
+            MultipleScattering::on);
+}
+
 TEST(SceneTransferFunction, SinglePointIsEnough) {
   EXPECT_EQ(parse_ok(R"("transfer_function": {"points": [{"value": 0.5}]})")
                 .transfer_function.points.size(),

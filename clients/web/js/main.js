@@ -36,7 +36,7 @@ const state = {
   volume: null,          // {ref, info} info: {range, histogram, dims, dtype} or null (builtin)
   volumes: [],
   phaseTables: [],
-  quality: { mode: 'error', maxError: 0.01, slices: 128, light: 128, precision: 'float32' },
+  quality: { mode: 'error', maxError: 0.01, slices: 128, light: 128, precision: 'float32', multiple: 'off' },
   size: 'fit',
   exposure: 1,
   background: '#0b0d12',
@@ -118,6 +118,8 @@ function buildScene(kind) {
   } else {
     quality = { max_error: q.maxError, precision: q.precision };
   }
+  // Multiple scattering (issue 18), previews included: written only where it is not off.
+  if (q.multiple !== 'off') quality.multiple_scattering = q.multiple;
   return {
     volume: volumeRef(),
     camera: camera.toScene(),
@@ -219,6 +221,10 @@ const STATS = [
   ['X-Penumbra-Thin-Light', 'thin light'],
   ['X-Penumbra-Chromatic', 'chromatic'],
   ['X-Penumbra-Surface-Term', 'surface term'],
+  ['X-Penumbra-Multiple-Scattering', 'multiple scattering'],
+  ['X-Penumbra-Multiple-Scattering-Reason', 'multiple scattering, why'],
+  ['X-Penumbra-Multiple-Ms', 'diffusion solve ms'],
+  ['X-Penumbra-Model-Error', 'model error (vs path tracer)'],
   ['X-Penumbra-Lights', 'lights'],
   ['X-Penumbra-Light-Slices', 'slices per light'],
   ['X-Penumbra-Light-Grid', 'point-light grid'],
@@ -603,6 +609,7 @@ function qualityChanged(interactive) {
   q.slices = clamp(Math.round(Number($('q-slices').value) || 128), 1, 4096);
   q.light = clamp(Math.round(Number($('q-light').value) || 128), 1, 2048);
   q.precision = $('q-precision').value;
+  q.multiple = $('q-multiple').value;
   state.size = $('q-size').value;
   state.exposure = round(Math.pow(2, Number($('q-exposure').value)), 4);
   state.background = $('q-bg').value;
@@ -620,7 +627,7 @@ for (const id of ['q-error', 'q-exposure']) {
   $(id).addEventListener('input', () => qualityChanged(true));
   $(id).addEventListener('change', () => { qualityChanged(false); settle(); });
 }
-for (const id of ['q-slices', 'q-light', 'q-precision', 'q-size', 'q-bg', 'q-bg-clear'])
+for (const id of ['q-slices', 'q-light', 'q-precision', 'q-multiple', 'q-size', 'q-bg', 'q-bg-clear'])
   $(id).addEventListener('change', () => qualityChanged(false));
 for (const radio of document.querySelectorAll('input[name="q-mode"]'))
   radio.addEventListener('change', () => qualityChanged(false));

@@ -58,6 +58,17 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Thin-Light", st.thin_light ? "on" : "off");
   res.set_header("X-Penumbra-Chromatic", st.chromatic ? "on" : "off");
   res.set_header("X-Penumbra-Surface-Term", st.surface_term ? "on" : "off");
+  // Multiple scattering (quality.multiple_scattering): whether the frame models it, why (for
+  // "auto" and "on": the share of the radiance it is, and the approximation's error), and the
+  // time its diffuse field's solve took (0 when the field was cached).
+  res.set_header("X-Penumbra-Multiple-Scattering", st.multiple_scattering ? "on" : "off");
+  if (!st.multiple_scattering_reason.empty())
+    res.set_header("X-Penumbra-Multiple-Scattering-Reason", st.multiple_scattering_reason);
+  res.set_header("X-Penumbra-Multiple-Ms", fixed(st.multiple_ms));
+  // The model's error against the path tracer where the scene asked multiple scattering to be
+  // considered ("auto", "on"): what single scattering misses, or the approximation's error.
+  res.set_header("X-Penumbra-Model-Error",
+                 std::isfinite(st.model_error) ? scientific(st.model_error) : "not_estimated");
   // Several lights: how many, and each one's slices ("0" for a light that is off).
   res.set_header("X-Penumbra-Lights", std::to_string(std::max<std::size_t>(1, st.lights.size())));
   if (!st.lights.empty()) {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "medium.h"
+#include "penumbra/diffusion/diffusion.h"
 
 namespace penumbra::reference {
 namespace {
@@ -40,9 +41,12 @@ struct Marcher {
   // The largest optical depth of one step: kMaxStepDepth at the default step, in proportion
   // to step_voxels otherwise, so that a finer reference is finer in dense media too.
   double max_step_depth;
+  // The light's diffuse field where the frame models multiple scattering (Options), else null.
+  const diffusion::Field* multiple;
 
-  Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options)
-      : setup(s), volume(v), medium(s, v) {
+  Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options,
+          const diffusion::Field* field)
+      : setup(s), volume(v), medium(s, v), multiple(field) {
     // step_voxels of the smallest voxel side in world units (box side / voxel count).
     double voxel = 2.0 * s.box_half.x / v.dims[0];
     voxel = std::min(voxel, 2.0 * s.box_half.y / v.dims[1]);
@@ -213,7 +217,10 @@ struct Marcher {
       glm::dvec3 p = lit ? medium.phase(omc, opc, s, table) : glm::dvec3(0.0);
       if (lit && setup.surface.on) p = surface_blend(p, middle, d, l);
       const glm::dvec3 direct = lit ? radiance_here * (scatter * p) : glm::dvec3(0.0);
-      radiance += t_eye * s.color * (direct + alpha * light.ambient);
+      // Multiple scattering's diffuse light stands in for the ambient term (diffusion.h).
+      const glm::dvec3 around =
+          multiple ? diffusion::source(*multiple, middle, d, l) : glm::dvec3(light.ambient);
+      radiance += t_eye * s.color * (direct + alpha * around);
       t_eye *= 1.0 - alpha;
       depth_a = depth_b;
     }
@@ -259,14 +266,19 @@ namespace {
 // over transparent black): the integral is linear in the lights, each with its own shadows.
 struct Lights {
   std::vector<scene::FrameSetup> setups;
+  std::vector<diffusion::Field> fields;  // per light, with Options::multiple_scattering
   std::vector<Marcher> marchers;
   Lights(const scene::FrameSetup& setup, const scene::Volume& volume, const Options& options) {
     const std::size_t n = 1 + setup.more_lights.size();
     setups.reserve(n);
     for (std::size_t i = 0; i < n; ++i)
       setups.push_back(scene::single_light_setup(setup, i, setup.quality.max_error));
+    if (options.multiple_scattering)
+      for (const scene::FrameSetup& one : setups)
+        fields.push_back(diffusion::solve(one, volume, options.diffusion));
     marchers.reserve(n);
-    for (const scene::FrameSetup& one : setups) marchers.emplace_back(one, volume, options);
+    for (std::size_t i = 0; i < n; ++i)
+      marchers.emplace_back(setups[i], volume, options, fields.empty() ? nullptr : &fields[i]);
   }
   glm::dvec4 trace(int px, int py) const {
     glm::dvec4 c = marchers[0].trace(px, py);
@@ -287,6 +299,9 @@ glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volu
 image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
                     const Options& options) {
   detail::check_supported(setup, volume);  // before any thread starts: workers must not throw
+  if (options.multiple_scattering)
+    if (auto why = diffusion::unsupported(setup))
+      throw std::invalid_argument("multiple scattering: " + *why);
   image::Frame frame;
   frame.width = setup.image.width;
   frame.height = setup.image.height;

@@ -176,6 +176,7 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
     key_number(key, std::round(v * 8.0) + 0.0);  // + 0.0: -0 is 0
   key_number(key, std::round(s.camera.scale * 16.0));
   key_number(key, s.quality.max_error);
+  key_number(key, double(s.quality.multiple_scattering));
   if (s.phase_table) {
     key += s.phase_table->key;
     key_number(key, s.phase_table_weight);

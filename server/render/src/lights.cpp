@@ -170,6 +170,13 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
     } else {
       image::add_radiance(out.frame, one->frame);
       total.light_pass = total.light_pass || st.light_pass;
+      // Multiple scattering: on where any light's frame models it, its solves' time summed.
+      total.multiple_scattering = total.multiple_scattering || st.multiple_scattering;
+      total.multiple_ms += st.multiple_ms;
+      if (std::isfinite(st.model_error))  // the largest light's, a bound on the sum's
+        total.model_error = std::isfinite(total.model_error)
+                                ? std::max(total.model_error, st.model_error)
+                                : st.model_error;
       total.upload_ms += st.upload_ms;
       total.estimate_ms += st.estimate_ms;
       total.render_ms += st.render_ms;

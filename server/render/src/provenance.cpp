@@ -1,4 +1,5 @@
 // What produced a frame, for its file (renderer.h: frame_provenance; issue 16).
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -29,6 +30,10 @@ image::Provenance frame_provenance(const protocol::Scene& scene, const std::stri
   // Only where it is on: a grey frame keeps the bytes it had before chromatic media existed.
   if (stats.chromatic) plan["chromatic"] = true;
   if (stats.surface_term) plan["surface_term"] = true;
+  if (stats.multiple_scattering) plan["multiple_scattering"] = true;
+  if (!stats.multiple_scattering_reason.empty())
+    plan["multiple_scattering_reason"] = stats.multiple_scattering_reason;
+  if (std::isfinite(stats.model_error)) plan["model_error"] = stats.model_error;
   const auto grid = [](const SlicingPlan& p) {
     return nlohmann::json::array({p.grid_nodes.x, p.grid_nodes.y, p.grid_nodes.z});
   };

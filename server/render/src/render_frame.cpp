@@ -69,6 +69,12 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   // (Not with a point light: its skin model assumes one light direction per ray.)
   choice.surfaces =
       choice.light_on && !choice.point && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
+  // Multiple scattering's diffuse light (quality.multiple_scattering, fields.cpp).
+  if (visible) {
+    auto field = multiple_field(setup, volume, stats, choice.field_key);
+    if (!field) return field.error();
+    choice.field = std::move(*field);
+  }
   // The cheapest phase path that is exact for the scene (DESIGN.md: model only what it needs).
   choice.phase_path = gpu::PEN_PHASE_PER_PIXEL;
   const bool varying_g = setup.phase.g_source != protocol::GSource::constant;
@@ -350,6 +356,9 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   if (choice.point) buffers.light_resolution = 8;
   Status st = ensure_frame(width, height, buffers, fp16, chromatic);
   if (!st) return st.error();
+  const diffusion::Field* field = choice.field.get();
+  if (field) st = ensure_multiple_field(field, choice.field_key);
+  if (!st) return st.error();
   const bool grid_pass = choice.point && light_on;
   if (grid_pass) st = ensure_point_grid(plan.grid_nodes);
   if (!st) return st.error();
@@ -362,7 +371,9 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.slice_step = glm::vec4(float(plan.spacing), float(plan.light_step),
                            float(plan.early_termination), float(plan.radiance_floor));
   p.slice_count = glm::ivec4(plan.slices, 0, 0, 0);
-  p.light_dir = v4(setup.light.direction, setup.light.ambient);
+  // Multiple scattering's diffuse light replaces the ambient term.
+  p.light_dir = v4(setup.light.direction, field ? 0.0 : setup.light.ambient);
+  if (field) p.multiple = glm::vec4(float(field->g), float(field->source_bound), 0.0f, 0.0f);
   p.light_radiance = v4(setup.light.radiance, 0.0);
   p.light_u = v4(plan.light_u, plan.u_min);
   p.light_v = v4(plan.light_v, plan.v_min);
@@ -501,6 +512,15 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
     const vk::DescriptorImageInfo grid_info = sampled(point_grid, general);
     add(*sets[1], 12, T::eCombinedImageSampler, &grid_info, nullptr);
+    const vk::DescriptorImageInfo field_infos[] = {
+        sampled(multiple_images[0], ro), sampled(multiple_images[1], ro),
+        sampled(multiple_images[2], ro), sampled(multiple_images[3], ro),
+        sampled(multiple_images[4], ro)};
+    writes.push_back({.dstSet = *sets[1],
+                      .dstBinding = 13,
+                      .descriptorCount = 5,
+                      .descriptorType = T::eCombinedImageSampler,
+                      .pImageInfo = field_infos});
     device.updateDescriptorSets(writes, {});
 
     const int preintegration = choice.preint ? 1 : 0;
@@ -521,7 +541,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
                          : gpu::PEN_LIGHT_OFF,
             phase_path, normalization, g_source, preintegration, skipping, choice.surfaces ? 1 : 0,
             light_on && choice.light_events ? 1 : 0, thin, clip_planes, chromatic ? 1 : 0,
-            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0});
+            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0, field ? 1 : 0});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next
@@ -555,6 +575,25 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
                           S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
           }
           upload_image(cmd, vol.occupancy_staging, vol.occupancy);
+          if (field_pending) {  // the multiple-scattering field's five textures, one after another
+            const vk::Extent3D e = multiple_images[0].desc.extent;
+            const std::uint64_t bytes = std::uint64_t(e.width) * e.height * e.depth * 16;
+            for (int t = 0; t < 5; ++t) {
+              const Image& image = multiple_images[t];
+              image_barrier(cmd, *image.image, vk::ImageLayout::eUndefined,
+                            vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                            A::eTransferWrite);
+              vk::BufferImageCopy region{
+                  .bufferOffset = t * bytes,
+                  .imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+                  .imageExtent = e};
+              cmd.copyBufferToImage(*multiple_staging.buffer, *image.image,
+                                    vk::ImageLayout::eTransferDstOptimal, region);
+              image_barrier(cmd, *image.image, vk::ImageLayout::eTransferDstOptimal, ro,
+                            S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
+            }
+            field_pending = false;
+          }
           for (Image* image :
                {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out, &point_grid})
             image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe,

@@ -35,7 +35,9 @@ Status RendererImpl::init() {
     // pre-integration tables (both passes), 10 the brick occupancy, 11 the RGB phase table
     // (Mie) and 12 a point light's grid, which only the eye pass reads. The light grid's pass
     // (light_grid.comp) has the light pass's layout, its grid in binding 4.
-    auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared) {
+    // The eye pass's binding 13: multiple scattering's field, an array of five textures.
+    auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared,
+                         std::uint32_t field_textures = 0) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
       for (T t : types)
@@ -47,6 +49,11 @@ Status RendererImpl::init() {
         bindings.push_back({.binding = b,
                             .descriptorType = T::eCombinedImageSampler,
                             .descriptorCount = 1,
+                            .stageFlags = vk::ShaderStageFlagBits::eCompute});
+      if (field_textures > 0)
+        bindings.push_back({.binding = 13,
+                            .descriptorType = T::eCombinedImageSampler,
+                            .descriptorCount = field_textures,
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
       return vk::raii::DescriptorSetLayout(
           device, vk::DescriptorSetLayoutCreateInfo{.bindingCount = std::uint32_t(bindings.size()),
@@ -60,7 +67,7 @@ Status RendererImpl::init() {
         layout_of({T::eUniformBuffer, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eCombinedImageSampler, T::eCombinedImageSampler, T::eCombinedImageSampler,
                    T::eStorageImage, T::eStorageImage},
-                  12);
+                  12, 5);
     vk::PushConstantRange push{.stageFlags = vk::ShaderStageFlagBits::eCompute,
                                .offset = 0,
                                .size = sizeof(gpu::PenChunk)};
@@ -84,7 +91,7 @@ Status RendererImpl::init() {
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::light_grid_spv_words * 4,
                                            .pCode = shaders::light_grid_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 15}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 20}, {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -145,6 +152,8 @@ Status RendererImpl::init() {
   // A point light's grid, resized per frame (ensure_point_grid); 2^3 nodes until then keep the
   // eye pass's descriptor valid.
   if (st) st = ensure_point_grid(glm::ivec3(2));
+  if (!st) return st.error();
+  st = ensure_multiple_field(nullptr, "");
   if (!st) return st.error();
   {
     mie::GpuPhaseTable white;
@@ -230,14 +239,14 @@ Status RendererImpl::ensure_point_grid(glm::ivec3 nodes) {
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
                              k.preintegration, k.skipping, k.surfaces, k.light_events, k.thin_light,
-                             k.clip_planes, k.chromatic, k.surface_term, k.point);
+                             k.clip_planes, k.chromatic, k.surface_term, k.point, k.multiple);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 13;
+  constexpr std::uint32_t kCount = 14;
   const std::int32_t values[kCount] = {
       k.light,     k.phase_path,   k.normalization, k.g_source,   k.preintegration,
       k.skipping,  k.surfaces,     k.light_events,  k.thin_light, k.clip_planes,
-      k.chromatic, k.surface_term, k.point};
+      k.chromatic, k.surface_term, k.point,         k.multiple};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};

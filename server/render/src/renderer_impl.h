@@ -4,12 +4,14 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <functional>
 #include <glm/gtc/packing.hpp>
 #include <map>
+#include <memory>
 #include <optional>
 #include <tuple>
 
@@ -17,6 +19,7 @@
 #include "device_memory.h"
 #include "error_estimate.h"
 #include "gpu_structs.h"
+#include "penumbra/diffusion/diffusion.h"
 #include "penumbra/render/renderer.h"
 #include "shared_math.h"
 #include "tf_tables.h"
@@ -142,7 +145,7 @@ class RendererImpl {
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
   // By pass (0 light, 1 eye, 2 light grid) and PipelineKey.
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
            vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
@@ -152,6 +155,15 @@ class RendererImpl {
   std::string rgb_table_key;
   // A point or spot light's optical depth over a node grid of the light's box (light_grid.comp).
   Image point_grid;
+  // Multiple scattering's field (diffusion::Field: five RGBA32F 3D textures, one 1^3 texel
+  // each until a frame needs one), the fields solved so far by key (fields.cpp) and the key of
+  // the one in the textures.
+  std::array<Image, 5> multiple_images;
+  Buffer multiple_staging;
+  std::map<std::string, std::shared_ptr<const diffusion::Field>> fields;
+  std::map<std::string, double> shares;  // diffusion::radiance_share by field and view
+  std::string uploaded_field;
+  bool field_pending = false;  // staged, to be copied in by the next frame's commands
   Buffer params_buffer, tf_staging;
   std::map<std::string, ResidentVolume> volumes;
   std::uint64_t use_counter = 0;
@@ -165,11 +177,20 @@ class RendererImpl {
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events, thin_light, clip_planes, chromatic, surface_term, point = 0;
+        light_events, thin_light, clip_planes, chromatic, surface_term, point = 0, multiple = 0;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
   Status ensure_point_grid(glm::ivec3 nodes);
+  // The field's textures sized for it and its values staged (a 1^3 zero field for null, key
+  // ""), field_pending set where the next frame's commands must copy them in.
+  Status ensure_multiple_field(const diffusion::Field* field, const std::string& key);
+  // The frame's diffuse field (solved, or from `fields`), null where it models none.
+  // `key` names it (its textures are kept while it stays the frame's).
+  Result<std::shared_ptr<const diffusion::Field>> multiple_field(const scene::FrameSetup& setup,
+                                                                 const scene::Volume& volume,
+                                                                 FrameStats& stats,
+                                                                 std::string& key);
   bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
                              const SlicingPlan& plan) const;
 
@@ -189,6 +210,9 @@ class RendererImpl {
     bool fp16 = false, light_on = false, lit = false, preint = false, skipping = false,
          surfaces = false, light_events = true, thin_light = false, point = false;
     int phase_path = 0;
+    // Multiple scattering's diffuse light (null: none), and its textures' key.
+    std::shared_ptr<const diffusion::Field> field;
+    std::string field_key;
   };
 
   using PlanFor = std::function<SlicingPlan(double spacing_scale, double light_scale)>;

@@ -234,7 +234,7 @@ class Scene:
 
         return orders
 
-    def diffusion(self, f, floor=None, k=2, picard=6, beam="g"):
+    def diffusion(self, f, floor=None, k=2, picard=6, beam="g", eye_flux=True):
         sg, ts, ws, gs = self.beam(f)
         E, w, g, h, l = self.E, self.w, self.g, self.h, self.l
         sgk, q0, dxk = block_mean(sg, k), block_mean(ws * sg * E * ts, k), self.dx * k
@@ -255,7 +255,7 @@ class Scene:
 
         def source(p, d):
             fd = sum(trilinear(F[a], h, p) * -d[..., a] for a in range(3))
-            return w * ((trilinear(phi, h, p) + 3 * g * fd) / (4 * np.pi) + excess(p, d))
+            return w * ((trilinear(phi, h, p) + 3 * g * fd * eye_flux) / (4 * np.pi) + excess(p, d))
 
         return self.frame(source)
 

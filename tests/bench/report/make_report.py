@@ -304,8 +304,10 @@ def plot(scenes, by_scene, frontiers, results, path):
 
 
 def multiple_scattering_section(path):
-    """The multiple-scattering rows (issue 18): how far single scattering, the slicer's model,
-    is from the path-traced ground truth on a thick cloud, and what the ground truth costs."""
+    """The multiple-scattering rows (issue 18): how far single scattering, the slicer's model
+    by default, is from the path-traced ground truth on a thick cloud; the slicer's
+    multiple-scattering term (quality.multiple_scattering "on"), its error and its time; and
+    what the ground truth costs."""
     with open(path) as f:
         ms = json.load(f)
     md = [
@@ -315,22 +317,28 @@ def multiple_scattering_section(path):
         f"optical depth {ms['optical_depth']:.1f} through the centre, albedo {ms['albedo']:g}, "
         f"HG g = {ms['g']:g} (normalized), ambient 0. Ground truth: the path tracer "
         f"(`server/reference/path_tracer.h`, {ms['samples']} paths per pixel). The slicer renders "
-        "single scattering at max_error 0.01; `SS` is the single-scattering CPU reference. "
-        "Errors are relative RMSE over the volume's radiance; the tracer's noise is the RMS of "
-        "its per-pixel standard errors over the RMS of its radiance, and its time for 1% noise "
-        "extrapolates at 1 / sqrt(paths). The slicer's own multiple-scattering term is still to "
-        "come (issue 18): these rows measure the gap it has to close.",
+        "at max_error 0.01, single scattering (SS) and with multiple scattering (MS: the diffuse "
+        "light of flux-limited diffusion, `server/diffusion/diffusion.h`). Errors are relative "
+        "RMSE over the volume's radiance against the path tracer, with its noise taken out "
+        "(sqrt(rmse^2 - noise^2)); the tracer's noise is the RMS of its per-pixel standard "
+        "errors over the RMS of its radiance, and its time for 1% noise extrapolates at "
+        "1 / sqrt(paths). The MS frame time reuses the field (an orbit's frames); its first "
+        "frame includes the field's solve.",
         "",
-        "| lighting | slicer ms | slices | slicer vs SS | slicer vs path tracer | SS vs path tracer "
-        "| tracer noise | tracer ms | tracer / frame | tracer ms at 1% noise |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| lighting | SS frame ms | SS vs path tracer | MS frame ms | MS / SS time | MS first frame ms "
+        "| MS vs path tracer | MS vs its CPU reference | tracer noise | tracer ms | tracer ms at 1% noise |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in ms["rows"]:
         md.append(
-            f"| {r['lighting']} | {fmt_ms(r['slicer_ms'])} | {r['slices']} | "
-            f"{fmt_err(r['slicer_vs_ss'])} | {fmt_err(r['slicer_vs_pt'])} | "
-            f"{fmt_err(r['ss_vs_pt'])} | {fmt_err(r['pt_noise'])} | {fmt_ms(r['pt_ms'])} | "
-            f"{r['pt_ms'] / r['slicer_ms']:.0f}x | {fmt_ms(r['pt_ms_at_1pct'])} |")
+            f"| {r['lighting']} | {fmt_ms(r['slicer_ms'])} | {fmt_err(r['ss_vs_pt_denoised'])} | "
+            f"{fmt_ms(r['ms_slicer_ms'])} | {r['ms_slicer_ms'] / r['slicer_ms']:.2f}x | "
+            f"{fmt_ms(r['ms_slicer_first_ms'])} | {fmt_err(r['ms_slicer_vs_pt_denoised'])} | "
+            f"{fmt_err(r['ms_slicer_vs_ms_ref'])} | {fmt_err(r['pt_noise'])} | "
+            f"{fmt_ms(r['pt_ms'])} | {fmt_ms(r['pt_ms_at_1pct'])} |")
+    md.append("")
+    md.append("The issue's aim: MS within 10% of the path tracer where SS is 40% or more off, at "
+              "no more than twice the SS frame's time.")
     md.append("")
     return md
 

@@ -194,11 +194,20 @@ struct Image {
 
 enum class Precision { float32, float16 };
 
+// Multiple scattering (issue 18; server/diffusion/diffusion.h): "off", DESIGN.md's
+// single-scattering integral (the default); "on", the slicer adds the diffuse light of
+// flux-limited diffusion in place of the ambient term; "auto", on where the estimate finds that
+// single scattering misses the frame's max_error, off where it does not. "on" needs what the
+// approximation models: directional lights with shadows, phase hg or isotropic "normalized",
+// a constant g (multiple_scattering_unsupported); "auto" is off for any other scene.
+enum class MultipleScattering { off, on, automatic };
+
 struct Quality {
   std::optional<int> slices;            // explicit slice count; default chosen per scene
   std::optional<int> light_resolution;  // explicit light-buffer side; default chosen per scene
   Precision precision = Precision::float32;
   double max_error = 0.01;  // target relative RMSE, (0, 1]
+  MultipleScattering multiple_scattering = MultipleScattering::off;
 
   friend bool operator==(const Quality&, const Quality&) = default;
 };
@@ -300,6 +309,13 @@ std::string canonical_hash(const Scene& scene);
 std::string_view to_string(ImageFormat format);
 std::string_view to_string(PhaseModel model);
 std::string_view to_string(Precision precision);
+std::string_view to_string(MultipleScattering mode);
+
+struct Scene;
+// Why a scene's multiple scattering cannot be modelled (Quality::multiple_scattering), or
+// nothing where it can: every light directional with its shadows on, phase model hg or
+// isotropic with normalization "normalized", g constant.
+std::optional<std::string> multiple_scattering_unsupported(const Scene& scene);
 std::string_view to_string(Projection projection);
 std::string_view to_string(ClipSpace space);
 std::string_view to_string(ClipShadows shadows);

@@ -5,6 +5,7 @@
 
 #include <functional>
 
+#include "penumbra/diffusion/diffusion.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/scene/frame_setup.h"
 
@@ -23,6 +24,11 @@ struct Options {
   int pixel_stride = 1;
   // Worker threads; 0 = hardware concurrency.
   int threads = 0;
+  // Multiple scattering (issue 18): each light's diffuse field (penumbra/diffusion) solved
+  // with these options and its source added along the eye rays in place of the ambient term,
+  // as the slicer adds it. std::invalid_argument where diffusion::unsupported says why not.
+  bool multiple_scattering = false;
+  diffusion::Options diffusion;
 };
 
 // Trilinear sample with clamp-to-edge at a normalized texture coordinate (DESIGN.md: the box

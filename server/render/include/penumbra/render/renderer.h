@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -78,6 +79,18 @@ struct FrameStats {
   bool thin_light = false;      // light at each slab's middle plane, not the slab integral
   bool chromatic = false;       // extinction per colour channel (the eye's T per channel)
   bool surface_term = false;    // the gradient surface term blended with the phase function
+  // Multiple scattering (quality.multiple_scattering; penumbra/diffusion): whether the frame
+  // adds the diffuse light, and why where the scene asked for "auto" or "on"; its field's grid
+  // side (cells along the longest axis) and the time its solve took (0 when cached).
+  bool multiple_scattering = false;
+  std::string multiple_scattering_reason;
+  int multiple_cells = 0;
+  double multiple_ms = 0.0;
+  // The frame's model against the path-traced ground truth (relative RMSE), where the scene
+  // asked for "auto" or "on": single scattering's (the share of the radiance it misses) where
+  // the frame is single-scattering, the approximation's known error where it models multiple
+  // scattering (fields.cpp). NaN with "off": DESIGN.md's model is the target then.
+  double model_error = std::numeric_limits<double>::quiet_NaN();
   // Relative RMSE of the frame's volume radiance against the converged integral, estimated
   // from previews of the part of the frame the volume covers (see Renderer::render), and the
   // light buffer's share of it; never below 1e-6 for a visible volume. When the estimate was
