@@ -198,6 +198,7 @@ int main(int argc, char** argv) {
                            {"ms_slicer_vs_ms_ref", rel_rmse(t_ms.last.frame, ms_ref)},
                            {"ms_slicer_vs_pt", rel_rmse(t_ms.last.frame, pt.frame)},
                            {"ms_slicer_vs_pt_denoised", denoised(t_ms.last.frame)},
+                           {"ms_model_error", t_ms.last.stats.model_error},
                            {"ss_vs_pt_denoised", denoised(ss)},
                            {"field_cells", field.cells.x},
                            {"pt_noise", noise},
@@ -214,10 +215,10 @@ int main(int argc, char** argv) {
     std::printf(
         "           slicer with it: %.1f ms (%.2fx the single-scattering frame; first frame "
         "%.0f ms with the solve), %.4f from its reference, %.4f from the path tracer (%.4f "
-        "without the tracer's noise)\n",
+        "without the tracer's noise; its X-Penumbra-Model-Error %.4f)\n",
         t_ms.median_ms, t_ms.median_ms / t.median_ms, t_ms.first_ms,
         rel_rmse(t_ms.last.frame, ms_ref), rel_rmse(t_ms.last.frame, pt.frame),
-        denoised(t_ms.last.frame));
+        denoised(t_ms.last.frame), t_ms.last.stats.model_error);
     std::printf(
         "           (single-scattering reference %.0f ms; path tracer %.3g paths, %.3g "
         "scatterings, %.3g tentative collisions)\n",
