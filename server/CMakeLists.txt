@@ -1,4 +1,6 @@
 add_subdirectory(mie)
+add_subdirectory(formats)
+add_subdirectory(store)
 add_subdirectory(scene)
 add_subdirectory(image)
 add_subdirectory(diffusion)

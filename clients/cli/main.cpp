@@ -16,11 +16,11 @@
 #include <vector>
 
 #include "mie_command.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/loaders.h"
 
 namespace {
 
@@ -64,17 +64,17 @@ Result<std::string> read_file(const std::string& path) {
   return s.str();
 }
 
-Result<scene::Volume> load_volume(const protocol::VolumeRef& ref) {
+Result<formats::Volume> load_volume(const protocol::VolumeRef& ref) {
   switch (ref.kind) {
     case protocol::VolumeRef::Kind::builtin:
-      return scene::make_builtin(ref.builtin, ref.size);
+      return formats::make_builtin(ref.builtin, ref.size);
     case protocol::VolumeRef::Kind::id:
       return Error{"unsupported",
                    "volume ids name volumes in a daemon's store; the CLI renders "
                    "builtin volumes (\"builtin\") or files (\"path\")",
                    "volume.id"};
     case protocol::VolumeRef::Kind::path: {
-      auto volume = scene::load_volume_file(ref.path);
+      auto volume = formats::load_volume_file(ref.path);
       if (!volume && volume.error().field == "path") {
         return Error{volume.error().code, volume.error().message, "volume.path"};
       }
@@ -186,7 +186,7 @@ int frame_info(const std::string& path, bool json) {
 int info_command(const std::vector<std::string>& args) {
   std::string path;
   bool json = false;
-  scene::LoadOptions options;
+  formats::LoadOptions options;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     if (a == "--json") {
@@ -207,18 +207,18 @@ int info_command(const std::vector<std::string>& args) {
   }
   if (path.empty()) return usage();
   if (is_frame_file(path)) return frame_info(path, json);
-  auto volume = scene::load_volume_file(path, options);
+  auto volume = formats::load_volume_file(path, options);
   if (!volume) return fail(volume.error());
   const std::array<int, 3> source_dims =
       volume->source_dims[0] > 0 ? volume->source_dims : volume->dims;
   nlohmann::json out = {
       {"dims", volume->dims},
       {"spacing", volume->spacing},
-      {"dtype", scene::to_string(volume->dtype)},
+      {"dtype", formats::to_string(volume->dtype)},
       {"range", volume->range},
       {"voxels", volume->voxel_count()},
       {"format", volume->format},
-      {"source_dtype", volume->source_dtype.empty() ? std::string(scene::to_string(volume->dtype))
+      {"source_dtype", volume->source_dtype.empty() ? std::string(formats::to_string(volume->dtype))
                                                     : volume->source_dtype},
       {"source_dims", source_dims},
       {"downsample", volume->downsample},
@@ -228,7 +228,7 @@ int info_command(const std::vector<std::string>& args) {
     std::cout << out.dump(2) << "\n";
   } else {
     std::cout << path << ": " << volume->format << ", " << volume->dims[0] << "x" << volume->dims[1]
-              << "x" << volume->dims[2] << " " << scene::to_string(volume->dtype) << ", spacing "
+              << "x" << volume->dims[2] << " " << formats::to_string(volume->dtype) << ", spacing "
               << out["spacing"].dump() << ", range " << out["range"].dump();
     if (downsampled) {
       std::cout << ", downsampled " << out["downsample"].dump() << " from "

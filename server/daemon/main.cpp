@@ -16,8 +16,8 @@
 #include <string>
 #include <thread>
 
+#include "penumbra/formats/loaders.h"
 #include "penumbra/http/server.h"
-#include "penumbra/scene/loaders.h"
 #include "penumbra/service/render_service.h"
 
 namespace {
@@ -242,9 +242,9 @@ int main(int argc, char** argv) {
   }
 
   if (flags["demo"].value == "1") {
-    auto cloud = scene::make_builtin("cloud", 128);
+    auto cloud = formats::make_builtin("cloud", 128);
     auto info = cloud ? (*service)->volumes().put(std::move(*cloud))
-                      : Result<scene::VolumeInfo>(cloud.error());
+                      : Result<store::VolumeInfo>(cloud.error());
     if (!info) {
       std::cerr << "penumbrad: storing the demo volume failed: " << info.error().message << "\n";
       return 1;

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   // Direct, in-process renders of the same scenes: the baseline.
   auto context = render::Context::create();
   auto renderer = render::Renderer::create(**context);
-  auto volume = scene::make_builtin("cloud", 128);
+  auto volume = formats::make_builtin("cloud", 128);
   auto direct_ms = [&](int side) {
     std::vector<double> ms;
     for (int i = 0; i < 8; ++i) {

@@ -74,7 +74,7 @@ double rel_rmse(const image::Frame& a, const image::Frame& b) {
 }
 
 // The optical depth through the box's centre along z (densest channel).
-double depth_across(const scene::FrameSetup& f, const scene::Volume& v) {
+double depth_across(const scene::FrameSetup& f, const formats::Volume& v) {
   const int n = 4000;
   double tau = 0.0;
   for (int i = 0; i < n; ++i) {
@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
   if (!context) return std::fprintf(stderr, "%s\n", context.error().message.c_str()), 1;
   auto renderer = render::Renderer::create(**context);
   if (!renderer) return std::fprintf(stderr, "%s\n", renderer.error().message.c_str()), 1;
-  auto volume = scene::make_builtin("cloud", a.size);
+  auto volume = formats::make_builtin("cloud", a.size);
   if (!volume) return std::fprintf(stderr, "%s\n", volume.error().message.c_str()), 1;
   std::printf("device: %s\n", (*context)->report().chosen.c_str());
 

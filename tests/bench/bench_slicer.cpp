@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   if (!context) return std::fprintf(stderr, "%s\n", context.error().message.c_str()), 1;
   auto renderer = render::Renderer::create(**context);
   if (!renderer) return std::fprintf(stderr, "%s\n", renderer.error().message.c_str()), 1;
-  auto volume = scene::make_builtin("cloud", size);
+  auto volume = formats::make_builtin("cloud", size);
   std::printf("device: %s\n", (*context)->report().chosen.c_str());
   std::printf(
       "scene: builtin cloud %d^3, shadows on, HG g = 0.6 renormalized, %d timed frames each\n",

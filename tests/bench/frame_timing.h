@@ -19,7 +19,7 @@ struct Timing {
 };
 
 inline Timing time_frames(render::Renderer& renderer, const scene::FrameSetup& setup,
-                          const scene::Volume& volume, int frames) {
+                          const formats::Volume& volume, int frames) {
   std::vector<double> ms;
   Timing t;
   for (int i = 0; i < frames + 1; ++i) {

@@ -14,8 +14,8 @@
 #include <sstream>
 
 #include "../support/compare.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/reference/reference.h"
-#include "penumbra/scene/loaders.h"
 
 namespace penumbra::bench {
 namespace {
@@ -40,7 +40,7 @@ BenchScene builtin_scene(const std::string& name, const std::string& builtin, in
   b.scene = base_scene(side);
   b.scene.volume.builtin = builtin;
   b.scene.volume.size = size;
-  if (auto v = scene::make_builtin(builtin, size)) b.volume = std::move(*v);
+  if (auto v = formats::make_builtin(builtin, size)) b.volume = std::move(*v);
   return b;
 }
 
@@ -110,14 +110,14 @@ BenchScene mri(bool quick, const std::string& out_dir) {
   b.scene = base_scene(quick ? 96 : 384);
   // Read with the project's own NIfTI loader (server/scene/src/nifti.cpp).
   (void)out_dir;
-  auto volume = scene::load_volume_file(kNifti);
+  auto volume = formats::load_volume_file(kNifti);
   if (!volume) {
     std::fprintf(stderr, "mri: %s: %s (python3-nibabel installed?)\n", kNifti,
                  volume.error().message.c_str());
     return b;
   }
   b.volume = std::move(*volume);
-  b.volume.id = scene::content_hash(b.volume);
+  b.volume.id = formats::content_hash(b.volume);
   auto& s = b.scene;
   s.volume.kind = protocol::VolumeRef::Kind::path;  // for the cache key; the volume is loaded
   s.volume.builtin = "cloud";

@@ -5,10 +5,10 @@
 #include <string>
 #include <vector>
 
+#include "penumbra/formats/volume.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/volume.h"
 
 namespace penumbra::bench {
 
@@ -16,7 +16,7 @@ struct BenchScene {
   std::string name;         // "demo_cloud", "mri", "box", "shell", "backlit_g09"
   std::string description;  // one line for the report
   protocol::Scene scene;    // quality left at its defaults; the sweep sets it per point
-  scene::Volume volume;
+  formats::Volume volume;
   bool varying_g = false;    // g comes from the transfer function: the phase-table axis applies
   int reference_stride = 1;  // CPU reference on every n-th pixel in x and y
   // The reference's step in voxels where the run's (--reference-step, 0.5) is too coarse: a

@@ -6,11 +6,11 @@
 #include <span>
 
 #include "dicom_check.h"
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::span<const std::uint8_t> bytes(data, size);
-  (void)penumbra::scene::check_dicom_structure(bytes);
-  (void)penumbra::scene::detect_format(bytes);
+  (void)penumbra::formats::check_dicom_structure(bytes);
+  (void)penumbra::formats::detect_format(bytes);
   return 0;
 }

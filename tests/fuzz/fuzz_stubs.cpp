@@ -1,9 +1,9 @@
 // Stand-ins for the loaders whose libraries the fuzz build leaves out (GDCM for DICOM, libzip
 // for zipped series, OpenImageIO for OpenVDB), so that detect.cpp's load_volume_bytes links
 // and dispatches NRRD, NIfTI and raw for real. Each answers "unsupported" like a bad file.
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 Error left_out(const char* what) {
   return Error{"unsupported", std::string(what) + " is not built into the fuzzers", "body"};
@@ -30,4 +30,4 @@ Result<Volume> load_vdb_file(const std::filesystem::path&, const LoadLimits&) {
   return left_out("OpenVDB");
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -29,10 +29,10 @@
 #include <string_view>
 #include <vector>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
 namespace {
-using namespace penumbra::scene;
+using namespace penumbra::formats;
 
 LoadOptions g_options;
 bool g_verbose = false;

@@ -52,7 +52,7 @@ class Acceleration : public testing::GpuSuite {
     return s;
   }
 
-  static render::RenderOutput render(const protocol::Scene& s, const scene::Volume& volume) {
+  static render::RenderOutput render(const protocol::Scene& s, const formats::Volume& volume) {
     auto setup = scene::make_frame_setup(s, volume);
     EXPECT_TRUE(setup) << setup.error().message;
     auto out = renderer_->render(*setup, volume);
@@ -60,15 +60,15 @@ class Acceleration : public testing::GpuSuite {
     return out ? std::move(*out) : render::RenderOutput{};
   }
 
-  static image::Frame reference(const protocol::Scene& s, const scene::Volume& volume,
+  static image::Frame reference(const protocol::Scene& s, const formats::Volume& volume,
                                 double step_voxels) {
     auto setup = scene::make_frame_setup(s, volume);
     return reference::render(*setup, volume, {.step_voxels = step_voxels});
   }
 };
 
-scene::Volume builtin(const char* name, int size) {
-  auto v = scene::make_builtin(name, size);
+formats::Volume builtin(const char* name, int size) {
+  auto v = formats::make_builtin(name, size);
   EXPECT_TRUE(v);
   return *v;
 }
@@ -82,7 +82,7 @@ scene::Volume builtin(const char* name, int size) {
 // order 0.1; bound 1e-4). Both branches of the light, both integration schemes. Explicit
 // slices, so both frames share one plan.
 TEST_F(Acceleration, SkippingLeavesTheFrameUnchanged) {
-  const scene::Volume shell = builtin("shell", 64);
+  const formats::Volume shell = builtin("shell", 64);
   for (double light_z : {1.0, -1.0}) {  // light on the viewer's side, and behind the volume
     for (auto pre : {Preintegration::off, Preintegration::on}) {
       protocol::Scene s = scene_of("shell", 64);
@@ -119,7 +119,7 @@ TEST_F(Acceleration, SkippingLeavesTheFrameUnchanged) {
 // second round 2.2x finer at the order its coarse previews showed (1.7), where the error falls
 // at about 1.2: 1.2e-2 achieved for 8.0e-3 predicted at 470 slices.
 TEST_F(Acceleration, PreintegrationResolvesNarrowFeatures) {
-  const scene::Volume volume = builtin("cloud", 48);
+  const formats::Volume volume = builtin("cloud", 48);
   protocol::Scene s = narrow_feature_scene();
   const image::Frame ref = reference(s, volume, 0.04);
   const double ref_error = testing::compare(ref, reference(s, volume, 0.02)).relative_rmse;
@@ -151,7 +151,7 @@ TEST_F(Acceleration, PreintegrationResolvesNarrowFeatures) {
 // On a smooth ramp pre-integration must agree with the midpoint rule and the reference (both
 // are second order there) and the automatic choice must leave it off.
 TEST_F(Acceleration, PreintegrationMatchesOnSmoothTransferFunctions) {
-  const scene::Volume volume = builtin("cloud", 40);
+  const formats::Volume volume = builtin("cloud", 40);
   protocol::Scene s = scene_of("cloud", 40);
   s.transfer_function.points = {{0.0, {1.0, 0.9, 0.8}, 0.0, 0.0},
                                 {1.0, {0.9, 0.95, 1.0}, 0.2, 0.0}};
@@ -168,7 +168,7 @@ TEST_F(Acceleration, PreintegrationMatchesOnSmoothTransferFunctions) {
 // Opaque entries (a = 1) stay opaque and finite through the pre-integration tables (capped
 // optical depth), and opacity 0 leaves the background.
 TEST_F(Acceleration, PreintegrationKeepsOpaqueAndEmptyFinite) {
-  const scene::Volume volume = builtin("sphere", 32);
+  const formats::Volume volume = builtin("sphere", 32);
   protocol::Scene s = scene_of("sphere", 32);
   s.image.background = {0.2, 0.3, 0.4, 1.0};
   renderer_->set_preintegration(Preintegration::on);

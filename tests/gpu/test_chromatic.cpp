@@ -22,7 +22,7 @@ namespace {
 constexpr int kSide = 32;
 const glm::dvec3 kRelative(1.0, 2.0, 4.0);  // the extinction per channel
 
-scene::Volume constant_box() { return testing::constant_box(kSide, "chromatic-box"); }
+formats::Volume constant_box() { return testing::constant_box(kSide, "chromatic-box"); }
 
 // The transfer-function opacity whose extinction is `sigma` nepers per world unit (the
 // default opacity_unit_distance, one voxel).
@@ -48,7 +48,7 @@ class Chromatic : public testing::GpuSuite {
 // exp(-tau (1, 2, 4)), tau the ray's optical depth; one world unit of 1 neper here, so the
 // box's middle transmits (e^-1, e^-2, e^-4) on the slicer and the reference alike.
 TEST_F(Chromatic, EachChannelTransmitsItsOwnOpticalDepth) {
-  const scene::Volume v = constant_box();
+  const formats::Volume v = constant_box();
   protocol::Scene s = box_scene(1.0, kRelative);
   s.light.intensity = 0.0;
   s.image.background = {1.0, 1.0, 1.0, 1.0};
@@ -80,7 +80,7 @@ TEST_F(Chromatic, EachChannelTransmitsItsOwnOpticalDepth) {
 // medium at each channel's extinction, so the shadowed side turns red; the slicer within its
 // bound of the closed form per channel (twice its own prediction), the reference within 2e-3.
 TEST_F(Chromatic, ShadowsTakeTheMediumsColour) {
-  const scene::Volume v = constant_box();
+  const formats::Volume v = constant_box();
   for (double sigma : {1.6, 11.0}) {
     protocol::Scene s = box_scene(sigma, kRelative);
     s.light.direction = {0.8, 0.1, 0.59};
@@ -121,7 +121,7 @@ TEST_F(Chromatic, ShadowsTakeTheMediumsColour) {
 // floor answers the light it gets whatever its extinction: its radiance is the
 // Lommel-Seeliger limit times the light reaching its skin.) A grey pillar's shadow is grey.
 TEST_F(Chromatic, ShadowsOnAnOpaqueFloorTakeTheCastersColour) {
-  scene::Volume v;
+  formats::Volume v;
   v.dims = {kSide, kSide, kSide};
   v.spacing = {1.0, 1.0, 1.0};
   v.values.assign(v.voxel_count(), 0.0f);
@@ -133,7 +133,7 @@ TEST_F(Chromatic, ShadowsOnAnOpaqueFloorTakeTheCastersColour) {
         if (y < 6) value = 1.0f;                                                        // the floor
         if (x >= 20 && x < 25 && z >= 12 && z < 20 && y >= 10 && y < 26) value = 0.5f;  // pillar
       }
-  scene::update_range(v);
+  formats::update_range(v);
   for (glm::dvec3 relative : {kRelative, glm::dvec3(1.0)}) {
     protocol::Scene s;
     s.volume.kind = protocol::VolumeRef::Kind::builtin;  // (the volume is given directly)
@@ -183,7 +183,7 @@ TEST_F(Chromatic, ShadowsOnAnOpaqueFloorTakeTheCastersColour) {
 // front to back and back to front, with the slab integral and with thin light: the frame a
 // renderer with one chunk renders.
 TEST_F(Chromatic, ChunkedFramesCarryEachChannelsTransmittance) {
-  const scene::Volume v = constant_box();
+  const formats::Volume v = constant_box();
   auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
   ASSERT_TRUE(small);
   for (render::ThinLight thin : {render::ThinLight::off, render::ThinLight::on})
@@ -214,7 +214,7 @@ TEST_F(Chromatic, ChunkedFramesCarryEachChannelsTransmittance) {
 // A grey extinction colour is no chromatic frame: (1, 1, 1) renders bit for bit as no colour,
 // and (2, 2, 2) as the medium with half the opacity_unit_distance.
 TEST_F(Chromatic, AGreyExtinctionColourIsTheFrameAsBefore) {
-  const scene::Volume v = constant_box();
+  const formats::Volume v = constant_box();
   protocol::Scene s = box_scene(3.0, glm::dvec3(1.0));
   s.camera.projection = protocol::Projection::perspective;
   s.camera.position = {1.2, 0.9, 1.7};
@@ -236,7 +236,7 @@ TEST_F(Chromatic, AGreyExtinctionColourIsTheFrameAsBefore) {
 // background seen through the haze turns red, each channel by its own extinction; large fog
 // droplets (the extinction paradox, Q_ext near 2 at every wavelength) stay grey.
 TEST_F(Chromatic, SmallDropletsRedden) {
-  const scene::Volume v = constant_box();
+  const formats::Volume v = constant_box();
   protocol::Scene s = box_scene(1.5, glm::dvec3(1.0));
   s.transfer_function.extinction_color.reset();
   s.light.intensity = 0.0;

@@ -68,7 +68,7 @@ class Cli : public ::testing::Test {
 
 // The frame the renderer makes in this process for a scene of the builtin cloud.
 std::optional<render::RenderOutput> render_in_process(const protocol::Scene& scene) {
-  auto volume = scene::make_builtin("cloud", scene.volume.size);
+  auto volume = formats::make_builtin("cloud", scene.volume.size);
   if (!volume) return std::nullopt;
   auto setup = scene::make_frame_setup(scene, *volume);
   auto context = render::Context::create();

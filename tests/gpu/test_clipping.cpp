@@ -22,7 +22,7 @@ namespace {
 
 namespace sm = shared::f64;
 
-scene::Volume constant_box(int n) {
+formats::Volume constant_box(int n) {
   return testing::constant_box(n, "clip-box-" + std::to_string(n));
 }
 
@@ -60,7 +60,7 @@ class Clipping : public testing::GpuSuite {
 
   // The frame and the reference against the closed form: within the slicer's bound (and twice
   // its own prediction), the cut's shape exact, the reference within 2e-3. Returns the frame.
-  static image::Frame check(const scene::FrameSetup& f, const scene::Volume& v,
+  static image::Frame check(const scene::FrameSetup& f, const formats::Volume& v,
                             const image::Frame& truth, const std::string& what) {
     render::FrameStats stats;
     image::Frame frame = gpu(f, v, &stats);
@@ -107,7 +107,7 @@ class Clipping : public testing::GpuSuite {
 // kept: the cut has its exact shape, the light reaches the kept part through the cut face (or
 // through the removed part, kept), the GPU and the reference against the closed form.
 TEST_F(Clipping, APlaneCutsTheBoxAndItsShadow) {
-  const scene::Volume v = constant_box(32);
+  const formats::Volume v = constant_box(32);
   for (double opacity : {0.05, 0.5}) {
     image::Frame truths[2];
     for (auto shadows : {protocol::ClipShadows::remove, protocol::ClipShadows::keep}) {
@@ -133,7 +133,7 @@ TEST_F(Clipping, APlaneCutsTheBoxAndItsShadow) {
 // A crop box, in world units and in voxel indices (the same box), with shadows removed and
 // kept: the kept one is lit as if the crop were not there, through the cropped-away part.
 TEST_F(Clipping, ACropBoxRemovesOrKeepsItsShadow) {
-  const scene::Volume v = constant_box(32);
+  const formats::Volume v = constant_box(32);
   protocol::Scene s = box_scene(0.3);
   s.light.direction = {0.6, 0.0, 0.8};  // from +x, in front: the crop's +x side was in front
   protocol::ClipBox world;
@@ -164,7 +164,7 @@ TEST_F(Clipping, ACropBoxRemovesOrKeepsItsShadow) {
 // bit for bit (a scene that does not cut pays nothing and changes nothing); a crop box outside
 // the volume leaves nothing to see.
 TEST_F(Clipping, NothingCutIsTheFrameAsBefore) {
-  const scene::Volume v = constant_box(24);
+  const formats::Volume v = constant_box(24);
   protocol::Scene s = box_scene(0.2);
   s.camera.projection = protocol::Projection::perspective;
   s.camera.position = {1.2, 0.9, 1.7};

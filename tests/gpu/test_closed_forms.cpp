@@ -106,7 +106,7 @@ TEST(ClosedFormBox, HasTheKnownLimits) {
 
 // The CPU reference converges to the closed form where it matters: opaque, dense, back-lit.
 TEST(ClosedFormBox, ReferenceMatches) {
-  const scene::Volume v = constant_box(16, "closed-ref");
+  const formats::Volume v = constant_box(16, "closed-ref");
   for (double opacity : {1.0, 1.0 - 1e-12, 0.99, 0.3}) {
     for (auto l : {unit(0, 0, 1), unit(0.6, 0.2, 0.7), unit(0.1, 0.0, -1.0)}) {
       protocol::Scene s = []() {
@@ -149,7 +149,7 @@ TEST(ClosedFormBox, ReferenceMatches) {
 // obliquely (50 degrees): each within 1% of the Lommel-Seeliger value at default quality, and
 // the two within 1% of each other (no jump as a user drags opacity to the top).
 TEST_F(ClosedForms, OpaqueMediaReachTheLommelSeeligerLimit) {
-  const scene::Volume v = constant_box(32, "closed-opaque");
+  const formats::Volume v = constant_box(32, "closed-opaque");
   const double angle = glm::radians(50.0);
   for (auto l : {unit(0, 0, 1), unit(std::sin(angle), 0.0, std::cos(angle))}) {
     image::Frame frames[2];
@@ -179,7 +179,7 @@ TEST_F(ClosedForms, OpaqueMediaReachTheLommelSeeligerLimit) {
 // The same opaque box in perspective from an oblique position (three faces, edges and
 // silhouettes), lit from the side: every face at its own mu and mu0.
 TEST_F(ClosedForms, OpaqueBoxInPerspective) {
-  const scene::Volume v = constant_box(32, "closed-opaque-persp");
+  const formats::Volume v = constant_box(32, "closed-opaque-persp");
   protocol::Scene s = box_scene(1.0);
   s.camera.position = {1.4, 1.1, 2.2};
   s.light.direction = unit(0.9, 0.5, 0.3);
@@ -199,7 +199,7 @@ TEST_F(ClosedForms, OpaqueBoxInPerspective) {
 // error 2x: at 8-13 slices, 2.0e-3 to 3.7e-3, the dense box's error does not fall with the
 // slices, and the estimate's Richardson over such previews is conservative).
 TEST_F(ClosedForms, DenseMediaConvergeAtTheThinSliceCount) {
-  const scene::Volume v = constant_box(32, "closed-dense");
+  const formats::Volume v = constant_box(32, "closed-dense");
   const double angle = glm::radians(35.0);
   int thin_slices = 0;
   for (double depth_per_voxel : {0.05, 5.0}) {
@@ -235,7 +235,7 @@ TEST_F(ClosedForms, DenseMediaConvergeAtTheThinSliceCount) {
 // A light of intensity 1e4 behind a box of optical depth 14, seen face on through it: every
 // depth contributes alike (tau e^-tau), so a cut-off blind to the radiance behind loses half.
 TEST_F(ClosedForms, BrightLightBehindAThickMedium) {
-  const scene::Volume v = constant_box(32, "closed-thick");
+  const formats::Volume v = constant_box(32, "closed-thick");
   protocol::Scene s = box_scene(-std::expm1(-14.0 / 32.0));  // 14 nepers across 32 voxels
   orthographic_face_on(s);
   s.light.direction = unit(0.0, 0.0, -1.0);  // behind the volume, shining at the viewer
@@ -250,7 +250,7 @@ TEST_F(ClosedForms, BrightLightBehindAThickMedium) {
 
 // A nearly transparent medium (optical depth 1e-4 across the box): alpha within 0.5%.
 TEST_F(ClosedForms, AlphaOfANearlyTransparentMedium) {
-  const scene::Volume v = constant_box(32, "closed-thin");
+  const formats::Volume v = constant_box(32, "closed-thin");
   protocol::Scene s = box_scene(-std::expm1(-1e-4 / 32.0));
   orthographic_face_on(s);
   s.light.direction = unit(0.3, 0.2, 0.9);
@@ -268,7 +268,7 @@ TEST_F(ClosedForms, AlphaOfANearlyTransparentMedium) {
 // The camera inside the medium with a 110-degree field of view, the light near 90 degrees to
 // the view: rays at the frame's edge run nearly along the slice planes.
 TEST_F(ClosedForms, CameraInsideWithAWideFieldOfView) {
-  const scene::Volume v = constant_box(32, "closed-inside");
+  const formats::Volume v = constant_box(32, "closed-inside");
   for (double depth : {0.3, 3.0}) {  // nepers per voxel
     protocol::Scene s = box_scene(-std::expm1(-depth / 32.0 * 4.0));
     s.camera.position = {0.05, -0.1, 0.3};
@@ -291,7 +291,7 @@ TEST_F(ClosedForms, CameraInsideWithAWideFieldOfView) {
 // A camera 1000 units away with a telephoto field of view (the box fills the frame): float32
 // positions there are 6e-5 apart, so the march must not take them from the camera.
 TEST_F(ClosedForms, CameraFarAwayWithATelephotoLens) {
-  const scene::Volume v = constant_box(32, "closed-far");
+  const formats::Volume v = constant_box(32, "closed-far");
   for (double opacity : {0.2, 1.0}) {
     protocol::Scene s = box_scene(opacity);
     s.camera.position = {600.0, 500.0, 624.5};  // |p| = 1000

@@ -13,9 +13,9 @@
 
 #include "../support/compare.h"
 #include "../support/gpu_suite.h"
+#include "penumbra/formats/volume.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
-#include "penumbra/scene/volume.h"
 #include "shared_math.h"
 
 namespace penumbra {
@@ -89,7 +89,7 @@ class DenseMedia : public testing::GpuSuite {
     image::Frame truth;
     testing::FrameError e;
   };
-  static Measured measure(const scene::Volume& volume, double opacity) {
+  static Measured measure(const formats::Volume& volume, double opacity) {
     Measured m;
     m.setup = setup_of(bone_scene(opacity), volume);
     auto out = renderer_->render(m.setup, volume);
@@ -114,7 +114,7 @@ class DenseMedia : public testing::GpuSuite {
 // steps at the edge, and the light at the surface from the least of four light-buffer texels.
 // Run with --gtest_also_run_disabled_tests to see the figures.
 TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
-  auto volume = scene::make_builtin("sphere", 64);
+  auto volume = formats::make_builtin("sphere", 64);
   ASSERT_TRUE(volume);
   int thin_slices = 0;
   for (double opacity : {0.05, 1.0}) {
@@ -159,7 +159,7 @@ TEST_F(DenseMedia, DISABLED_OpaqueSphereHasNoSliceRings) {
 // 30% at the 640-slice cap). Its error is reported as not
 // estimated: the skin model's does not shrink with the slices the estimate varies.
 TEST_F(DenseMedia, OpaqueSphereIsLitThroughItsSkin) {
-  auto volume = scene::make_builtin("sphere", 64);
+  auto volume = formats::make_builtin("sphere", 64);
   ASSERT_TRUE(volume);
   protocol::Scene s = bone_scene(1.0);
   s.quality.slices = 128;
@@ -191,7 +191,7 @@ TEST_F(DenseMedia, OpaqueSphereIsLitThroughItsSkin) {
 // The thin sphere (opacity 0.05 above a hard transfer-function edge: pre-integrated) within 1% of
 // the reference at the default target, predicted within 3x.
 TEST_F(DenseMedia, SphereBehindAHardTransferFunctionEdge) {
-  auto volume = scene::make_builtin("sphere", 64);
+  auto volume = formats::make_builtin("sphere", 64);
   ASSERT_TRUE(volume);
   const Measured m = measure(*volume, 0.05);
   const auto& e = m.e;
@@ -216,14 +216,14 @@ TEST_F(DenseMedia, SphereBehindAHardTransferFunctionEdge) {
 // (worst pixel 6.9%) and the frame 1.2%, at 62 slices and light 451; before, the band was 10%
 // (worst 56%) and the frame 4.3%, at the 640-slice cap.
 TEST_F(DenseMedia, ASkinCutByTheBoxFaceIsLitThroughIt) {
-  scene::Volume v;
+  formats::Volume v;
   v.dims = {16, 16, 16};
   v.values.resize(v.voxel_count());
   for (int z = 0; z < 16; ++z)
     for (int y = 0; y < 16; ++y)
       for (int x = 0; x < 16; ++x) v.values[std::size_t(x + 16 * (y + 16 * z))] = float(x);
   v.id = "dense-face-cut-skin";
-  scene::update_range(v);
+  formats::update_range(v);
   protocol::Scene s;
   s.camera.position = {-1.1, 0.25, 1.7};
   s.camera.target = {0.05, 0.0, 0.35};

@@ -33,17 +33,17 @@ class Estimate : public testing::GpuSuite {
   }
 
   // An n^3 volume of one value.
-  static scene::Volume constant_volume(int n, float value, const char* id) {
-    scene::Volume v;
+  static formats::Volume constant_volume(int n, float value, const char* id) {
+    formats::Volume v;
     v.dims = {n, n, n};
     v.spacing = {1, 1, 1};
     v.values.assign(v.voxel_count(), value);
     v.id = id;
-    scene::update_range(v);
+    formats::update_range(v);
     return v;
   }
 
-  static render::RenderOutput gpu(const scene::FrameSetup& setup, const scene::Volume& volume) {
+  static render::RenderOutput gpu(const scene::FrameSetup& setup, const formats::Volume& volume) {
     auto out = renderer_->render(setup, volume);
     EXPECT_TRUE(out) << out.error().message;
     return out ? std::move(*out) : render::RenderOutput{};
@@ -54,7 +54,7 @@ class Estimate : public testing::GpuSuite {
 // meets the 1% target against the reference, each predicts an error within 3x of the one it
 // achieves and never 0, and the close-up is estimated anew (its own plan), not from the cache.
 TEST_F(Estimate, DistantThenCloseUpInTheSameDirection) {
-  auto volume = scene::make_builtin("cloud", 48);
+  auto volume = formats::make_builtin("cloud", 48);
   ASSERT_TRUE(volume);
   const glm::dvec3 direction = glm::normalize(glm::dvec3(1.6, 1.0, 2.4));
   double distant_ms = -1.0;
@@ -90,7 +90,7 @@ TEST_F(Estimate, DistantThenCloseUpInTheSameDirection) {
 // cost more than a quarter of it, so it is not estimated and says so. Still exact against the
 // closed form of a constant box lit from behind the viewer ((1 - e^-2tau) / 2, tau = 4).
 TEST_F(Estimate, ExplicitPlansCostWhatTheyNeed) {
-  const scene::Volume v = constant_volume(32, 1.0f, "estimate-explicit");
+  const formats::Volume v = constant_volume(32, 1.0f, "estimate-explicit");
   protocol::Scene s;
   s.camera.projection = protocol::Projection::orthographic;
   s.camera.position = {0, 0, 3};
@@ -123,8 +123,8 @@ TEST_F(Estimate, ExplicitPlansCostWhatTheyNeed) {
 
 // White noise, one value per voxel up to the box's faces (x fastest), from a fixed seed: a
 // medium that changes from voxel to voxel where the light enters it.
-scene::Volume noise_volume(int n) {
-  scene::Volume v;
+formats::Volume noise_volume(int n) {
+  formats::Volume v;
   v.dims = {n, n, n};
   v.spacing = {1.0, 1.0, 1.0};
   v.values.resize(v.voxel_count());
@@ -134,7 +134,7 @@ scene::Volume noise_volume(int n) {
     x = float(state >> 8) / float(1u << 24);
   }
   v.id = "test:estimate:noise";
-  scene::update_range(v);
+  formats::update_range(v);
   return v;
 }
 
@@ -144,12 +144,12 @@ scene::Volume noise_volume(int n) {
 // plan, and meets the target against the reference. Voxel noise up to the box's faces, lit
 // obliquely: kept, and the frame meets the target too.
 TEST_F(Estimate, LightEventsOnlyWhereTheLitFacesNeedThem) {
-  auto cloud = scene::make_builtin("cloud", 48);
+  auto cloud = formats::make_builtin("cloud", 48);
   ASSERT_TRUE(cloud);
-  const scene::Volume noise = noise_volume(24);
+  const formats::Volume noise = noise_volume(24);
   const glm::dvec3 direction = glm::normalize(glm::dvec3(1.6, 1.0, 2.4));
-  const scene::Volume& cloud_volume = *cloud;
-  for (const scene::Volume* volume : {&cloud_volume, &noise}) {
+  const formats::Volume& cloud_volume = *cloud;
+  for (const formats::Volume* volume : {&cloud_volume, &noise}) {
     const bool is_cloud = volume == &cloud_volume;
     const glm::dvec3 p = direction * 2.6;
     protocol::Scene s = cloud_scene({p.x, p.y, p.z}, 40.0);
@@ -201,14 +201,14 @@ TEST_F(Estimate, LightEventsOnlyWhereTheLitFacesNeedThem) {
 // of opacity 1 (whose Lommel-Seeliger limit needs the integral) keep the slab integral, which
 // at their plans is well over 1.5x closer to the reference than thin light would be.
 TEST_F(Estimate, ThinLightOnlyWhereTheWholeMediumIsThin) {
-  auto cloud = scene::make_builtin("cloud", 48);
+  auto cloud = formats::make_builtin("cloud", 48);
   ASSERT_TRUE(cloud);
-  const scene::Volume noise = noise_volume(24);
-  const scene::Volume box = constant_volume(16, 1.0f, "estimate-opaque-box");
+  const formats::Volume noise = noise_volume(24);
+  const formats::Volume box = constant_volume(16, 1.0f, "estimate-opaque-box");
   const glm::dvec3 p = glm::normalize(glm::dvec3(1.6, 1.0, 2.4)) * 2.6;
   struct Case {
     const char* name;
-    const scene::Volume* volume;
+    const formats::Volume* volume;
     double opacity;
     bool thin;
   };
@@ -263,7 +263,7 @@ TEST_F(Estimate, ThinLightOnlyWhereTheWholeMediumIsThin) {
 // negative depth in opaque media and an infinite transmittance (the MRI under a bone preset
 // rendered inf in the bench).
 TEST_F(Estimate, WithoutLightEventsOpaqueFacesStayFinite) {
-  const scene::Volume noise = noise_volume(24);
+  const formats::Volume noise = noise_volume(24);
   for (double opacity : {1.0, 0.999}) {
     protocol::Scene s = cloud_scene({1.6, 1.0, 2.4}, 40.0);
     s.light.direction = {-0.8, 0.5, -0.3};

@@ -12,9 +12,9 @@
 
 #include "../support/compare.h"
 #include "../support/gpu_suite.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
-#include "penumbra/scene/loaders.h"
 
 namespace penumbra {
 namespace {
@@ -42,7 +42,7 @@ class FormatsRender : public testing::GpuSuite {
   }
 
   // A lit, shadowed view whose transfer function spans the volume's own range.
-  static void expect_renders(const scene::Volume& volume) {
+  static void expect_renders(const formats::Volume& volume) {
     protocol::Scene s;
     s.camera.position = {1.5, 1.1, 2.2};
     s.light.direction = {0.3, 1.0, 0.2};
@@ -86,16 +86,16 @@ TEST_F(FormatsRender, EachFormat) {
         *dir_ / "ct_series", *dir_ / "ct_series.zip", *dir_ / "attached.nrrd",
         *dir_ / "detached.nhdr", *dir_ / "density.vdb"}) {
     SCOPED_TRACE(path.string());
-    auto volume = scene::load_volume_file(path);
+    auto volume = formats::load_volume_file(path);
     ASSERT_TRUE(volume) << volume.error().message;
     expect_renders(*volume);
   }
 }
 
 TEST_F(FormatsRender, DownsampledVolume) {
-  scene::LoadOptions options;
+  formats::LoadOptions options;
   options.limits.max_voxels = 16 * 16 * 16;
-  auto volume = scene::load_volume_file(
+  auto volume = formats::load_volume_file(
       "/usr/lib/python3/dist-packages/nibabel/tests/data/example4d.nii.gz", options);
   ASSERT_TRUE(volume) << volume.error().message;
   EXPECT_NE(volume->downsample, (std::array<int, 3>{1, 1, 1}));

@@ -71,7 +71,7 @@ class HardCases : public testing::GpuSuite {
     return {d.x, d.y, d.z};
   }
 
-  static image::Frame ref(const scene::FrameSetup& setup, const scene::Volume& volume,
+  static image::Frame ref(const scene::FrameSetup& setup, const formats::Volume& volume,
                           double step_voxels = 0.5) {
     return reference::render(setup, volume, {.step_voxels = step_voxels});
   }
@@ -97,19 +97,19 @@ class HardCases : public testing::GpuSuite {
   }
 };
 
-scene::Volume cloud(int size) {
-  auto v = scene::make_builtin("cloud", size);
+formats::Volume cloud(int size) {
+  auto v = formats::make_builtin("cloud", size);
   EXPECT_TRUE(v);
   return *v;
 }
 
-scene::Volume constant_volume(std::array<int, 3> dims, const char* id) {
-  scene::Volume v;
+formats::Volume constant_volume(std::array<int, 3> dims, const char* id) {
+  formats::Volume v;
   v.dims = dims;
   v.spacing = {1.0, 1.0, 1.0};
   v.values.assign(v.voxel_count(), 1.0f);
   v.id = id;
-  scene::update_range(v);
+  formats::update_range(v);
   return v;
 }
 
@@ -133,7 +133,7 @@ std::string describe_g(double g, Normalization n, bool forward, bool from_tf) {
 // 1.1e7 (g = +0.9999, forward-lit) and 1.3e7 (g = -0.9999, back-lit) with finite frames.
 // Constant g (one evaluation per ray) and g from the transfer function (per sample) agree.
 TEST_F(HardCases, NearDeltaPhaseFunctions) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   for (double magnitude : {0.99, 0.999, 0.9999}) {
     for (double sign : {1.0, -1.0}) {
       const double g = sign * magnitude;
@@ -183,7 +183,7 @@ TEST_F(HardCases, NearDeltaPhaseFunctions) {
 // the face varies slowly): within 1e-3 relative RMSE. Light parallel (the face unlit),
 // perpendicular (grazing: unlit) and antiparallel (mu0 = 1) to the view are all tried.
 TEST_F(HardCases, OpacityZeroAndOne) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   for (double opacity : {0.0, 1.0}) {
     for (double radians : {0.0, 0.5 * M_PI, M_PI}) {
       protocol::Scene s = base_scene();
@@ -225,7 +225,7 @@ TEST_F(HardCases, OpacityZeroAndOne) {
 // reported. The large case's 1% bound against the reference is LargeUnitDistance...
 // below (a renderer precision bug).
 TEST_F(HardCases, ExtremeOpacityUnitDistance) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   for (double unit : {1e-6, 1e3}) {
     protocol::Scene s = base_scene();
     s.transfer_function.opacity_unit_distance = unit;
@@ -247,7 +247,7 @@ TEST_F(HardCases, ExtremeOpacityUnitDistance) {
 // Single scattering of a thin medium is nearly linear in the optical depth, which any slice
 // count integrates well, so the bound is the 1% quality target.
 TEST_F(HardCases, LargeUnitDistanceMatchesReference) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   protocol::Scene s = base_scene();
   s.transfer_function.opacity_unit_distance = 1e3;
   s.light.direction = light_at(s, glm::radians(60.0));
@@ -263,7 +263,7 @@ TEST_F(HardCases, LargeUnitDistanceMatchesReference) {
 // integral (the phase moves by ~1e-6) through different slicing branches or axes: within the
 // sum of their errors, 2%.
 TEST_F(HardCases, DegenerateLightAngles) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   for (double base : {0.0, 0.5 * M_PI, M_PI}) {
     image::Frame pair[2];
     for (int i = 0; i < 3; ++i) {
@@ -294,7 +294,7 @@ TEST_F(HardCases, DegenerateLightAngles) {
 // behind the camera. Bound 2%: the default 1% target plus the nearest slices, which start
 // at the camera and are the ones the perspective rays cross most obliquely.
 TEST_F(HardCases, CameraInsideTheVolume) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   for (double degrees : {50.0, 130.0}) {
     protocol::Scene s = base_scene();
     s.camera.position = {0.0, 0.0, 0.0};
@@ -319,8 +319,8 @@ TEST_F(HardCases, CameraInsideTheVolume) {
 // which here is the whole box, so 0.5 voxels would be two steps per ray; it runs at 1/128 of
 // the box instead (1/128 vs 1/512 differ by 5e-6 relative RMSE).
 TEST_F(HardCases, DegenerateVolumeShapes) {
-  const scene::Volume slab = constant_volume({64, 64, 1}, "test:hard:slab");
-  const scene::Volume voxel = constant_volume({1, 1, 1}, "test:hard:voxel");
+  const formats::Volume slab = constant_volume({64, 64, 1}, "test:hard:slab");
+  const formats::Volume voxel = constant_volume({1, 1, 1}, "test:hard:voxel");
   protocol::Scene s = base_scene();
   s.transfer_function.points = {{1.0, {0.9, 0.8, 0.7}, 0.3, 0.0}};
   s.light.direction = light_at(s, glm::radians(40.0));
@@ -353,7 +353,7 @@ TEST_F(HardCases, DegenerateVolumeShapes) {
 // reference: opacity 0.05: 1.06e-2, 0.3: 1.11e-2 (320 slices: 2.8e-3, 1280: 7.4e-4),
 // 0.9: 2.03e-2.
 TEST_F(HardCases, OneVoxelDefaultPlanMeetsTarget) {
-  const scene::Volume voxel = constant_volume({1, 1, 1}, "test:hard:voxel");
+  const formats::Volume voxel = constant_volume({1, 1, 1}, "test:hard:voxel");
   protocol::Scene s = base_scene();
   s.transfer_function.points = {{1.0, {0.9, 0.8, 0.7}, 0.3, 0.0}};
   s.light.direction = light_at(s, glm::radians(40.0));
@@ -373,7 +373,7 @@ TEST_F(HardCases, OneVoxelDefaultPlanMeetsTarget) {
 // (saturated, no Inf: Vulkan leaves the overflow rounding to the implementation, so Inf is
 // not an error), so float16 frames under-report radiance above 65504.
 TEST_F(HardCases, RadianceAboveTheFloat16Maximum) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   protocol::Scene s = base_scene();
   s.light.intensity = 1e6;
   s.light.direction = light_at(s, glm::radians(20.0));
@@ -419,7 +419,7 @@ TEST_F(HardCases, RadianceAboveTheFloat16Maximum) {
 // float16 (500 float32) layers keeps each chunk under the device's 2048 array layers (the
 // default budget does not: ThousandsOfSlicesInOneChunk).
 TEST_F(HardCases, ThousandsOfSlices) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   auto chunked = render::Renderer::create(*context_, {.light_buffer_bytes = 96 * 96 * 2 * 1000});
   ASSERT_TRUE(chunked) << chunked.error().message;
   protocol::Scene s = base_scene();
@@ -450,7 +450,7 @@ TEST_F(HardCases, ThousandsOfSlices) {
 // supported by format of 2048" (for the R32F and the R16F buffers alike). Lavapipe renders it
 // anyway (float16 vs float32 relative RMSE 4.3e-4); another driver may fail or corrupt memory.
 TEST_F(HardCases, ThousandsOfSlicesInOneChunk) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   protocol::Scene s = base_scene();
   s.light.direction = light_at(s, glm::radians(120.0));
   s.quality.slices = 3000;

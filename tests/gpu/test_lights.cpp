@@ -68,7 +68,7 @@ class Lights : public testing::GpuSuite {};
 // would have it at the same target): one light in front of the view and one behind, so both
 // branches of the half-angle slicing, over a background.
 TEST_F(Lights, TwoLightsAreTheSumOfEachLightsFrame) {
-  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  const formats::Volume v = testing::constant_box(kSide, "lights-box");
   for (double sigma : {2.0, 12.0}) {
     protocol::Scene s = box_scene(sigma, {kFront, kBehind});
     s.quality.slices = 48;
@@ -108,7 +108,7 @@ TEST_F(Lights, TwoLightsAreTheSumOfEachLightsFrame) {
 // predicted error of the closed form (and within 1.5%), its prediction at most the target; the
 // CPU reference within 2e-3.
 TEST_F(Lights, ThreeLightsMatchTheClosedForm) {
-  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  const formats::Volume v = testing::constant_box(kSide, "lights-box");
   for (double sigma : {1.6, 11.0}) {
     const protocol::Scene s = box_scene(sigma, {kFront, kBehind, kSide_});
     const scene::FrameSetup f = setup_of(s, v);
@@ -141,7 +141,7 @@ TEST_F(Lights, ThreeLightsMatchTheClosedForm) {
 // target of its own frame than a bright one (its error weighs less in the sum), and the sum
 // still meets the frame's target against the closed form.
 TEST_F(Lights, ADimLightIsPlannedCoarserAndTheSumMeetsTheTarget) {
-  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  const formats::Volume v = testing::constant_box(kSide, "lights-box");
   protocol::Light dim = kSide_;
   dim.intensity = 0.03;
   const protocol::Scene s = box_scene(6.0, {kFront, dim});
@@ -191,7 +191,7 @@ image::Frame closed_form_unshadowed(const scene::FrameSetup& one, double sigma) 
 // A light with shadows false lights every point fully (T_light = 1): no light pass, and the
 // frame the closed form's; with a shadowed key light, the sum of the two closed forms.
 TEST_F(Lights, AnUnshadowedLightLightsEveryPointFully) {
-  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  const formats::Volume v = testing::constant_box(kSide, "lights-box");
   protocol::Light fill = kBehind;
   fill.shadows = false;
   for (double sigma : {2.0, 12.0}) {
@@ -241,7 +241,7 @@ TEST_F(Lights, AnUnshadowedLightLightsEveryPointFully) {
 // A light that is off costs nothing: it is not rendered, and its ambient term goes with the
 // first light's frame, which is then the frame of one light with the ambient summed.
 TEST_F(Lights, ALightThatIsOffIsNotRendered) {
-  const scene::Volume v = testing::constant_box(kSide, "lights-box");
+  const formats::Volume v = testing::constant_box(kSide, "lights-box");
   protocol::Light off = kSide_;
   off.intensity = 0.0;
   off.ambient = 0.25;

@@ -21,7 +21,7 @@ namespace {
 
 class MieRender : public testing::GpuSuite {
  protected:
-  static render::RenderOutput render(const protocol::Scene& s, const scene::Volume& volume,
+  static render::RenderOutput render(const protocol::Scene& s, const formats::Volume& volume,
                                      image::Frame* reference_frame = nullptr) {
     auto setup = scene::make_frame_setup(s, volume);
     EXPECT_TRUE(setup) << setup.error().message;
@@ -65,8 +65,8 @@ protocol::Scene mie_scene(const char* preset) {
   return s;
 }
 
-scene::Volume builtin(const char* name, int size) {
-  auto v = scene::make_builtin(name, size);
+formats::Volume builtin(const char* name, int size) {
+  auto v = formats::make_builtin(name, size);
   EXPECT_TRUE(v);
   return *v;
 }
@@ -74,7 +74,7 @@ scene::Volume builtin(const char* name, int size) {
 // The RGB table path (one lookup per ray, per channel; HG's share per ray or per sample)
 // against the reference, which evaluates the same table in double: the default 1% target.
 TEST_F(MieRender, TablePathMatchesReference) {
-  const scene::Volume volume = builtin("cloud", 40);
+  const formats::Volume volume = builtin("cloud", 40);
   struct Case {
     const char* preset;
     protocol::Normalization normalization;
@@ -117,7 +117,7 @@ TEST_F(MieRender, TablePathMatchesReference) {
 // than 10% in some ring) and red's first ring lie outside blue's (longer wavelength, larger
 // angle: the table has red's maximum at 3.5 degrees from the antisolar point, blue's inside).
 TEST_F(MieRender, GloryShowsColouredRingsAroundTheAntisolarPoint) {
-  const scene::Volume volume = builtin("box", 8);
+  const formats::Volume volume = builtin("box", 8);
   protocol::Scene s = mie_scene("glory");
   s.volume.builtin = "box";
   s.volume.size = 8;
@@ -185,7 +185,7 @@ TEST_F(MieRender, GloryShowsColouredRingsAroundTheAntisolarPoint) {
 // colour (L / alpha); edge: alpha in [0.05, 0.5], core: alpha above 0.9. Measured: back-lit
 // 9.9, front-lit 1.09.
 TEST_F(MieRender, BackLitAndFrontLitCloudsDifferAsFig66) {
-  const scene::Volume volume = builtin("cloud", 64);
+  const formats::Volume volume = builtin("cloud", 64);
   protocol::Scene s = mie_scene("fog");
   s.volume.size = 64;
   s.phase.hg_weight = 0.5;

@@ -24,8 +24,8 @@ protocol::Scene cloud(protocol::Vec3 light, double opacity, protocol::MultipleSc
   return s;
 }
 
-scene::Volume cloud_volume() {
-  auto v = scene::make_builtin("cloud", 32);
+formats::Volume cloud_volume() {
+  auto v = formats::make_builtin("cloud", 32);
   EXPECT_TRUE(v);
   return *v;
 }
@@ -36,7 +36,7 @@ class MultipleScattering : public testing::GpuSuite {};
 // coloured albedo (three channels solved), within the slicer's own error target and the
 // texture filter's; and the term is the larger part of such a cloud's light.
 TEST_F(MultipleScattering, SlicerMatchesTheReferenceOnAThickCloud) {
-  const scene::Volume v = cloud_volume();
+  const formats::Volume v = cloud_volume();
   for (const protocol::Vec3& l : {protocol::Vec3{0.3, 0.2, -1.0}, protocol::Vec3{0.3, 0.5, 1.0}}) {
     SCOPED_TRACE(l[2] < 0 ? "back-lit" : "front-lit");
     const scene::FrameSetup on = setup_of(cloud(l, 0.55, protocol::MultipleScattering::on), v);
@@ -63,7 +63,7 @@ TEST_F(MultipleScattering, SlicerMatchesTheReferenceOnAThickCloud) {
 // The diffuse light stands in for the ambient term: with it on, ambient changes nothing. The
 // field does not depend on the view: a second view of the same light reuses it (no solve).
 TEST_F(MultipleScattering, ReplacesAmbientAndIsSolvedOncePerLight) {
-  const scene::Volume v = cloud_volume();
+  const formats::Volume v = cloud_volume();
   protocol::Scene s = cloud({0.3, 0.2, -1.0}, 0.55, protocol::MultipleScattering::on);
   s.light.direction = {0.2, 0.3, -1.0};  // a light no other test solves
   render::FrameStats first, second;
@@ -86,7 +86,7 @@ TEST_F(MultipleScattering, ReplacesAmbientAndIsSolvedOncePerLight) {
 // "auto" models what the frame needs: a thin cloud's single scattering is within max_error
 // (no field in the frame, the reason says so), a thick one's is not.
 TEST_F(MultipleScattering, AutoIsOffForThinMediaAndOnForThickOnes) {
-  const scene::Volume v = cloud_volume();
+  const formats::Volume v = cloud_volume();
   render::FrameStats thin, thick;
   gpu(setup_of(cloud({0.3, 0.2, -1.0}, 0.0005, protocol::MultipleScattering::automatic), v), v,
       &thin);

@@ -98,7 +98,7 @@ image::Frame integral_frame(const scene::FrameSetup& f, double sigma) {
 class PointLights : public testing::GpuSuite {
  protected:
   // The slicer at the default target and the reference, each against the integral.
-  void check(const std::string& what, const protocol::Scene& s, const scene::Volume& v,
+  void check(const std::string& what, const protocol::Scene& s, const formats::Volume& v,
              double sigma, double gpu_tolerance) {
     const scene::FrameSetup f = setup_of(s, v);
     const image::Frame exact = integral_frame(f, sigma);
@@ -125,7 +125,7 @@ class PointLights : public testing::GpuSuite {
 // The light above and in front of the box, its falloff across the box 1/0.6^2 to 1/2.1^2 and
 // its shadow growing toward the far corner: thin (sigma 2) and dense (sigma 12) media.
 TEST_F(PointLights, OutsideTheBoxFollowTheIntegral) {
-  const scene::Volume v = testing::constant_box(kSide, "point-box");
+  const formats::Volume v = testing::constant_box(kSide, "point-box");
   for (double sigma : {2.0, 12.0}) {
     const protocol::Scene s = box_scene(sigma, point_light({0.4, 0.9, 0.8}, 1.5));
     check("outside, sigma " + std::to_string(int(sigma)), s, v, sigma, 0.01);
@@ -135,7 +135,7 @@ TEST_F(PointLights, OutsideTheBoxFollowTheIntegral) {
 // The light inside the medium: paths fan out from it in every direction, through every slice;
 // its softening of 1/r^2 at half a voxel keeps the rays that pass through it finite.
 TEST_F(PointLights, InsideTheBoxFollowTheIntegral) {
-  const scene::Volume v = testing::constant_box(kSide, "point-box");
+  const formats::Volume v = testing::constant_box(kSide, "point-box");
   const protocol::Scene s = box_scene(3.0, point_light({0.11, -0.07, 0.13}, 0.05));
   check("inside, sigma 3", s, v, 3.0, 0.02);
 }
@@ -143,7 +143,7 @@ TEST_F(PointLights, InsideTheBoxFollowTheIntegral) {
 // A spot aimed into the box from the side: a cone of 50 degrees with a soft rim cuts the box,
 // the part outside it unlit.
 TEST_F(PointLights, SpotConeCutsTheLitRegion) {
-  const scene::Volume v = testing::constant_box(kSide, "point-box");
+  const formats::Volume v = testing::constant_box(kSide, "point-box");
   protocol::Light spot = point_light({-1.2, 0.3, 0.2}, 2.0);
   spot.type = "spot";
   spot.target = {0.0, 0.0, 0.0};
@@ -161,7 +161,7 @@ TEST_F(PointLights, SpotConeCutsTheLitRegion) {
 
 // light.shadows false: T_light = 1, no grid, only the falloff.
 TEST_F(PointLights, UnshadowedHasOnlyItsFalloff) {
-  const scene::Volume v = testing::constant_box(kSide, "point-box");
+  const formats::Volume v = testing::constant_box(kSide, "point-box");
   protocol::Light l = point_light({0.4, 0.9, 0.8}, 1.5);
   l.shadows = false;
   check("unshadowed, sigma 5", box_scene(5.0, l), v, 5.0, 0.01);
@@ -173,9 +173,9 @@ TEST_F(PointLights, UnshadowedHasOnlyItsFalloff) {
 // cloud (thin, and as dense as still lets its light out); the predicted error within 2x of the
 // achieved one.
 TEST_F(PointLights, InACloudFollowTheReference) {
-  auto built = scene::make_builtin("cloud", 40);
+  auto built = formats::make_builtin("cloud", 40);
   ASSERT_TRUE(built);
-  const scene::Volume& v = *built;
+  const formats::Volume& v = *built;
   struct Case {
     double density;
     protocol::Vec3 position;
@@ -209,7 +209,7 @@ TEST_F(PointLights, InACloudFollowTheReference) {
 
 // A point light and a directional one: the frame is the sum of each one's frame alone.
 TEST_F(PointLights, WithADirectionalLightIsTheSumOfTheirFrames) {
-  const scene::Volume v = testing::constant_box(kSide, "point-box");
+  const formats::Volume v = testing::constant_box(kSide, "point-box");
   protocol::Scene s = box_scene(4.0, point_light({0.4, 0.9, 0.8}, 1.5));
   protocol::Light sun;
   sun.direction = {-0.6, 0.0, 0.8};

@@ -47,7 +47,7 @@ class Slicer : public testing::GpuSuite {
   }
 
   static testing::FrameError against_reference(const protocol::Scene& s,
-                                               const scene::Volume& volume,
+                                               const formats::Volume& volume,
                                                render::FrameStats* stats = nullptr) {
     auto setup = scene::make_frame_setup(s, volume);
     EXPECT_TRUE(setup) << setup.error().message;
@@ -64,8 +64,8 @@ class Slicer : public testing::GpuSuite {
   }
 };
 
-scene::Volume cloud(int size) {
-  auto v = scene::make_builtin("cloud", size);
+formats::Volume cloud(int size) {
+  auto v = formats::make_builtin("cloud", size);
   EXPECT_TRUE(v);
   return *v;
 }
@@ -80,7 +80,7 @@ struct LightCase {
 };
 
 TEST_F(Slicer, MatchesReferenceForBothCamerasAndBranches) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   const LightCase cases[] = {{"behind the volume", 25.0},
                              {"side, branch boundary", 90.0},
                              {"viewer's side", 145.0},
@@ -105,7 +105,7 @@ TEST_F(Slicer, MatchesReferenceForBothCamerasAndBranches) {
 TEST_F(Slicer, BranchBoundaryIsContinuous) {
   // Within 1e-6 rad of 90 degrees the two branches slice along different axes; both must
   // approximate the same integral.
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   for (double delta : {-1e-6, 1e-6}) {
     protocol::Scene s = base_scene(Projection::perspective);
     light_at(s, 90.0 + glm::degrees(delta));
@@ -117,7 +117,7 @@ TEST_F(Slicer, BranchBoundaryIsContinuous) {
 }
 
 TEST_F(Slicer, ErrorFallsWithMoreSlices) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   protocol::Scene s = base_scene(Projection::perspective);
   light_at(s, 120.0);
   double previous = 1.0;
@@ -134,7 +134,7 @@ TEST_F(Slicer, ErrorFallsWithMoreSlices) {
 // Closed forms for a constant box (value 1 everywhere, opacity a per unit distance u) seen
 // orthographically down -z: every ray crosses depth 1 with optical depth tau = -ln(1-a)/u.
 TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
-  auto volume = scene::make_builtin("box", 32);
+  auto volume = formats::make_builtin("box", 32);
   ASSERT_TRUE(volume);
   protocol::Scene s;
   s.volume.builtin = "box";
@@ -189,7 +189,7 @@ TEST_F(Slicer, ConstantBoxMatchesClosedForms) {
 // Device memory is accounted in one place: a budget too small for a volume fails with the sizes
 // in the message, and older volumes are evicted (least recently used) to make room.
 TEST_F(Slicer, DeviceMemoryBudgetIsEnforced) {
-  auto big = scene::make_builtin("box", 64);  // 1 MiB as float32
+  auto big = formats::make_builtin("box", 64);  // 1 MiB as float32
   ASSERT_TRUE(big);
   protocol::Scene s = base_scene(Projection::perspective);
   s.transfer_function.points = {{1.0, {1, 1, 1}, 0.1, 0.0}};
@@ -208,7 +208,7 @@ TEST_F(Slicer, DeviceMemoryBudgetIsEnforced) {
   // Four 1 MiB volumes through a budget that holds about two: each renders, memory stays bounded.
   std::uint64_t peak = 0;
   for (int i = 0; i < 4; ++i) {
-    scene::Volume v = *big;
+    formats::Volume v = *big;
     v.id = "test:budget:" + std::to_string(i);
     auto out = (*tiny)->render(*setup, v);
     ASSERT_TRUE(out) << out.error().message;
@@ -218,7 +218,7 @@ TEST_F(Slicer, DeviceMemoryBudgetIsEnforced) {
 }
 
 TEST_F(Slicer, HardCasesStayFinite) {
-  const scene::Volume volume = cloud(32);
+  const formats::Volume volume = cloud(32);
   struct Case {
     const char* name;
     double opacity;
@@ -266,7 +266,7 @@ TEST_F(Slicer, HardCasesStayFinite) {
 // The slab integral's light buffers and thin light's (render::ThinLight) alike: the light's
 // optical depth carried between chunks.
 TEST_F(Slicer, ChunkedLightBuffersGiveTheSameFrame) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   auto small = render::Renderer::create(*context_, {.light_buffer_bytes = 64 * 64 * 4 * 7});
   ASSERT_TRUE(small);
   for (render::ThinLight thin : {render::ThinLight::off, render::ThinLight::on})
@@ -295,7 +295,7 @@ TEST_F(Slicer, ChunkedLightBuffersGiveTheSameFrame) {
 // bytes when it is not cancelled, Error "cancelled" soon after it is, and the next frame is
 // whole (what the service does with a frame whose deadline passed or whose client left).
 TEST_F(Slicer, CancelledFramesStopBetweenSubmissionsAndLeaveTheNextWhole) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   protocol::Scene s = base_scene(Projection::perspective);
   light_at(s, 60.0);
   s.quality.slices = 80;
@@ -328,7 +328,7 @@ TEST_F(Slicer, CancelledFramesStopBetweenSubmissionsAndLeaveTheNextWhole) {
 }
 
 TEST_F(Slicer, Float16BuffersStayClose) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   protocol::Scene s = base_scene(Projection::perspective);
   light_at(s, 120.0);
   s.quality.slices = 80;  // one plan for both (each precision has its own error estimate)
@@ -343,7 +343,7 @@ TEST_F(Slicer, Float16BuffersStayClose) {
 }
 
 TEST_F(Slicer, VaryingGPathsMatchReference) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   for (auto source : {protocol::GSource::transfer_function, protocol::GSource::one_minus_alpha}) {
     protocol::Scene s = base_scene(Projection::perspective);
     light_at(s, 30.0);
@@ -363,7 +363,7 @@ TEST_F(Slicer, VaryingGPathsMatchReference) {
 // The 2D (theta, g) table against per-sample analytic HG on a back-lit cloud (the forward peak
 // in view) with g fixed through the transfer function, in both normalizations.
 TEST_F(Slicer, PhaseTableStaysCloseToAnalyticHg) {
-  const scene::Volume volume = cloud(40);
+  const formats::Volume volume = cloud(40);
   for (double g : {0.9, 0.99, -0.9}) {
     for (auto normalization :
          {protocol::Normalization::renormalized, protocol::Normalization::normalized}) {
@@ -393,16 +393,16 @@ TEST_F(Slicer, PhaseTableStaysCloseToAnalyticHg) {
 // Integer volumes keep their values on the device (R16 unorm) and are filtered exactly: the
 // same cloud quantized to uint8 and uint16 renders like the float volume of the same values.
 TEST_F(Slicer, IntegerVolumesRenderLikeTheirFloatValues) {
-  const scene::Volume source = cloud(40);
-  for (auto dtype : {scene::Dtype::uint8, scene::Dtype::uint16}) {
-    const double top = dtype == scene::Dtype::uint8 ? 255.0 : 65535.0;
-    scene::Volume quantized = source;
+  const formats::Volume source = cloud(40);
+  for (auto dtype : {formats::Dtype::uint8, formats::Dtype::uint16}) {
+    const double top = dtype == formats::Dtype::uint8 ? 255.0 : 65535.0;
+    formats::Volume quantized = source;
     quantized.dtype = dtype;
-    quantized.id = std::string("test:quantized:") + std::string(scene::to_string(dtype));
+    quantized.id = std::string("test:quantized:") + std::string(formats::to_string(dtype));
     for (float& v : quantized.values) v = float(std::round(v * top));
-    scene::update_range(quantized);
-    scene::Volume as_float = quantized;
-    as_float.dtype = scene::Dtype::float32;
+    formats::update_range(quantized);
+    formats::Volume as_float = quantized;
+    as_float.dtype = formats::Dtype::float32;
     as_float.id += ":float";
     protocol::Scene s = base_scene(Projection::perspective);
     light_at(s, 60.0);
@@ -413,12 +413,12 @@ TEST_F(Slicer, IntegerVolumesRenderLikeTheirFloatValues) {
     auto a = renderer_->render(*setup, quantized);
     auto b = renderer_->render(*setup, as_float);
     ASSERT_TRUE(a && b);
-    EXPECT_LT(testing::compare(a->frame, b->frame).max_abs, 2e-5) << scene::to_string(dtype);
+    EXPECT_LT(testing::compare(a->frame, b->frame).max_abs, 2e-5) << formats::to_string(dtype);
   }
 }
 
 TEST_F(Slicer, ReportsWhatWasModelled) {
-  const scene::Volume volume = cloud(64);
+  const formats::Volume volume = cloud(64);
   protocol::Scene s = base_scene(Projection::perspective);
   s.light.intensity = 0.0;
   auto setup = scene::make_frame_setup(s, volume);

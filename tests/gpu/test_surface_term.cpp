@@ -10,9 +10,9 @@
 
 #include "../support/compare.h"
 #include "../support/gpu_suite.h"
+#include "penumbra/formats/volume.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
-#include "penumbra/scene/volume.h"
 #include "shared_math.h"
 
 namespace penumbra {
@@ -103,7 +103,7 @@ class SurfaceTerm : public testing::GpuSuite {};
 // own (Lommel-Seeliger, mu0 / (mu0 + mu): half the light where it faces it): what is left is
 // the voxel sphere's, a trilinear field's faceted skin and normals, not the term's.
 TEST_F(SurfaceTerm, AnOpaqueSphereReturnsTheSurfacesReflectance) {
-  auto volume = scene::make_builtin("sphere", kSide);
+  auto volume = formats::make_builtin("sphere", kSide);
   ASSERT_TRUE(volume);
   struct Case {
     const char* what;
@@ -175,7 +175,7 @@ TEST_F(SurfaceTerm, AnOpaqueSphereReturnsTheSurfacesReflectance) {
 // The surface term on a thin medium (the cloud, whose gradient is steep at its wisps' edges):
 // the slicer within its target of the reference, and visibly another frame than without it.
 TEST_F(SurfaceTerm, AThinMediumIsShadedWhereItsGradientIsSteep) {
-  auto volume = scene::make_builtin("cloud", 48);
+  auto volume = formats::make_builtin("cloud", 48);
   ASSERT_TRUE(volume);
   protocol::Scene s;
   s.light.direction = {0.5, 0.7, 0.5};
@@ -198,7 +198,7 @@ TEST_F(SurfaceTerm, AThinMediumIsShadedWhereItsGradientIsSteep) {
 // Weight 0 is no surface term: the frame bit for bit as without the section, which compiles
 // the term out (no gradient samples).
 TEST_F(SurfaceTerm, WeightZeroIsTheFrameAsBefore) {
-  auto volume = scene::make_builtin("sphere", 32);
+  auto volume = formats::make_builtin("sphere", 32);
   ASSERT_TRUE(volume);
   protocol::Scene s = sphere_scene(glm::normalize(glm::dvec3(0.3, 0.8, 0.5)), 0.0);
   s.quality.slices = 64;

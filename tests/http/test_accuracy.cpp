@@ -40,10 +40,10 @@
 
 #include "../support/compare.h"
 #include "../support/daemon_process.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/loaders.h"
 #include "shared_math.h"
 
 namespace penumbra {
@@ -138,18 +138,18 @@ json along_view(double distance) {
 }
 
 // n^3 uint8 samples loaded here as the daemon loads a raw upload of them.
-scene::Volume load_here(const std::string& bytes, int n) {
-  scene::RawParams params;
+formats::Volume load_here(const std::string& bytes, int n) {
+  formats::RawParams params;
   params.dims = {n, n, n};
   params.dtype = "uint8";
-  auto volume = scene::load_raw(
+  auto volume = formats::load_raw(
       std::span(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()), params);
   EXPECT_TRUE(volume) << volume.error().message;
-  return volume ? std::move(*volume) : scene::Volume{};
+  return volume ? std::move(*volume) : formats::Volume{};
 }
 
 // The frame setup of a scene document (a failure is the test's).
-scene::FrameSetup setup_of(const json& document, const scene::Volume& volume) {
+scene::FrameSetup setup_of(const json& document, const formats::Volume& volume) {
   auto scene = protocol::parse_scene(document);
   EXPECT_TRUE(scene) << scene.error().message;
   if (!scene) return {};
@@ -257,7 +257,7 @@ image::Frame slab_truth(const scene::FrameSetup& f) {
 }
 
 // The CPU reference on every `stride`-th pixel in x and y (the others 0).
-image::Frame reference_truth(const scene::FrameSetup& setup, const scene::Volume& volume,
+image::Frame reference_truth(const scene::FrameSetup& setup, const formats::Volume& volume,
                              int stride = kReferenceStride, double step = kReferenceStep) {
   return reference::render(setup, volume, {.step_voxels = step, .pixel_stride = stride});
 }
@@ -272,10 +272,10 @@ class Accuracy : public testing::DaemonProcess {
 
   // Uploads raw uint8 samples and loads the same bytes here as the daemon does; the two must
   // be the same volume (the id is the content hash).
-  scene::Volume upload(const std::string& bytes, int n) {
+  formats::Volume upload(const std::string& bytes, int n) {
     const std::string side = std::to_string(n);
     const std::string id = upload_raw(bytes, side + "," + side + "," + side, "uint8");
-    scene::Volume volume = load_here(bytes, n);
+    formats::Volume volume = load_here(bytes, n);
     EXPECT_EQ(volume.id, id) << "the daemon stored other values than the test loaded";
     return volume;
   }
@@ -324,7 +324,7 @@ class Accuracy : public testing::DaemonProcess {
   // A frame of the noise volume against the reference for `document`, the scene it rendered,
   // on every `stride`-th pixel.
   static void check_against_reference(const std::string& label, const httplib::Result& r,
-                                      const json& document, const scene::Volume& volume,
+                                      const json& document, const formats::Volume& volume,
                                       int stride = kReferenceStride) {
     const scene::FrameSetup setup = setup_of(document, volume);
     const auto began = Clock::now();
@@ -339,7 +339,7 @@ class Accuracy : public testing::DaemonProcess {
 // voxels, not smooth structure.
 TEST_F(Accuracy, VoxelNoise) {
   start_daemon();
-  const scene::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
+  const formats::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
   ASSERT_FALSE(volume.id.empty());
   const json document = noise_document(volume.id);
   check_against_reference("noise", render(document), document, volume);
@@ -349,7 +349,7 @@ TEST_F(Accuracy, VoxelNoise) {
 // viewer's side and seen obliquely, against its closed form on every pixel.
 TEST_F(Accuracy, ThinSheetBehindAHardEdge) {
   start_daemon();
-  const scene::Volume volume = upload(sheet_volume(), kSheetSide);
+  const formats::Volume volume = upload(sheet_volume(), kSheetSide);
   ASSERT_FALSE(volume.id.empty());
   const json document = sheet_document(volume.id);
   const auto began = Clock::now();
@@ -364,7 +364,7 @@ TEST_F(Accuracy, ThinSheetBehindAHardEdge) {
 // keyed by view direction alone would hand the close-up the distant view's estimate.
 TEST_F(Accuracy, CloseUpAfterADistantViewInTheSameDirection) {
   start_daemon();
-  const scene::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
+  const formats::Volume volume = upload(noise_volume(kNoiseSide), kNoiseSide);
   ASSERT_FALSE(volume.id.empty());
   json document = noise_document(volume.id);
   document["camera"]["position"] = along_view(40.0);
@@ -394,7 +394,7 @@ TEST_F(Accuracy, CloseUpAfterADistantViewInTheSameDirection) {
 // resolve; on every 8th pixel, the reference is slow there). Run with
 // --gtest_also_run_disabled_tests (about 2 minutes).
 TEST_F(Accuracy, DISABLED_ReferenceConvergence) {
-  const scene::Volume noise = load_here(noise_volume(kNoiseSide), kNoiseSide);
+  const formats::Volume noise = load_here(noise_volume(kNoiseSide), kNoiseSide);
   json close_up = noise_document(noise.id);
   close_up["camera"]["position"] = along_view(2.2);
   for (const auto& [label, document] :
@@ -406,7 +406,7 @@ TEST_F(Accuracy, DISABLED_ReferenceConvergence) {
     std::printf("    %-10s reference at %.3f voxel steps vs %.3f: relative RMSE %.3e\n", label,
                 kReferenceStep, 0.5 * kReferenceStep, e.relative_rmse);
   }
-  const scene::Volume sheet = load_here(sheet_volume(), kSheetSide);
+  const formats::Volume sheet = load_here(sheet_volume(), kSheetSide);
   const scene::FrameSetup setup = setup_of(sheet_document(sheet.id), sheet);
   const image::Frame truth = slab_truth(setup);
   for (double step : {0.5, 0.25, 0.1, 0.02})

@@ -6,22 +6,22 @@
 #include <string>
 
 #include "closed_form_box.h"
+#include "penumbra/formats/volume.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/volume.h"
 #include "shared_math.h"
 
 namespace penumbra::testing {
 
 // n^3 voxels of value 1, unit spacing.
-inline scene::Volume constant_box(int n, const std::string& id) {
-  scene::Volume v;
+inline formats::Volume constant_box(int n, const std::string& id) {
+  formats::Volume v;
   v.dims = {n, n, n};
   v.spacing = {1.0, 1.0, 1.0};
   v.values.assign(v.voxel_count(), 1.0f);
   v.id = id;
-  scene::update_range(v);
+  formats::update_range(v);
   return v;
 }
 

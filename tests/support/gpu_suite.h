@@ -38,14 +38,14 @@ class GpuSuite : public ::testing::Test {
   }
 
   // The scene's frame setup (a failure is the test's).
-  static scene::FrameSetup setup_of(const protocol::Scene& s, const scene::Volume& volume) {
+  static scene::FrameSetup setup_of(const protocol::Scene& s, const formats::Volume& volume) {
     auto setup = scene::make_frame_setup(s, volume);
     EXPECT_TRUE(setup) << setup.error().message;
     return setup ? *setup : scene::FrameSetup{};
   }
 
   // One frame on the suite's renderer, and what it modelled when `stats` is given.
-  static image::Frame gpu(const scene::FrameSetup& setup, const scene::Volume& volume,
+  static image::Frame gpu(const scene::FrameSetup& setup, const formats::Volume& volume,
                           render::FrameStats* stats = nullptr) {
     auto out = renderer_->render(setup, volume);
     EXPECT_TRUE(out) << out.error().message;

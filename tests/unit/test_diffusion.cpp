@@ -8,9 +8,9 @@
 #include "../support/compare.h"
 #include "../support/thick_cloud.h"
 #include "penumbra/diffusion/diffusion.h"
+#include "penumbra/formats/volume.h"
 #include "penumbra/reference/path_tracer.h"
 #include "penumbra/reference/reference.h"
-#include "penumbra/scene/volume.h"
 
 namespace penumbra {
 namespace {
@@ -18,11 +18,11 @@ namespace {
 using testing::thick_cloud;
 
 struct Case {
-  scene::Volume volume;
+  formats::Volume volume;
   scene::FrameSetup setup;
 };
 Case make(const protocol::Scene& s) {
-  auto v = scene::make_builtin("cloud", s.volume.size);
+  auto v = formats::make_builtin("cloud", s.volume.size);
   EXPECT_TRUE(v);
   auto f = scene::make_frame_setup(s, *v);
   EXPECT_TRUE(f) << f.error().message;

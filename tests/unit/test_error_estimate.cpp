@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "error_estimate.h"
+#include "penumbra/formats/volume.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/volume.h"
 
 namespace penumbra::render {
 namespace {
@@ -23,11 +23,11 @@ scene::FrameSetup setup_at(glm::dvec3 position, double fov_deg, int size = 256) 
   s.camera.position = {position.x, position.y, position.z};
   s.camera.fov_y_deg = fov_deg;
   s.image.width = s.image.height = size;
-  scene::Volume v;
+  formats::Volume v;
   v.dims = {32, 32, 32};
   v.spacing = {1, 1, 1};
   v.values.assign(v.voxel_count(), 0.5f);
-  scene::update_range(v);
+  formats::update_range(v);
   auto setup = scene::make_frame_setup(s, v);
   EXPECT_TRUE(setup) << setup.error().message;
   return *setup;

@@ -11,9 +11,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 namespace fs = std::filesystem;
@@ -216,4 +216,4 @@ TEST_F(Formats, UnsupportedRealDicomFilesSayWhy) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

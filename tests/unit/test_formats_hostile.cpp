@@ -14,7 +14,7 @@
 #include <numeric>
 #include <vector>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
 // The largest single allocation while `g_tracking` is set.
 namespace {
@@ -33,7 +33,7 @@ void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -425,4 +425,4 @@ TEST(Downsample, RealNiftiBeyondTheBudget) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -9,6 +9,8 @@
 #include "shared_math.h"
 
 namespace penumbra::scene {
+
+using formats::Volume;
 namespace {
 
 Volume make_volume(std::array<int, 3> dims, std::array<double, 3> spacing = {1, 1, 1},

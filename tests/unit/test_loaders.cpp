@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
 // The largest single allocation while `g_tracking` is set: the gzip bomb test proves that the
 // loader never sizes a buffer from what the stream produces.
@@ -35,7 +35,7 @@ void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -569,4 +569,4 @@ TEST(ContentHash, SameDataSameIdInAnyFormat) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

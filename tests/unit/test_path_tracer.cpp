@@ -27,12 +27,13 @@
 namespace {
 
 namespace ref = penumbra::reference;
+namespace formats = penumbra::formats;
 namespace scene = penumbra::scene;
 namespace protocol = penumbra::protocol;
 
 constexpr double kPi = std::numbers::pi;
 
-scene::FrameSetup setup_of(const std::string& json, const scene::Volume& volume) {
+scene::FrameSetup setup_of(const std::string& json, const formats::Volume& volume) {
   auto parsed = protocol::parse_scene_text(json);
   EXPECT_TRUE(parsed.ok()) << parsed.error().message;
   auto setup = scene::make_frame_setup(*parsed, volume);
@@ -40,8 +41,8 @@ scene::FrameSetup setup_of(const std::string& json, const scene::Volume& volume)
   return *setup;
 }
 
-scene::Volume builtin(const char* name, int size) {
-  auto v = scene::make_builtin(name, size);
+formats::Volume builtin(const char* name, int size) {
+  auto v = formats::make_builtin(name, size);
   EXPECT_TRUE(v.ok());
   return *v;
 }
@@ -63,7 +64,7 @@ struct ChiSquare {
 // one bounce. Chi-square over 3 channels of the pixels on a 2-pixel grid that the medium
 // covers; a bias of a tenth of the standard error per pixel would not show, one of a few
 // standard errors would.
-void expect_one_bounce_is_the_reference(const scene::FrameSetup& setup, const scene::Volume& v) {
+void expect_one_bounce_is_the_reference(const scene::FrameSetup& setup, const formats::Volume& v) {
   ref::Options options;
   options.pixel_stride = 2;
   const penumbra::image::Frame marched = ref::render(setup, v, options);
@@ -105,7 +106,7 @@ void expect_one_bounce_is_the_reference(const scene::FrameSetup& setup, const sc
 }
 
 TEST(PathTracer, OneBounceIsTheSingleScatteringReference) {
-  const scene::Volume v = builtin("cloud", 24);
+  const formats::Volume v = builtin("cloud", 24);
   expect_one_bounce_is_the_reference(setup_of(R"({"volume": {"builtin": "cloud", "size": 24},
         "camera": {"position": [0.3, 0.5, 1.6]},
         "light": {"direction": [0.7, 0.4, -0.6], "intensity": 2, "ambient": 0.1},
@@ -120,7 +121,7 @@ TEST(PathTracer, OneBounceIsTheSingleScatteringReference) {
 // shadow rays' ratio tracking per channel, the primary ray's spectral tracking, both lights'
 // next-event estimates.
 TEST(PathTracer, OneBounceMatchesWithPointLightsAndChromaticMedia) {
-  const scene::Volume v = builtin("cloud", 24);
+  const formats::Volume v = builtin("cloud", 24);
   expect_one_bounce_is_the_reference(setup_of(R"({"volume": {"builtin": "cloud", "size": 24},
         "lights": [{"type": "spot", "position": [0.1, 0.3, 0.2], "target": [0, -0.3, 0],
                     "cone_angle_deg": 120, "cone_softness": 0.5, "intensity": 0.3},
@@ -135,7 +136,7 @@ TEST(PathTracer, OneBounceMatchesWithPointLightsAndChromaticMedia) {
 
 // The white furnace (path_tracer.h, PathOptions::environment): L = environment everywhere.
 void expect_furnace(const std::string& phase, const char* extinction, double tolerance_se) {
-  const scene::Volume v = builtin("cloud", 24);
+  const formats::Volume v = builtin("cloud", 24);
   const double env = 0.7;
   const scene::FrameSetup setup =
       setup_of(std::string(R"({"volume": {"builtin": "cloud", "size": 24},
@@ -249,7 +250,7 @@ TEST(PathTracer, HFunctionMatchesChandrasekhar) {
 void expect_semi_infinite(double albedo, double mu0, int samples) {
   const double sigma = 200.0;  // per world unit: the box is 200 mean free paths across
   const double unit = 0.002;   // opacity_unit_distance: the opacity is 0.33 per unit
-  const scene::Volume v = penumbra::testing::constant_box(8, "box");
+  const formats::Volume v = penumbra::testing::constant_box(8, "box");
   const double opacity = -std::expm1(-sigma * unit);
   const scene::FrameSetup setup = setup_of(
       R"({"volume": {"builtin": "box", "size": 8},
@@ -297,7 +298,7 @@ TEST(PathTracer, SemiInfiniteMediumReflectsChandrasekharsH) {
 }
 
 TEST(PathTracer, DeterministicForASeedWhateverTheThreads) {
-  const scene::Volume v = builtin("cloud", 16);
+  const formats::Volume v = builtin("cloud", 16);
   const scene::FrameSetup setup = setup_of(
       R"({"volume": {"builtin": "cloud", "size": 16}, "image": {"width": 8, "height": 8},
           "transfer_function": {"points": [{"value": 0}, {"value": 1, "opacity": 0.4}]}})",
@@ -315,7 +316,7 @@ TEST(PathTracer, DeterministicForASeedWhateverTheThreads) {
 }
 
 TEST(PathTracer, RefusesWhatItCannotTrace) {
-  const scene::Volume v = builtin("cloud", 8);
+  const formats::Volume v = builtin("cloud", 8);
   scene::FrameSetup setup = setup_of(R"({"volume": {"builtin": "cloud", "size": 8}})", v);
   ref::PathOptions bad;
   bad.samples = 1;

@@ -12,7 +12,10 @@
 
 #include "penumbra/scene/phase_tables.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
+
+using namespace penumbra::formats;
+using namespace penumbra::scene;
 namespace {
 
 namespace fs = std::filesystem;
@@ -311,4 +314,4 @@ TEST(PhaseResolve, ParametersMapOntoTheSolver) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

@@ -23,6 +23,7 @@
 namespace {
 
 namespace ref = penumbra::reference;
+namespace formats = penumbra::formats;
 namespace scene = penumbra::scene;
 namespace protocol = penumbra::protocol;
 namespace sm = penumbra::shared::f64;
@@ -35,8 +36,8 @@ const glm::dvec3 kColor(0.9, 0.6, 0.3);
 const double kSigma = -std::log(1.0 - kOpacity) / kUnit;  // 1.686 per world unit
 const double kTau = kSigma * 1.0;                         // depth D = 1
 
-scene::Volume constant_volume(int n, float value) {
-  scene::Volume v;
+formats::Volume constant_volume(int n, float value) {
+  formats::Volume v;
   v.dims = {n, n, n};
   v.values.assign(v.voxel_count(), value);
   v.range = {value, value};
@@ -79,7 +80,7 @@ double relative_error(double value, double expected) {
 // Largest relative error of rgb over a few pixels against expected(px) * kColor.
 template <class Expected>
 double max_rgb_error(const scene::FrameSetup& f, const ref::Options& options, Expected expected) {
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   double worst = 0.0;
   for (int px : {0, 4, 8}) {
     for (int py : {0, 4, 8}) {
@@ -208,7 +209,7 @@ TEST(Reference, PerspectiveCentreRayMatchesSlab) {
 // step to the next, down to 1/64 voxel.)
 TEST(Reference, GradedSkinMeetsTheLommelSeeligerLimit) {
   const int n = 32;
-  scene::Volume v;
+  formats::Volume v;
   v.dims = {n, n, n};
   v.values.resize(v.voxel_count());
   for (int z = 0; z < n; ++z)
@@ -241,7 +242,7 @@ TEST(Reference, GradedSkinMeetsTheLommelSeeligerLimit) {
 // Opacity 1 is infinite extinction: alpha exactly 1, finite radiance, whatever the light.
 // Opacity 0 is empty: the background, exactly. Light along +-view with |g| at the clamp.
 TEST(Reference, LimitsStayFinite) {
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   const glm::dvec3 directions[] = {{0, 0, 1}, {0, 0, -1}, {1, 0, 0}, {0.3, -0.4, 0.866}};
   for (double opacity : {0.0, 1e-9, 0.5, 1.0 - 1e-12, 1.0}) {
     for (glm::dvec3 direction : directions) {
@@ -314,7 +315,7 @@ constexpr protocol::Normalization kNormalizations[] = {protocol::Normalization::
 // scale * other_frame.
 double max_ratio_error(const scene::FrameSetup& mie_frame, const scene::FrameSetup& other,
                        glm::dvec3 scale) {
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   double worst = 0.0;
   for (int px : {0, 4, 8}) {
     const glm::dvec4 a = ref::trace_pixel(mie_frame, volume, px, 4, {});
@@ -392,7 +393,7 @@ TEST(ReferenceMie, BlendWithHg) {
   const auto table = make_table(
       32, [&](double) { return values; }, glm::dvec3(0.05));
   const double w = 0.3;
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   for (auto normalization : kNormalizations) {
     for (double angle : {5.0, 90.0, 175.0}) {
       scene::FrameSetup m = mie_setup(table, w), pure = mie_setup(table), h = slab_setup();
@@ -421,7 +422,7 @@ TEST(ReferenceMie, ComputedTableMatchesTheMieModule) {
   scene.phase.mie.table_size = 256;
   scene.phase.hg_weight = 0.2;
   scene.phase.g = 0.5;
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   auto built = scene::make_frame_setup(scene, volume);
   ASSERT_TRUE(built.ok()) << built.error().message;
   ASSERT_NE(built->phase_table, nullptr);
@@ -454,7 +455,7 @@ TEST(ReferenceMie, MieWithoutATableIsRejected) {
 
 // A 3 x 2 x 4 volume (one axis of each parity and a two-voxel axis).
 TEST(Reference, TrilinearSampling) {
-  scene::Volume v;
+  formats::Volume v;
   v.dims = {3, 2, 4};
   v.values.resize(v.voxel_count());
   for (int z = 0; z < 4; ++z)
@@ -490,7 +491,7 @@ TEST(Reference, PixelStrideLeavesOtherPixelsZero) {
   scene::FrameSetup f = slab_setup();
   f.light.ambient = 1.0;
   light(f, {0.3, 0.5, 0.8}, 1.0);
-  const scene::Volume volume = constant_volume(16, 1.0f);
+  const formats::Volume volume = constant_volume(16, 1.0f);
   const penumbra::image::Frame frame = ref::render(f, volume, {.pixel_stride = 3, .threads = 2});
   ASSERT_EQ(frame.width, kSide);
   ASSERT_EQ(frame.height, kSide);
@@ -515,7 +516,7 @@ TEST(Reference, PixelStrideLeavesOtherPixelsZero) {
 // Not a correctness test: reports the reference's cost (one thread) on a 64^3 Gaussian blob
 // at step 0.25 voxel with an oblique light, so benchmarks can size their pixel grids.
 TEST(Reference, ReportsSpeed) {
-  scene::Volume v = constant_volume(64, 0.0f);
+  formats::Volume v = constant_volume(64, 0.0f);
   for (int z = 0; z < 64; ++z)
     for (int y = 0; y < 64; ++y)
       for (int x = 0; x < 64; ++x) {

@@ -12,11 +12,13 @@
 #include <random>
 #include <thread>
 
-#include "penumbra/scene/host_cache.h"
-#include "penumbra/scene/loaders.h"
-#include "penumbra/scene/volume_store.h"
+#include "penumbra/formats/loaders.h"
+#include "penumbra/store/host_cache.h"
+#include "penumbra/store/volume_store.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
+
+using namespace penumbra::formats;
 namespace {
 
 namespace fs = std::filesystem;
@@ -551,4 +553,4 @@ TEST_F(VolumeStoreTest, UnstorableVolumesAreRejected) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

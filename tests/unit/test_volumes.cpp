@@ -5,9 +5,9 @@
 #include <cstdint>
 #include <cstring>
 
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 // FNV-1a over the float bit patterns: equal hashes mean bit-identical values.
@@ -185,4 +185,4 @@ TEST(Builtin, SizeOutOfRange) {
 }
 
 }  // namespace
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -207,7 +207,7 @@ glm::dvec4 texel(const Field& field, int t, glm::dvec3 x) {
 
 }  // namespace
 
-Field solve(const scene::FrameSetup& setup, const scene::Volume& volume, const Options& options) {
+Field solve(const scene::FrameSetup& setup, const formats::Volume& volume, const Options& options) {
   if (auto why = unsupported(setup)) throw std::invalid_argument("multiple scattering: " + *why);
   const auto t0 = Clock::now();
   Field field;

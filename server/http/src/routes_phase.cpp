@@ -13,19 +13,19 @@ namespace {
 
 using nlohmann::json;
 
-json table_json(const scene::PhaseTableInfo& info) {
+json table_json(const store::PhaseTableInfo& info) {
   const mie::ResampleError& e = info.error;
   // The worst channel first (what a user checks), then each channel.
   const auto worst = std::max_element(e.max_relative.begin(), e.max_relative.end());
   const std::size_t worst_channel = std::size_t(worst - e.max_relative.begin());
   json out = {{"id", info.id},
-              {"kind", scene::to_string(info.kind)},
+              {"kind", store::to_string(info.kind)},
               {"channels", info.columns},
               {"angles", info.angles},
               {"bytes", info.bytes},
               {"g", info.g},
               {"resampling",
-               {{"size", scene::PhaseTableStore::kTableSize},
+               {{"size", store::PhaseTableStore::kTableSize},
                 {"max_rel_error", *worst},
                 {"max_rel_error_at_deg", e.max_relative_at_deg[worst_channel]},
                 {"energy_error", *std::max_element(e.energy.begin(), e.energy.end())},

@@ -7,19 +7,19 @@
 #include <optional>
 
 #include "api.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/protocol/api.h"
-#include "penumbra/scene/loaders.h"
-#include "penumbra/scene/volume_store.h"
+#include "penumbra/store/volume_store.h"
 
 namespace penumbra::http {
 namespace {
 
-nlohmann::json info_json(const scene::VolumeInfo& info, bool with_histogram) {
+nlohmann::json info_json(const store::VolumeInfo& info, bool with_histogram) {
   protocol::VolumeDescription d;
   d.id = info.id;
   d.dims = info.dims;
   d.spacing = info.spacing;
-  d.dtype = scene::to_string(info.dtype);
+  d.dtype = formats::to_string(info.dtype);
   d.range = {info.range[0], info.range[1]};
   d.voxels = info.voxels;
   d.file_bytes = info.file_bytes;
@@ -42,10 +42,10 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                                 "unknown query parameter '" + key +
                                     "' (allowed: dims, dtype, spacing, endian, volume)",
                                 key});
-    scene::LoadOptions options;
+    formats::LoadOptions options;
     if (req.has_param("dims") || req.has_param("dtype")) {
-      auto parsed = scene::parse_raw_params(param(req, "dims"), param(req, "dtype"),
-                                            param(req, "spacing"), param(req, "endian"));
+      auto parsed = formats::parse_raw_params(param(req, "dims"), param(req, "dtype"),
+                                              param(req, "spacing"), param(req, "endian"));
       if (!parsed) return send_error(res, parsed.error());
       options.raw = *parsed;
     }
@@ -59,12 +59,13 @@ void add_volume_routes(httplib::Server& server, Api& api) {
     }
     std::span<const std::uint8_t> body(reinterpret_cast<const std::uint8_t*>(req.body.data()),
                                        req.body.size());
-    auto volume = scene::load_volume_bytes(body, options);
+    auto volume = formats::load_volume_bytes(body, options);
     if (!volume) return send_error(res, volume.error());
     nlohmann::json source = {
         {"format", volume->format},
-        {"source_dtype", volume->source_dtype.empty() ? std::string(scene::to_string(volume->dtype))
-                                                      : volume->source_dtype},
+        {"source_dtype", volume->source_dtype.empty()
+                             ? std::string(formats::to_string(volume->dtype))
+                             : volume->source_dtype},
         {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
         {"downsample", volume->downsample}};
     bool created = false;
@@ -89,7 +90,7 @@ void add_volume_routes(httplib::Server& server, Api& api) {
     if (!info)
       return send_error(res, {"not_found",
                               "no volume with id " +
-                                  (scene::is_volume_id(id) ? id : std::string("(malformed id)")),
+                                  (store::is_volume_id(id) ? id : std::string("(malformed id)")),
                               "id"});
     send_json(res, 200, info_json(*info, true));
   });

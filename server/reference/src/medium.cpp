@@ -11,7 +11,7 @@
 
 namespace penumbra::reference::detail {
 
-Medium::Medium(const scene::FrameSetup& s, const scene::Volume& v)
+Medium::Medium(const scene::FrameSetup& s, const formats::Volume& v)
     : setup(s),
       volume(v),
       inv_unit(1.0 / s.tf.opacity_unit_distance),
@@ -133,7 +133,7 @@ void parallel_rows(int rows, int threads, const std::function<void(int, int)>& w
   for (std::thread& t : pool) t.join();
 }
 
-void check_supported(const scene::FrameSetup& setup, const scene::Volume& volume) {
+void check_supported(const scene::FrameSetup& setup, const formats::Volume& volume) {
   // make_frame_setup resolves phase.mie into the table; a hand-built setup may lack it.
   if (setup.phase.model == protocol::PhaseModel::mie) {
     const mie::GpuPhaseTable* table = setup.phase_table.get();

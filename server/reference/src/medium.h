@@ -30,13 +30,13 @@ struct LightAt {
 
 struct Medium {
   const scene::FrameSetup& setup;
-  const scene::Volume& volume;
+  const formats::Volume& volume;
   double inv_unit;  // 1 / opacity_unit_distance, per world unit
   // Chromatic attenuation (FrameSetup::tf): channel c's optical depth is extinction[c] times
   // the densest channel's, which sigma() gives.
   glm::dvec3 extinction{1.0};
 
-  Medium(const scene::FrameSetup& s, const scene::Volume& v);
+  Medium(const scene::FrameSetup& s, const formats::Volume& v);
 
   scene::TfSample classify(glm::dvec3 x) const;
   // Extinction of the densest channel in nepers per world unit (DESIGN.md: sigma = -ln(1 - a) / u).
@@ -71,7 +71,7 @@ struct Medium {
 
 // std::invalid_argument for model mie without a table and for a volume whose values do not
 // match its dims (reference.h).
-void check_supported(const scene::FrameSetup& setup, const scene::Volume& volume);
+void check_supported(const scene::FrameSetup& setup, const formats::Volume& volume);
 
 // The worker threads for `rows` rows: `threads`, or the hardware's with 0, at most one a row.
 int worker_count(int threads, int rows);

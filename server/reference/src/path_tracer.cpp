@@ -65,7 +65,7 @@ struct Majorant {
   std::vector<double> sigma;
 
   Majorant(const Medium& m, int cell) {
-    const scene::Volume& v = m.volume;
+    const formats::Volume& v = m.volume;
     const glm::ivec3 dims(v.dims[0], v.dims[1], v.dims[2]);
     cells = (dims + cell - 1) / cell;
     lo = -m.setup.box_half;
@@ -221,7 +221,7 @@ struct Tracer {
   double ambient = 0.0;
   bool grey;
 
-  Tracer(const scene::FrameSetup& s, const scene::Volume& v, const PathOptions& o)
+  Tracer(const scene::FrameSetup& s, const formats::Volume& v, const PathOptions& o)
       : setup(s),
         medium(s, v),
         majorant(medium, std::max(1, o.majorant_cell_voxels)),
@@ -377,7 +377,7 @@ struct Tracer {
   }
 };
 
-void check_path_supported(const scene::FrameSetup& setup, const scene::Volume& volume,
+void check_path_supported(const scene::FrameSetup& setup, const formats::Volume& volume,
                           const PathOptions& options) {
   detail::check_supported(setup, volume);
   if (setup.surface.on)
@@ -399,8 +399,8 @@ void merge(PathStats& into, const PathStats& from) {
 
 }  // namespace
 
-PixelEstimate path_trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px,
-                               int py, const PathOptions& options, PathStats* stats) {
+PixelEstimate path_trace_pixel(const scene::FrameSetup& setup, const formats::Volume& volume,
+                               int px, int py, const PathOptions& options, PathStats* stats) {
   check_path_supported(setup, volume, options);
   PathStats local;
   const PixelEstimate e = Tracer(setup, volume, options).pixel(px, py, local);
@@ -408,7 +408,7 @@ PixelEstimate path_trace_pixel(const scene::FrameSetup& setup, const scene::Volu
   return e;
 }
 
-PathFrame path_trace(const scene::FrameSetup& setup, const scene::Volume& volume,
+PathFrame path_trace(const scene::FrameSetup& setup, const formats::Volume& volume,
                      const PathOptions& options) {
   check_path_supported(setup, volume, options);
   PathFrame out;

@@ -35,7 +35,7 @@ int clamp_index(int i, int n) { return std::clamp(i, 0, n - 1); }
 // Precomputed per frame: what every ray needs.
 struct Marcher {
   const scene::FrameSetup& setup;
-  const scene::Volume& volume;
+  const formats::Volume& volume;
   Medium medium;
   double target_step;  // world units: the longest step, in thin media
   // The largest optical depth of one step: kMaxStepDepth at the default step, in proportion
@@ -44,7 +44,7 @@ struct Marcher {
   // The light's diffuse field where the frame models multiple scattering (Options), else null.
   const diffusion::Field* multiple;
 
-  Marcher(const scene::FrameSetup& s, const scene::Volume& v, const Options& options,
+  Marcher(const scene::FrameSetup& s, const formats::Volume& v, const Options& options,
           const diffusion::Field* field)
       : setup(s), volume(v), medium(s, v), multiple(field) {
     // step_voxels of the smallest voxel side in world units (box side / voxel count).
@@ -237,7 +237,7 @@ struct Marcher {
 
 }  // namespace
 
-double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordinate) {
+double sample_trilinear(const formats::Volume& volume, glm::dvec3 texture_coordinate) {
   // Voxel i has its centre at texture coordinate (i + 0.5) / n.
   int lo[3], hi[3];
   double w[3];
@@ -268,7 +268,7 @@ struct Lights {
   std::vector<scene::FrameSetup> setups;
   std::vector<diffusion::Field> fields;  // per light, with Options::multiple_scattering
   std::vector<Marcher> marchers;
-  Lights(const scene::FrameSetup& setup, const scene::Volume& volume, const Options& options) {
+  Lights(const scene::FrameSetup& setup, const formats::Volume& volume, const Options& options) {
     const std::size_t n = 1 + setup.more_lights.size();
     setups.reserve(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -290,13 +290,13 @@ struct Lights {
 
 }  // namespace
 
-glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
-                       const Options& options) {
+glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const formats::Volume& volume, int px,
+                       int py, const Options& options) {
   detail::check_supported(setup, volume);
   return Lights(setup, volume, options).trace(px, py);
 }
 
-image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
+image::Frame render(const scene::FrameSetup& setup, const formats::Volume& volume,
                     const Options& options) {
   detail::check_supported(setup, volume);  // before any thread starts: workers must not throw
   if (options.multiple_scattering)

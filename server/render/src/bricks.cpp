@@ -5,7 +5,7 @@
 
 namespace penumbra::render {
 
-BrickGrid compute_bricks(const scene::Volume& volume) {
+BrickGrid compute_bricks(const formats::Volume& volume) {
   BrickGrid grid;
   const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
   grid.count = (dims + BrickGrid::kBrick - 1) / BrickGrid::kBrick;
@@ -52,7 +52,7 @@ BrickGrid compute_bricks(const scene::Volume& volume) {
 }
 
 OccupiedBox occupied_box(const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-                         const scene::Volume& volume, const scene::FrameSetup& setup) {
+                         const formats::Volume& volume, const scene::FrameSetup& setup) {
   OccupiedBox box;
   glm::ivec3 first(INT32_MAX), last(INT32_MIN);
   std::size_t count = 0;

@@ -22,7 +22,7 @@ struct BrickGrid {
   double value_step = 0.0;
 };
 
-BrickGrid compute_bricks(const scene::Volume& volume);
+BrickGrid compute_bricks(const formats::Volume& volume);
 
 struct OccupiedBox {
   bool visible = false;         // some brick can give a non-zero opacity
@@ -32,6 +32,6 @@ struct OccupiedBox {
 
 // occupied: one byte per brick (tf_tables.h brick_occupancy), x fastest.
 OccupiedBox occupied_box(const BrickGrid& grid, const std::vector<std::uint8_t>& occupied,
-                         const scene::Volume& volume, const scene::FrameSetup& setup);
+                         const formats::Volume& volume, const scene::FrameSetup& setup);
 
 }  // namespace penumbra::render

@@ -47,7 +47,7 @@ std::string field_key(const scene::FrameSetup& s, const std::string& volume_id) 
 }  // namespace
 
 Result<std::shared_ptr<const diffusion::Field>> RendererImpl::multiple_field(
-    const scene::FrameSetup& setup, const scene::Volume& volume, FrameStats& stats,
+    const scene::FrameSetup& setup, const formats::Volume& volume, FrameStats& stats,
     std::string& key_out) {
   using protocol::MultipleScattering;
   const MultipleScattering mode = setup.quality.multiple_scattering;

@@ -45,7 +45,7 @@ double radiance_rms(const image::Frame& frame, const protocol::Vec4& background)
 // frame's; of those, t_i proportional to RMS_i^(-2/3) costs least (a light's slices go as
 // t_i^(-1/2) at the scheme's second order): a dim light is planned coarser than a bright one.
 // RMS_i and RMS(sum) come from small previews of each light at a fixed coarse plan.
-std::vector<double> share_targets(RendererImpl& impl, const scene::Volume& volume,
+std::vector<double> share_targets(RendererImpl& impl, const formats::Volume& volume,
                                   const std::vector<scene::FrameSetup>& setups,
                                   const std::vector<bool>& rendered, double max_error,
                                   double& preview_ms) {
@@ -96,7 +96,7 @@ std::vector<double> share_targets(RendererImpl& impl, const scene::Volume& volum
 }  // namespace
 
 Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& setup,
-                                   const scene::Volume& volume) {
+                                   const formats::Volume& volume) {
   const std::size_t n = 1 + setup.more_lights.size();
   const double max_error = setup.quality.max_error;
   std::vector<scene::FrameSetup> setups;

@@ -30,7 +30,7 @@ glm::ivec3 point_grid_nodes(const SlicingPlan& plan, glm::dvec3 lo, glm::dvec3 h
 }  // namespace
 
 Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
-                                          const scene::Volume& volume) {
+                                          const formats::Volume& volume) {
   RenderOutput out;
   FrameStats& stats = out.stats;
   auto resident_volume = resident(volume, stats.upload_ms);

@@ -263,7 +263,7 @@ vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   return *pos->second;
 }
 
-Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, double& upload_ms) {
+Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, double& upload_ms) {
   auto it = volumes.find(volume.id);
   if (it != volumes.end()) {
     it->second.last_used = ++use_counter;
@@ -273,7 +273,7 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
   // Integer volumes stay integers on the device: uint16 as R16_UNORM, and uint8 as R16_UNORM
   // too (v * 257 / 65535 == v / 255 exactly), because lavapipe filters 8-bit textures with
   // 8-bit weights (errors up to 5e-3 of the range) but 16-bit ones in float; float32 as R32F.
-  const bool integer = volume.dtype != scene::Dtype::float32;
+  const bool integer = volume.dtype != formats::Dtype::float32;
   const std::uint64_t texel_bytes = integer ? 2 : 4;
   const std::uint64_t bytes = volume.voxel_count() * texel_bytes;
   ImageDesc desc{
@@ -298,7 +298,7 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
                          : Result<Buffer>(image.error());
     if (image && staging) {
       if (integer) {
-        const float to_texel = volume.dtype == scene::Dtype::uint8 ? 257.0f : 1.0f;
+        const float to_texel = volume.dtype == formats::Dtype::uint8 ? 257.0f : 1.0f;
         auto* texels = static_cast<std::uint16_t*>(staging->mapped);
         for (std::size_t i = 0; i < volume.voxel_count(); ++i)
           texels[i] = std::uint16_t(std::lround(volume.values[i] * to_texel));
@@ -308,9 +308,9 @@ Result<ResidentVolume*> RendererImpl::resident(const scene::Volume& volume, doub
       Status st = ctx.submit_and_wait(
           [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
       if (!st) return st.error();
-      const double value_scale = volume.dtype == scene::Dtype::uint8    ? 255.0
-                                 : volume.dtype == scene::Dtype::uint16 ? 65535.0
-                                                                        : 1.0;
+      const double value_scale = volume.dtype == formats::Dtype::uint8    ? 255.0
+                                 : volume.dtype == formats::Dtype::uint16 ? 65535.0
+                                                                          : 1.0;
       BrickGrid bricks = compute_bricks(volume);
       const glm::uvec3 count(bricks.count);
       auto occupancy = memory.create_image(
@@ -420,7 +420,7 @@ Result<std::unique_ptr<Renderer>> Renderer::create(Context& context,
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
 }
 
-Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const scene::Volume& volume,
+Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const formats::Volume& volume,
                                       const std::function<bool()>& cancelled) {
   impl_->cancel = cancelled ? &cancelled : nullptr;
   auto out = setup.more_lights.empty() ? impl_->render(setup, volume)

@@ -121,7 +121,7 @@ class RendererImpl {
       : ctx(context.impl()), options(options), memory(ctx, options.memory_budget) {}
 
   Status init();
-  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume);
+  Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume);
 
   // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
   // each device submission.
@@ -173,7 +173,7 @@ class RendererImpl {
   std::map<std::string, std::vector<double>> light_targets;
 
  private:
-  Result<ResidentVolume*> resident(const scene::Volume& volume, double& upload_ms);
+  Result<ResidentVolume*> resident(const formats::Volume& volume, double& upload_ms);
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
@@ -188,7 +188,7 @@ class RendererImpl {
   // The frame's diffuse field (solved, or from `fields`), null where it models none.
   // `key` names it (its textures are kept while it stays the frame's).
   Result<std::shared_ptr<const diffusion::Field>> multiple_field(const scene::FrameSetup& setup,
-                                                                 const scene::Volume& volume,
+                                                                 const formats::Volume& volume,
                                                                  FrameStats& stats,
                                                                  std::string& key);
   bool choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
@@ -236,6 +236,6 @@ class RendererImpl {
 // A frame of several lights (lights.cpp): each light's frame (scene::single_light_setup) by
 // impl.render, their radiance summed over the first's background and alpha.
 Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& setup,
-                                   const scene::Volume& volume);
+                                   const formats::Volume& volume);
 
 }  // namespace penumbra::render

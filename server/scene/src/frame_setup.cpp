@@ -114,7 +114,7 @@ double TransferFunctionSetup::max_opacity(double lo, double hi) const {
   return result;
 }
 
-std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume) {
+std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& volume) {
   // 0.05 per voxel along the longest axis (the default opacity_unit_distance).
   constexpr double kMaxOpacity = 0.05;
   const double lo = volume.range[0], hi = volume.range[1];
@@ -157,8 +157,8 @@ ClipSetup make_clip(const protocol::Clip& clip, glm::dvec3 box_half, std::array<
 
 }  // namespace
 
-Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume,
-                                    PhaseTableStore* phase_tables) {
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
+                                    store::PhaseTableStore* phase_tables) {
   FrameSetup setup;
 
   // The box is the physical extent scaled so that its longest side is 1 world unit.

@@ -59,8 +59,8 @@ Result<mie::MieParams> mie_params(const protocol::MieSpec& spec) {
   return p;
 }
 
-Result<std::shared_ptr<const mie::GpuPhaseTable>> resolve_phase_table(const protocol::Phase& phase,
-                                                                      PhaseTableStore* store) {
+Result<std::shared_ptr<const mie::GpuPhaseTable>> resolve_phase_table(
+    const protocol::Phase& phase, store::PhaseTableStore* store) {
   if (phase.model != protocol::PhaseModel::mie) return std::shared_ptr<const mie::GpuPhaseTable>();
   const protocol::MieSpec& spec = phase.mie;
   if (spec.source == protocol::MieSource::table) {

@@ -17,7 +17,7 @@
 #include <unordered_map>
 
 #include "penumbra/image/frame.h"
-#include "penumbra/scene/host_cache.h"
+#include "penumbra/store/host_cache.h"
 
 namespace penumbra::service {
 namespace {
@@ -49,7 +49,7 @@ std::string path_stamp(const std::filesystem::path& file) {
 
 struct Job {
   scene::FrameSetup setup;
-  std::shared_ptr<const scene::Volume> volume;
+  std::shared_ptr<const formats::Volume> volume;
   std::string supersede_key;
   Clock::time_point enqueued, deadline;
   Clock::time_point started;  // set by the worker when the device takes the job
@@ -66,8 +66,8 @@ class RenderServiceImpl {
   ServiceOptions options;
   std::unique_ptr<render::Context> context;
   std::unique_ptr<render::Renderer> renderer;
-  std::unique_ptr<scene::VolumeStore> store;
-  std::unique_ptr<scene::PhaseTableStore> phase_tables;
+  std::unique_ptr<store::VolumeStore> store;
+  std::unique_ptr<store::PhaseTableStore> phase_tables;
   Metrics metrics;
 
   mutable std::mutex queue_mutex;
@@ -81,7 +81,7 @@ class RenderServiceImpl {
   // options.host_cache_bytes (a client walking through builtin sizes, or a file edited again
   // and again, would otherwise keep every one it ever asked for); made again when needed.
   mutable std::mutex volumes_mutex;
-  scene::HostCache loaded{0};
+  store::HostCache loaded{0};
 
   mutable std::mutex scenes_mutex;
   std::map<std::string, protocol::Scene> scenes;
@@ -135,7 +135,7 @@ class RenderServiceImpl {
     }
   }
 
-  Result<std::shared_ptr<const scene::Volume>> resolve(const protocol::VolumeRef& ref) {
+  Result<std::shared_ptr<const formats::Volume>> resolve(const protocol::VolumeRef& ref) {
     using Kind = protocol::VolumeRef::Kind;
     if (ref.kind == Kind::id) {
       // Name the field as the scene document spells it, like every other scene error.
@@ -169,12 +169,12 @@ class RenderServiceImpl {
     }
     std::lock_guard lock(volumes_mutex);
     if (auto hit = loaded.find(key)) return hit;
-    Result<scene::Volume> volume = Error{"internal", "", ""};
+    Result<formats::Volume> volume = Error{"internal", "", ""};
     if (ref.kind == Kind::builtin) {
-      volume = scene::make_builtin(ref.builtin, ref.size);
+      volume = formats::make_builtin(ref.builtin, ref.size);
     } else {
       // Any format, a DICOM folder included; detached NRRD data must lie beside the header.
-      volume = scene::load_volume_file(file, {.limits = options.load_limits});
+      volume = formats::load_volume_file(file, {.limits = options.load_limits});
       if (!volume && volume.error().field == "path") {
         Error e = volume.error();
         e.field = "volume.path";
@@ -182,7 +182,7 @@ class RenderServiceImpl {
       }
     }
     if (!volume) return volume.error();
-    auto shared = std::make_shared<const scene::Volume>(std::move(*volume));
+    auto shared = std::make_shared<const formats::Volume>(std::move(*volume));
     loaded.insert(key, shared);
     return shared;
   }
@@ -216,13 +216,13 @@ RenderService::~RenderService() = default;
 Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOptions& options) {
   auto impl = std::make_unique<RenderServiceImpl>();
   impl->options = options;
-  impl->loaded = scene::HostCache(options.host_cache_bytes);
-  const auto sharing = options.shared_data_dir ? scene::Sharing::shared : scene::Sharing::exclusive;
-  auto store = scene::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing);
+  impl->loaded = store::HostCache(options.host_cache_bytes);
+  const auto sharing = options.shared_data_dir ? store::Sharing::shared : store::Sharing::exclusive;
+  auto store = store::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing);
   if (!store) return store.error();
   impl->store = std::move(*store);
   auto phase_tables =
-      scene::PhaseTableStore::open(options.data_dir, {}, sharing, options.mie_cache_bytes);
+      store::PhaseTableStore::open(options.data_dir, {}, sharing, options.mie_cache_bytes);
   if (!phase_tables) return phase_tables.error();
   impl->phase_tables = std::move(*phase_tables);
   auto context = render::Context::create(options.device);
@@ -391,8 +391,8 @@ std::vector<std::string> RenderService::scene_ids() const {
   return ids;
 }
 
-scene::VolumeStore& RenderService::volumes() { return *impl_->store; }
-scene::PhaseTableStore& RenderService::phase_tables() { return *impl_->phase_tables; }
+store::VolumeStore& RenderService::volumes() { return *impl_->store; }
+store::PhaseTableStore& RenderService::phase_tables() { return *impl_->phase_tables; }
 const render::DeviceReport& RenderService::device() const { return impl_->context->report(); }
 Metrics& RenderService::metrics() { return impl_->metrics; }
 int RenderService::queue_depth() const {

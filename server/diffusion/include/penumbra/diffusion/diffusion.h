@@ -74,7 +74,7 @@ struct Field {
 
 // The field of setup's first light (a single-light setup: scene::single_light_setup). Throws
 // std::invalid_argument where unsupported(setup) says why.
-Field solve(const scene::FrameSetup& setup, const scene::Volume& volume,
+Field solve(const scene::FrameSetup& setup, const formats::Volume& volume,
             const Options& options = {});
 
 // The share of a frame's radiance that is multiply scattered, from eye rays through the

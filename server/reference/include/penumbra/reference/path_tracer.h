@@ -83,10 +83,11 @@ struct PathFrame {
 // Both throw std::invalid_argument where reference::render does, for the gradient surface
 // term (a BRDF on the medium, not a phase function the path tracer can sample) and for
 // options out of range (samples < 2, max_bounces < 0).
-PixelEstimate path_trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px,
-                               int py, const PathOptions& options, PathStats* stats = nullptr);
+PixelEstimate path_trace_pixel(const scene::FrameSetup& setup, const formats::Volume& volume,
+                               int px, int py, const PathOptions& options,
+                               PathStats* stats = nullptr);
 
-PathFrame path_trace(const scene::FrameSetup& setup, const scene::Volume& volume,
+PathFrame path_trace(const scene::FrameSetup& setup, const formats::Volume& volume,
                      const PathOptions& options = {});
 
 }  // namespace penumbra::reference

@@ -33,7 +33,7 @@ struct Options {
 
 // Trilinear sample with clamp-to-edge at a normalized texture coordinate (DESIGN.md: the box
 // spans the outer voxel faces).
-double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordinate);
+double sample_trilinear(const formats::Volume& volume, glm::dvec3 texture_coordinate);
 
 // Radiance and alpha of one eye ray (premultiplied RGBA, background included).
 // Phase model mie reads setup.phase_table per channel (frame_setup.h: the same warp, linear
@@ -41,10 +41,10 @@ double sample_trilinear(const scene::Volume& volume, glm::dvec3 texture_coordina
 // typically to 8 bits, which this does not model). trace_pixel and render throw
 // std::invalid_argument for model mie without a table and for a volume whose values do not
 // match its dims; every other FrameSetup is rendered without NaN or Inf.
-glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const scene::Volume& volume, int px, int py,
-                       const Options& options);
+glm::dvec4 trace_pixel(const scene::FrameSetup& setup, const formats::Volume& volume, int px,
+                       int py, const Options& options);
 
-image::Frame render(const scene::FrameSetup& setup, const scene::Volume& volume,
+image::Frame render(const scene::FrameSetup& setup, const formats::Volume& volume,
                     const Options& options = {});
 
 }  // namespace penumbra::reference

@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "penumbra/formats/volume.h"
 #include "penumbra/image/frame.h"
 #include "penumbra/render/context.h"
 #include "penumbra/render/slicing.h"
 #include "penumbra/scene/frame_setup.h"
-#include "penumbra/scene/volume.h"
 
 namespace penumbra::render {
 
@@ -156,7 +156,7 @@ class Renderer {
   // per Renderer. `cancelled`, when given, is asked before each device submission (each of the
   // estimate's previews, each chunk of slices of the frame, then submitted one at a time): once
   // it answers true the frame is abandoned with Error "cancelled" and the device is free.
-  Result<RenderOutput> render(const scene::FrameSetup& setup, const scene::Volume& volume,
+  Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume,
                               const std::function<bool()>& cancelled = {});
 
   std::uint64_t device_bytes() const;

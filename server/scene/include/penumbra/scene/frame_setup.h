@@ -6,9 +6,9 @@
 #include <memory>
 #include <vector>
 
+#include "penumbra/formats/volume.h"
 #include "penumbra/mie/gpu_table.h"
 #include "penumbra/protocol/scene.h"
-#include "penumbra/scene/volume.h"
 
 namespace penumbra::scene {
 
@@ -118,18 +118,22 @@ struct FrameSetup {
 // shares the frame's target between its lights: render/src/lights.cpp). i <= more_lights.size().
 FrameSetup single_light_setup(const FrameSetup& setup, std::size_t i, double max_error);
 
+}  // namespace penumbra::scene
+namespace penumbra::store {
 class PhaseTableStore;
+}  // namespace penumbra::store
+namespace penumbra::scene {
 
 // The default transfer function for a volume: a grey ramp over its value range, opacity 0 at
 // the minimum rising to 0.05 at the maximum (optical depth ~13 across a 256-voxel cube).
-std::vector<protocol::TfPoint> default_transfer_function(const Volume& volume);
+std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& volume);
 
 // phase_tables: where phase.mie.table ids are looked up and computed Mie tables cached
 // (phase_tables.h); null: table ids are an error ("unsupported") and computed tables go
 // through default_phase_table_cache(). A table not in the cache is computed here, on the
 // calling thread (up to a few seconds; mie::validate bounds the cost).
-Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const Volume& volume,
-                                    PhaseTableStore* phase_tables = nullptr);
+Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
+                                    store::PhaseTableStore* phase_tables = nullptr);
 
 // World position -> normalized texture coordinate in [0, 1]^3 of the box (outer voxel faces).
 inline glm::dvec3 world_to_texture(const FrameSetup& f, glm::dvec3 x) {

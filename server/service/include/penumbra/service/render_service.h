@@ -13,18 +13,18 @@
 #include <string>
 #include <vector>
 
+#include "penumbra/formats/loaders.h"
 #include "penumbra/protocol/scene.h"
 #include "penumbra/render/renderer.h"
-#include "penumbra/scene/loaders.h"
 #include "penumbra/scene/phase_tables.h"
-#include "penumbra/scene/volume_store.h"
 #include "penumbra/service/metrics.h"
+#include "penumbra/store/volume_store.h"
 
 namespace penumbra::service {
 
 struct ServiceOptions {
   std::filesystem::path data_dir = "penumbra-data";
-  bool shared_data_dir = false;  // replicas use data_dir at once (scene::Sharing::shared)
+  bool shared_data_dir = false;  // replicas use data_dir at once (store::Sharing::shared)
   std::uint64_t device_budget = 4ull << 30;        // device memory for volumes and frames
   std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory: uploaded ones,
                                                    // and builtin and path ones, each this much
@@ -33,7 +33,7 @@ struct ServiceOptions {
   int queue_length = 32;                           // frames waiting for the device
   std::chrono::milliseconds deadline{30000};       // per request, queueing included
   protocol::Limits limits;
-  scene::LoadLimits load_limits;
+  formats::LoadLimits load_limits;
   std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
   render::ContextOptions device;
 };
@@ -80,10 +80,10 @@ class RenderService {
   Status delete_scene(const std::string& id);
   std::vector<std::string> scene_ids() const;
 
-  scene::VolumeStore& volumes();
+  store::VolumeStore& volumes();
   // Uploaded phase tables (data_dir/phase-tables) and computed Mie tables (data_dir/mie-cache),
   // which scenes with phase.model "mie" are resolved against.
-  scene::PhaseTableStore& phase_tables();
+  store::PhaseTableStore& phase_tables();
   const render::DeviceReport& device() const;
   Metrics& metrics();
   int queue_depth() const;

@@ -7,7 +7,7 @@
 #include <array>
 #include <string>
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> compressed,
                                                 std::uint64_t skip, std::size_t length,
@@ -68,4 +68,4 @@ Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> co
   return out;
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

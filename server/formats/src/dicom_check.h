@@ -6,10 +6,10 @@
 #include <span>
 #include <string>
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 // Empty when every element's header and length fit the file (meta group, then the data set
 // in its transfer syntax, sequences and items included); else what is wrong, for a message.
 std::string check_dicom_structure(std::span<const std::uint8_t> bytes);
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

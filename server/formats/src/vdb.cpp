@@ -10,9 +10,9 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 Error vdb_error(std::string code, std::string message, std::string field = "body") {
@@ -151,4 +151,4 @@ Result<Volume> load_vdb(std::span<const std::uint8_t> bytes, const LoadLimits& l
   return load_vdb_file(file.path, limits);
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -15,22 +15,22 @@
 #include <string_view>
 #include <vector>
 
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
 
 struct VolumeInfo {
   std::string id;
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1};
-  Dtype dtype = Dtype::float32;
+  formats::Dtype dtype = formats::Dtype::float32;
   std::array<float, 2> range{0, 0};
   std::vector<std::uint64_t> histogram;  // 256 bins, evenly over range
   std::uint64_t file_bytes = 0;          // on disk
   std::uint64_t voxels = 0;
 };
 
-VolumeInfo describe(const Volume& volume);  // id, dims, ..., histogram (file_bytes 0)
+VolumeInfo describe(const formats::Volume& volume);  // id, dims, ..., histogram (file_bytes 0)
 
 // True for a store id: 64 lowercase hex digits (^[0-9a-f]{64}$). Nothing else touches the
 // filesystem, so an id can never name a path outside the store.
@@ -71,11 +71,11 @@ class VolumeStore {
   // Stores a volume (its id is set to content_hash). Storing the same data again is a no-op
   // returning the same info; `created` tells which. Errors: "storage_full" (disk full, the
   // message says how much was needed), "io_error".
-  Result<VolumeInfo> put(Volume volume, bool* created = nullptr);
+  Result<VolumeInfo> put(formats::Volume volume, bool* created = nullptr);
   // Loads through the host cache. Error "not_found" (field "id") for unknown ids. A file
   // whose payload fails its checksum gives "corrupt_volume"; it is renamed <name>.corrupt and
   // dropped from the index (putting the same data again stores it afresh).
-  Result<std::shared_ptr<const Volume>> get(const std::string& id);
+  Result<std::shared_ptr<const formats::Volume>> get(const std::string& id);
   std::optional<VolumeInfo> info(const std::string& id) const;
   std::vector<VolumeInfo> list() const;  // sorted by id
   std::size_t size() const;              // how many list() would give, without copying them
@@ -89,4 +89,4 @@ class VolumeStore {
   std::unique_ptr<VolumeStoreImpl> impl_;
 };
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

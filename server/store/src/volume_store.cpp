@@ -1,7 +1,7 @@
 // The volume store: an index of the files in <dir>/volumes, a host cache in front of them, and
 // the write protocol (temporary file, fsync, rename, fsync the directory) that keeps every
 // stored volume whole across crashes. File I/O runs outside the store's mutex.
-#include "penumbra/scene/volume_store.h"
+#include "penumbra/store/volume_store.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -19,11 +19,14 @@
 #include <system_error>
 #include <unordered_map>
 
-#include "penumbra/scene/host_cache.h"
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
+#include "penumbra/store/host_cache.h"
 #include "volume_file.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
+
+using formats::Dtype;
+using formats::Volume;
 namespace {
 
 namespace fs = std::filesystem;
@@ -405,4 +408,4 @@ std::uint64_t VolumeStore::cached_bytes() const {
   return impl_->cache.bytes();
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

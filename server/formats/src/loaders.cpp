@@ -1,7 +1,7 @@
 // Raw uploads, sample decoding, the content hash and the finiteness check. Each format has
 // its own file (nrrd.cpp, nifti.cpp, dicom.cpp, vdb.cpp); format detection is detect.cpp,
 // and every loader ends in volume_from_rows (downsample.cpp).
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
 #include <openssl/evp.h>
 
@@ -14,7 +14,7 @@
 #include <memory>
 #include <vector>
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 Error invalid(std::string field, std::string message) {
@@ -410,4 +410,4 @@ Status check_finite(const Volume& volume) {
                              "; volumes must hold finite values");
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -9,7 +9,7 @@
 
 #include "penumbra/protocol/result.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 // Inflates `compressed` (gzip, zlib, or several gzip members), discards the first `skip`
 // output bytes and returns the next `length` (fewer only where the stream ends first; a
@@ -22,4 +22,4 @@ Result<std::vector<std::uint8_t>> inflate_range(std::span<const std::uint8_t> co
                                                 std::uint64_t skip, std::size_t length,
                                                 std::string_view what, bool* ended = nullptr);
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

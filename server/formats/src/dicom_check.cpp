@@ -8,7 +8,7 @@
 #include <cstring>
 #include <string>
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 // VRs with a 2-byte reserved field and a 32-bit length in explicit VR (PS3.5 7.1.2).
@@ -169,4 +169,4 @@ std::string check_dicom_structure(std::span<const std::uint8_t> bytes) {
   return {};
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -17,9 +17,9 @@
 #include <streambuf>
 
 #include "dicom_check.h"
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 Error dicom_error(std::string code, std::string message, std::string field = "body") {
@@ -399,4 +399,4 @@ Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& f
   return assemble(sorted, dims, {first.spacing[0], first.spacing[1], z_spacing}, limits);
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -19,9 +19,12 @@
 #include <utility>
 #include <vector>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene::volume_file {
+namespace penumbra::store::volume_file {
+
+using formats::Dtype;
+using formats::Volume;
 namespace {
 
 namespace fs = std::filesystem;
@@ -402,4 +405,4 @@ Status fsync_dir(const fs::path& dir) {
   return Ok{};
 }
 
-}  // namespace penumbra::scene::volume_file
+}  // namespace penumbra::store::volume_file

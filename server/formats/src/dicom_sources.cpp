@@ -8,9 +8,9 @@
 #include <fstream>
 #include <memory>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 Error series_error(std::string code, std::string message, std::string field = "body") {
@@ -134,4 +134,4 @@ Result<Volume> load_dicom_folder(const std::filesystem::path& folder, const Load
   return load_dicom_series(files, limits);
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -1,9 +1,9 @@
 // Volume helpers shared by every loader and the builtin generators.
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
 #include <algorithm>
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 std::string_view to_string(Dtype dtype) {
   switch (dtype) {
@@ -26,4 +26,4 @@ void update_range(Volume& volume) {
   volume.range = {*lo, *hi};
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <vector>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 Error not_finite(float value, int x, int y, int z) {
@@ -140,4 +140,4 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
   return volume;
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -14,9 +14,9 @@
 #include <thread>
 #include <vector>
 
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 constexpr int kMaxBuiltinSize = 512;  // 512^3 float32 = 512 MiB
@@ -267,4 +267,4 @@ Result<Volume> make_builtin(std::string_view name, int size) {
   return volume;
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -15,9 +15,9 @@
 #include <string_view>
 #include <vector>
 
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 // Two sizes matter: what a file may declare (the source: its samples must fit in host memory
 // while they are read) and what a loaded Volume may hold (host cache, device memory and the
@@ -204,4 +204,4 @@ std::string content_hash(const Volume& volume);
 // Rejects volumes the renderer cannot draw: NaN or infinite values (with the voxel named).
 Status check_finite(const Volume& volume);
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

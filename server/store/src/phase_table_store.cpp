@@ -1,5 +1,7 @@
-// The phase-table store (phase_tables.h): uploaded tables by content id, each file written
+// The phase-table store (phase_table_store.h): uploaded tables by content id, each file written
 // with the volume store's protocol (temporary name, fsync, rename, fsync the directory).
+#include "penumbra/store/phase_table_store.h"
+
 #include <fcntl.h>
 #include <openssl/evp.h>
 #include <unistd.h>
@@ -14,10 +16,10 @@
 #include <sstream>
 #include <system_error>
 
-#include "penumbra/scene/phase_tables.h"
 #include "volume_file.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -347,4 +349,4 @@ std::vector<std::string> PhaseTableStore::skipped() const {
   return skipped_;
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

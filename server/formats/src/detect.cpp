@@ -3,9 +3,9 @@
 #include <cstring>
 #include <fstream>
 
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 bool starts_with(std::span<const std::uint8_t> bytes, std::size_t offset, std::string_view magic) {
@@ -143,4 +143,4 @@ Result<Volume> load_volume_file(const std::filesystem::path& path, LoadOptions o
   return with_path(load_volume_bytes(bytes, options));
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

@@ -9,9 +9,9 @@
 #include <string>
 
 #include "inflate.h"
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 constexpr std::size_t kNifti1HeaderBytes = 348;
@@ -299,4 +299,4 @@ Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index,
   return finish(*samples, *layout, *header, limits);
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

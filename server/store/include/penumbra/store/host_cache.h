@@ -9,13 +9,13 @@
 #include <string>
 #include <unordered_map>
 
-#include "penumbra/scene/volume.h"
+#include "penumbra/formats/volume.h"
 
-namespace penumbra::scene {
+namespace penumbra::store {
 
 class HostCache {
  public:
-  using SharedVolume = std::shared_ptr<const Volume>;
+  using SharedVolume = std::shared_ptr<const formats::Volume>;
 
   explicit HostCache(std::uint64_t budget) : budget_(budget) {}
 
@@ -62,4 +62,4 @@ class HostCache {
   std::unordered_map<std::string, std::list<Entry>::iterator> by_key_;
 };
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::store

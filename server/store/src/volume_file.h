@@ -16,9 +16,9 @@
 #include <filesystem>
 #include <string>
 
-#include "penumbra/scene/volume_store.h"
+#include "penumbra/store/volume_store.h"
 
-namespace penumbra::scene::volume_file {
+namespace penumbra::store::volume_file {
 
 inline constexpr char kMagic[] = "PENVOL1\n";
 inline constexpr std::size_t kMagicBytes = 8;
@@ -26,7 +26,7 @@ inline constexpr std::size_t kPreambleBytes = kMagicBytes + 4;  // magic + heade
 // A real header is ~3 KiB (the histogram dominates); anything far larger is garbage.
 inline constexpr std::uint32_t kMaxHeaderBytes = 1u << 20;
 
-std::size_t bytes_per_value(Dtype dtype);
+std::size_t bytes_per_value(formats::Dtype dtype);
 
 // The size of the file that holds a volume of this shape and header.
 std::uint64_t file_bytes(const VolumeInfo& info, std::size_t header_bytes);
@@ -34,7 +34,7 @@ std::uint64_t file_bytes(const VolumeInfo& info, std::size_t header_bytes);
 // A volume that can be stored as given: dims >= 1, values.size() matching, spacing finite and
 // positive, values finite, and integers within range for uint8/uint16 (so nothing is lost
 // when they are written in their own dtype). Errors are "invalid_value".
-Status check_storable(const Volume& volume);
+Status check_storable(const formats::Volume& volume);
 
 struct Header {
   VolumeInfo info;  // file_bytes is the file's length
@@ -46,7 +46,7 @@ struct Header {
 // and fsyncs it. On failure the partial file is removed. Errors: "storage_full" (ENOSPC or
 // EDQUOT; the message says how many MiB were needed), "io_error" (the cause and the path).
 // Returns the file's size in bytes.
-Result<std::uint64_t> write(const std::filesystem::path& path, const Volume& volume,
+Result<std::uint64_t> write(const std::filesystem::path& path, const formats::Volume& volume,
                             const VolumeInfo& info);
 
 // Reads and checks the header: magic, JSON fields, the id matching the file name, and the
@@ -56,9 +56,9 @@ Result<Header> read_header(const std::filesystem::path& path);
 // Reads the whole volume and checks everything: the header as above, the payload's SHA-256,
 // the range and histogram, and content_hash(volume) == id (so a flipped digit in the spacing
 // is caught too). Errors: "corrupt_volume", "not_found" (the file vanished), "io_error".
-Result<Volume> read(const std::filesystem::path& path);
+Result<formats::Volume> read(const std::filesystem::path& path);
 
 // fsyncs a directory so that renames and unlinks in it survive a crash.
 Status fsync_dir(const std::filesystem::path& dir);
 
-}  // namespace penumbra::scene::volume_file
+}  // namespace penumbra::store::volume_file

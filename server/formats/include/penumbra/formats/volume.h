@@ -9,7 +9,7 @@
 
 #include "penumbra/protocol/result.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 
 enum class Dtype { uint8, uint16, float32 };
 std::string_view to_string(Dtype dtype);
@@ -50,4 +50,4 @@ Result<Volume> make_builtin(std::string_view name, int size);
 // Recomputes range from values.
 void update_range(Volume& volume);
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats

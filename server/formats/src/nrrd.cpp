@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "inflate.h"
-#include "penumbra/scene/loaders.h"
+#include "penumbra/formats/loaders.h"
 
-namespace penumbra::scene {
+namespace penumbra::formats {
 namespace {
 
 // A header longer than this is hostile or not NRRD; real ones are well under 4 KiB.
@@ -451,4 +451,4 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
   return finish(*decoded);
 }
 
-}  // namespace penumbra::scene
+}  // namespace penumbra::formats
