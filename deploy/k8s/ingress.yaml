@@ -27,7 +27,7 @@ metadata:
     app.kubernetes.io/part-of: penumbra
   annotations:
     nginx.ingress.kubernetes.io/upstream-hash-by: "$http_x_penumbra_volume"
-    nginx.ingress.kubernetes.io/proxy-body-size: "1024m"
+    nginx.ingress.kubernetes.io/proxy-body-size: "4096m"
     nginx.ingress.kubernetes.io/proxy-connect-timeout: "2"
     nginx.ingress.kubernetes.io/proxy-read-timeout: "60"
     nginx.ingress.kubernetes.io/proxy-send-timeout: "60"

@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
        {"mie-cache-mib", "computed Mie tables kept on disk (least recently used go)", "256"}},
       {"queue-length", {"queue-length", "frames waiting for the device before 503", "32"}},
       {"deadline-ms", {"deadline-ms", "per-request deadline, queueing included", "30000"}},
-      {"max-body-mib", {"max-body-mib", "largest request body", "1024"}},
+      {"max-body-mib", {"max-body-mib", "largest request body (a volume upload)", "4096"}},
       {"inflight-body-mib",
        {"inflight-body-mib", "request bodies being received at once (past it: wait, then 503)",
         "2048"}},

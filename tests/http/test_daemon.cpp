@@ -776,6 +776,57 @@ TEST_F(Daemon, EvictsVolumesToStayWithinTheDeviceBudget) {
   expect_serving();
 }
 
+// An upload is streamed to disk and into the store, never held whole in memory: a 96 MiB
+// raw uint16 body (192 MiB as the float values a Volume holds) raises the daemon's peak
+// resident memory by a small fraction of that (the body and the values held in memory would
+// add 288 MiB), and what was stored is the data sent.
+TEST_F(Daemon, AnUploadIsStreamedNotHeldInMemory) {
+  start();
+  const int nx = 512, ny = 384, nz = 256;
+  std::string body(std::size_t(nx) * ny * nz * 2, '\0');
+  for (std::size_t i = 0; i < body.size() / 2; ++i) {
+    const auto v = std::uint16_t((i * 2654435761u) >> 16);
+    body[2 * i] = char(v & 0xff);
+    body[2 * i + 1] = char(v >> 8);
+  }
+  ASSERT_TRUE(reset_peak_memory()) << "cannot reset VmHWM of penumbrad";
+  const long before = status_kib("VmRSS");
+  ASSERT_GT(before, 0);
+  const std::string id = upload_raw(body, "512,384,256", "uint16");
+  ASSERT_TRUE(is_hex64(id));
+  const long grown_mib = (status_kib("VmHWM") - before) / 1024;
+  EXPECT_LT(grown_mib, 48) << "peak resident memory grew by " << grown_mib
+                           << " MiB during a 96 MiB upload";
+  std::cerr << "peak resident memory during a 96 MiB upload: +" << grown_mib << " MiB\n";
+  body.clear();
+
+  auto meta = client().Get("/v1/volumes/" + id);
+  ASSERT_TRUE(meta);
+  ASSERT_EQ(meta->status, 200) << meta->body;
+  const json info = json::parse(meta->body);
+  EXPECT_EQ(info.at("dims"), json({nx, ny, nz}));
+  EXPECT_EQ(info.at("dtype"), "uint16");
+  std::uint64_t counted = 0;
+  for (const auto& n : info.at("histogram")) counted += n.get<std::uint64_t>();
+  EXPECT_EQ(counted, std::uint64_t(nx) * ny * nz);
+  EXPECT_TRUE(fs::is_empty(data_dir() / "tmp")) << "the body or the part file was left behind";
+  auto r = render(id_scene(id));  // the stored file loads (its checksum and content hash hold)
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+
+  // Only uploads are streamed: a document body (read into memory) past 64 MiB is refused
+  // before it is read.
+  const std::string answer = testing::raw_exchange(
+      port(),
+      "POST /v1/render HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+      "Content-Length: 104857600\r\n\r\n");
+  EXPECT_EQ(answer.rfind("HTTP/1.1 413", 0), 0u) << answer;
+  EXPECT_NE(answer.find("documents (scenes, phase tables) may have at most 64 MiB"),
+            std::string::npos)
+      << answer;
+  expect_serving();
+}
+
 TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
   start();
   const std::string a = upload_raw(float_ball(32, 0.4), "32,32,32", "float32");

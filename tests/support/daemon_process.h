@@ -306,6 +306,24 @@ class DaemonProcess : public ::testing::Test {
   }
 
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
+
+  // A line of the daemon's /proc/PID/status in KiB ("VmRSS", "VmHWM"); -1 if unreadable.
+  long status_kib(const std::string& field) const {
+    std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
+    std::string line;
+    while (std::getline(status, line))
+      if (line.rfind(field + ":", 0) == 0)
+        return std::strtol(line.c_str() + field.size() + 1, nullptr, 10);
+    return -1;
+  }
+  // Resets the daemon's peak resident memory (VmHWM) to what it holds now (clear_refs 5).
+  bool reset_peak_memory() const {
+    std::ofstream clear("/proc/" + std::to_string(pid_) + "/clear_refs");
+    clear << "5";
+    clear.close();
+    return bool(clear);
+  }
 
   // Renders take 0.05-2 s on lavapipe, and many more when queued: generous timeouts.
   httplib::Client client() const {

@@ -568,5 +568,83 @@ TEST(ContentHash, SameDataSameIdInAnyFormat) {
             load_raw(samples, raw({4, 3, 2}, "uint8"))->id);
 }
 
+// Collects what a streaming load hands its sink.
+struct CollectingSink : VolumeSink {
+  std::array<int, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing{0, 0, 0};
+  Dtype dtype = Dtype::float32;
+  int begins = 0;
+  std::vector<std::size_t> slice_sizes;
+  std::vector<float> values;
+  Status begin(const std::array<int, 3>& d, const std::array<double, 3>& s, Dtype t) override {
+    ++begins;
+    dims = d;
+    spacing = s;
+    dtype = t;
+    return Ok{};
+  }
+  Status write(std::span<const float> slice) override {
+    slice_sizes.push_back(slice.size());
+    values.insert(values.end(), slice.begin(), slice.end());
+    return Ok{};
+  }
+};
+
+// A load into a sink hands it, one z-slice at a time, exactly the values the same load puts in
+// memory, and returns that load's volume without them: the same dims, spacing, range and id,
+// whole or box-averaged, raw or NRRD.
+TEST(LoadIntoASink, GivesTheValuesOfTheLoadInMemoryOneSliceAtATime) {
+  Bytes samples;
+  for (int i = 0; i < 10 * 7 * 5; ++i) samples.push_back(std::uint8_t((i * 37) % 251));
+  for (bool shrink : {false, true}) {
+    SCOPED_TRACE(shrink ? "downsampled" : "whole");
+    LoadOptions options;
+    options.raw = raw({10, 7, 5}, "uint8");
+    if (shrink) options.limits.max_voxels = 60;
+    const Bytes file = nrrd("type: uchar\ndimension: 3\nsizes: 10 7 5\nencoding: raw\n", samples);
+    for (const Bytes* body : {static_cast<const Bytes*>(&samples), &file}) {
+      auto in_memory = load_volume_bytes(*body, options);
+      ASSERT_TRUE(in_memory.ok()) << in_memory.error().message;
+      CollectingSink sink;
+      LoadOptions streamed = options;
+      streamed.sink = &sink;
+      auto volume = load_volume_bytes(*body, streamed);
+      ASSERT_TRUE(volume.ok()) << volume.error().message;
+      EXPECT_TRUE(volume->values.empty());
+      EXPECT_EQ(sink.begins, 1);
+      EXPECT_EQ(sink.dims, in_memory->dims);
+      EXPECT_EQ(sink.spacing, in_memory->spacing);
+      EXPECT_EQ(sink.dtype, in_memory->dtype);
+      EXPECT_EQ(sink.values, in_memory->values);
+      EXPECT_EQ(sink.slice_sizes.size(), std::size_t(in_memory->dims[2]));
+      for (std::size_t n : sink.slice_sizes)
+        EXPECT_EQ(n, std::size_t(in_memory->dims[0]) * std::size_t(in_memory->dims[1]));
+      EXPECT_EQ(volume->dims, in_memory->dims);
+      EXPECT_EQ(volume->downsample, in_memory->downsample);
+      EXPECT_EQ(volume->range, in_memory->range);
+      EXPECT_EQ(volume->id, in_memory->id);
+      EXPECT_EQ(volume->format, in_memory->format);
+    }
+  }
+}
+
+// A sink's error stops the load and is what the load returns.
+TEST(LoadIntoASink, ASinkErrorStopsTheLoad) {
+  struct Refusing : CollectingSink {
+    Status write(std::span<const float> slice) override {
+      (void)CollectingSink::write(slice);
+      if (slice_sizes.size() == 2) return Error{"storage_full", "no room", ""};
+      return Ok{};
+    }
+  } sink;
+  LoadOptions options;
+  options.raw = raw({4, 3, 6}, "uint8");
+  options.sink = &sink;
+  auto volume = load_volume_bytes(Bytes(72, 1), options);
+  ASSERT_FALSE(volume.ok());
+  EXPECT_EQ(volume.error().code, "storage_full");
+  EXPECT_EQ(sink.slice_sizes.size(), 2u);
+}
+
 }  // namespace
 }  // namespace penumbra::formats

@@ -552,5 +552,120 @@ TEST_F(VolumeStoreTest, UnstorableVolumesAreRejected) {
   EXPECT_TRUE(files_in("volumes").empty());
 }
 
+// Streams `volume` into a PendingVolume one z-slice per write, as the loaders do.
+Result<std::unique_ptr<PendingVolume>> stream(VolumeStore& store, const Volume& volume) {
+  auto pending = store.begin_put();
+  if (!pending) return pending.error();
+  if (auto st = (*pending)->begin(volume.dims, volume.spacing, volume.dtype); !st)
+    return st.error();
+  const std::size_t slice = std::size_t(volume.dims[0]) * std::size_t(volume.dims[1]);
+  for (std::size_t at = 0; at < volume.values.size(); at += slice)
+    if (auto st = (*pending)->write(std::span<const float>(volume.values).subspan(at, slice)); !st)
+      return st.error();
+  return pending;
+}
+
+// A volume written as it arrives (uploads) is the same file, id, range and histogram as
+// put() makes of the same data, survives a reopen, and loads back bit-exact.
+TEST_F(VolumeStoreTest, AStreamedVolumeIsStoredAsPutStoresIt) {
+  for (Dtype dtype : {Dtype::uint8, Dtype::uint16, Dtype::float32}) {
+    SCOPED_TRACE(std::string(to_string(dtype)));
+    VolumeStore& store = open();
+    Volume original = cloud(12, dtype);
+    original.dims = {12, 8, 18};  // not a cube: slices of 96 values
+    original.spacing = {0.5, 1.25, 3.0};
+    auto pending = stream(store, original);
+    ASSERT_TRUE(pending.ok()) << pending.error().message;
+    bool created = false;
+    auto info = store.commit(std::move(*pending), &created);
+    ASSERT_TRUE(info.ok()) << info.error().message;
+    EXPECT_TRUE(created);
+    const VolumeInfo expected = describe(original);
+    EXPECT_EQ(info->id, content_hash(original));
+    EXPECT_EQ(info->range, expected.range);
+    EXPECT_EQ(info->histogram, expected.histogram);
+    EXPECT_EQ(info->file_bytes, fs::file_size(dir_ / "volumes" / (info->id + ".pvol")));
+    EXPECT_TRUE(files_in("tmp").empty());
+
+    // The same data again, streamed or put, is found stored (and leaves nothing behind).
+    auto again = stream(store, original);
+    ASSERT_TRUE(again.ok());
+    auto second = store.commit(std::move(*again), &created);
+    ASSERT_TRUE(second.ok()) << second.error().message;
+    EXPECT_FALSE(created);
+    EXPECT_EQ(second->id, info->id);
+    EXPECT_TRUE(files_in("tmp").empty());
+    auto put = store.put(original, &created);
+    ASSERT_TRUE(put.ok());
+    EXPECT_FALSE(created);
+
+    open(0);  // the padded header parses when the store opens, and the payload loads
+    ASSERT_EQ(store_->list().size(), 1u);
+    EXPECT_EQ(store_->list()[0].histogram, expected.histogram);
+    auto loaded = store_->get(info->id);
+    ASSERT_TRUE(loaded.ok()) << loaded.error().message;
+    EXPECT_TRUE(bit_equal((*loaded)->values, original.values));
+    EXPECT_EQ((*loaded)->dims, original.dims);
+    EXPECT_EQ((*loaded)->spacing, original.spacing);
+    fs::remove_all(dir_ / "volumes");
+  }
+}
+
+// Bad values, too few or too many, or a pending volume dropped uncommitted: nothing is
+// stored and nothing is left in tmp/.
+TEST_F(VolumeStoreTest, AStreamedVolumeThatFailsLeavesNothing) {
+  VolumeStore& store = open();
+  Volume fractional = cloud(8, Dtype::uint16);
+  fractional.values[100] = 2.5f;
+  auto bad = stream(store, fractional);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, "invalid_value");
+  EXPECT_NE(bad.error().message.find("voxel 100"), std::string::npos) << bad.error().message;
+  EXPECT_TRUE(files_in("tmp").empty());
+
+  const Volume good = cloud(8);
+  auto pending = store.begin_put();
+  ASSERT_TRUE(pending.ok());
+  ASSERT_TRUE((*pending)->begin(good.dims, good.spacing, good.dtype).ok());
+  ASSERT_TRUE((*pending)->write(std::span<const float>(good.values).first(64)).ok());
+  auto short_commit = store.commit(std::move(*pending));
+  ASSERT_FALSE(short_commit.ok());
+  EXPECT_EQ(short_commit.error().field, "values");
+  EXPECT_NE(short_commit.error().message.find("64 values for 512"), std::string::npos)
+      << short_commit.error().message;
+
+  auto overfull = store.begin_put();
+  ASSERT_TRUE(overfull.ok());
+  ASSERT_TRUE((*overfull)->begin(good.dims, good.spacing, good.dtype).ok());
+  ASSERT_TRUE((*overfull)->write(good.values).ok());
+  EXPECT_EQ((*overfull)->write(std::span<const float>(good.values).first(1)).error().code,
+            "invalid_value");
+  overfull->reset();  // dropped without a commit
+
+  auto dropped = stream(store, good);
+  ASSERT_TRUE(dropped.ok());
+  dropped->reset();
+  EXPECT_TRUE(files_in("tmp").empty());
+  EXPECT_TRUE(store.list().empty());
+  EXPECT_TRUE(files_in("volumes").empty());
+}
+
+// A streamed volume past the disk's room fails as put() does, and keeps what was stored.
+TEST_F(VolumeStoreTest, AStreamedVolumeOnAFullDiskGivesStorageFull) {
+  if (::geteuid() != 0) GTEST_SKIP() << "mounting a tiny tmpfs needs root";
+  if (::mount("tmpfs", dir_.c_str(), "tmpfs", 0, "size=64k") != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  }
+  mounted_ = true;
+  VolumeStore& store = open();
+  auto kept = store.put(cloud(8));
+  ASSERT_TRUE(kept.ok()) << kept.error().message;
+  auto too_big = stream(store, cloud(32));  // 128 KiB of payload into a 64 KiB filesystem
+  ASSERT_FALSE(too_big.ok());
+  EXPECT_EQ(too_big.error().code, "storage_full") << too_big.error().message;
+  EXPECT_TRUE(files_in("tmp").empty());
+  EXPECT_EQ(store.list().size(), 1u);
+}
+
 }  // namespace
 }  // namespace penumbra::store

@@ -70,25 +70,44 @@ std::string_view to_string(VolumeFormat format) {
   return "unknown";
 }
 
+namespace {
+
+// A volume assembled in memory, handed to `sink` as a streaming loader would have (begin, then
+// one slice at a time), its values then dropped.
+Result<Volume> into_sink(Result<Volume> volume, VolumeSink* sink) {
+  if (!volume || !sink) return volume;
+  if (auto st = sink->begin(volume->dims, volume->spacing, volume->dtype); !st) return st.error();
+  const std::size_t slice = std::size_t(volume->dims[0]) * std::size_t(volume->dims[1]);
+  for (std::size_t at = 0; at < volume->values.size(); at += slice) {
+    if (auto st = sink->write(std::span<const float>(volume->values).subspan(at, slice)); !st)
+      return st.error();
+  }
+  volume->values = {};
+  return volume;
+}
+
+}  // namespace
+
 Result<Volume> load_volume_bytes(std::span<const std::uint8_t> bytes, const LoadOptions& options) {
   const LoadLimits& limits = options.limits;
+  VolumeSink* sink = options.sink;
   switch (detect_format(bytes)) {
     case VolumeFormat::nrrd:
-      return load_nrrd(bytes, limits, options.data_dir);
+      return load_nrrd(bytes, limits, options.data_dir, sink);
     case VolumeFormat::nifti1:
     case VolumeFormat::nifti2:
     case VolumeFormat::nifti_gzip:
-      return load_nifti(bytes, options.volume_index, limits);
+      return load_nifti(bytes, options.volume_index, limits, sink);
     case VolumeFormat::dicom:
-      return load_dicom(bytes, limits);
+      return into_sink(load_dicom(bytes, limits), sink);
     case VolumeFormat::zip:
-      return load_dicom_zip(bytes, limits);
+      return into_sink(load_dicom_zip(bytes, limits), sink);
     case VolumeFormat::vdb:
-      return load_vdb(bytes, limits);
+      return into_sink(load_vdb(bytes, limits), sink);
     case VolumeFormat::unknown:
       break;
   }
-  if (options.raw) return load_raw(bytes, *options.raw, limits);
+  if (options.raw) return load_raw(bytes, *options.raw, limits, sink);
   return Error{"unsupported_media_type",
                "the body is not NRRD, NIfTI-1/2 (.nii, .nii.gz), DICOM (a file, or a zip of a "
                "series), or OpenVDB; raw volumes need the dims and dtype query parameters",
@@ -119,7 +138,7 @@ Result<Volume> load_volume_file(const std::filesystem::path& path, LoadOptions o
     return Error{"not_found", "cannot open " + path.string(), "path"};
   }
   if (std::filesystem::is_directory(status)) {
-    return with_path(load_dicom_folder(path, options.limits));
+    return with_path(into_sink(load_dicom_folder(path, options.limits), options.sink));
   }
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) return Error{"not_found", "cannot read " + path.string() + ": " + ec.message(), "path"};
@@ -136,7 +155,8 @@ Result<Volume> load_volume_file(const std::filesystem::path& path, LoadOptions o
   in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size));
   bytes.resize(std::size_t(in.gcount()));
   if (detect_format(bytes) == VolumeFormat::vdb) {
-    return with_path(load_vdb_file(path, options.limits));  // OpenVDB reads the file itself
+    // OpenVDB reads the file itself.
+    return with_path(into_sink(load_vdb_file(path, options.limits), options.sink));
   }
   if (options.data_dir.empty())
     options.data_dir = path.parent_path().empty() ? "." : path.parent_path();

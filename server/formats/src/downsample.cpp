@@ -1,8 +1,11 @@
 // Rows of source samples into a Volume, box-averaged when the source is larger than the
-// limits (LoadLimits in loaders.h says why downsampling and not bricking). Every loader ends
+// limits (LoadLimits in loaders.h). Every loader ends
 // here, so the limits, the finiteness check, the range and the id are computed in one place.
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
+#include <span>
 #include <vector>
 
 #include "penumbra/formats/loaders.h"
@@ -62,7 +65,8 @@ std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const Load
 
 Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
                                 const std::array<double, 3>& spacing, Dtype dtype,
-                                const RowReader& read_row, const LoadLimits& limits) {
+                                const RowReader& read_row, const LoadLimits& limits,
+                                VolumeSink* sink) {
   // Voxel sizes far from any physical one would overflow (or vanish in) the box-averaged
   // spacing and the extent dims * spacing: every format's header is held to this range.
   for (int a = 0; a < 3; ++a) {
@@ -91,24 +95,51 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
     // The extent dims * spacing stays the source's exactly, whatever the remainder.
     volume.spacing[a] = spacing[a] * double(source_dims[a]) / double(volume.dims[a]);
   }
-  volume.values.resize(volume.voxel_count());
   const auto [nx, ny, nz] = source_dims;
   const auto [mx, my, mz] = volume.dims;
+  const std::size_t slice_values = std::size_t(mx) * std::size_t(my);
+
+  // Output slice oz is filled in place in the Volume's values, or, with a sink, in one slice of
+  // scratch that goes to the sink (with the range and the content hash taken on the way).
+  std::vector<float> scratch;
+  std::optional<ContentHasher> hasher;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  if (sink) {
+    if (auto st = sink->begin(volume.dims, volume.spacing, dtype); !st) return st.error();
+    scratch.resize(slice_values);
+    hasher.emplace(volume.dims, volume.spacing, dtype);
+  } else {
+    volume.values.resize(volume.voxel_count());
+  }
+  const auto slice_of = [&](int oz) -> std::span<float> {
+    if (sink) return scratch;
+    return std::span<float>(volume.values).subspan(slice_values * std::size_t(oz), slice_values);
+  };
+  const auto slice_done = [&](std::span<const float> slice) -> Status {
+    if (!sink) return Ok{};
+    for (float v : slice) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    hasher->update(slice);
+    return sink->write(slice);
+  };
 
   if (whole) {
     for (int z = 0; z < nz; ++z) {
+      const std::span<float> slice = slice_of(z);
       for (int y = 0; y < ny; ++y) {
-        std::span<float> row(
-            volume.values.data() + std::size_t(nx) * (std::size_t(y) + std::size_t(ny) * z),
-            std::size_t(nx));
+        const std::span<float> row =
+            slice.subspan(std::size_t(nx) * std::size_t(y), std::size_t(nx));
         if (auto st = read_row(y, z, row); !st) return st.error();
         if (auto st = check_row(row, y, z); !st) return st.error();
       }
+      if (auto st = slice_done(slice); !st) return st.error();
     }
   } else {
     // One output slab of sums at a time: mx * my doubles (at most max_voxels / mz).
     std::vector<float> row(static_cast<std::size_t>(nx));
-    std::vector<double> slab(std::size_t(mx) * std::size_t(my));
+    std::vector<double> slab(slice_values);
     const bool integer = dtype != Dtype::float32;
     for (int oz = 0; oz < mz; ++oz) {
       std::fill(slab.begin(), slab.end(), 0.0);
@@ -122,6 +153,7 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
         }
       }
       const int bz = z_end - oz * factor[2];
+      const std::span<float> slice = slice_of(oz);
       for (int oy = 0; oy < my; ++oy) {
         const int by = std::min(ny, (oy + 1) * factor[1]) - oy * factor[1];
         for (int ox = 0; ox < mx; ++ox) {
@@ -129,14 +161,19 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
           double mean = slab[std::size_t(oy) * std::size_t(mx) + std::size_t(ox)] /
                         (double(bx) * double(by) * double(bz));
           if (integer) mean = std::round(mean);
-          volume.values[std::size_t(ox) +
-                        std::size_t(mx) * (std::size_t(oy) + std::size_t(my) * oz)] = float(mean);
+          slice[std::size_t(ox) + std::size_t(mx) * std::size_t(oy)] = float(mean);
         }
       }
+      if (auto st = slice_done(slice); !st) return st.error();
     }
   }
-  update_range(volume);
-  volume.id = content_hash(volume);
+  if (sink) {
+    volume.range = {lo, hi};
+    volume.id = hasher->finish();
+  } else {
+    update_range(volume);
+    volume.id = content_hash(volume);
+  }
   return volume;
 }
 

@@ -186,7 +186,8 @@ Dtype dtype_of(const SampleEncoding& encoding) {
 
 Result<Volume> volume_from_encoded(std::span<const std::uint8_t> samples,
                                    const SampleEncoding& encoding, const std::array<int, 3>& dims,
-                                   const std::array<double, 3>& spacing, const LoadLimits& limits) {
+                                   const std::array<double, 3>& spacing, const LoadLimits& limits,
+                                   VolumeSink* sink) {
   const std::size_t size = sample_bytes(encoding.type);
   const std::size_t row_bytes = std::size_t(std::max(dims[0], 0)) * size;
   if (samples.size() !=
@@ -203,7 +204,7 @@ Result<Volume> volume_from_encoded(std::span<const std::uint8_t> samples,
     }
     return Ok{};
   };
-  auto volume = volume_from_rows(dims, spacing, dtype_of(encoding), read_row, limits);
+  auto volume = volume_from_rows(dims, spacing, dtype_of(encoding), read_row, limits, sink);
   if (volume) volume->source_dtype = to_string(encoding.type);
   return volume;
 }
@@ -322,7 +323,7 @@ Result<RawParams> parse_raw_params(std::optional<std::string> dims,
 }
 
 Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& params,
-                        const LoadLimits& limits) {
+                        const LoadLimits& limits, VolumeSink* sink) {
   const auto type = raw_sample_type(params.dtype);
   if (!type) {
     return invalid("dtype",
@@ -353,39 +354,50 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
                      " need " + std::to_string(needed),
                  "body"};
   }
-  auto volume =
-      volume_from_encoded(bytes, {*type, params.big_endian}, params.dims, params.spacing, limits);
+  auto volume = volume_from_encoded(bytes, {*type, params.big_endian}, params.dims, params.spacing,
+                                    limits, sink);
   if (volume) volume->format = "raw";
   return volume;
 }
 
-std::string content_hash(const Volume& volume) {
+struct ContentHasher::Digest {
+  std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> context{EVP_MD_CTX_new(),
+                                                                  &EVP_MD_CTX_free};
+};
+
+ContentHasher::ContentHasher(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+                             Dtype dtype)
+    : digest_(std::make_unique<Digest>()) {
   std::vector<std::uint8_t> header;
   constexpr std::string_view prefix = "penumbra-volume-v1";
   header.insert(header.end(), prefix.begin(), prefix.end());
-  for (int n : volume.dims) {
+  for (int n : dims) {
     const auto n32 = static_cast<std::uint32_t>(n);
     append_le(header, &n32, sizeof n32);
   }
-  for (double s : volume.spacing) append_le(header, &s, sizeof s);
-  const std::string_view dtype = to_string(volume.dtype);
-  header.insert(header.end(), dtype.begin(), dtype.end());
+  for (double s : spacing) append_le(header, &s, sizeof s);
+  const std::string_view name = to_string(dtype);
+  header.insert(header.end(), name.begin(), name.end());
+  EVP_DigestInit_ex(digest_->context.get(), EVP_sha256(), nullptr);
+  EVP_DigestUpdate(digest_->context.get(), header.data(), header.size());
+}
 
-  const std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> context(EVP_MD_CTX_new(),
-                                                                        &EVP_MD_CTX_free);
-  EVP_DigestInit_ex(context.get(), EVP_sha256(), nullptr);
-  EVP_DigestUpdate(context.get(), header.data(), header.size());
+ContentHasher::~ContentHasher() = default;
+
+void ContentHasher::update(std::span<const float> values) {
   if constexpr (std::endian::native == std::endian::little) {
-    EVP_DigestUpdate(context.get(), volume.values.data(), volume.values.size() * sizeof(float));
+    EVP_DigestUpdate(digest_->context.get(), values.data(), values.size() * sizeof(float));
   } else {
     std::vector<std::uint8_t> chunk;
-    for (float v : volume.values) append_le(chunk, &v, sizeof v);
-    EVP_DigestUpdate(context.get(), chunk.data(), chunk.size());
+    for (float v : values) append_le(chunk, &v, sizeof v);
+    EVP_DigestUpdate(digest_->context.get(), chunk.data(), chunk.size());
   }
+}
+
+std::string ContentHasher::finish() {
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int digest_size = 0;
-  EVP_DigestFinal_ex(context.get(), digest, &digest_size);
-
+  EVP_DigestFinal_ex(digest_->context.get(), digest, &digest_size);
   constexpr char hex[] = "0123456789abcdef";
   std::string id;
   id.reserve(2 * digest_size);
@@ -394,6 +406,12 @@ std::string content_hash(const Volume& volume) {
     id += hex[digest[i] & 15];
   }
   return id;
+}
+
+std::string content_hash(const Volume& volume) {
+  ContentHasher hasher(volume.dims, volume.spacing, volume.dtype);
+  hasher.update(volume.values);
+  return hasher.finish();
 }
 
 Status check_finite(const Volume& volume) {

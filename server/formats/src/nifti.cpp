@@ -250,8 +250,9 @@ Result<Layout> layout_of(const Header& h, int volume_index, const LoadLimits& li
 }
 
 Result<Volume> finish(std::span<const std::uint8_t> samples, const Layout& layout,
-                      const Header& header, const LoadLimits& limits) {
-  auto volume = volume_from_encoded(samples, layout.encoding, layout.dims, layout.spacing, limits);
+                      const Header& header, const LoadLimits& limits, VolumeSink* sink) {
+  auto volume =
+      volume_from_encoded(samples, layout.encoding, layout.dims, layout.spacing, limits, sink);
   if (volume) volume->format = header.version == 1 ? "nifti-1" : "nifti-2";
   return volume;
 }
@@ -259,7 +260,7 @@ Result<Volume> finish(std::span<const std::uint8_t> samples, const Layout& layou
 }  // namespace
 
 Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index,
-                          const LoadLimits& limits) {
+                          const LoadLimits& limits, VolumeSink* sink) {
   const bool gzip = bytes.size() >= 2 && bytes[0] == 0x1f && bytes[1] == 0x8b;
   if (!gzip) {
     auto header = parse_header(bytes);
@@ -273,7 +274,7 @@ Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index,
                              std::to_string(layout->offset + layout->bytes));
     }
     return finish(bytes.subspan(std::size_t(layout->offset), layout->bytes), *layout, *header,
-                  limits);
+                  limits, sink);
   }
   auto head = inflate_range(bytes, 0, kNifti2HeaderBytes, "NIfTI gzip data");
   if (!head) return head.error();
@@ -296,7 +297,7 @@ Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index,
                            " does (it needs " + std::to_string(layout->offset + layout->bytes) +
                            " decompressed bytes)");
   }
-  return finish(*samples, *layout, *header, limits);
+  return finish(*samples, *layout, *header, limits, sink);
 }
 
 }  // namespace penumbra::formats

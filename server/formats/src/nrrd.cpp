@@ -268,7 +268,7 @@ Result<std::vector<std::uint8_t>> read_data_file(const std::filesystem::path& da
 }  // namespace
 
 Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits,
-                         const std::filesystem::path& data_dir) {
+                         const std::filesystem::path& data_dir, VolumeSink* sink) {
   std::size_t data_offset = 0;
   auto header = read_header(bytes, data_offset);
   if (!header) return header.error();
@@ -434,7 +434,7 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
     data = detached;
   }
   const auto finish = [&](std::span<const std::uint8_t> samples) {
-    auto volume = volume_from_encoded(samples, {*type, big_endian}, dims, spacing, limits);
+    auto volume = volume_from_encoded(samples, {*type, big_endian}, dims, spacing, limits, sink);
     if (volume) volume->format = "nrrd";
     return volume;
   };

@@ -3,11 +3,24 @@
 // volume), list, metadata, delete. Ids are content hashes. The upload's answer also says the
 // format and, for a volume larger than the load limits, the source dims and the factor it was
 // box-averaged by.
+//
+// An upload never holds its file in memory: the body is streamed to a file in the store's
+// tmp/ as it arrives, read back through a memory mapping whose pages are let go as the
+// loaders pass them, and its values are written into the store as they are decoded
+// (store::PendingVolume). Resident memory stays at a few slices of the volume, whatever its
+// size (gzip NRRD and .nii.gz inflate their samples in memory; DICOM and OpenVDB are
+// assembled in memory: GDCM and OpenVDB read whole slices and grids).
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <charconv>
+#include <cstring>
 #include <optional>
 
 #include "api.h"
 #include "penumbra/formats/loaders.h"
+#include "penumbra/formats/mapped_file.h"
 #include "penumbra/protocol/api.h"
 #include "penumbra/store/volume_store.h"
 
@@ -32,10 +45,60 @@ std::optional<std::string> param(const httplib::Request& req, const char* name) 
   return req.get_param_value(name);
 }
 
+// The upload's body, streamed into a file of its own (removed when this goes).
+class BodyFile {
+ public:
+  explicit BodyFile(std::filesystem::path path) : path_(std::move(path)) {}
+  ~BodyFile() { ::unlink(path_.c_str()); }
+  BodyFile(const BodyFile&) = delete;
+  BodyFile& operator=(const BodyFile&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+  // Reads the whole body into the file. false: the client went away, or the body broke a
+  // limit (httplib answers those itself), or the disk failed (`error` says how).
+  bool receive(const httplib::ContentReader& content, std::optional<Error>& error) {
+    const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    if (fd < 0) {
+      error = io_error("cannot create", errno);
+      return false;
+    }
+    std::uint64_t bytes = 0;
+    const bool read = content([&](const char* data, std::size_t length) {
+      while (length > 0) {
+        const ssize_t n = ::write(fd, data, length);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+          error = io_error("cannot write", n < 0 ? errno : EIO, bytes);
+          return false;
+        }
+        data += n;
+        length -= std::size_t(n);
+        bytes += std::uint64_t(n);
+      }
+      return true;
+    });
+    if (::close(fd) != 0 && !error) error = io_error("cannot close", errno);
+    return read && !error;
+  }
+
+ private:
+  Error io_error(const char* what, int err, std::uint64_t bytes = 0) const {
+    if (err == ENOSPC || err == EDQUOT)
+      return {"storage_full",
+              "the data directory has no space for the upload's body (" +
+                  std::to_string(bytes >> 20) + " MiB received): " + std::strerror(err),
+              "body"};
+    return {"io_error", std::string(what) + " " + path_.string() + ": " + std::strerror(err),
+            "body"};
+  }
+  std::filesystem::path path_;
+};
+
 }  // namespace
 
 void add_volume_routes(httplib::Server& server, Api& api) {
-  server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res) {
+  server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res,
+                                    const httplib::ContentReader& content) {
     for (const auto& [key, _] : req.params)
       if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" && key != "volume")
         return send_error(res, {"unknown_field",
@@ -43,9 +106,11 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                                     "' (allowed: dims, dtype, spacing, endian, volume)",
                                 key});
     formats::LoadOptions options;
+    options.limits = api.service.load_limits();
     if (req.has_param("dims") || req.has_param("dtype")) {
-      auto parsed = formats::parse_raw_params(param(req, "dims"), param(req, "dtype"),
-                                              param(req, "spacing"), param(req, "endian"));
+      auto parsed =
+          formats::parse_raw_params(param(req, "dims"), param(req, "dtype"), param(req, "spacing"),
+                                    param(req, "endian"), options.limits);
       if (!parsed) return send_error(res, parsed.error());
       options.raw = *parsed;
     }
@@ -57,9 +122,24 @@ void add_volume_routes(httplib::Server& server, Api& api) {
             res, {"invalid_value", "volume \"" + *index + "\" is not a volume index (0, 1, ...)",
                   "volume"});
     }
-    std::span<const std::uint8_t> body(reinterpret_cast<const std::uint8_t*>(req.body.data()),
-                                       req.body.size());
-    auto volume = formats::load_volume_bytes(body, options);
+    if (req.is_multipart_form_data())
+      return send_error(res,
+                        {"unsupported_media_type",
+                         "send the volume file itself as the body, not a multipart form", "body"});
+    store::VolumeStore& volumes = api.service.volumes();
+    BodyFile body(volumes.temp_path("upload"));
+    std::optional<Error> failed;
+    if (!body.receive(content, failed)) {
+      if (failed) send_error(res, *failed);
+      return;  // otherwise httplib answers (limits) or the client has gone
+    }
+    auto mapped = formats::MappedFile::open(body.path(), "body");
+    if (!mapped) return send_error(res, mapped.error());
+    auto pending = volumes.begin_put();
+    if (!pending) return send_error(res, pending.error());
+    formats::ReleasingSink sink(**pending, *mapped);
+    options.sink = &sink;
+    auto volume = formats::load_volume_bytes(mapped->bytes(), options);
     if (!volume) return send_error(res, volume.error());
     nlohmann::json source = {
         {"format", volume->format},
@@ -69,7 +149,7 @@ void add_volume_routes(httplib::Server& server, Api& api) {
         {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
         {"downsample", volume->downsample}};
     bool created = false;
-    auto info = api.service.volumes().put(std::move(*volume), &created);
+    auto info = volumes.commit(std::move(*pending), &created);
     if (!info) return send_error(res, info.error());
     res.set_header("Location", "/v1/volumes/" + info->id);
     nlohmann::json answer = info_json(*info, false);

@@ -113,6 +113,20 @@ bool admit_body(Api& api, const httplib::Request& req, httplib::Response& res) {
         std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10),
         api.options.max_body_bytes);
   }
+  // Volume uploads go to disk as they arrive; every other body (a scene, a phase table) is
+  // read into memory, so those stay far below --max-body-mib.
+  constexpr std::uint64_t kMaxDocumentBytes = std::uint64_t(64) << 20;
+  if (bytes > kMaxDocumentBytes && !(req.method == "POST" && req.path == "/v1/volumes")) {
+    send_error(res, {"body_too_large",
+                     "the request body has " + std::to_string(bytes >> 20) +
+                         " MiB; documents (scenes, phase tables) may have at most 64 MiB, only "
+                         "volume uploads more (up to --max-body-mib)",
+                     "body"});
+    auto& headers = const_cast<httplib::Request&>(req).headers;
+    headers.erase("Connection");
+    headers.emplace("Connection", "close");
+    return false;
+  }
   if (api.bodies.reserve(bytes, api.options.body_wait, api.bodies_waited)) return true;
   ++api.bodies_refused;
   constexpr double kMiB = 1024.0 * 1024.0;

@@ -221,6 +221,11 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
                                              : "highest-ranked suitable device (discrete > "
                                                "integrated > virtual > cpu)";
     impl->report.validation = validation;
+    impl->report.max_image_dimension_3d = props.limits.maxImageDimension3D;
+    const auto chain = impl->physical.getProperties2<vk::PhysicalDeviceProperties2,
+                                                     vk::PhysicalDeviceMaintenance3Properties>();
+    impl->report.max_allocation_bytes =
+        chain.get<vk::PhysicalDeviceMaintenance3Properties>().maxMemoryAllocationSize;
 
     float priority = 1.0f;
     vk::DeviceQueueCreateInfo queue_info{

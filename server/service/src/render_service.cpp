@@ -68,6 +68,7 @@ class RenderServiceImpl {
   std::unique_ptr<render::Renderer> renderer;
   std::unique_ptr<store::VolumeStore> store;
   std::unique_ptr<store::PhaseTableStore> phase_tables;
+  formats::LoadLimits load_limits;  // options.load_limits bounded by the device
   Metrics metrics;
 
   mutable std::mutex queue_mutex;
@@ -174,7 +175,7 @@ class RenderServiceImpl {
       volume = formats::make_builtin(ref.builtin, ref.size);
     } else {
       // Any format, a DICOM folder included; detached NRRD data must lie beside the header.
-      volume = formats::load_volume_file(file, {.limits = options.load_limits});
+      volume = formats::load_volume_file(file, {.limits = load_limits});
       if (!volume && volume.error().field == "path") {
         Error e = volume.error();
         e.field = "volume.path";
@@ -228,6 +229,19 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
   auto context = render::Context::create(options.device);
   if (!context) return context.error();
   impl->context = std::move(*context);
+  {
+    const render::DeviceReport& device = impl->context->report();
+    formats::LoadLimits& limits = impl->load_limits;
+    limits = options.load_limits;
+    if (device.max_image_dimension_3d > 0)
+      limits.max_dim = int(std::min<std::uint64_t>(std::uint64_t(std::max(limits.max_dim, 1)),
+                                                   device.max_image_dimension_3d));
+    std::uint64_t texel_bytes = options.device_budget / 2;
+    if (device.max_allocation_bytes > 0)
+      texel_bytes = std::min(texel_bytes, device.max_allocation_bytes);
+    limits.max_voxels =
+        std::min<std::uint64_t>(limits.max_voxels, std::max<std::uint64_t>(texel_bytes / 4, 1));
+  }
   auto renderer =
       render::Renderer::create(*impl->context, {.memory_budget = options.device_budget});
   if (!renderer) return renderer.error();
@@ -394,6 +408,7 @@ std::vector<std::string> RenderService::scene_ids() const {
 store::VolumeStore& RenderService::volumes() { return *impl_->store; }
 store::PhaseTableStore& RenderService::phase_tables() { return *impl_->phase_tables; }
 const render::DeviceReport& RenderService::device() const { return impl_->context->report(); }
+const formats::LoadLimits& RenderService::load_limits() const { return impl_->load_limits; }
 Metrics& RenderService::metrics() { return impl_->metrics; }
 int RenderService::queue_depth() const {
   std::lock_guard lock(impl_->queue_mutex);

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -156,6 +157,39 @@ void decode(const std::uint8_t* bytes, std::size_t count, Dtype dtype, float* va
   }
 }
 
+// Values a file of `dtype` holds exactly: finite, and integers in range for uint8/uint16 (so
+// nothing is lost when they are written in their own dtype). `first` numbers the voxels.
+Status check_values(std::span<const float> values, Dtype dtype, std::uint64_t first) {
+  const float max_integer = dtype == Dtype::uint8 ? 255.0f : 65535.0f;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    const float v = values[i];
+    const bool ok = dtype == Dtype::float32
+                        ? std::isfinite(v)
+                        : (v >= 0.0f && v <= max_integer && v == std::floor(v));
+    if (!ok) {
+      return Error{"invalid_value",
+                   "value " + std::to_string(v) + " at voxel " + std::to_string(first + i) +
+                       " cannot be stored as " + std::string(to_string(dtype)),
+                   "values"};
+    }
+  }
+  return Ok{};
+}
+
+std::string header_json(const VolumeInfo& info, std::uint64_t payload_bytes,
+                        const std::string& payload_sha256) {
+  return json{{"id", info.id},
+              {"dims", info.dims},
+              {"spacing", info.spacing},
+              {"dtype", std::string(to_string(info.dtype))},
+              {"range", info.range},
+              {"histogram", info.histogram},
+              {"voxels", info.voxels},
+              {"payload_bytes", payload_bytes},
+              {"payload_sha256", payload_sha256}}
+      .dump();
+}
+
 std::optional<Dtype> parse_dtype(const std::string& name) {
   for (Dtype dtype : {Dtype::uint8, Dtype::uint16, Dtype::float32}) {
     if (to_string(dtype) == name) return dtype;
@@ -245,6 +279,13 @@ Result<std::uint64_t> file_size(int fd, const fs::path& path) {
 
 }  // namespace
 
+std::size_t histogram_bin(float v, float lo, float hi) {
+  const double width = double(hi) - double(lo);
+  if (!(width > 0)) return 0;
+  const double t = (double(v) - double(lo)) / width * 256.0;
+  return !(t > 0) ? 0 : t >= 255 ? 255 : std::size_t(t);  // the maximum lands in bin 255
+}
+
 std::size_t bytes_per_value(Dtype dtype) {
   switch (dtype) {
     case Dtype::uint8:
@@ -276,20 +317,7 @@ Status check_storable(const Volume& volume) {
       return Error{"invalid_value", "spacing must be finite and > 0", "spacing"};
     }
   }
-  const float max_integer = volume.dtype == Dtype::uint8 ? 255.0f : 65535.0f;
-  for (std::size_t i = 0; i < volume.values.size(); ++i) {
-    const float v = volume.values[i];
-    const bool ok = volume.dtype == Dtype::float32
-                        ? std::isfinite(v)
-                        : (v >= 0.0f && v <= max_integer && v == std::floor(v));
-    if (!ok) {
-      return Error{"invalid_value",
-                   "value " + std::to_string(v) + " at voxel " + std::to_string(i) +
-                       " cannot be stored as " + std::string(to_string(volume.dtype)),
-                   "values"};
-    }
-  }
-  return Ok{};
+  return check_values(volume.values, volume.dtype, 0);
 }
 
 Result<std::uint64_t> write(const fs::path& path, const Volume& volume, const VolumeInfo& info) {
@@ -302,17 +330,7 @@ Result<std::uint64_t> write(const fs::path& path, const Volume& volume, const Vo
     sha.update(chunk.data(), chunk.size());
   }
   const std::uint64_t payload_bytes = std::uint64_t(count) * bytes_per_value(volume.dtype);
-  const std::string header = json{
-      {"id", info.id},
-      {"dims", info.dims},
-      {"spacing", info.spacing},
-      {"dtype", std::string(to_string(info.dtype))},
-      {"range", info.range},
-      {"histogram", info.histogram},
-      {"voxels", info.voxels},
-      {"payload_bytes", payload_bytes},
-      {"payload_sha256",
-       sha.hex()}}.dump();
+  const std::string header = header_json(info, payload_bytes, sha.hex());
   const std::uint64_t total = kPreambleBytes + header.size() + payload_bytes;
 
   Fd file(::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644));
@@ -345,6 +363,146 @@ Result<std::uint64_t> write(const fs::path& path, const Volume& volume, const Vo
   if (::fsync(file.get()) != 0) return fail(errno, "cannot fsync");
   if (::close(file.release()) != 0) return fail(errno, "cannot close");
   return total;
+}
+
+struct Writer::State {
+  std::array<int, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing{1, 1, 1};
+  Dtype dtype = Dtype::float32;
+  std::uint64_t voxels = 0;
+  std::uint64_t written = 0;  // values so far
+  std::uint64_t total = 0;    // bytes of the finished file
+  float lo = std::numeric_limits<float>::infinity();
+  float hi = -std::numeric_limits<float>::infinity();
+  Sha256 payload_sha;
+  std::optional<formats::ContentHasher> content;
+  std::vector<std::uint8_t> chunk;
+  bool begun = false;
+};
+
+Writer::Writer(fs::path path, int fd)
+    : path_(std::move(path)), fd_(fd), state_(std::make_unique<State>()) {}
+
+Writer::~Writer() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!finished_) ::unlink(path_.c_str());
+}
+
+Result<std::unique_ptr<Writer>> Writer::create(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) return write_error(errno, "cannot create", path, 0);
+  return std::unique_ptr<Writer>(new Writer(path, fd));
+}
+
+Status Writer::begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+                     Dtype dtype) {
+  State& st = *state_;
+  if (st.begun) return Error{"internal", "volume_file::Writer::begin called twice", ""};
+  st.begun = true;
+  st.dims = dims;
+  st.spacing = spacing;
+  st.dtype = dtype;
+  st.voxels = 1;
+  for (int n : dims) {
+    if (n < 1) return Error{"invalid_value", "every dimension of a volume must be >= 1", "dims"};
+    st.voxels *= std::uint64_t(n);
+  }
+  for (double s : spacing) {
+    if (!std::isfinite(s) || s <= 0) {
+      return Error{"invalid_value", "spacing must be finite and > 0", "spacing"};
+    }
+  }
+  st.content.emplace(dims, spacing, dtype);
+  st.total = kPreambleBytes + kReservedHeaderBytes + st.voxels * bytes_per_value(dtype);
+  const int reserved = ::posix_fallocate(fd_, 0, off_t(st.total));
+  if (reserved != 0 && reserved != EOPNOTSUPP && reserved != EINVAL) {
+    return write_error(reserved, "cannot reserve space for", path_, st.total);
+  }
+  if (::lseek(fd_, off_t(kPreambleBytes + kReservedHeaderBytes), SEEK_SET) < 0) {
+    return io_error("cannot seek in", path_, errno);
+  }
+  return Ok{};
+}
+
+Status Writer::write(std::span<const float> values) {
+  State& st = *state_;
+  if (!st.begun) return Error{"internal", "volume_file::Writer::write before begin", ""};
+  if (values.size() > st.voxels - st.written) {
+    return Error{"invalid_value", "more values than the volume's dims hold", "values"};
+  }
+  if (auto storable = check_values(values, st.dtype, st.written); !storable) return storable;
+  for (float v : values) {
+    st.lo = std::min(st.lo, v);
+    st.hi = std::max(st.hi, v);
+  }
+  st.content->update(values);
+  for (std::size_t at = 0; at < values.size(); at += kChunkValues) {
+    const std::size_t count = std::min(kChunkValues, values.size() - at);
+    encode(values.data() + at, count, st.dtype, st.chunk);
+    st.payload_sha.update(st.chunk.data(), st.chunk.size());
+    if (int err = write_all(fd_, st.chunk.data(), st.chunk.size()); err != 0) {
+      return write_error(err, "cannot write", path_, st.total);
+    }
+  }
+  st.written += values.size();
+  return Ok{};
+}
+
+Result<VolumeInfo> Writer::finish() {
+  State& st = *state_;
+  if (!st.begun || st.written != st.voxels) {
+    return Error{"invalid_value",
+                 "the volume got " + std::to_string(st.written) + " values for " +
+                     std::to_string(st.voxels) + " voxels",
+                 "values"};
+  }
+  VolumeInfo info;
+  info.id = st.content->finish();
+  info.dims = st.dims;
+  info.spacing = st.spacing;
+  info.dtype = st.dtype;
+  info.range = {st.lo, st.hi};
+  info.voxels = st.voxels;
+  info.file_bytes = st.total;
+  // The histogram bins over the final range, known only now: read the payload back (from the
+  // page cache, in chunks), binned as describe() bins a Volume's values.
+  info.histogram.assign(256, 0);
+  const std::size_t value_bytes = bytes_per_value(st.dtype);
+  std::vector<float> values;
+  for (std::uint64_t at = 0; at < st.voxels; at += kChunkValues) {
+    const std::size_t count = std::size_t(std::min<std::uint64_t>(kChunkValues, st.voxels - at));
+    st.chunk.resize(count * value_bytes);
+    const off_t offset = off_t(kPreambleBytes + kReservedHeaderBytes + at * value_bytes);
+    std::size_t got = 0;
+    while (got < st.chunk.size()) {
+      const ssize_t n =
+          ::pread(fd_, st.chunk.data() + got, st.chunk.size() - got, offset + off_t(got));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return io_error("cannot read back", path_, n < 0 ? errno : EIO);
+      got += std::size_t(n);
+    }
+    values.resize(count);
+    decode(st.chunk.data(), count, st.dtype, values.data());
+    for (float v : values) ++info.histogram[histogram_bin(v, st.lo, st.hi)];
+  }
+  std::string header = header_json(info, st.voxels * value_bytes, st.payload_sha.hex());
+  if (header.size() > kReservedHeaderBytes) {
+    return Error{"internal", "a volume header outgrew its reserved area", ""};
+  }
+  header.resize(kReservedHeaderBytes, ' ');  // JSON allows trailing whitespace
+  std::uint8_t preamble[kPreambleBytes];
+  std::memcpy(preamble, kMagic, kMagicBytes);
+  for (int b = 0; b < 4; ++b)
+    preamble[kMagicBytes + b] = std::uint8_t(kReservedHeaderBytes >> (8 * b));
+  if (::pwrite(fd_, preamble, sizeof preamble, 0) != off_t(sizeof preamble) ||
+      ::pwrite(fd_, header.data(), header.size(), off_t(kPreambleBytes)) != off_t(header.size())) {
+    return write_error(errno, "cannot write", path_, st.total);
+  }
+  if (::fsync(fd_) != 0) return write_error(errno, "cannot fsync", path_, st.total);
+  if (::close(std::exchange(fd_, -1)) != 0)
+    return write_error(errno, "cannot close", path_, st.total);
+  finished_ = true;
+  return info;
 }
 
 Result<Header> read_header(const fs::path& path) {

@@ -14,6 +14,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <span>
 #include <string>
 
 #include "penumbra/store/volume_store.h"
@@ -27,6 +29,10 @@ inline constexpr std::size_t kPreambleBytes = kMagicBytes + 4;  // magic + heade
 inline constexpr std::uint32_t kMaxHeaderBytes = 1u << 20;
 
 std::size_t bytes_per_value(formats::Dtype dtype);
+
+// The header's histogram: 256 bins evenly over [lo, hi], the maximum in bin 255 (a constant
+// volume: all in bin 0).
+std::size_t histogram_bin(float v, float lo, float hi);
 
 // The size of the file that holds a volume of this shape and header.
 std::uint64_t file_bytes(const VolumeInfo& info, std::size_t header_bytes);
@@ -48,6 +54,40 @@ struct Header {
 // Returns the file's size in bytes.
 Result<std::uint64_t> write(const std::filesystem::path& path, const formats::Volume& volume,
                             const VolumeInfo& info);
+
+// A volume file written as its values arrive (store::PendingVolume), for volumes never whole in
+// memory: the preamble and a header area of kReservedHeaderBytes first, then the payload, then
+// the header (JSON padded with spaces to fill its area) once the id, range and histogram are
+// known. The file is the same format as write()'s. The destructor removes an unfinished file.
+inline constexpr std::uint32_t kReservedHeaderBytes = 16384;
+class Writer {
+ public:
+  // Creates `path` (which must not exist). Errors as write()'s.
+  static Result<std::unique_ptr<Writer>> create(const std::filesystem::path& path);
+  ~Writer();
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  // Once, before the values: reserves the whole file (a full disk fails here, cleanly).
+  Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+               formats::Dtype dtype);
+  // The next values, x fastest. Errors "invalid_value" (a value the dtype cannot hold, or more
+  // values than the dims), "storage_full", "io_error".
+  Status write(std::span<const float> values);
+  // After the last value: the histogram (a second pass over the payload, read back from the
+  // file), the header, fsync. Returns the volume's info (file_bytes set). Errors as above,
+  // and "invalid_value" if fewer values came than the dims need.
+  Result<VolumeInfo> finish();
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  Writer(std::filesystem::path path, int fd);
+  struct State;
+  std::filesystem::path path_;
+  int fd_;
+  bool finished_ = false;
+  std::unique_ptr<State> state_;
+};
 
 // Reads and checks the header: magic, JSON fields, the id matching the file name, and the
 // sizes adding up to the file's length. Errors: "corrupt_volume", "io_error".

@@ -263,16 +263,8 @@ VolumeInfo describe(const Volume& volume) {
   info.range = volume.range;
   info.voxels = volume.voxel_count();
   info.histogram.assign(256, 0);
-  const double lo = volume.range[0];
-  const double width = double(volume.range[1]) - lo;
-  for (float v : volume.values) {
-    std::size_t bin = 0;
-    if (width > 0) {
-      const double t = (double(v) - lo) / width * 256.0;
-      bin = !(t > 0) ? 0 : t >= 255 ? 255 : std::size_t(t);  // the maximum lands in bin 255
-    }
-    ++info.histogram[bin];
-  }
+  for (float v : volume.values)
+    ++info.histogram[volume_file::histogram_bin(v, volume.range[0], volume.range[1])];
   return info;
 }
 
@@ -317,6 +309,64 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
       store.index[id] = *stored;
       store.cache.insert(id, std::make_shared<const Volume>(std::move(volume)));
     }
+  }
+  store.put_done.notify_all();
+  if (stored && created) *created = true;
+  return stored;
+}
+
+PendingVolume::PendingVolume(std::unique_ptr<volume_file::Writer> writer)
+    : writer_(std::move(writer)) {}
+PendingVolume::~PendingVolume() = default;
+
+Status PendingVolume::begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+                            Dtype dtype) {
+  return writer_->begin(dims, spacing, dtype);
+}
+
+Status PendingVolume::write(std::span<const float> slice) { return writer_->write(slice); }
+
+fs::path VolumeStore::temp_path(std::string_view what) const {
+  return impl_->tmp_dir / (random_suffix() + "." + std::string(what));
+}
+
+Result<std::unique_ptr<PendingVolume>> VolumeStore::begin_put() {
+  auto writer = volume_file::Writer::create(temp_path("part"));
+  if (!writer) return writer.error();
+  return std::unique_ptr<PendingVolume>(new PendingVolume(std::move(*writer)));
+}
+
+Result<VolumeInfo> VolumeStore::commit(std::unique_ptr<PendingVolume> pending, bool* created) {
+  if (created) *created = false;
+  volume_file::Writer& writer = *pending->writer_;
+  auto finished = writer.finish();
+  if (!finished) return finished.error();
+  const fs::path part = writer.path();
+  const std::string id = finished->id;
+  VolumeStoreImpl& store = *impl_;
+  store.refresh(id);
+  {
+    std::unique_lock lock(store.mutex);
+    store.put_done.wait(lock, [&] { return !store.writing.contains(id); });
+    if (const auto it = store.index.find(id); it != store.index.end()) {
+      ::unlink(part.c_str());  // the same data is stored already
+      return it->second;
+    }
+    store.writing.insert(id);
+  }
+  Result<VolumeInfo> stored = *finished;
+  const fs::path final_path = store.path_of(id);
+  if (::rename(part.c_str(), final_path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(part.c_str());
+    stored = io_error("cannot rename " + part.string() + " to", final_path, err);
+  } else if (auto synced = volume_file::fsync_dir(store.volumes_dir); !synced) {
+    stored = synced.error();
+  }
+  {
+    std::lock_guard lock(store.mutex);
+    store.writing.erase(id);
+    if (stored) store.index[id] = *stored;
   }
   store.put_done.notify_all();
   if (stored && created) *created = true;

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -83,13 +84,29 @@ std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const Load
 // slice z. Returning an error stops the load.
 using RowReader = std::function<Status(int y, int z, std::span<float> row)>;
 
+// Where a load's values go when they must not be held in memory (a streamed upload written
+// straight into the store, store::PendingVolume): begin() once with the loaded volume's
+// dims, spacing and dtype, then write() with every value in order (x fastest), one whole
+// z-slice (dims[0] * dims[1] values) at a time. An error from either stops the load.
+class VolumeSink {
+ public:
+  virtual ~VolumeSink() = default;
+  virtual Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+                       Dtype dtype) = 0;
+  virtual Status write(std::span<const float> slice) = 0;
+};
+
 // Rows into a finished Volume, downsampled by downsample_factors if the source exceeds the
 // limits (memory: one output slab of doubles besides the Volume). dtype uint8/uint16 keeps
 // integer values (averages are rounded to the nearest integer, within half a quantum).
 // Errors: NaN or infinite values, naming the source voxel; whatever `read_row` returns.
+// With a `sink` the values go there one output slice at a time (memory: one slice of floats
+// besides the slab) and the Volume returned holds everything but them: values stays empty,
+// range and id are those of the values the sink received.
 Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
                                 const std::array<double, 3>& spacing, Dtype dtype,
-                                const RowReader& read_row, const LoadLimits& limits);
+                                const RowReader& read_row, const LoadLimits& limits,
+                                VolumeSink* sink = nullptr);
 
 // How stored samples become values: decode `type` in byte order, then
 // value = sample * slope + intercept (NIfTI scl_*, DICOM rescale). With slope 1 and intercept
@@ -110,7 +127,8 @@ void decode_samples(std::span<const std::uint8_t> samples, SampleType type, bool
 // Tightly packed samples into a Volume through volume_from_rows (downsampling, limits).
 Result<Volume> volume_from_encoded(std::span<const std::uint8_t> samples,
                                    const SampleEncoding& encoding, const std::array<int, 3>& dims,
-                                   const std::array<double, 3>& spacing, const LoadLimits& limits);
+                                   const std::array<double, 3>& spacing, const LoadLimits& limits,
+                                   VolumeSink* sink = nullptr);
 
 // Tightly packed samples (x fastest) into a finished Volume: values, dtype, range and id.
 // `samples` holds exactly voxel_count * sample_bytes(type) bytes; callers check that and report
@@ -128,8 +146,11 @@ Result<RawParams> parse_raw_params(std::optional<std::string> dims,
                                    std::optional<std::string> endian,
                                    const LoadLimits& limits = {});
 
+// The loaders that stream (raw, NRRD, NIfTI) take a `sink` for their values (see
+// volume_from_rows); the others assemble the volume in memory (GDCM and OpenVDB read whole
+// slices and grids), and load_volume_bytes writes it into the sink afterwards.
 Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& params,
-                        const LoadLimits& limits = {});
+                        const LoadLimits& limits = {}, VolumeSink* sink = nullptr);
 
 // NRRD0001..NRRD0005 with an attached header: types (u)int8/16/32, float, double; encodings
 // raw and gzip; endian; sizes (3 axes, or 4 with a leading axis of size 1); spacings or
@@ -139,7 +160,7 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
 // file inside it (no absolute paths, no ".."), so an allowlisted header cannot reach beyond
 // its own folder.
 Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {},
-                         const std::filesystem::path& data_dir = {});
+                         const std::filesystem::path& data_dir = {}, VolumeSink* sink = nullptr);
 
 // NIfTI-1 (348-byte header, "n+1") and NIfTI-2 (540 bytes, "n+2"), single file, either byte
 // order, possibly gzip-compressed (.nii.gz: inflated no further than the header says it
@@ -147,7 +168,7 @@ Result<Volume> load_nrrd(std::span<const std::uint8_t> bytes, const LoadLimits& 
 // none, as the standard says); spacing from pixdim[1..3]; a 4-D file gives volume
 // `volume_index` (0-based) of its 4th axis. Axes are taken as stored (qform/sform ignored).
 Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index = 0,
-                          const LoadLimits& limits = {});
+                          const LoadLimits& limits = {}, VolumeSink* sink = nullptr);
 
 // DICOM through GDCM. One file: a single slice (nz = 1, z spacing from SliceThickness) or a
 // multi-frame image. A series: slices sorted by ImagePositionPatient along the slice normal,
@@ -181,6 +202,7 @@ struct LoadOptions {
   int volume_index = 0;            // NIfTI 4-D: which volume
   std::filesystem::path data_dir;  // detached NRRD data files (empty: refused)
   LoadLimits limits;
+  VolumeSink* sink = nullptr;  // where the values go instead of the Volume (volume_from_rows)
 };
 
 // Detects the format from content (detect_format) and loads it; bytes no format claims are
@@ -200,6 +222,21 @@ Result<Volume> load_volume_file(const std::filesystem::path& path, LoadOptions o
 // doubles LE, the dtype name ("uint8", "uint16" or "float32", no terminator), then the values
 // as float32 LE. 64 lowercase hex digits.
 std::string content_hash(const Volume& volume);
+
+// content_hash fed one slice at a time, for values that are never in memory together.
+class ContentHasher {
+ public:
+  ContentHasher(const std::array<int, 3>& dims, const std::array<double, 3>& spacing, Dtype dtype);
+  ~ContentHasher();
+  ContentHasher(const ContentHasher&) = delete;
+  ContentHasher& operator=(const ContentHasher&) = delete;
+  void update(std::span<const float> values);
+  std::string finish();  // 64 lowercase hex digits; call once
+
+ private:
+  struct Digest;
+  std::unique_ptr<Digest> digest_;
+};
 
 // Rejects volumes the renderer cannot draw: NaN or infinite values (with the voxel named).
 Status check_finite(const Volume& volume);

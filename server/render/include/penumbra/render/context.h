@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -25,6 +26,8 @@ struct DeviceReport {
   std::string why;                    // why this one ("only suitable device", "discrete GPU")
   std::vector<std::string> rejected;  // "<name>: <reason>" for each device not taken
   bool validation = false;
+  std::uint32_t max_image_dimension_3d = 0;  // maxImageDimension3D: voxels per axis of a volume
+  std::uint64_t max_allocation_bytes = 0;    // maxMemoryAllocationSize: one volume's texels
 };
 
 class ContextImpl;

@@ -33,7 +33,9 @@ struct ServiceOptions {
   int queue_length = 32;                           // frames waiting for the device
   std::chrono::milliseconds deadline{30000};       // per request, queueing included
   protocol::Limits limits;
-  formats::LoadLimits load_limits;
+  // What an upload or a path volume may hold, before the device's own bound (load_limits()):
+  // no constant caps the voxels or the axes here.
+  formats::LoadLimits load_limits{.max_voxels = std::uint64_t(1) << 40, .max_dim = 1 << 20};
   std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
   render::ContextOptions device;
 };
@@ -81,6 +83,12 @@ class RenderService {
   std::vector<std::string> scene_ids() const;
 
   store::VolumeStore& volumes();
+  // options.load_limits bounded by the device: one volume is one 3D image, so each axis within
+  // maxImageDimension3D, and its texels (4 bytes a voxel, float32's, the most a dtype takes)
+  // within maxMemoryAllocationSize and half the device budget (its staging copy takes as
+  // much while it uploads). Beyond them a volume is box-averaged (or refused with downsample
+  // off), and the answer says so.
+  const formats::LoadLimits& load_limits() const;
   // Uploaded phase tables (data_dir/phase-tables) and computed Mie tables (data_dir/mie-cache),
   // which scenes with phase.model "mie" are resolved against.
   store::PhaseTableStore& phase_tables();

@@ -11,10 +11,12 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "penumbra/formats/loaders.h"  // VolumeSink
 #include "penumbra/formats/volume.h"
 
 namespace penumbra::store {
@@ -44,6 +46,26 @@ struct SkippedFile {
 };
 
 class VolumeStoreImpl;
+namespace volume_file {
+class Writer;
+}
+
+// A volume being written into the store as it is loaded, never whole in memory (a streamed
+// upload): the loaders write its values into it (formats::LoadOptions::sink), then
+// VolumeStore::commit stores it. Checks every value as put() does; dropped uncommitted, it
+// leaves nothing behind.
+class PendingVolume : public formats::VolumeSink {
+ public:
+  ~PendingVolume() override;
+  Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+               formats::Dtype dtype) override;
+  Status write(std::span<const float> slice) override;
+
+ private:
+  friend class VolumeStore;
+  explicit PendingVolume(std::unique_ptr<volume_file::Writer> writer);
+  std::unique_ptr<volume_file::Writer> writer_;
+};
 
 // Whether other processes (replicas of the daemon) may use the same data directory.
 //  - exclusive: this store owns the directory (the default).
@@ -72,6 +94,15 @@ class VolumeStore {
   // returning the same info; `created` tells which. Errors: "storage_full" (disk full, the
   // message says how much was needed), "io_error".
   Result<VolumeInfo> put(formats::Volume volume, bool* created = nullptr);
+  // The same for a volume written as it loads: begin_put() gives the sink (a file in the
+  // store's tmp/), commit() its id, range and histogram computed from what it received,
+  // stores it (or finds the same data stored already) and returns its info. Not cached in
+  // host memory. Errors as put()'s, and those of its values ("invalid_value").
+  Result<std::unique_ptr<PendingVolume>> begin_put();
+  Result<VolumeInfo> commit(std::unique_ptr<PendingVolume> pending, bool* created = nullptr);
+  // A new path in the store's tmp/ for a file on its way in (an upload's body), removed as a
+  // leftover when a store opens; its creator removes it when done. `what` ends the name.
+  std::filesystem::path temp_path(std::string_view what) const;
   // Loads through the host cache. Error "not_found" (field "id") for unknown ids. A file
   // whose payload fails its checksum gives "corrupt_volume"; it is renamed <name>.corrupt and
   // dropped from the index (putting the same data again stores it afresh).

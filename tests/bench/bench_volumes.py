@@ -1,0 +1,203 @@
+#!/usr/bin/python3
+"""Real datasets as users have them (issue 17): upload, first frame and frame time by volume size.
+
+Starts its own penumbrad (default flags, a fresh data directory), then for each size uploads a
+raw uint16 volume (a CT-like phantom: a body of soft tissue with a bony shell and noise, made
+slab by slab so the client holds it once), and reports
+
+  - upload: wall time and MB/s of POST /v1/volumes, and the daemon's peak resident memory
+    above what it held before the upload (VmHWM reset through /proc/PID/clear_refs);
+  - first frame: the first 512^2 render at quality.max_error 0.01 (store read, device upload,
+    error estimate and frame), with the daemon's Load-Ms / Upload-Ms / Render-Ms headers;
+  - frame: the median of --frames renders from camera positions one degree apart (no frame
+    cache hit), its slices and its predicted error;
+
+and the ratios against the smallest size, so that frame time is seen against voxel count.
+
+Usage: tests/bench/bench_volumes.py [--build build] [--sizes 256,512,1024x1024x512] [--frames 5]
+       [--json out.json]
+"""
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+
+
+def parse_size(text):
+    parts = [int(p) for p in text.split("x")]
+    return parts * 3 if len(parts) == 1 else parts
+
+
+def phantom(nx, ny, nz):
+    """uint16 samples, x fastest, as bytes: soft tissue (~1000) in an ellipsoid, a bony shell
+    (~3000) near its skin, and noise, so that frames have structure and shadows."""
+    out = bytearray()
+    rng = np.random.default_rng(17)
+    y, x = np.meshgrid((np.arange(ny) + 0.5) / ny - 0.5, (np.arange(nx) + 0.5) / nx - 0.5,
+                       indexing="ij")
+    for z0 in range(0, nz, 16):
+        z = ((np.arange(z0, min(nz, z0 + 16)) + 0.5) / nz - 0.5)[:, None, None]
+        r = np.sqrt((x / 0.45) ** 2 + (y / 0.35) ** 2 + (z / 0.48) ** 2)
+        tissue = np.where(r < 1.0, 1000.0, 0.0)
+        bone = np.where((r > 0.82) & (r < 0.9), 2000.0, 0.0)
+        noise = rng.normal(0.0, 40.0, size=r.shape)
+        v = np.clip(tissue + bone + noise * (r < 1.0), 0, 65535).astype("<u2")
+        out += v.tobytes()
+    return bytes(out)
+
+
+class Daemon:
+    def __init__(self, build):
+        self.dir = tempfile.mkdtemp(prefix="penumbra_bench_volumes_")
+        exe = os.path.join(build, "penumbrad")
+        self.log = open(os.path.join(self.dir, "log"), "w+")
+        self.proc = subprocess.Popen([exe, "--port", "0", "--data-dir",
+                                      os.path.join(self.dir, "data")],
+                                     stdout=self.log, stderr=subprocess.STDOUT)
+        deadline = time.time() + 60
+        self.port = None
+        while time.time() < deadline and self.port is None:
+            self.log.seek(0)
+            m = re.search(r"listening on http://[^:]+:(\d+)/", self.log.read())
+            if m:
+                self.port = int(m.group(1))
+            elif self.proc.poll() is not None:
+                raise SystemExit("penumbrad exited: see " + self.log.name)
+            else:
+                time.sleep(0.05)
+        if self.port is None:
+            raise SystemExit("penumbrad did not start")
+
+    def status_kib(self, field):
+        with open(f"/proc/{self.proc.pid}/status") as f:
+            for line in f:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1])
+        return -1
+
+    def reset_peak(self):
+        with open(f"/proc/{self.proc.pid}/clear_refs", "w") as f:
+            f.write("5")
+
+    def request(self, method, path, body=None, content_type="application/json", timeout=600):
+        req = urllib.request.Request(f"http://127.0.0.1:{self.port}{path}", data=body,
+                                     method=method, headers={"Content-Type": content_type})
+        with urllib.request.urlopen(req, timeout=timeout) as r:
+            return r.status, dict(r.headers), r.read()
+
+    def stop(self):
+        self.proc.terminate()
+        try:
+            self.proc.wait(60)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def scene(volume_id, azimuth_deg):
+    a = math.radians(35.0 + azimuth_deg)
+    return {"volume": {"id": volume_id},
+            "camera": {"position": [2.6 * math.cos(a), 1.2, 2.6 * math.sin(a)],
+                       "target": [0, 0, 0]},
+            "light": {"direction": [0.3, 1.0, 0.4]},
+            "image": {"width": 512, "height": 512, "format": "png"},
+            "quality": {"max_error": 0.01}}
+
+
+def header_ms(headers, name):
+    value = headers.get("X-Penumbra-" + name)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--build", default="build")
+    parser.add_argument("--sizes", default="256,512,1024x1024x512")
+    parser.add_argument("--frames", type=int, default=5)
+    parser.add_argument("--json")
+    args = parser.parse_args()
+
+    daemon = Daemon(args.build)
+    rows = []
+    try:
+        for text in args.sizes.split(","):
+            nx, ny, nz = parse_size(text)
+            body = phantom(nx, ny, nz)
+            mib = len(body) / 2**20
+            daemon.reset_peak()
+            idle_kib = daemon.status_kib("VmRSS")
+            t0 = time.time()
+            status, _, answer = daemon.request(
+                "POST", f"/v1/volumes?dims={nx},{ny},{nz}&dtype=uint16", body,
+                "application/octet-stream")
+            upload_s = time.time() - t0
+            peak_mib = (daemon.status_kib("VmHWM") - idle_kib) / 1024
+            del body
+            info = json.loads(answer)
+            volume_id = info["id"]
+            downsampled = info.get("downsample", [1, 1, 1]) != [1, 1, 1]
+
+            t0 = time.time()
+            _, first_headers, _ = daemon.request("POST", "/v1/render",
+                                                 json.dumps(scene(volume_id, 0)).encode())
+            first_ms = (time.time() - t0) * 1000
+            times, slices, predicted = [], [], []
+            for i in range(args.frames):
+                t0 = time.time()
+                _, h, _ = daemon.request("POST", "/v1/render",
+                                         json.dumps(scene(volume_id, i + 1)).encode())
+                times.append((time.time() - t0) * 1000)
+                slices.append(h.get("X-Penumbra-Slices", "?"))
+                predicted.append(h.get("X-Penumbra-Predicted-Error", "?"))
+            row = {"dims": [nx, ny, nz], "voxels": nx * ny * nz, "body_mib": round(mib, 1),
+                   "status": status, "stored_dims": info["dims"], "downsampled": downsampled,
+                   "upload_s": round(upload_s, 2), "upload_mb_s": round(mib * 1.048576 / upload_s, 1),
+                   "upload_peak_rss_mib": round(peak_mib, 1),
+                   "first_frame_ms": round(first_ms, 1),
+                   "first_load_ms": header_ms(first_headers, "Load-Ms"),
+                   "first_upload_ms": header_ms(first_headers, "Upload-Ms"),
+                   "first_estimate_ms": header_ms(first_headers, "Estimate-Ms"),
+                   "first_render_ms": header_ms(first_headers, "Render-Ms"),
+                   "frame_ms_median": round(statistics.median(times), 1),
+                   "frame_ms_all": [round(t, 1) for t in times],
+                   "slices": slices, "predicted_error": predicted}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    finally:
+        daemon.stop()
+
+    base = rows[0]
+    print()
+    print("| dims | voxels | body MiB | stored | upload s | MB/s | peak RSS above idle MiB |"
+          " first frame ms (load / device upload / estimate / render) | frame ms (median) |"
+          " slices | predicted error | voxels / smallest | frame time / smallest |")
+    print("|---|---:|---:|---|---:|---:|---:|---|---:|---|---|---:|---:|")
+    for r in rows:
+        print(f"| {'x'.join(map(str, r['dims']))} | {r['voxels']} | {r['body_mib']} |"
+              f" {'x'.join(map(str, r['stored_dims']))} | {r['upload_s']} | {r['upload_mb_s']} |"
+              f" {r['upload_peak_rss_mib']} | {r['first_frame_ms']} ({r['first_load_ms']:.0f} /"
+              f" {r['first_upload_ms']:.0f} / {r['first_estimate_ms']:.0f} /"
+              f" {r['first_render_ms']:.0f}) | {r['frame_ms_median']} |"
+              f" {'/'.join(sorted(set(r['slices'])))} | {'/'.join(sorted(set(r['predicted_error'])))} |"
+              f" {r['voxels'] / base['voxels']:.1f}x | {r['frame_ms_median'] / base['frame_ms_median']:.2f}x |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
