@@ -130,3 +130,9 @@ set_tests_properties(browser_client PROPERTIES LABELS browser TIMEOUT 600
   ENVIRONMENT "PENUMBRAD=$<TARGET_FILE:penumbrad>;PENUMBRA_WEB_ROOT=${PROJECT_SOURCE_DIR}/clients/web;PENUMBRA_BROWSER_ARTIFACTS=${PROJECT_BINARY_DIR}/browser-artifacts")
 
 add_subdirectory(bench)
+
+# Volumes held as tiles (issue 17): the tiled renderer against the one-image one, and the
+# planner of tiles.
+penumbra_test(test_volume_tiles LABEL gpu SOURCES gpu/test_volume_tiles.cpp LIBS penumbra::render)
+penumbra_test(test_tile_layout LABEL unit SOURCES unit/test_tile_layout.cpp LIBS penumbra::render)
+target_include_directories(test_tile_layout PRIVATE ${PROJECT_SOURCE_DIR}/server/render/src)

@@ -95,6 +95,11 @@ int main(int argc, char** argv) {
       {"shared-data-dir",
        {"shared-data-dir", "1: other daemons (replicas) use the same --data-dir at once", "0"}},
       {"device-budget-mib", {"device-budget-mib", "device memory for volumes and frames", "4096"}},
+      {"tile-voxels",
+       {"tile-voxels",
+        "hold every volume as tiles of this many voxels per side (0: one image where the device "
+        "allows; for tests and benchmarks of tiled volumes)",
+        "0"}},
       {"host-cache-mib",
        {"host-cache-mib",
         "volumes kept in host memory: uploaded ones, and builtin and file ones, each", "2048"}},
@@ -197,6 +202,7 @@ int main(int argc, char** argv) {
   options.data_dir = flags["data-dir"].value;
   options.shared_data_dir = flags["shared-data-dir"].value == "1";
   options.device_budget = std::uint64_t(number("device-budget-mib")) << 20;
+  options.tile_voxels = int(std::max(0ll, number("tile-voxels")));
   options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
   options.frame_cache_bytes = std::uint64_t(number("frame-cache-mib")) << 20;
   options.mie_cache_bytes = std::uint64_t(number("mie-cache-mib")) << 20;

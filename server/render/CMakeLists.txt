@@ -3,6 +3,7 @@ add_library(penumbra_render
   src/context.cpp
   src/device_memory.cpp
   src/bricks.cpp
+  src/volume_tiles.cpp
   src/slicing.cpp
   src/error_estimate.cpp
   src/tf_tables.cpp

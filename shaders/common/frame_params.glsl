@@ -3,6 +3,9 @@
 // static_asserts the size and offsets.
 // Clip planes a scene may set (protocol::kMaxClipPlanes).
 const int PEN_MAX_CLIP_PLANES = 6;
+// A volume beyond one 3D image of the device (maxImageDimension3D, maxMemoryAllocationSize) is
+// held as tiles, at most two along each axis (pass_common.glsl volume_value).
+const int PEN_MAX_VOLUME_TILES = 8;
 
 struct PenFrameParams {
   vec4 box_half;          // xyz: half extent of the volume box (world); w: 1 / opacity_unit_distance
@@ -63,6 +66,8 @@ struct PenFrameParams {
   // Multiple scattering (SPEC_MULTIPLE; multiple.glsl, server/diffusion/diffusion.h).
   vec4 multiple;          // x: the phase function's g; y: a bound on the source per unit of
                           // the scattering colour (early termination); z, w: -
+  ivec4 volume_tiles;     // SPEC_TILED: xyz: the first tile's voxels along each axis (without
+                          // the one voxel it shares with the next tile); w: tiles (at most 8)
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame

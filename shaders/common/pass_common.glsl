@@ -3,7 +3,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(std140, binding = 0) uniform FrameParamsBlock { PenFrameParams params; };
 layout(push_constant) uniform ChunkBlock { PenChunk chunk; };
-layout(binding = 1) uniform sampler3D volume_texture;   // scalar values, volume units, R32F
+// Scalar values (R16 unorm or R32F): one image, or with SPEC_TILED the volume's tiles.
+layout(binding = 1) uniform sampler3D volume_texture[PEN_MAX_VOLUME_TILES];
 layout(binding = 2) uniform sampler1D tf_color_opacity;  // rgb: colour, a: -log2(1 - a(s))
 layout(binding = 3) uniform sampler1D tf_anisotropy;     // r: g(s)
 
@@ -19,14 +20,49 @@ layout(constant_id = 9) const int SPEC_CLIP_PLANES = 0;
 layout(constant_id = 10) const int SPEC_CHROMATIC = 0;
 // Eye pass: 1 where the scene has a gradient surface term (params.surface, surface.glsl).
 layout(constant_id = 11) const int SPEC_SURFACE_TERM = 0;
+// 1 where the volume is held as tiles (params.volume_tiles; volume_value below).
+layout(constant_id = 14) const int SPEC_TILED = 0;
 
 float tf_coordinate(float value) {
   return (value - params.tf_domain.x) * params.tf_domain.y + params.tf_domain.z;
 }
 
 // Volume value at a world position (the box spans the outer voxel faces, DESIGN.md).
+//
+// Tiled (SPEC_TILED): the volume's voxels are cut into at most 2 x 2 x 2 tiles, the first along
+// each axis params.volume_tiles.xyz voxels long, and tile t's image (at volume_texture[t.x +
+// 2 t.y + 4 t.z]) holds its own voxels and, where a second tile follows, that tile's first
+// voxel. Trilinear filtering at voxel coordinate v (voxel centres at integers) reads voxels
+// floor(v) and floor(v) + 1: the tile of floor(v) holds both, so the value is the one image's,
+// without seams. At the volume's faces a tile's image ends where the volume does, and its clamp
+// to the edge is the volume's. No integer division (lavapipe runs it lane by lane): with two
+// tiles at most per axis, the tile is whether v has passed the first tile's length.
 float volume_value(vec3 x) {
-  return texture(volume_texture, x / (2.0 * params.box_half.xyz) + 0.5).r * params.tf_domain.w;
+  vec3 uvw = x / (2.0 * params.box_half.xyz) + 0.5;
+  if (SPEC_TILED == 0) return texture(volume_texture[0], uvw).r * params.tf_domain.w;
+  vec3 dims = vec3(params.volume_dims.xyz), core = vec3(params.volume_tiles.xyz);
+  vec3 v = uvw * dims - 0.5;
+  vec3 t = step(core, v);  // 1 past the first tile (never where an axis has one tile: v < dims)
+  vec3 lo = t * core, hi = min(dims, lo + core + 1.0);
+  vec3 local = (v - lo + 0.5) / (hi - lo);
+  // Each image is named by a constant index (an index that differs between invocations needs
+  // shaderSampledImageArrayNonUniformIndexing, which lavapipe lacks); neighbouring invocations
+  // mostly take the same branch.
+  float texel;
+  if (t.z == 0.0) {
+    if (t.y == 0.0) {
+      texel = t.x == 0.0 ? texture(volume_texture[0], local).r : texture(volume_texture[1], local).r;
+    } else {
+      texel = t.x == 0.0 ? texture(volume_texture[2], local).r : texture(volume_texture[3], local).r;
+    }
+  } else {
+    if (t.y == 0.0) {
+      texel = t.x == 0.0 ? texture(volume_texture[4], local).r : texture(volume_texture[5], local).r;
+    } else {
+      texel = t.x == 0.0 ? texture(volume_texture[6], local).r : texture(volume_texture[7], local).r;
+    }
+  }
+  return texel * params.tf_domain.w;
 }
 
 // (t_near, t_far) of a ray through a box. Needs camera.glsl (pen_ray_box).

@@ -14,8 +14,11 @@ slab by slab so the client holds it once), and reports
 
 and the ratios against the smallest size, so that frame time is seen against voxel count.
 
+With --tiled, each volume is also rendered by a second daemon that holds it as 2 x 2 x 2 tiles
+(--tile-voxels), the frame time against the one-image daemon's.
+
 Usage: tests/bench/bench_volumes.py [--build build] [--sizes 256,512,1024x1024x512] [--frames 5]
-       [--json out.json]
+       [--tiled] [--json out.json]
 """
 import argparse
 import json
@@ -58,12 +61,12 @@ def phantom(nx, ny, nz):
 
 
 class Daemon:
-    def __init__(self, build):
+    def __init__(self, build, flags=()):
         self.dir = tempfile.mkdtemp(prefix="penumbra_bench_volumes_")
         exe = os.path.join(build, "penumbrad")
         self.log = open(os.path.join(self.dir, "log"), "w+")
         self.proc = subprocess.Popen([exe, "--port", "0", "--data-dir",
-                                      os.path.join(self.dir, "data")],
+                                      os.path.join(self.dir, "data"), *flags],
                                      stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.time() + 60
         self.port = None
@@ -123,12 +126,32 @@ def header_ms(headers, name):
         return float("nan")
 
 
+def frames(daemon, volume_id, count):
+    """The first frame's wall time and headers, then `count` frames one degree apart."""
+    t0 = time.time()
+    _, first_headers, _ = daemon.request("POST", "/v1/render",
+                                         json.dumps(scene(volume_id, 0)).encode())
+    first_ms = (time.time() - t0) * 1000
+    times, slices, predicted, tiles = [], [], [], set()
+    for i in range(count):
+        t0 = time.time()
+        _, h, _ = daemon.request("POST", "/v1/render", json.dumps(scene(volume_id, i + 1)).encode())
+        times.append((time.time() - t0) * 1000)
+        slices.append(h.get("X-Penumbra-Slices", "?"))
+        predicted.append(h.get("X-Penumbra-Predicted-Error", "?"))
+        tiles.add(h.get("X-Penumbra-Volume-Tiles", "?"))
+    return first_ms, first_headers, times, slices, predicted, tiles
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--build", default="build")
     parser.add_argument("--sizes", default="256,512,1024x1024x512")
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--json")
+    parser.add_argument("--tiled", action="store_true",
+                        help="also render each volume held as 2 x 2 x 2 tiles (a daemon with "
+                             "--tile-voxels half its longest axis) and compare frame times")
     args = parser.parse_args()
 
     daemon = Daemon(args.build)
@@ -151,18 +174,8 @@ def main():
             volume_id = info["id"]
             downsampled = info.get("downsample", [1, 1, 1]) != [1, 1, 1]
 
-            t0 = time.time()
-            _, first_headers, _ = daemon.request("POST", "/v1/render",
-                                                 json.dumps(scene(volume_id, 0)).encode())
-            first_ms = (time.time() - t0) * 1000
-            times, slices, predicted = [], [], []
-            for i in range(args.frames):
-                t0 = time.time()
-                _, h, _ = daemon.request("POST", "/v1/render",
-                                         json.dumps(scene(volume_id, i + 1)).encode())
-                times.append((time.time() - t0) * 1000)
-                slices.append(h.get("X-Penumbra-Slices", "?"))
-                predicted.append(h.get("X-Penumbra-Predicted-Error", "?"))
+            first_ms, first_headers, times, slices, predicted, tiles = frames(
+                daemon, volume_id, args.frames)
             row = {"dims": [nx, ny, nz], "voxels": nx * ny * nz, "body_mib": round(mib, 1),
                    "status": status, "stored_dims": info["dims"], "downsampled": downsampled,
                    "upload_s": round(upload_s, 2), "upload_mb_s": round(mib * 1.048576 / upload_s, 1),
@@ -174,7 +187,21 @@ def main():
                    "first_render_ms": header_ms(first_headers, "Render-Ms"),
                    "frame_ms_median": round(statistics.median(times), 1),
                    "frame_ms_all": [round(t, 1) for t in times],
-                   "slices": slices, "predicted_error": predicted}
+                   "slices": slices, "predicted_error": predicted, "tiles": sorted(tiles)}
+            if args.tiled:
+                side = (max(nx, ny, nz) + 1) // 2
+                tiled = Daemon(args.build, ["--tile-voxels", str(side)])
+                try:
+                    tiled.request("POST", f"/v1/volumes?dims={nx},{ny},{nz}&dtype=uint16",
+                                  phantom(nx, ny, nz), "application/octet-stream")
+                    _, _, t_times, t_slices, _, t_tiles = frames(tiled, volume_id, args.frames)
+                finally:
+                    tiled.stop()
+                row["tiled_frame_ms_median"] = round(statistics.median(t_times), 1)
+                row["tiled_tiles"] = sorted(t_tiles)
+                row["tiled_slices"] = t_slices
+                row["tiled_over_one_image"] = round(row["tiled_frame_ms_median"] /
+                                                    row["frame_ms_median"], 2)
             rows.append(row)
             print(json.dumps(row), flush=True)
     finally:
@@ -194,6 +221,14 @@ def main():
               f" {r['first_render_ms']:.0f}) | {r['frame_ms_median']} |"
               f" {'/'.join(sorted(set(r['slices'])))} | {'/'.join(sorted(set(r['predicted_error'])))} |"
               f" {r['voxels'] / base['voxels']:.1f}x | {r['frame_ms_median'] / base['frame_ms_median']:.2f}x |")
+    if args.tiled:
+        print()
+        print("| dims | tiles | frame ms (median) | one image frame ms | tiled / one image |")
+        print("|---|---|---:|---:|---:|")
+        for r in rows:
+            print(f"| {'x'.join(map(str, r['dims']))} | {'/'.join(r['tiled_tiles'])} |"
+                  f" {r['tiled_frame_ms_median']} | {r['frame_ms_median']} |"
+                  f" {r['tiled_over_one_image']}x |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -827,6 +827,28 @@ TEST_F(Daemon, AnUploadIsStreamedNotHeldInMemory) {
   expect_serving();
 }
 
+// A daemon told to hold volumes as tiles (--tile-voxels, what a volume past one device image
+// gets) renders the frame a daemon with one image renders, and says so.
+TEST_F(Daemon, TiledVolumesRenderTheFramesOfOneImage) {
+  std::map<int, image::Frame> frames;
+  for (int tile : {0, 20}) {
+    start({"--tile-voxels", std::to_string(tile)});
+    const std::string id =
+        upload_raw(float_ball(32, 0.45), "32,32,32", "float32", tile ? 200 : 201);
+    ASSERT_TRUE(is_hex64(id));
+    auto r = render(id_scene(id, "exr"));
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << r->body;
+    EXPECT_EQ(r->get_header_value("X-Penumbra-Volume-Tiles"), tile ? "8" : "1");
+    frames[tile] = decode_body(r->body);
+    EXPECT_EQ(stop(), 0);
+  }
+  EXPECT_LT(max_abs_difference(frames[0], frames[20]), 2e-5);
+  double peak = 0;
+  for (float c : frames[0].rgba) peak = std::max(peak, double(c));
+  EXPECT_GT(peak, 0.05);
+}
+
 TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
   start();
   const std::string a = upload_raw(float_ball(32, 0.4), "32,32,32", "float32");

@@ -221,6 +221,7 @@ const STATS = [
   ['X-Penumbra-Thin-Light', 'thin light'],
   ['X-Penumbra-Chromatic', 'chromatic'],
   ['X-Penumbra-Surface-Term', 'surface term'],
+  ['X-Penumbra-Volume-Tiles', 'volume tiles'],
   ['X-Penumbra-Multiple-Scattering', 'multiple scattering'],
   ['X-Penumbra-Multiple-Scattering-Reason', 'multiple scattering, why'],
   ['X-Penumbra-Multiple-Ms', 'diffusion solve ms'],

@@ -93,7 +93,7 @@ constexpr const char* kExposedHeaders =
     "X-Penumbra-Light-Pass, X-Penumbra-Phase-Path, X-Penumbra-Precision, "
     "X-Penumbra-Preintegrated, X-Penumbra-Space-Skipping, X-Penumbra-Surfaces, "
     "X-Penumbra-Light-Events, X-Penumbra-Thin-Light, X-Penumbra-Chromatic, "
-    "X-Penumbra-Surface-Term, X-Penumbra-Multiple-Scattering, "
+    "X-Penumbra-Surface-Term, X-Penumbra-Volume-Tiles, X-Penumbra-Multiple-Scattering, "
     "X-Penumbra-Multiple-Scattering-Reason, X-Penumbra-Multiple-Ms, X-Penumbra-Model-Error, "
     "X-Penumbra-Lights, "
     "X-Penumbra-Light-Slices, "

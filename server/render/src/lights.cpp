@@ -178,6 +178,7 @@ Result<RenderOutput> render_lights(RendererImpl& impl, const scene::FrameSetup& 
                                 ? std::max(total.model_error, st.model_error)
                                 : st.model_error;
       total.upload_ms += st.upload_ms;
+      total.volume_tiles = st.volume_tiles;
       total.estimate_ms += st.estimate_ms;
       total.render_ms += st.render_ms;
       total.light_ms += st.light_ms;

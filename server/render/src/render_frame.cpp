@@ -36,6 +36,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   auto resident_volume = resident(volume, stats.upload_ms);
   if (!resident_volume) return resident_volume.error();
   ResidentVolume& vol = **resident_volume;
+  stats.volume_tiles = vol.layout.tiles();
   auto t0 = Clock::now();
 
   const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
@@ -341,8 +342,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   const TfTables& tables = in.tables;
   const std::vector<std::uint8_t>& occupancy = in.occupancy;
   const glm::dvec3 clip_lo = in.clip_lo, clip_hi = in.clip_hi;
-  const glm::ivec3 dims(vol.image.desc.extent.width, vol.image.desc.extent.height,
-                        vol.image.desc.extent.depth);
+  const glm::ivec3 dims = vol.layout.dims;
   const bool fp16 = choice.fp16, light_on = choice.light_on;
   const int phase_path = choice.phase_path;
   const int normalization = int(setup.phase.normalization);
@@ -434,6 +434,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     p.clip_planes[i] = i < planes ? glm::vec4(setup.clip.planes[i]) : glm::vec4(0, 0, 0, 1);
   p.clip_counts = glm::ivec4(planes, setup.clip.light_clipped ? planes : 0, 0, 0);
   p.volume_dims = glm::ivec4(dims, BrickGrid::kBrick);
+  p.volume_tiles = glm::ivec4(vol.layout.core, vol.layout.tiles());
   const glm::dvec3 k = setup.tf.extinction;
   p.extinction = v4(k, 100.0 / std::min({k.x, k.y, k.z}));
   const scene::SurfaceSetup& sf = setup.surface;
@@ -473,13 +474,20 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     vk::DescriptorImageInfo shared_infos[] = {sampled(tf_integral_a, ro),
                                               sampled(tf_integral_b, ro),
                                               {*nearest, *vol.occupancy.view, ro}};
+    // Binding 1 of both sets: the volume's image, or its tiles each at its slot (the unused
+    // entries repeat the first: every descriptor of the array must be valid).
+    std::array<vk::DescriptorImageInfo, gpu::PEN_MAX_VOLUME_TILES> volume_infos;
+    volume_infos.fill(sampled(vol.tiles[0], ro));
+    for (int i = 0; i < vol.layout.tiles(); ++i)
+      volume_infos[std::size_t(TileLayout::slot(vol.layout.tile(i)))] =
+          sampled(vol.tiles[std::size_t(i)], ro);
     vk::DescriptorImageInfo light_infos[] = {
-        sampled(vol.image, ro),
+        volume_infos[0],
         sampled(tf_color, ro),
         sampled(tf_anisotropy, ro),
         {nullptr, grid_pass ? *point_grid.view : *fr.light_buffers.view, general},
         {nullptr, *fr.light_carry.view, general}};
-    vk::DescriptorImageInfo eye_infos[] = {sampled(vol.image, ro),
+    vk::DescriptorImageInfo eye_infos[] = {volume_infos[0],
                                            sampled(tf_color, ro),
                                            sampled(tf_anisotropy, ro),
                                            sampled(fr.light_buffers, general),
@@ -499,12 +507,18 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     using T = vk::DescriptorType;
     add(*sets[0], 0, T::eUniformBuffer, nullptr, &ubo);
     add(*sets[1], 0, T::eUniformBuffer, nullptr, &ubo);
-    for (std::uint32_t b = 1; b <= 5; ++b)
+    for (std::uint32_t b = 2; b <= 5; ++b)
       add(*sets[0], b, b <= 3 ? T::eCombinedImageSampler : T::eStorageImage, &light_infos[b - 1],
           nullptr);
-    for (std::uint32_t b = 1; b <= 7; ++b)
+    for (std::uint32_t b = 2; b <= 7; ++b)
       add(*sets[1], b, b <= 5 ? T::eCombinedImageSampler : T::eStorageImage, &eye_infos[b - 1],
           nullptr);
+    for (int set = 0; set < 2; ++set)
+      writes.push_back({.dstSet = *sets[set],
+                        .dstBinding = 1,
+                        .descriptorCount = std::uint32_t(volume_infos.size()),
+                        .descriptorType = T::eCombinedImageSampler,
+                        .pImageInfo = volume_infos.data()});
     for (std::uint32_t b = 8; b <= 10; ++b)
       for (int set = b <= 9 ? 0 : 1; set < 2; ++set)
         add(*sets[set], b, T::eCombinedImageSampler, &shared_infos[b - 8], nullptr);
@@ -529,19 +543,21 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     // Clip planes (SPEC_CLIP_PLANES) only where the scene has them: the loops over them are
     // compiled out of every other frame's passes.
     const int clip_planes = setup.clip.planes.empty() ? 0 : 1;
-    vk::Pipeline light_pipeline =
-        light_on && !choice.point
-            ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin, clip_planes, 0, 0})
-            : vk::Pipeline{};
+    const int tiled = vol.layout.tiled() ? 1 : 0;  // SPEC_TILED
+    vk::Pipeline light_pipeline = light_on && !choice.point
+                                      ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin,
+                                                     clip_planes, 0, 0, 0, 0, tiled})
+                                      : vk::Pipeline{};
     vk::Pipeline grid_pipeline =
-        grid_pass ? pipeline(2, {1, 0, 0, 0, 0, 0, 0, 0, 0, clip_planes, 0, 0, 1}) : vk::Pipeline{};
+        grid_pass ? pipeline(2, {1, 0, 0, 0, 0, 0, 0, 0, 0, clip_planes, 0, 0, 1, 0, tiled})
+                  : vk::Pipeline{};
     vk::Pipeline eye_pipeline = pipeline(
         1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
             : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
                          : gpu::PEN_LIGHT_OFF,
             phase_path, normalization, g_source, preintegration, skipping, choice.surfaces ? 1 : 0,
             light_on && choice.light_events ? 1 : 0, thin, clip_planes, chromatic ? 1 : 0,
-            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0, field ? 1 : 0});
+            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0, field ? 1 : 0, tiled});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next

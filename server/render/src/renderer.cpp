@@ -40,11 +40,14 @@ Status RendererImpl::init() {
                          std::uint32_t field_textures = 0) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
       std::uint32_t i = 0;
-      for (T t : types)
+      for (T t : types) {
+        // Binding 1: the volume's image or tiles (pass_common.glsl volume_texture).
+        const std::uint32_t count = i == 1 ? std::uint32_t(gpu::PEN_MAX_VOLUME_TILES) : 1;
         bindings.push_back({.binding = i++,
                             .descriptorType = t,
-                            .descriptorCount = 1,
+                            .descriptorCount = count,
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
+      }
       for (std::uint32_t b = 8; b <= last_shared; ++b)
         bindings.push_back({.binding = b,
                             .descriptorType = T::eCombinedImageSampler,
@@ -91,7 +94,9 @@ Status RendererImpl::init() {
         device, vk::ShaderModuleCreateInfo{.codeSize = shaders::light_grid_spv_words * 4,
                                            .pCode = shaders::light_grid_spv});
     vk::DescriptorPoolSize sizes[] = {
-        {T::eUniformBuffer, 2}, {T::eCombinedImageSampler, 20}, {T::eStorageImage, 4}};
+        {T::eUniformBuffer, 2},
+        {T::eCombinedImageSampler, 20 + 2 * std::uint32_t(gpu::PEN_MAX_VOLUME_TILES)},
+        {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
         vk::DescriptorPoolCreateInfo{.flags = vk::DescriptorPoolCreateFlagBits::eFreeDescriptorSet,
@@ -237,16 +242,17 @@ Status RendererImpl::ensure_point_grid(glm::ivec3 nodes) {
 }
 
 vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
-  auto key = std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source,
-                             k.preintegration, k.skipping, k.surfaces, k.light_events, k.thin_light,
-                             k.clip_planes, k.chromatic, k.surface_term, k.point, k.multiple);
+  auto key =
+      std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source, k.preintegration,
+                      k.skipping, k.surfaces, k.light_events, k.thin_light, k.clip_planes,
+                      k.chromatic, k.surface_term, k.point, k.multiple, k.tiled);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 14;
+  constexpr std::uint32_t kCount = 15;
   const std::int32_t values[kCount] = {
       k.light,     k.phase_path,   k.normalization, k.g_source,   k.preintegration,
       k.skipping,  k.surfaces,     k.light_events,  k.thin_light, k.clip_planes,
-      k.chromatic, k.surface_term, k.point,         k.multiple};
+      k.chromatic, k.surface_term, k.point,         k.multiple,   k.tiled};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};
@@ -275,39 +281,64 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
   // 8-bit weights (errors up to 5e-3 of the range) but 16-bit ones in float; float32 as R32F.
   const bool integer = volume.dtype != formats::Dtype::float32;
   const std::uint64_t texel_bytes = integer ? 2 : 4;
-  const std::uint64_t bytes = volume.voxel_count() * texel_bytes;
-  ImageDesc desc{
-      vk::ImageType::e3D,
-      integer ? vk::Format::eR16Unorm : vk::Format::eR32Sfloat,
-      {std::uint32_t(volume.dims[0]), std::uint32_t(volume.dims[1]), std::uint32_t(volume.dims[2])},
-      1,
-      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
-      vk::ImageViewType::e3D};
-  const auto& lim = ctx.limits;
-  for (int a = 0; a < 3; ++a)
-    if (std::uint32_t(volume.dims[a]) > lim.maxImageDimension3D)
-      return Error{"volume_too_large",
-                   "volume dims exceed the device's largest 3D image (" +
-                       std::to_string(lim.maxImageDimension3D) + " voxels per axis)",
-                   "volume"};
-  // Least recently used volumes make room; a volume that cannot fit at all fails with sizes.
-  for (;;) {
-    auto image = memory.create_image(desc, "volume texture");
-    auto staging = image ? memory.create_buffer(bytes, vk::BufferUsageFlagBits::eTransferSrc,
-                                                MemoryDomain::upload, "volume staging")
-                         : Result<Buffer>(image.error());
-    if (image && staging) {
-      if (integer) {
-        const float to_texel = volume.dtype == formats::Dtype::uint8 ? 257.0f : 1.0f;
-        auto* texels = static_cast<std::uint16_t*>(staging->mapped);
-        for (std::size_t i = 0; i < volume.voxel_count(); ++i)
-          texels[i] = std::uint16_t(std::lround(volume.values[i] * to_texel));
-      } else {
-        std::memcpy(staging->mapped, volume.values.data(), bytes);
-      }
+  const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
+  // One image where the device's limits allow, else tiles (volume_tiles.h); each image is one
+  // allocation, so maxMemoryAllocationSize bounds it as maxImageDimension3D does its axes.
+  // Half the budget at most, so that an image's staging copy and a frame's buffers fit beside it.
+  const std::uint64_t max_image_bytes = std::min<std::uint64_t>(
+      ctx.report.max_allocation_bytes > 0 ? ctx.report.max_allocation_bytes : UINT64_MAX,
+      options.memory_budget / 2);
+  auto layout = plan_tiles(dims, texel_bytes, ctx.limits.maxImageDimension3D, max_image_bytes,
+                           options.tile_voxels);
+  if (!layout) return layout.error();
+  const float to_texel = volume.dtype == formats::Dtype::uint8 ? 257.0f : 1.0f;
+  // Tile by tile, each through its own staging buffer (so the staging memory is one tile's);
+  // least recently used volumes make room, and a volume that cannot fit fails with sizes.
+  const auto upload_tiles = [&](std::vector<Image>& tiles) -> Status {
+    for (int index = 0; index < layout->tiles(); ++index) {
+      const glm::ivec3 t = layout->tile(index);
+      const glm::ivec3 lo = layout->lo(t), extent = layout->hi(t) - lo;
+      ImageDesc desc{vk::ImageType::e3D,
+                     integer ? vk::Format::eR16Unorm : vk::Format::eR32Sfloat,
+                     {std::uint32_t(extent.x), std::uint32_t(extent.y), std::uint32_t(extent.z)},
+                     1,
+                     vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
+                     vk::ImageViewType::e3D};
+      auto image = memory.create_image(desc, layout->tiled() ? "volume tile" : "volume texture");
+      if (!image) return image.error();
+      const std::uint64_t bytes =
+          std::uint64_t(extent.x) * std::uint64_t(extent.y) * std::uint64_t(extent.z) * texel_bytes;
+      auto staging = memory.create_buffer(bytes, vk::BufferUsageFlagBits::eTransferSrc,
+                                          MemoryDomain::upload, "volume staging");
+      if (!staging) return staging.error();
+      auto* texels16 = static_cast<std::uint16_t*>(staging->mapped);
+      auto* texels32 = static_cast<float*>(staging->mapped);
+      std::size_t out = 0;
+      for (int z = lo.z; z < lo.z + extent.z; ++z)
+        for (int y = lo.y; y < lo.y + extent.y; ++y) {
+          const float* row =
+              volume.values.data() +
+              (std::size_t(z) * std::size_t(dims.y) + std::size_t(y)) * std::size_t(dims.x) +
+              std::size_t(lo.x);
+          if (integer) {
+            for (int x = 0; x < extent.x; ++x)
+              texels16[out++] = std::uint16_t(std::lround(row[x] * to_texel));
+          } else {
+            std::memcpy(texels32 + out, row, std::size_t(extent.x) * sizeof(float));
+            out += std::size_t(extent.x);
+          }
+        }
       Status st = ctx.submit_and_wait(
           [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
-      if (!st) return st.error();
+      if (!st) return st;
+      tiles.push_back(std::move(*image));
+    }
+    return Ok{};
+  };
+  for (;;) {
+    std::vector<Image> tiles;
+    Status uploaded = upload_tiles(tiles);
+    if (uploaded) {
       const double value_scale = volume.dtype == formats::Dtype::uint8    ? 255.0
                                  : volume.dtype == formats::Dtype::uint16 ? 65535.0
                                                                           : 1.0;
@@ -327,7 +358,8 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                                MemoryDomain::upload, "brick occupancy staging");
       if (!occupancy_staging) return occupancy_staging.error();
       ResidentVolume entry{volume.id,
-                           std::move(*image),
+                           *layout,
+                           std::move(tiles),
                            std::move(bricks),
                            std::move(*occupancy),
                            std::move(*occupancy_staging),
@@ -337,8 +369,8 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
       upload_ms = ms_since(t0);
       return &pos->second;
     }
-    const Error& error = image ? staging.error() : image.error();
-    if (error.code != "out_of_device_memory" || volumes.empty()) return error;
+    tiles.clear();  // this volume's partial tiles go before another is evicted
+    if (uploaded.error().code != "out_of_device_memory" || volumes.empty()) return uploaded.error();
     auto lru = std::min_element(volumes.begin(), volumes.end(), [](const auto& a, const auto& b) {
       return a.second.last_used < b.second.last_used;
     });

@@ -24,6 +24,7 @@
 #include "shared_math.h"
 #include "tf_tables.h"
 #include "vk.h"
+#include "volume_tiles.h"
 
 namespace penumbra::render {
 
@@ -99,7 +100,8 @@ inline void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, co
 
 struct ResidentVolume {
   std::string id;
-  Image image;
+  TileLayout layout;         // one image, or tiles (volume_tiles.h)
+  std::vector<Image> tiles;  // layout.tiles() images, x fastest
   BrickGrid bricks;
   Image occupancy;  // one byte per brick, rewritten each frame for its transfer function
   Buffer occupancy_staging;
@@ -145,8 +147,9 @@ class RendererImpl {
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
   // By pass (0 light, 1 eye, 2 light grid) and PipelineKey.
-  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
-           vk::raii::Pipeline>
+  std::map<
+      std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
+      vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
@@ -177,7 +180,8 @@ class RendererImpl {
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
-        light_events, thin_light, clip_planes, chromatic, surface_term, point = 0, multiple = 0;
+        light_events, thin_light, clip_planes, chromatic, surface_term, point = 0, multiple = 0,
+                                                                        tiled = 0;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);

@@ -233,17 +233,18 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
     const render::DeviceReport& device = impl->context->report();
     formats::LoadLimits& limits = impl->load_limits;
     limits = options.load_limits;
-    if (device.max_image_dimension_3d > 0)
+    // Two tiles per axis (8 in all, render::kMaxVolumeTiles), each within the device's
+    // largest 3D image, and 4 bytes a voxel (float32's, the most a dtype takes) within half the
+    // device budget: the rest holds a frame's buffers while a tile's staging copy uploads.
+    if (device.max_image_dimension_3d > 1)
       limits.max_dim = int(std::min<std::uint64_t>(std::uint64_t(std::max(limits.max_dim, 1)),
-                                                   device.max_image_dimension_3d));
-    std::uint64_t texel_bytes = options.device_budget / 2;
-    if (device.max_allocation_bytes > 0)
-      texel_bytes = std::min(texel_bytes, device.max_allocation_bytes);
-    limits.max_voxels =
-        std::min<std::uint64_t>(limits.max_voxels, std::max<std::uint64_t>(texel_bytes / 4, 1));
+                                                   2 * (device.max_image_dimension_3d - 1)));
+    limits.max_voxels = std::min<std::uint64_t>(
+        limits.max_voxels, std::max<std::uint64_t>(options.device_budget / 2 / 4, 1));
   }
-  auto renderer =
-      render::Renderer::create(*impl->context, {.memory_budget = options.device_budget});
+  auto renderer = render::Renderer::create(
+      *impl->context,
+      {.memory_budget = options.device_budget, .tile_voxels = glm::ivec3(options.tile_voxels)});
   if (!renderer) return renderer.error();
   impl->renderer = std::move(*renderer);
   RenderServiceImpl* raw = impl.get();

@@ -24,13 +24,14 @@ namespace penumbra::formats {
 // while they are read) and what a loaded Volume may hold (host cache, device memory and the
 // device's largest 3D image). A source within the first but beyond the second is box-averaged
 // by the smallest integer factor per axis that fits (`downsample`), and the factor and source
-// dims are reported in the Volume; with `downsample` off it is refused. Bricking is not
-// offered: one 3D image per volume keeps the slicer simple, and 512^3 is the budget anyway.
+// dims are reported in the Volume; with `downsample` off it is refused. These defaults are
+// for callers without a device (the CLI's files, tests); the daemon's follow its device and
+// budgets (service::RenderService::load_limits: tiles of its largest 3D image).
 struct LoadLimits {
   std::uint64_t max_voxels = 512ull * 512 * 512;  // per loaded volume (512 MiB as float32)
   std::uint64_t max_decoded_bytes = 1ull << 31;   // source samples after decompression (bombs)
-  // Per axis of a loaded volume: 2048 is lavapipe's maxImageDimension3D and the smallest
-  // that desktop Vulkan drivers report; the renderer still checks its own device's limit.
+  // Per axis of a loaded volume: 2048, the smallest maxImageDimension3D that desktop Vulkan
+  // drivers report (lavapipe: 4096); the renderer tiles beyond its own device's.
   int max_dim = 2048;
   bool downsample = true;                        // false: beyond max_voxels/max_dim is an error
   std::uint64_t max_source_voxels = 1ull << 34;  // what a file may declare when downsampling

@@ -40,6 +40,10 @@ enum class LightEvents { automatic, on, off };
 // never (benchmarks and tests). Explicit plans keep the integral.
 enum class ThinLight { automatic, on, off };
 
+// A volume beyond one 3D image of the device is held as at most this many tiles, each within
+// maxImageDimension3D per axis and maxMemoryAllocationSize (shaders/common/frame_params.glsl).
+inline constexpr int kMaxVolumeTiles = 8;
+
 struct RendererOptions {
   std::uint64_t memory_budget = 4ull << 30;         // device memory for volumes and frames
   // Bound on one chunk's light-buffer array. A chunk is one device submission where a frame
@@ -54,6 +58,9 @@ struct RendererOptions {
   SpaceSkipping space_skipping = SpaceSkipping::automatic;
   LightEvents light_events = LightEvents::automatic;
   ThinLight thin_light = ThinLight::automatic;
+  // Voxels per tile along each axis for every volume (0: one image where the device allows,
+  // tiles only beyond its limits). Tests set it to cut small volumes into tiles.
+  glm::ivec3 tile_voxels{0, 0, 0};
 };
 
 // One light's part of a frame of several (scene::FrameSetup::more_lights).
@@ -79,6 +86,7 @@ struct FrameStats {
   bool thin_light = false;      // light at each slab's middle plane, not the slab integral
   bool chromatic = false;       // extinction per colour channel (the eye's T per channel)
   bool surface_term = false;    // the gradient surface term blended with the phase function
+  int volume_tiles = 1;         // images the volume is held in (tiles beyond one device image)
   // Multiple scattering (quality.multiple_scattering; penumbra/diffusion): whether the frame
   // adds the diffuse light, and why where the scene asked for "auto" or "on"; its field's grid
   // side (cells along the longest axis) and the time its solve took (0 when cached).

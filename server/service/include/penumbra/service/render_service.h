@@ -26,6 +26,7 @@ struct ServiceOptions {
   std::filesystem::path data_dir = "penumbra-data";
   bool shared_data_dir = false;  // replicas use data_dir at once (store::Sharing::shared)
   std::uint64_t device_budget = 4ull << 30;        // device memory for volumes and frames
+  int tile_voxels = 0;  // > 0: every volume as tiles of this side (render::RendererOptions)
   std::uint64_t host_cache_bytes = 2ull << 30;     // volumes kept in host memory: uploaded ones,
                                                    // and builtin and path ones, each this much
   std::uint64_t frame_cache_bytes = 256ull << 20;  // encoded frames kept by ETag
@@ -83,11 +84,11 @@ class RenderService {
   std::vector<std::string> scene_ids() const;
 
   store::VolumeStore& volumes();
-  // options.load_limits bounded by the device: one volume is one 3D image, so each axis within
+  // options.load_limits bounded by the device: a volume is at most 2 x 2 x 2 tiles of the
+  // device's largest 3D image (render::kMaxVolumeTiles), so each axis within twice
   // maxImageDimension3D, and its texels (4 bytes a voxel, float32's, the most a dtype takes)
-  // within maxMemoryAllocationSize and half the device budget (its staging copy takes as
-  // much while it uploads). Beyond them a volume is box-averaged (or refused with downsample
-  // off), and the answer says so.
+  // within half the device budget. Beyond them a volume is box-averaged (or refused with
+  // downsample off), and the answer says so.
   const formats::LoadLimits& load_limits() const;
   // Uploaded phase tables (data_dir/phase-tables) and computed Mie tables (data_dir/mie-cache),
   // which scenes with phase.model "mie" are resolved against.
