@@ -4,17 +4,20 @@
 // format and, for a volume larger than the load limits, the source dims and the factor it was
 // box-averaged by.
 //
-// An upload never holds its file in memory: the body is streamed to a file in the store's
-// tmp/ as it arrives, read back through a memory mapping whose pages are let go as the
-// loaders pass them, and its values are written into the store as they are decoded
-// (store::PendingVolume). Resident memory stays at a few slices of the volume, whatever its
-// size (gzip NRRD and .nii.gz inflate their samples in memory; DICOM and OpenVDB are
-// assembled in memory: GDCM and OpenVDB read whole slices and grids).
+// An upload never holds its volume in memory: its values are written into the store as they
+// are decoded (store::PendingVolume). A body over 32 MiB is not held either: it is streamed to
+// a file in the store's tmp/ as it arrives and read back through a memory mapping whose pages
+// are let go as the loaders pass them. Resident memory stays at a few slices of the volume,
+// whatever its size (gzip NRRD and .nii.gz inflate their samples in memory; DICOM and OpenVDB
+// are assembled in memory: GDCM and OpenVDB read whole slices and grids). A smaller body is
+// read into memory, within the body budget, so that it needs no disk but its stored file.
 #include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <charconv>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <optional>
 
@@ -23,6 +26,7 @@
 #include "penumbra/formats/mapped_file.h"
 #include "penumbra/protocol/api.h"
 #include "penumbra/store/volume_store.h"
+#include "request_checks.h"
 
 namespace penumbra::http {
 namespace {
@@ -45,10 +49,14 @@ std::optional<std::string> param(const httplib::Request& req, const char* name) 
   return req.get_param_value(name);
 }
 
+// Bodies up to this size are read into memory; larger ones are streamed to disk (BodyFile).
+constexpr std::uint64_t kBodyInMemoryBytes = std::uint64_t(32) << 20;
+
 // The upload's body, streamed into a file of its own (removed when this goes).
 class BodyFile {
  public:
-  explicit BodyFile(std::filesystem::path path) : path_(std::move(path)) {}
+  BodyFile(std::filesystem::path path, std::uint64_t length)
+      : path_(std::move(path)), length_(length) {}
   ~BodyFile() { ::unlink(path_.c_str()); }
   BodyFile(const BodyFile&) = delete;
   BodyFile& operator=(const BodyFile&) = delete;
@@ -60,6 +68,13 @@ class BodyFile {
     const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
     if (fd < 0) {
       error = io_error("cannot create", errno);
+      return false;
+    }
+    // The whole length first: a full disk is one clean error before the body is read.
+    const int reserved = ::posix_fallocate(fd, 0, off_t(length_));
+    if (reserved != 0 && reserved != EOPNOTSUPP && reserved != EINVAL) {
+      error = io_error("cannot reserve space for", reserved);
+      ::close(fd);
       return false;
     }
     std::uint64_t bytes = 0;
@@ -82,16 +97,21 @@ class BodyFile {
   }
 
  private:
-  Error io_error(const char* what, int err, std::uint64_t bytes = 0) const {
-    if (err == ENOSPC || err == EDQUOT)
+  Error io_error(const char* what, int err, std::uint64_t received = 0) const {
+    if (err == ENOSPC || err == EDQUOT) {
+      char mib[64];
+      std::snprintf(mib, sizeof mib, "%.2f MiB (%.2f MiB received)", double(length_) / 1048576.0,
+                    double(received) / 1048576.0);
       return {"storage_full",
-              "the data directory has no space for the upload's body (" +
-                  std::to_string(bytes >> 20) + " MiB received): " + std::strerror(err),
+              std::string("the data directory has no space for the upload's body of ") + mib +
+                  ": " + std::strerror(err),
               "body"};
+    }
     return {"io_error", std::string(what) + " " + path_.string() + ": " + std::strerror(err),
             "body"};
   }
   std::filesystem::path path_;
+  std::uint64_t length_;
 };
 
 }  // namespace
@@ -99,6 +119,14 @@ class BodyFile {
 void add_volume_routes(httplib::Server& server, Api& api) {
   server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res,
                                     const httplib::ContentReader& content) {
+    // A body past --max-body-mib is refused before the query is looked at, as for every other
+    // route: httplib drains it (so that the client can read the answer) and refuses it.
+    const std::uint64_t length =
+        std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10);
+    if (length > api.options.max_body_bytes) {
+      (void)content([](const char*, std::size_t) { return true; });
+      return send_error(res, transport_error(413, api.options.max_body_bytes));
+    }
     for (const auto& [key, _] : req.params)
       if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" && key != "volume")
         return send_error(res, {"unknown_field",
@@ -127,19 +155,35 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                         {"unsupported_media_type",
                          "send the volume file itself as the body, not a multipart form", "body"});
     store::VolumeStore& volumes = api.service.volumes();
-    BodyFile body(volumes.temp_path("upload"));
-    std::optional<Error> failed;
-    if (!body.receive(content, failed)) {
-      if (failed) send_error(res, *failed);
-      return;  // otherwise httplib answers (limits) or the client has gone
-    }
-    auto mapped = formats::MappedFile::open(body.path(), "body");
-    if (!mapped) return send_error(res, mapped.error());
     auto pending = volumes.begin_put();
     if (!pending) return send_error(res, pending.error());
-    formats::ReleasingSink sink(**pending, *mapped);
-    options.sink = &sink;
-    auto volume = formats::load_volume_bytes(mapped->bytes(), options);
+    // A small body is read into memory (within the body budget, as every other body), so that
+    // an upload needs no more disk than its stored file; a large one goes to a file of its own.
+    Result<formats::Volume> volume = Error{"internal", "", ""};
+    if (length <= kBodyInMemoryBytes) {
+      std::string body;
+      body.reserve(std::size_t(length));
+      if (!content([&](const char* data, std::size_t n) {
+            body.append(data, n);
+            return true;
+          }))
+        return;  // httplib answers (limits), or the client has gone
+      options.sink = pending->get();
+      volume = formats::load_volume_bytes(
+          std::span(reinterpret_cast<const std::uint8_t*>(body.data()), body.size()), options);
+    } else {
+      BodyFile body(volumes.temp_path("upload"), length);
+      std::optional<Error> failed;
+      if (!body.receive(content, failed)) {
+        if (failed) send_error(res, *failed);
+        return;  // otherwise httplib answers (limits) or the client has gone
+      }
+      auto mapped = formats::MappedFile::open(body.path(), "body");
+      if (!mapped) return send_error(res, mapped.error());
+      formats::ReleasingSink sink(**pending, *mapped);
+      options.sink = &sink;
+      volume = formats::load_volume_bytes(mapped->bytes(), options);
+    }
     if (!volume) return send_error(res, volume.error());
     nlohmann::json source = {
         {"format", volume->format},

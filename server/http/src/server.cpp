@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <ctime>
 #include <mutex>
+#include <optional>
 #include <regex>
 #include <sstream>
 #include <thread>
@@ -113,10 +114,12 @@ bool admit_body(Api& api, const httplib::Request& req, httplib::Response& res) {
         std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10),
         api.options.max_body_bytes);
   }
-  // Volume uploads go to disk as they arrive; every other body (a scene, a phase table) is
-  // read into memory, so those stay far below --max-body-mib.
+  // A document (a scene, a phase table: read into memory, where large volume uploads go to
+  // disk) past 64 MiB is refused unread; the answer says "Connection: close", as for "busy"
+  // below. (A body past --max-body-mib httplib refuses itself, draining it first.)
   constexpr std::uint64_t kMaxDocumentBytes = std::uint64_t(64) << 20;
-  if (bytes > kMaxDocumentBytes && !(req.method == "POST" && req.path == "/v1/volumes")) {
+  const bool upload = req.method == "POST" && req.path == "/v1/volumes";
+  if (bytes > kMaxDocumentBytes && !upload && bytes < api.options.max_body_bytes) {
     send_error(res, {"body_too_large",
                      "the request body has " + std::to_string(bytes >> 20) +
                          " MiB; documents (scenes, phase tables) may have at most 64 MiB, only "
