@@ -829,6 +829,25 @@ TEST_F(Daemon, AnUploadIsStreamedNotHeldInMemory) {
 
 // A daemon told to hold volumes as tiles (--tile-voxels, what a volume past one device image
 // gets) renders the frame a daemon with one image renders, and says so.
+// An upload refused for its query (before its body is read) still gets its answer, whatever
+// the body's size or kind, and stores nothing.
+TEST_F(Daemon, AnUploadRefusedForItsQueryIsAnsweredAfterItsBody) {
+  start();
+  auto c = client();
+  const std::string big(40 << 20, '\1');  // past the 32 MiB read into memory
+  auto unknown =
+      c.Post("/v1/volumes?dims=4096,4096,2&dtype=uint8&colour=1", big, "application/octet-stream");
+  EXPECT_API_ERROR(unknown, 400, "unknown_field", "colour");
+  auto bad_dims = c.Post("/v1/volumes?dims=0,4,4&dtype=uint8", big, "application/octet-stream");
+  ASSERT_TRUE(bad_dims) << httplib::to_string(bad_dims.error());
+  EXPECT_EQ(bad_dims->status, 422) << bad_dims->body;
+  httplib::MultipartFormDataItems form = {{"file", uint8_volume(), "v.raw", ""}};
+  auto multipart = c.Post("/v1/volumes?dims=32,32,32&dtype=uint8", form);
+  EXPECT_API_ERROR(multipart, 415, "unsupported_media_type", "body");
+  EXPECT_TRUE(volume_ids().empty());
+  expect_serving();
+}
+
 TEST_F(Daemon, TiledVolumesRenderTheFramesOfOneImage) {
   std::map<int, image::Frame> frames;
   for (int tile : {0, 20}) {

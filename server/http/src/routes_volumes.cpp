@@ -119,44 +119,51 @@ class BodyFile {
 void add_volume_routes(httplib::Server& server, Api& api) {
   server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res,
                                     const httplib::ContentReader& content) {
+    // A request refused before its body is read still has its body read (and dropped, as
+    // httplib did when it read every body before the handler), so that the client, still
+    // sending, gets the answer rather than a reset connection.
+    const auto refuse = [&](const Error& error) {
+      const auto drop = [](const char*, std::size_t) { return true; };
+      if (req.is_multipart_form_data())
+        (void)content([](const httplib::MultipartFormData&) { return true; }, drop);
+      else
+        (void)content(drop);
+      send_error(res, error);
+    };
     // A body past --max-body-mib is refused before the query is looked at, as for every other
-    // route: httplib drains it (so that the client can read the answer) and refuses it.
+    // route (httplib drains it without passing it on).
     const std::uint64_t length =
         std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10);
-    if (length > api.options.max_body_bytes) {
-      (void)content([](const char*, std::size_t) { return true; });
-      return send_error(res, transport_error(413, api.options.max_body_bytes));
-    }
+    if (length > api.options.max_body_bytes)
+      return refuse(transport_error(413, api.options.max_body_bytes));
     for (const auto& [key, _] : req.params)
       if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" && key != "volume")
-        return send_error(res, {"unknown_field",
-                                "unknown query parameter '" + key +
-                                    "' (allowed: dims, dtype, spacing, endian, volume)",
-                                key});
+        return refuse({"unknown_field",
+                       "unknown query parameter '" + key +
+                           "' (allowed: dims, dtype, spacing, endian, volume)",
+                       key});
     formats::LoadOptions options;
     options.limits = api.service.load_limits();
     if (req.has_param("dims") || req.has_param("dtype")) {
       auto parsed =
           formats::parse_raw_params(param(req, "dims"), param(req, "dtype"), param(req, "spacing"),
                                     param(req, "endian"), options.limits);
-      if (!parsed) return send_error(res, parsed.error());
+      if (!parsed) return refuse(parsed.error());
       options.raw = *parsed;
     }
     if (auto index = param(req, "volume")) {
       const auto* end = index->data() + index->size();
       const auto [ptr, ec] = std::from_chars(index->data(), end, options.volume_index);
       if (ec != std::errc{} || ptr != end || options.volume_index < 0)
-        return send_error(
-            res, {"invalid_value", "volume \"" + *index + "\" is not a volume index (0, 1, ...)",
-                  "volume"});
+        return refuse({"invalid_value",
+                       "volume \"" + *index + "\" is not a volume index (0, 1, ...)", "volume"});
     }
     if (req.is_multipart_form_data())
-      return send_error(res,
-                        {"unsupported_media_type",
-                         "send the volume file itself as the body, not a multipart form", "body"});
+      return refuse({"unsupported_media_type",
+                     "send the volume file itself as the body, not a multipart form", "body"});
     store::VolumeStore& volumes = api.service.volumes();
     auto pending = volumes.begin_put();
-    if (!pending) return send_error(res, pending.error());
+    if (!pending) return refuse(pending.error());
     // A small body is read into memory (within the body budget, as every other body), so that
     // an upload needs no more disk than its stored file; a large one goes to a file of its own.
     Result<formats::Volume> volume = Error{"internal", "", ""};
