@@ -108,7 +108,7 @@ BenchScene mri(bool quick, const std::string& out_dir) {
   BenchScene b;
   b.name = "mri";
   b.scene = base_scene(quick ? 96 : 384);
-  // Read with the project's own NIfTI loader (server/scene/src/nifti.cpp).
+  // Read with the project's own NIfTI loader (server/formats/src/nifti.cpp).
   (void)out_dir;
   auto volume = formats::load_volume_file(kNifti);
   if (!volume) {

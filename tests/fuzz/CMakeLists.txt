@@ -39,15 +39,15 @@ target_compile_options(fuzz_protocol PRIVATE ${SAN_LIB})
 # fuzz_stubs.cpp answers those formats with an error, so load_volume_bytes (detect.cpp)
 # dispatches for real to NRRD, NIfTI-1/2 (+gzip) and raw. dicom_check.cpp, the structural
 # check that runs before GDCM sees a byte, has a target of its own.
-add_library(fuzz_scene STATIC
-  ${ROOT}/server/scene/src/loaders.cpp ${ROOT}/server/scene/src/nrrd.cpp
-  ${ROOT}/server/scene/src/nifti.cpp ${ROOT}/server/scene/src/inflate.cpp
-  ${ROOT}/server/scene/src/downsample.cpp ${ROOT}/server/scene/src/volume.cpp
-  ${ROOT}/server/scene/src/detect.cpp ${ROOT}/server/scene/src/dicom_check.cpp
+add_library(fuzz_formats STATIC
+  ${ROOT}/server/formats/src/loaders.cpp ${ROOT}/server/formats/src/nrrd.cpp
+  ${ROOT}/server/formats/src/nifti.cpp ${ROOT}/server/formats/src/inflate.cpp
+  ${ROOT}/server/formats/src/downsample.cpp ${ROOT}/server/formats/src/volume.cpp
+  ${ROOT}/server/formats/src/detect.cpp ${ROOT}/server/formats/src/dicom_check.cpp
   fuzz_stubs.cpp)
-target_include_directories(fuzz_scene PUBLIC ${ROOT}/server/scene/include ${ROOT}/server/scene/src)
-target_link_libraries(fuzz_scene PUBLIC fuzz_protocol OpenSSL::Crypto ZLIB::ZLIB)
-target_compile_options(fuzz_scene PRIVATE ${SAN_LIB})
+target_include_directories(fuzz_formats PUBLIC ${ROOT}/server/formats/include ${ROOT}/server/formats/src)
+target_link_libraries(fuzz_formats PUBLIC fuzz_protocol OpenSSL::Crypto ZLIB::ZLIB)
+target_compile_options(fuzz_formats PRIVATE ${SAN_LIB})
 
 foreach(target fuzz_scene_json fuzz_http_body fuzz_phase_table fuzz_volume_header fuzz_dicom_check)
   add_executable(${target} ${target}.cpp)
@@ -59,5 +59,5 @@ target_link_libraries(fuzz_scene_json PRIVATE fuzz_protocol)
 target_link_libraries(fuzz_http_body PRIVATE fuzz_protocol)
 target_include_directories(fuzz_http_body PRIVATE ${ROOT}/server/http/src)
 target_link_libraries(fuzz_phase_table PRIVATE fuzz_protocol)
-target_link_libraries(fuzz_volume_header PRIVATE fuzz_scene)
-target_link_libraries(fuzz_dicom_check PRIVATE fuzz_scene)
+target_link_libraries(fuzz_volume_header PRIVATE fuzz_formats)
+target_link_libraries(fuzz_dicom_check PRIVATE fuzz_formats)

@@ -9,7 +9,7 @@ What a test can assert with it:
     ({"error": {"code", "message", "field"}}); assert_error() checks all three.
   * store_state(data_dir): every stored file, its size and SHA-256; for each volume file
     (volumes/<id>.pvol) the header parsed and the payload's SHA-256 recomputed against the
-    header's payload_sha256, as the file format (server/scene/src/volume_file.h) defines it.
+    header's payload_sha256, as the file format (server/store/src/volume_file.h) defines it.
     Two states compared equal means nothing stored was lost, added or changed.
   * Daemon.rss_kib(), Daemon.threads(): the process's resident memory and thread count.
   * record(name, value): figures for the suite's summary (printed by run.sh, and written as
