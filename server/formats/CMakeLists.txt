@@ -9,7 +9,7 @@ pkg_check_modules(libzip REQUIRED IMPORTED_TARGET libzip)
 
 add_library(penumbra_formats src/volume.cpp src/builtin_volumes.cpp src/loaders.cpp src/nrrd.cpp
   src/downsample.cpp src/inflate.cpp src/nifti.cpp src/dicom.cpp src/dicom_check.cpp
-  src/dicom_sources.cpp src/vdb.cpp src/detect.cpp src/mapped_file.cpp)
+  src/dicom_sources.cpp src/vdb.cpp src/detect.cpp src/mapped_file.cpp src/sha256.cpp)
 add_library(penumbra::formats ALIAS penumbra_formats)
 target_include_directories(penumbra_formats PUBLIC include)
 target_link_libraries(penumbra_formats PUBLIC penumbra::protocol glm::glm PRIVATE penumbra::warnings

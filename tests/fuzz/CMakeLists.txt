@@ -16,7 +16,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
 endif()
 
 find_package(nlohmann_json 3 REQUIRED)
-find_package(OpenSSL REQUIRED)  # loaders.cpp: content_hash (SHA-256)
+find_package(OpenSSL REQUIRED)  # sha256.cpp: content_hash (SHA-256)
 find_package(ZLIB REQUIRED)     # inflate.cpp, nrrd.cpp: gzip
 
 set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../..)
@@ -44,6 +44,7 @@ add_library(fuzz_formats STATIC
   ${ROOT}/server/formats/src/nifti.cpp ${ROOT}/server/formats/src/inflate.cpp
   ${ROOT}/server/formats/src/downsample.cpp ${ROOT}/server/formats/src/volume.cpp
   ${ROOT}/server/formats/src/detect.cpp ${ROOT}/server/formats/src/dicom_check.cpp
+  ${ROOT}/server/formats/src/sha256.cpp
   fuzz_stubs.cpp)
 target_include_directories(fuzz_formats PUBLIC ${ROOT}/server/formats/include ${ROOT}/server/formats/src)
 target_link_libraries(fuzz_formats PUBLIC fuzz_protocol OpenSSL::Crypto ZLIB::ZLIB)

@@ -3,8 +3,6 @@
 // and every loader ends in volume_from_rows (downsample.cpp).
 #include "penumbra/formats/loaders.h"
 
-#include <openssl/evp.h>
-
 #include <algorithm>
 #include <bit>
 #include <charconv>
@@ -360,14 +358,8 @@ Result<Volume> load_raw(std::span<const std::uint8_t> bytes, const RawParams& pa
   return volume;
 }
 
-struct ContentHasher::Digest {
-  std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> context{EVP_MD_CTX_new(),
-                                                                  &EVP_MD_CTX_free};
-};
-
 ContentHasher::ContentHasher(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
-                             Dtype dtype)
-    : digest_(std::make_unique<Digest>()) {
+                             Dtype dtype) {
   std::vector<std::uint8_t> header;
   constexpr std::string_view prefix = "penumbra-volume-v1";
   header.insert(header.end(), prefix.begin(), prefix.end());
@@ -378,35 +370,22 @@ ContentHasher::ContentHasher(const std::array<int, 3>& dims, const std::array<do
   for (double s : spacing) append_le(header, &s, sizeof s);
   const std::string_view name = to_string(dtype);
   header.insert(header.end(), name.begin(), name.end());
-  EVP_DigestInit_ex(digest_->context.get(), EVP_sha256(), nullptr);
-  EVP_DigestUpdate(digest_->context.get(), header.data(), header.size());
+  sha_.update(header.data(), header.size());
 }
 
 ContentHasher::~ContentHasher() = default;
 
 void ContentHasher::update(std::span<const float> values) {
   if constexpr (std::endian::native == std::endian::little) {
-    EVP_DigestUpdate(digest_->context.get(), values.data(), values.size() * sizeof(float));
+    sha_.update(values.data(), values.size() * sizeof(float));
   } else {
     std::vector<std::uint8_t> chunk;
     for (float v : values) append_le(chunk, &v, sizeof v);
-    EVP_DigestUpdate(digest_->context.get(), chunk.data(), chunk.size());
+    sha_.update(chunk.data(), chunk.size());
   }
 }
 
-std::string ContentHasher::finish() {
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int digest_size = 0;
-  EVP_DigestFinal_ex(digest_->context.get(), digest, &digest_size);
-  constexpr char hex[] = "0123456789abcdef";
-  std::string id;
-  id.reserve(2 * digest_size);
-  for (unsigned int i = 0; i < digest_size; ++i) {
-    id += hex[digest[i] >> 4];
-    id += hex[digest[i] & 15];
-  }
-  return id;
-}
+std::string ContentHasher::finish() { return sha_.hex(); }
 
 std::string content_hash(const Volume& volume) {
   ContentHasher hasher(volume.dims, volume.spacing, volume.dtype);

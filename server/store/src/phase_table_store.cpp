@@ -3,7 +3,6 @@
 #include "penumbra/store/phase_table_store.h"
 
 #include <fcntl.h>
-#include <openssl/evp.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +15,7 @@
 #include <sstream>
 #include <system_error>
 
+#include "penumbra/formats/sha256.h"
 #include "volume_file.h"
 
 namespace penumbra::store {
@@ -58,11 +58,8 @@ std::string random_suffix() {
 // shape, then every number as its 8 IEEE bytes (the parser's doubles, so the same text
 // always hashes the same on every machine with IEEE doubles).
 std::string content_id(const protocol::PhaseTable& table) {
-  std::unique_ptr<EVP_MD_CTX, void (*)(EVP_MD_CTX*)> ctx(EVP_MD_CTX_new(), EVP_MD_CTX_free);
-  EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr);
-  const auto put = [&](const void* bytes, std::size_t count) {
-    EVP_DigestUpdate(ctx.get(), bytes, count);
-  };
+  formats::Sha256 sha;
+  const auto put = [&](const void* bytes, std::size_t count) { sha.update(bytes, count); };
   const auto put_u64 = [&](std::uint64_t v) {
     unsigned char le[8];
     for (int b = 0; b < 8; ++b) le[b] = static_cast<unsigned char>(v >> (8 * b));
@@ -83,16 +80,7 @@ std::string content_id(const protocol::PhaseTable& table) {
   put_doubles(table.wavelengths_nm);
   put_u64(table.values.size());
   for (const auto& column : table.values) put_doubles(column);
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned length = 0;
-  EVP_DigestFinal_ex(ctx.get(), digest, &length);
-  std::string hex;
-  for (unsigned i = 0; i < length; ++i) {
-    char byte[3];
-    std::snprintf(byte, sizeof byte, "%02x", digest[i]);
-    hex += byte;
-  }
-  return hex;
+  return sha.hex();
 }
 
 int write_all(int fd, const char* bytes, std::size_t count) {

@@ -3,7 +3,6 @@
 #include "volume_file.h"
 
 #include <fcntl.h>
-#include <openssl/evp.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -21,10 +20,12 @@
 #include <vector>
 
 #include "penumbra/formats/loaders.h"
+#include "penumbra/formats/sha256.h"
 
 namespace penumbra::store::volume_file {
 
 using formats::Dtype;
+using formats::Sha256;
 using formats::Volume;
 namespace {
 
@@ -50,29 +51,6 @@ class Fd {
 
  private:
   int fd_;
-};
-
-class Sha256 {
- public:
-  Sha256() : ctx_(EVP_MD_CTX_new(), EVP_MD_CTX_free) {
-    EVP_DigestInit_ex(ctx_.get(), EVP_sha256(), nullptr);
-  }
-  void update(const void* bytes, std::size_t count) { EVP_DigestUpdate(ctx_.get(), bytes, count); }
-  std::string hex() {
-    unsigned char digest[EVP_MAX_MD_SIZE];
-    unsigned int length = 0;
-    EVP_DigestFinal_ex(ctx_.get(), digest, &length);
-    static constexpr char kHex[] = "0123456789abcdef";
-    std::string text;
-    for (unsigned int i = 0; i < length; ++i) {
-      text += kHex[digest[i] >> 4];
-      text += kHex[digest[i] & 15];
-    }
-    return text;
-  }
-
- private:
-  std::unique_ptr<EVP_MD_CTX, void (*)(EVP_MD_CTX*)> ctx_;
 };
 
 std::string describe_errno(int err) {

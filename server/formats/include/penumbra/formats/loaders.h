@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "penumbra/formats/sha256.h"
 #include "penumbra/formats/volume.h"
 
 namespace penumbra::formats {
@@ -235,8 +236,7 @@ class ContentHasher {
   std::string finish();  // 64 lowercase hex digits; call once
 
  private:
-  struct Digest;
-  std::unique_ptr<Digest> digest_;
+  Sha256 sha_;
 };
 
 // Rejects volumes the renderer cannot draw: NaN or infinite values (with the voxel named).
