@@ -385,8 +385,8 @@ void main() {
         front = back;
         have_front = true;
       } else {
-        tc = tf_coordinate(volume_value(x));
-        tf = texture(tf_color_opacity, tc);
+        tc = tf_coordinate_at(x);
+        tf = tf_lookup(tc);
         if (SPEC_SURFACES != 0) {
           if (!have_tc) tc_a = tf_coordinate(volume_value(p0 + tau * dir));
           tc_b = tf_coordinate(volume_value(p0 + tau_end * dir));
@@ -594,14 +594,14 @@ void main() {
                                 : piece_scatter(sigma * len_own, depth_a, sigma * len_own + depth_b);
           }
           if (SPEC_PHASE_PATH == PEN_PHASE_MIE && SPEC_G_SOURCE != PEN_G_CONSTANT) {
-            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
+            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? g_lookup(tc) : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
             scatter = table_lit + radiance_here * hg_share *
                       pen_hg(one_minus_cos, one_plus_cos, g, SPEC_NORMALIZATION);
           }
           if (SPEC_PHASE_PATH == PEN_PHASE_ANALYTIC || SPEC_PHASE_PATH == PEN_PHASE_TABLE) {
-            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? texture(tf_anisotropy, tc).r : 0.0;
+            float g_tf = SPEC_G_SOURCE == PEN_G_TRANSFER_FUNCTION ? g_lookup(tc) : 0.0;
             float a = SPEC_G_SOURCE == PEN_G_ONE_MINUS_ALPHA ? 1.0 - exp2(-tf.a) : 0.0;
             float g = pen_clamp_g(pen_sample_g(SPEC_G_SOURCE, params.phase.x, g_tf, a));
             scatter *= phase_value(one_minus_cos, one_plus_cos, table_u, g);

@@ -37,7 +37,7 @@ void main() {
   float inv_u = params.box_half.w;
   // A node with no path (at the light, or on the face the light enters by) holds the medium's
   // own extinction: the limit of the mean as the path shrinks.
-  float sigma_bar = pen_sigma(texture(tf_color_opacity, tf_coordinate(volume_value(x))).a, inv_u);
+  float sigma_bar = pen_sigma(tf_lookup(tf_coordinate_at(x)).a, inv_u);
   if (reach > 0.0) {
     vec3 l = to / reach;
     vec2 span = light_chord(x, l);
@@ -52,7 +52,7 @@ void main() {
     float h = steps > 0 ? (b - a) / float(steps) : 0.0;
     for (int i = 0; i < steps && depth < params.extinction.w; ++i) {
       vec3 xi = x + (a + (float(i) + 0.5) * h) * l;
-      float od = texture(tf_color_opacity, tf_coordinate(volume_value(xi))).a;
+      float od = tf_lookup(tf_coordinate_at(xi)).a;
       depth += pen_sigma(od, inv_u) * h;
     }
     // (A path whose march stopped at e^-100 keeps the mean of what it crossed: at least as

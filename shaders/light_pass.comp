@@ -63,7 +63,7 @@ void main() {
                             : clamp(on_plane, params.light_clip_min.xyz,
                                     params.light_clip_max.xyz);
   float entry_sigma =
-      pen_sigma(texture(tf_color_opacity, tf_coordinate(volume_value(entry))).a, inv_u);
+      pen_sigma(tf_lookup(tf_coordinate_at(entry)).a, inv_u);
   // No shadow floor: light deep in shadow is carried to any optical depth, so no radiance
   // behind a thick medium is lost to a cut-off (samples stop once no light is left: e^-100).
   // No empty-space skipping here: every plane's light buffer is stored anyway, and the brick
@@ -90,7 +90,7 @@ void main() {
         front = back_end;
         have_front = hi == w_k + dl;  // the next slab starts where this one ended
       } else {
-        od = texture(tf_color_opacity, tf_coordinate(volume_value(on_plane + (0.5 * (lo + hi)) * travel))).a;
+        od = tf_lookup(tf_coordinate_at(on_plane + (0.5 * (lo + hi)) * travel)).a;
       }
       float sigma = pen_sigma(od, inv_u);
       if (SPEC_THIN_LIGHT != 0) {  // thin light: the transmittance at the slab's middle plane

@@ -32,6 +32,7 @@ penumbra_test(test_api LABEL unit SOURCES unit/test_api.cpp LIBS penumbra::proto
 penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::shared_math)
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene penumbra::shared_math)
+penumbra_test(test_label_maps LABEL unit SOURCES unit/test_labels.cpp LIBS penumbra::scene)
 penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
 # With OpenImageIO itself, to count its interned strings, and the private text_fields.h.
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp
@@ -100,6 +101,10 @@ penumbra_test(test_scene_features LABEL http SOURCES http/test_scene_features.cp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_scene_features PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
 add_dependencies(test_scene_features penumbrad)
+penumbra_test(test_labels_http LABEL http SOURCES http/test_labels_http.cpp
+  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_labels_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_labels_http penumbrad)
 # Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
 # truth computed in the test for the same scene and volume (the CPU reference, a closed form).
 # Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes
@@ -134,5 +139,7 @@ add_subdirectory(bench)
 # Volumes held as tiles (issue 17): the tiled renderer against the one-image one, and the
 # planner of tiles.
 penumbra_test(test_volume_tiles LABEL gpu SOURCES gpu/test_volume_tiles.cpp LIBS penumbra::render)
+penumbra_test(test_labels LABEL gpu SOURCES gpu/test_labels.cpp LIBS penumbra::render
+  penumbra::reference)
 penumbra_test(test_tile_layout LABEL unit SOURCES unit/test_tile_layout.cpp LIBS penumbra::render)
 target_include_directories(test_tile_layout PRIVATE ${PROJECT_SOURCE_DIR}/server/render/src)

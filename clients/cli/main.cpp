@@ -291,7 +291,17 @@ int render_command(const std::vector<std::string>& args) {
 
   auto volume = load_volume(scene->volume);
   if (!volume) return fail(volume.error());
-  auto setup = scene::make_frame_setup(*scene, *volume);
+  // A label map by id lives in a daemon's store; the volume itself can be its own label map.
+  std::shared_ptr<const formats::Volume> labels;
+  if (scene->volume.labels) {
+    if (!scene->volume.labels->id.empty())
+      return fail({"unsupported",
+                   "volume.labels.id names a volume in a daemon's store; render the scene with "
+                   "the daemon, or omit the id to use the volume itself as its label map",
+                   "volume.labels.id"});
+    labels = std::make_shared<const formats::Volume>(*volume);
+  }
+  auto setup = scene::make_frame_setup(*scene, *volume, nullptr, labels);
   if (!setup) return fail(setup.error());
   auto context = render::Context::create(ctx_options);
   if (!context) return fail(context.error());

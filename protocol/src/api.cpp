@@ -54,6 +54,11 @@ nlohmann::json to_json(const VolumeDescription& v) {
       {"id", v.id},       {"dims", v.dims},     {"spacing", v.spacing},      {"dtype", v.dtype},
       {"range", v.range}, {"voxels", v.voxels}, {"file_bytes", v.file_bytes}};
   if (!v.histogram.empty()) j["histogram"] = v.histogram;
+  if (!v.values.empty()) {
+    nlohmann::json values = nlohmann::json::array();
+    for (const auto& c : v.values) values.push_back({{"value", c.value}, {"voxels", c.voxels}});
+    j["values"] = std::move(values);
+  }
   return j;
 }
 
@@ -75,6 +80,13 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
       if (!histogram.is_array()) throw NotAnInteger("histogram must be an array of integers");
       for (const auto& count : histogram)
         v.histogram.push_back(integer<std::uint64_t>(count, "histogram"));
+    }
+    if (body.contains("values")) {
+      const auto& values = body["values"];
+      if (!values.is_array()) throw NotAnInteger("values must be an array of {value, voxels}");
+      for (const auto& c : values)
+        v.values.push_back({integer<int>(c.at("value"), "values"),
+                            integer<std::uint64_t>(c.at("voxels"), "values")});
     }
     return v;
   } catch (const nlohmann::json::exception& ex) {

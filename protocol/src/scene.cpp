@@ -15,7 +15,9 @@
 
 #include "field_reader.h"
 #include "json_text.h"
+#include "label_reader.h"
 #include "penumbra/protocol/json_parse.h"
+#include "point_reader.h"
 #include "scene_names.h"
 
 namespace penumbra::protocol {
@@ -36,6 +38,8 @@ using detail::kAnyFinite;
 using detail::kClipShadows;
 using detail::kClipSpaces;
 using detail::kFalloffs;
+using detail::kG;
+using detail::kGNote;
 using detail::kGSources;
 using detail::kImageFormats;
 using detail::kMultipleScattering;
@@ -43,6 +47,7 @@ using detail::kNormalizations;
 using detail::kPhaseModels;
 using detail::kPrecisions;
 using detail::kProjections;
+using detail::kUnit;
 using detail::open;
 using detail::open_closed;
 using detail::Range;
@@ -54,7 +59,7 @@ constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 constexpr std::string_view kSceneFields[] = {
     "volume", "camera", "light",   "lights", "transfer_function",
     "phase",  "image",  "quality", "clip",   "surface"};
-constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path"};
+constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path", "labels"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
 constexpr std::string_view kLightFields[] = {
@@ -66,7 +71,6 @@ constexpr std::string_view kPositionalOnly[] = {"position", "falloff"};
 constexpr std::string_view kSpotOnly[] = {"target", "cone_angle_deg", "cone_softness"};
 constexpr std::string_view kTransferFunctionFields[] = {"points", "opacity_unit_distance",
                                                         "extinction_color"};
-constexpr std::string_view kPointFields[] = {"value", "color", "opacity", "g", "albedo"};
 constexpr std::string_view kPhaseFields[] = {"model",    "g",   "normalization",
                                              "g_source", "mie", "hg_weight"};
 constexpr std::string_view kMieFields[] = {
@@ -84,7 +88,6 @@ constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "pr
 // ---- Limits that are not in Limits because they are physics, not policy ----------------------
 
 constexpr double kMaxRadiance = 1e6;         // light colour, intensity, ambient, background
-constexpr double kMaxG = 0.9999;             // |g|: Henyey-Greenstein degenerates at |g| = 1
 constexpr double kMinCameraDistance = 1e-9;  // world units between position and target
 constexpr double kMinParallelSine = 1e-6;    // |sin| between up and the view direction
 constexpr double kMinDirectionLength = 1e-12;
@@ -93,12 +96,8 @@ constexpr double kMinDirectionLength = 1e-12;
 constexpr double kUnitTolerance = 1e-14;
 constexpr std::size_t kMaxIdLength = 128;
 constexpr std::size_t kMaxPathLength = 4096;
-constexpr const char* kGNote =
-    " (Henyey-Greenstein degenerates at |g| = 1, so the limit is 0.9999)";
 
-constexpr Range kUnit = closed(0.0, 1.0);
 constexpr Range kRadiance = closed(0.0, kMaxRadiance);
-constexpr Range kG = closed(-kMaxG, kMaxG);
 
 Vec3 operator-(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 double length(const Vec3& v) { return std::hypot(v[0], v[1], v[2]); }
@@ -109,9 +108,9 @@ Vec3 cross(const Vec3& a, const Vec3& b) {
 
 // ---- The reader -----------------------------------------------------------------------------
 
-class SceneReader : detail::FieldReader {
+class SceneReader : detail::PointReader {
  public:
-  explicit SceneReader(const Limits& limits) : limits_(limits) {}
+  explicit SceneReader(const Limits& limits) : PointReader(limits) {}
 
   Result<Scene> read(const json& document) {
     Scene scene;
@@ -193,6 +192,10 @@ class SceneReader : detail::FieldReader {
              "volume.path must be a non-empty file path of at most 4096 bytes without NUL, got " +
                  describe(*path.value));
       }
+    }
+    if (const Field labels = at(field, "labels"); labels.value && !error_) {
+      volume.labels.emplace();
+      if (auto e = detail::read_label_map(labels, limits_, *volume.labels)) error_ = std::move(e);
     }
   }
 
@@ -370,67 +373,6 @@ class SceneReader : detail::FieldReader {
                       " (the light is carried at the densest channel's extinction)");
     }
     out = k;
-  }
-
-  void points(const Field& field, std::vector<TfPoint>& out) {
-    if (error_ || !field.value) return;
-    const json& array = *field.value;
-    const std::string allowed =
-        "an array of 1 to " + std::to_string(limits_.max_tf_points) + " points";
-    if (!array.is_array()) {
-      return fail("invalid_type", field.name,
-                  field.name + " must be " + allowed + ", got " + describe(array));
-    }
-    if (array.empty() || array.size() > std::size_t(std::max(limits_.max_tf_points, 0))) {
-      return fail("out_of_range", field.name,
-                  field.name + " must be " + allowed + " (omit it for the default ramp), got " +
-                      std::to_string(array.size()));
-    }
-    std::vector<TfPoint> points(array.size());
-    for (std::size_t i = 0; i < array.size(); ++i) {
-      point({&array[i], element(field.name, i)}, points[i]);
-    }
-    if (error_) return;
-
-    // A stable sort keeps equal values in document order, so the later one is named.
-    std::vector<std::size_t> order(points.size());
-    std::iota(order.begin(), order.end(), std::size_t{0});
-    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-      return points[a].value < points[b].value;
-    });
-    for (std::size_t k = 1; k < order.size(); ++k) {
-      if (points[order[k]].value == points[order[k - 1]].value) {
-        const std::string first = element(field.name, order[k - 1]);
-        const std::string second = element(field.name, order[k]);
-        return fail("invalid_value", second + ".value",
-                    second + ".value " + format_number(points[order[k]].value) +
-                        " repeats the value of " + first + "; each point needs a distinct value");
-      }
-    }
-    out.clear();
-    for (std::size_t index : order) out.push_back(points[index]);
-  }
-
-  void point(const Field& field, TfPoint& point) {
-    if (error_) return;
-    if (!field.value->is_object()) {
-      return fail("invalid_type", field.name,
-                  field.name +
-                      " must be a JSON object {\"value\": v, \"color\": [r, g, b], "
-                      "\"opacity\": a, \"g\": g, \"albedo\": w}, got " +
-                      describe(*field.value));
-    }
-    if (!object(field, kPointFields)) return;
-    const Field value = at(field, "value");
-    if (!value.value) {
-      return fail("missing_field", value.name,
-                  value.name + " is required: the scalar, in the volume's units, this point maps");
-    }
-    number(value, kAnyFinite, point.value);
-    vector(at(field, "color"), kUnit, point.color);
-    number(at(field, "opacity"), kUnit, point.opacity);
-    number(at(field, "g"), kG, point.g, kGNote);
-    number(at(field, "albedo"), kUnit, point.albedo);
   }
 
   void phase(const Field& field, Phase& phase) {
@@ -674,8 +616,6 @@ class SceneReader : detail::FieldReader {
     if (std::abs(n - 1.0) > kUnitTolerance) plane.normal = scaled(plane.normal, 1.0 / n);
     return plane;
   }
-
-  const Limits& limits_;
 };
 
 }  // namespace

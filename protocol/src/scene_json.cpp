@@ -69,6 +69,34 @@ json mie_json(const MieSpec& mie) {
   if (mie.extinction != MieExtinction::grey) out["extinction"] = to_string(mie.extinction);
   return out;
 }
+json points_json(const std::vector<TfPoint>& points) {
+  json out = json::array();
+  for (const TfPoint& p : points) {
+    json point{{"value", p.value}, {"color", p.color}, {"opacity", p.opacity}, {"g", p.g}};
+    if (p.albedo != 1.0) point["albedo"] = p.albedo;  // today's scenes keep their hash
+    out.push_back(std::move(point));
+  }
+  return out;
+}
+
+json labels_json(const LabelMap& labels) {
+  json table = json::array();
+  for (const LabelEntry& e : labels.table) {
+    json entry{{"label", e.label}, {"name", e.name}, {"visible", e.visible}};
+    if (!e.points.empty()) {
+      entry["points"] = points_json(e.points);
+    } else {
+      entry["color"] = e.color;
+      entry["opacity"] = e.opacity;
+      entry["g"] = e.g;
+      entry["albedo"] = e.albedo;
+    }
+    table.push_back(std::move(entry));
+  }
+  json out{{"table", std::move(table)}, {"unlisted", to_string(labels.unlisted)}};
+  if (!labels.id.empty()) out["id"] = labels.id;
+  return out;
+}
 }  // namespace
 
 json to_json(const Scene& scene) {
@@ -85,6 +113,7 @@ json to_json(const Scene& scene) {
       volume["path"] = scene.volume.path;
       break;
   }
+  if (const auto& labels = scene.volume.labels) volume["labels"] = labels_json(*labels);
 
   const Camera& c = scene.camera;
   const json camera = {{"projection", to_string(c.projection)},
@@ -113,15 +142,8 @@ json to_json(const Scene& scene) {
   };
 
   json transfer_function = json::object();
-  if (!scene.transfer_function.points.empty()) {
-    json points = json::array();
-    for (const TfPoint& p : scene.transfer_function.points) {
-      json point{{"value", p.value}, {"color", p.color}, {"opacity", p.opacity}, {"g", p.g}};
-      if (p.albedo != 1.0) point["albedo"] = p.albedo;  // today's scenes keep their hash
-      points.push_back(std::move(point));
-    }
-    transfer_function["points"] = std::move(points);
-  }
+  if (!scene.transfer_function.points.empty())
+    transfer_function["points"] = points_json(scene.transfer_function.points);
   if (scene.transfer_function.opacity_unit_distance) {
     transfer_function["opacity_unit_distance"] = *scene.transfer_function.opacity_unit_distance;
   }
@@ -210,6 +232,8 @@ std::optional<std::string> multiple_scattering_unsupported(const Scene& scene) {
     if (!l->shadows) return std::string("a light with shadows false");
   }
   if (scene.phase.model == PhaseModel::mie) return std::string("phase model mie");
+  // The diffusion solve classifies the medium by the transfer function alone.
+  if (scene.volume.labels) return std::string("a label map (volume.labels)");
   if (scene.phase.normalization != Normalization::normalized)
     return std::string("phase normalization \"renormalized\", which does not conserve energy");
   if (scene.phase.model == PhaseModel::hg && scene.phase.g_source != GSource::constant)
@@ -233,6 +257,10 @@ std::string_view to_string(DropletDistribution distribution) {
 }
 std::string_view to_string(MieExtinction extinction) {
   return name_of<MieExtinction>(kMieExtinctions, extinction);
+}
+
+std::string_view to_string(UnlistedLabels unlisted) {
+  return unlisted == UnlistedLabels::hidden ? "hidden" : "transfer_function";
 }
 
 std::string fnv1a_hex(std::string_view text) {

@@ -7,6 +7,7 @@ add_library(penumbra_render
   src/slicing.cpp
   src/error_estimate.cpp
   src/tf_tables.cpp
+  src/labels.cpp
   src/renderer.cpp
   src/render_frame.cpp
   src/lights.cpp

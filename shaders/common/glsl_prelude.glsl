@@ -3,3 +3,4 @@
 #define REAL2 vec2
 #define REAL3 vec3
 #define PEN_OUT(T) out T
+#define PEN_INOUT(T) inout T

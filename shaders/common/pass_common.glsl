@@ -1,4 +1,5 @@
 // Bindings and helpers common to the light and eye passes (GLSL only).
+#include "labels.glsl"
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(std140, binding = 0) uniform FrameParamsBlock { PenFrameParams params; };
@@ -63,6 +64,59 @@ float volume_value(vec3 x) {
     }
   }
   return texel * params.tf_domain.w;
+}
+
+// --- Label maps (SPEC_LABELS; volume.labels, scene::LabelSetup) ---------------------------
+// A sample's classification is its slot's (the label map's label there, through the scene's
+// table), read from that slot's row of the label tables: the same table over the same values
+// as tf_color_opacity, one row per slot. The table coordinate of such a sample carries its slot:
+// 2 slot + c, c the value's coordinate within the row (kept off the row's ends so that it never
+// reaches the next), which tf_lookup and g_lookup read back. Frames with a label map take the
+// midpoint rule (no pre-integration, no hard surfaces inside pieces: render_frame.cpp), whose
+// one sample per piece is the one place the coordinate is formed and read.
+layout(constant_id = 15) const int SPEC_LABELS = 0;
+layout(binding = 14) uniform usampler3D label_map;             // labels, texelFetch
+layout(binding = 15) uniform usampler2D label_slots;           // label v's slot at (v % 256, v / 256)
+layout(binding = 16) uniform sampler2D label_color_opacity;    // a row per slot: tf_color_opacity's
+layout(binding = 17) uniform sampler2D label_anisotropy;       // a row per slot: tf_anisotropy's
+
+int label_slot_at(ivec3 voxel) {
+  uint label = texelFetch(label_map, clamp(voxel, ivec3(0), params.volume_dims.xyz - 1), 0).r;
+  return int(texelFetch(label_slots, ivec2(int(label & 255u), int(label >> 8u)), 0).r);
+}
+
+// The slot at a world position: labels.glsl's pick among the eight voxels around it.
+int label_slot(vec3 x) {
+  vec3 v = (x / (2.0 * params.box_half.xyz) + 0.5) * vec3(params.volume_dims.xyz) - 0.5;
+  vec3 base = floor(v);
+  ivec3 b = ivec3(base);
+  return pen_label_pick(label_slot_at(b), label_slot_at(b + ivec3(1, 0, 0)),
+                        label_slot_at(b + ivec3(0, 1, 0)), label_slot_at(b + ivec3(1, 1, 0)),
+                        label_slot_at(b + ivec3(0, 0, 1)), label_slot_at(b + ivec3(1, 0, 1)),
+                        label_slot_at(b + ivec3(0, 1, 1)), label_slot_at(b + ivec3(1, 1, 1)),
+                        v - base);
+}
+
+// The table coordinate of the sample at world position x (with a label map, carrying its slot).
+float tf_coordinate_at(vec3 x) {
+  float c = tf_coordinate(volume_value(x));
+  if (SPEC_LABELS == 0) return c;
+  return 2.0 * float(label_slot(x)) + clamp(c, params.tf_domain.z, 1.0 - params.tf_domain.z);
+}
+
+vec2 label_row_coordinate(float tc) {
+  float slot = floor(0.5 * tc);
+  return vec2(tc - 2.0 * slot, (slot + 0.5) / float(textureSize(label_color_opacity, 0).y));
+}
+
+// The sampled table (rgb colour, a: -log2(1 - a)) and g at a coordinate of tf_coordinate_at.
+vec4 tf_lookup(float tc) {
+  if (SPEC_LABELS == 0) return texture(tf_color_opacity, tc);
+  return texture(label_color_opacity, label_row_coordinate(tc));
+}
+float g_lookup(float tc) {
+  if (SPEC_LABELS == 0) return texture(tf_anisotropy, tc).r;
+  return texture(label_anisotropy, label_row_coordinate(tc)).r;
 }
 
 // (t_near, t_far) of a ray through a box. Needs camera.glsl (pen_ray_box).

@@ -8,6 +8,7 @@
 namespace penumbra::shared {
 
 #define PEN_OUT(T) T&
+#define PEN_INOUT(T) T&
 // The shared files hold plain (GLSL) function definitions; an unnamed namespace gives them
 // internal linkage so every C++ translation unit may include them. Not every TU uses every one.
 #pragma GCC diagnostic push
@@ -20,6 +21,7 @@ using REAL = float;
 using REAL2 = glm::vec2;
 using REAL3 = glm::vec3;
 #include "camera.glsl"
+#include "labels.glsl"
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
@@ -38,6 +40,7 @@ using REAL = double;
 using REAL2 = glm::dvec2;
 using REAL3 = glm::dvec3;
 #include "camera.glsl"
+#include "labels.glsl"
 #include "optics.glsl"
 #include "phase.glsl"
 #include "phase_table.glsl"
@@ -51,5 +54,6 @@ using REAL3 = glm::dvec3;
 
 #pragma GCC diagnostic pop
 #undef PEN_OUT
+#undef PEN_INOUT
 
 }  // namespace penumbra::shared

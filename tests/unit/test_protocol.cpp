@@ -327,7 +327,9 @@ TEST(SceneQuality, MultipleScatteringModes) {
     EXPECT_EQ(s.quality.multiple_scattering, mode);
     const json q = to_json(s)["quality"];
     EXPECT_EQ(q.contains("multiple_scattering"), mode != MultipleScattering::off);
-    if (mode != MultipleScattering::off) EXPECT_EQ(q["multiple_scattering"], name);
+    if (mode != MultipleScattering::off) {
+      EXPECT_EQ(q["multiple_scattering"], name);
+    }
   }
   EXPECT_TRUE(fails_with(parse_scene_text(document(R"("quality": {"multiple_scattering": "yes"})")),
                          "invalid_value", "quality.multiple_scattering"));

@@ -25,6 +25,7 @@ std::optional<std::string> unsupported(const scene::FrameSetup& setup) {
   if (setup.phase.model == protocol::PhaseModel::hg &&
       setup.phase.g_source != protocol::GSource::constant)
     return "a g that varies per sample (only a constant g)";
+  if (setup.labels.on()) return "a label map (the field classifies by the transfer function)";
   return std::nullopt;
 }
 

@@ -60,6 +60,8 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Surface-Term", st.surface_term ? "on" : "off");
   // The images the volume is held in on the device: 1, or its tiles beyond one 3D image.
   res.set_header("X-Penumbra-Volume-Tiles", std::to_string(st.volume_tiles));
+  // With a label map (volume.labels): the classifications its samples choose among.
+  if (st.label_slots > 0) res.set_header("X-Penumbra-Label-Slots", std::to_string(st.label_slots));
   // Multiple scattering (quality.multiple_scattering): whether the frame models it, why (for
   // "auto" and "on": the share of the radiance it is, and the approximation's error), and the
   // time its diffuse field's solve took (0 when the field was cached).

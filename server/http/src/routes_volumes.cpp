@@ -40,7 +40,11 @@ nlohmann::json info_json(const store::VolumeInfo& info, bool with_histogram) {
   d.range = {info.range[0], info.range[1]};
   d.voxels = info.voxels;
   d.file_bytes = info.file_bytes;
-  if (with_histogram) d.histogram = info.histogram;
+  if (with_histogram) {
+    d.histogram = info.histogram;
+    for (const auto& [value, voxels] : store::present_values(info))
+      d.values.push_back({value, voxels});
+  }
   return protocol::to_json(d);
 }
 

@@ -18,7 +18,19 @@ Medium::Medium(const scene::FrameSetup& s, const formats::Volume& v)
       extinction(s.tf.extinction) {}
 
 scene::TfSample Medium::classify(glm::dvec3 x) const {
-  return setup.tf.evaluate(sample_trilinear(volume, scene::world_to_texture(setup, x)));
+  const glm::dvec3 uvw = scene::world_to_texture(setup, x);
+  const double value = sample_trilinear(volume, uvw);
+  if (!setup.labels.on()) return setup.tf.evaluate(value);
+  // A label map: the slot of the label there classifies the value (scene::LabelSetup).
+  return setup.labels.slots[std::size_t(scene::label_slot(setup.labels, uvw))].evaluate(value);
+}
+
+double Medium::max_opacity(double lo, double hi) const {
+  if (!setup.labels.on()) return setup.tf.max_opacity(lo, hi);
+  double most = 0.0;
+  for (const scene::TransferFunctionSetup& slot : setup.labels.slots)
+    most = std::max(most, slot.max_opacity(lo, hi));
+  return most;
 }
 
 double Medium::sigma(double opacity) const {

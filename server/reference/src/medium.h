@@ -39,6 +39,9 @@ struct Medium {
   Medium(const scene::FrameSetup& s, const formats::Volume& v);
 
   scene::TfSample classify(glm::dvec3 x) const;
+  // The most opacity any value in [lo, hi] has (under any label's classification, with a
+  // label map): a bound for majorants.
+  double max_opacity(double lo, double hi) const;
   // Extinction of the densest channel in nepers per world unit (DESIGN.md: sigma = -ln(1 - a) / u).
   double sigma(double opacity) const;
 

@@ -89,7 +89,7 @@ struct Majorant {
                 lo_v = std::min(lo_v, value);
                 hi_v = std::max(hi_v, value);
               }
-          sigma[index(c)] = m.sigma(m.setup.tf.max_opacity(lo_v, hi_v));
+          sigma[index(c)] = m.sigma(m.max_opacity(lo_v, hi_v));
         }
   }
   std::size_t index(const glm::ivec3& c) const {

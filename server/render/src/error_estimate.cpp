@@ -154,6 +154,18 @@ std::string estimate_key(const scene::FrameSetup& s, const std::string& volume_i
     for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g, p.albedo})
       key_number(key, v);
   }
+  if (s.labels.on()) {  // the label map and each label's classification
+    key += "labels:" + s.labels.volume->id + "|";
+    for (const scene::TransferFunctionSetup& slot : s.labels.slots) {
+      for (const auto& p : slot.points)
+        for (double v : {p.value, p.color[0], p.color[1], p.color[2], p.opacity, p.g, p.albedo})
+          key_number(key, v);
+      key += ";";
+    }
+    for (std::size_t label = 0; label < s.labels.slot_of.size(); ++label)
+      if (s.labels.slot_of[label] != 0)
+        key += std::to_string(label) + "=" + std::to_string(s.labels.slot_of[label]) + ",";
+  }
   key_number(key, s.tf.opacity_unit_distance);
   for (double v : {s.tf.extinction.x, s.tf.extinction.y, s.tf.extinction.z}) key_number(key, v);
   for (double v :

@@ -4,6 +4,9 @@ namespace penumbra::render {
 
 bool RendererImpl::choose_preintegration(const scene::FrameSetup& setup, const ResidentVolume& vol,
                                          const SlicingPlan& plan) const {
+  // A label map's samples carry their slot in the table coordinate, which only the midpoint
+  // rule reads back (pass_common.glsl SPEC_LABELS): its slabs are not pre-integrated.
+  if (setup.labels.on()) return false;
   if (options.preintegration != Preintegration::automatic)
     return options.preintegration == Preintegration::on;
   // The midpoint sample misses a transfer-function feature narrower than the value change
@@ -33,6 +36,14 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
                                           const formats::Volume& volume) {
   RenderOutput out;
   FrameStats& stats = out.stats;
+  // The label map first: making room for it may evict other volumes, never this one.
+  frame_labels = nullptr;
+  if (setup.labels.on()) {
+    auto map = resident_labels(*setup.labels.volume, volume.id, stats.upload_ms);
+    if (!map) return map.error();
+    frame_labels = *map;
+    stats.label_slots = int(setup.labels.slots.size());
+  }
   auto resident_volume = resident(volume, stats.upload_ms);
   if (!resident_volume) return resident_volume.error();
   ResidentVolume& vol = **resident_volume;
@@ -40,7 +51,11 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   auto t0 = Clock::now();
 
   const glm::ivec3 dims(volume.dims[0], volume.dims[1], volume.dims[2]);
-  FrameInputs in{setup, vol, build_tf_tables(setup.tf), {}, {}};
+  FrameInputs in{setup,
+                 vol,
+                 setup.labels.on() ? build_label_tables(setup.labels) : build_tf_tables(setup.tf),
+                 {},
+                 {}};
   in.occupancy = brick_occupancy(vol.bricks, in.tables);
   const OccupiedBox occupied = occupied_box(vol.bricks, in.occupancy, volume, setup);
   // The scene's crop box cuts the occupied box for the eye, and for the light unless the
@@ -68,8 +83,10 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   // inside their pieces and lit through their skin (eye_pass.comp, SPEC_SURFACES); a volume
   // with no such transition in its transfer function keeps the plain march.
   // (Not with a point light: its skin model assumes one light direction per ray.)
-  choice.surfaces =
-      choice.light_on && !choice.point && has_hard_surfaces(in.tables, vol.bricks, setup, dims);
+  // (Nor with a label map: its surfaces are located from the pre-integration tables.)
+  choice.labels = setup.labels.on();
+  choice.surfaces = choice.light_on && !choice.point && !choice.labels &&
+                    has_hard_surfaces(in.tables, vol.bricks, setup, dims);
   // Multiple scattering's diffuse light (quality.multiple_scattering, fields.cpp).
   if (visible) {
     auto field = multiple_field(setup, volume, stats, choice.field_key);
@@ -124,6 +141,7 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
   // mean media through the densest point need them at any spacing (mri_bone at 640 slices:
   // 2.4% from the reference with them, 3.0% with the midpoint rule).
   if (choice.surfaces && options.preintegration == Preintegration::automatic) choice.preint = true;
+  if (choice.labels) choice.preint = false;
   // Light events (eye_pass.comp): kept where the scene needs them, which the estimate decides.
   choice.light_events =
       choice.light_on && !choice.point && options.light_events != LightEvents::off;
@@ -425,6 +443,10 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     std::memcpy(staging, tables.integral_b.data(), kTfEntries * sizeof(glm::vec4));
     std::memcpy(vol.occupancy_staging.mapped, occupancy.data(), occupancy.size());
   }
+  if (choice.labels) {
+    st = stage_labels(tables, setup.labels);
+    if (!st) return st.error();
+  }
   p.clip_min = v4(clip_lo, 0.0);
   p.clip_max = v4(clip_hi, 0.0);
   p.light_clip_min = v4(in.light_lo, 0.0);
@@ -526,6 +548,15 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     add(*sets[1], 11, T::eCombinedImageSampler, &rgb_table_info, nullptr);
     const vk::DescriptorImageInfo grid_info = sampled(point_grid, general);
     add(*sets[1], 12, T::eCombinedImageSampler, &grid_info, nullptr);
+    // Bindings 14 .. 17 of both sets: the frame's label map and its tables, or placeholders.
+    const vk::DescriptorImageInfo label_infos[] = {
+        {*nearest, *(choice.labels && frame_labels ? *frame_labels : labels.empty_map).view, ro},
+        {*nearest, *labels.slots.view, ro},
+        sampled(labels.color_opacity, ro),
+        sampled(labels.anisotropy, ro)};
+    for (std::uint32_t b = 14; b <= 17; ++b)
+      for (int set = 0; set < 2; ++set)
+        add(*sets[set], b, T::eCombinedImageSampler, &label_infos[b - 14], nullptr);
     const vk::DescriptorImageInfo field_infos[] = {
         sampled(multiple_images[0], ro), sampled(multiple_images[1], ro),
         sampled(multiple_images[2], ro), sampled(multiple_images[3], ro),
@@ -544,20 +575,23 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
     // compiled out of every other frame's passes.
     const int clip_planes = setup.clip.planes.empty() ? 0 : 1;
     const int tiled = vol.layout.tiled() ? 1 : 0;  // SPEC_TILED
+    const int with_labels = choice.labels ? 1 : 0;  // SPEC_LABELS
     vk::Pipeline light_pipeline = light_on && !choice.point
                                       ? pipeline(0, {1, 0, 0, 0, preintegration, 0, 0, 0, thin,
-                                                     clip_planes, 0, 0, 0, 0, tiled})
+                                                     clip_planes, 0, 0, 0, 0, tiled, with_labels})
                                       : vk::Pipeline{};
     vk::Pipeline grid_pipeline =
-        grid_pass ? pipeline(2, {1, 0, 0, 0, 0, 0, 0, 0, 0, clip_planes, 0, 0, 1, 0, tiled})
-                  : vk::Pipeline{};
-    vk::Pipeline eye_pipeline = pipeline(
-        1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
-            : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
-                         : gpu::PEN_LIGHT_OFF,
-            phase_path, normalization, g_source, preintegration, skipping, choice.surfaces ? 1 : 0,
-            light_on && choice.light_events ? 1 : 0, thin, clip_planes, chromatic ? 1 : 0,
-            choice.lit && setup.surface.on ? 1 : 0, choice.point ? 1 : 0, field ? 1 : 0, tiled});
+        grid_pass
+            ? pipeline(2, {1, 0, 0, 0, 0, 0, 0, 0, 0, clip_planes, 0, 0, 1, 0, tiled, with_labels})
+            : vk::Pipeline{};
+    vk::Pipeline eye_pipeline =
+        pipeline(1, {light_on     ? gpu::PEN_LIGHT_SHADOWED
+                     : choice.lit ? gpu::PEN_LIGHT_UNSHADOWED
+                                  : gpu::PEN_LIGHT_OFF,
+                     phase_path, normalization, g_source, preintegration, skipping,
+                     choice.surfaces ? 1 : 0, light_on && choice.light_events ? 1 : 0, thin,
+                     clip_planes, chromatic ? 1 : 0, choice.lit && setup.surface.on ? 1 : 0,
+                     choice.point ? 1 : 0, field ? 1 : 0, tiled, with_labels});
 
     // One submission for the whole frame; where the frame may be cancelled, one per chunk of
     // slices, asking between them (the barriers at the end of each chunk order the next
@@ -591,6 +625,7 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
                           S::eTransfer, A::eTransferWrite, S::eComputeShader, A::eShaderRead);
           }
           upload_image(cmd, vol.occupancy_staging, vol.occupancy);
+          record_labels(cmd);
           if (field_pending) {  // the multiple-scattering field's five textures, one after another
             const vk::Extent3D e = multiple_images[0].desc.extent;
             const std::uint64_t bytes = std::uint64_t(e.width) * e.height * e.depth * 16;

@@ -36,6 +36,7 @@ Status RendererImpl::init() {
     // (Mie) and 12 a point light's grid, which only the eye pass reads. The light grid's pass
     // (light_grid.comp) has the light pass's layout, its grid in binding 4.
     // The eye pass's binding 13: multiple scattering's field, an array of five textures.
+    // Both sets' 14 .. 17: a label map and its tables (labels.cpp).
     auto layout_of = [&](std::initializer_list<T> types, std::uint32_t last_shared,
                          std::uint32_t field_textures = 0) {
       std::vector<vk::DescriptorSetLayoutBinding> bindings;
@@ -49,6 +50,11 @@ Status RendererImpl::init() {
                             .stageFlags = vk::ShaderStageFlagBits::eCompute});
       }
       for (std::uint32_t b = 8; b <= last_shared; ++b)
+        bindings.push_back({.binding = b,
+                            .descriptorType = T::eCombinedImageSampler,
+                            .descriptorCount = 1,
+                            .stageFlags = vk::ShaderStageFlagBits::eCompute});
+      for (std::uint32_t b = 14; b <= 17; ++b)  // label maps (pass_common.glsl SPEC_LABELS)
         bindings.push_back({.binding = b,
                             .descriptorType = T::eCombinedImageSampler,
                             .descriptorCount = 1,
@@ -95,7 +101,7 @@ Status RendererImpl::init() {
                                            .pCode = shaders::light_grid_spv});
     vk::DescriptorPoolSize sizes[] = {
         {T::eUniformBuffer, 2},
-        {T::eCombinedImageSampler, 20 + 2 * std::uint32_t(gpu::PEN_MAX_VOLUME_TILES)},
+        {T::eCombinedImageSampler, 28 + 2 * std::uint32_t(gpu::PEN_MAX_VOLUME_TILES)},
         {T::eStorageImage, 4}};
     pool = vk::raii::DescriptorPool(
         device,
@@ -159,6 +165,8 @@ Status RendererImpl::init() {
   if (st) st = ensure_point_grid(glm::ivec3(2));
   if (!st) return st.error();
   st = ensure_multiple_field(nullptr, "");
+  if (!st) return st.error();
+  st = init_labels();
   if (!st) return st.error();
   {
     mie::GpuPhaseTable white;
@@ -245,14 +253,14 @@ vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   auto key =
       std::make_tuple(pass, k.light, k.phase_path, k.normalization, k.g_source, k.preintegration,
                       k.skipping, k.surfaces, k.light_events, k.thin_light, k.clip_planes,
-                      k.chromatic, k.surface_term, k.point, k.multiple, k.tiled);
+                      k.chromatic, k.surface_term, k.point, k.multiple, k.tiled, k.labels);
   auto it = pipelines.find(key);
   if (it != pipelines.end()) return *it->second;
-  constexpr std::uint32_t kCount = 15;
+  constexpr std::uint32_t kCount = 16;
   const std::int32_t values[kCount] = {
-      k.light,     k.phase_path,   k.normalization, k.g_source,   k.preintegration,
-      k.skipping,  k.surfaces,     k.light_events,  k.thin_light, k.clip_planes,
-      k.chromatic, k.surface_term, k.point,         k.multiple,   k.tiled};
+      k.light,    k.phase_path,   k.normalization, k.g_source,    k.preintegration, k.skipping,
+      k.surfaces, k.light_events, k.thin_light,    k.clip_planes, k.chromatic,      k.surface_term,
+      k.point,    k.multiple,     k.tiled,         k.labels};
   vk::SpecializationMapEntry entries[kCount];
   for (std::uint32_t i = 0; i < kCount; ++i)
     entries[i] = vk::SpecializationMapEntry{.constantID = i, .offset = i * 4, .size = 4};

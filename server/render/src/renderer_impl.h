@@ -109,6 +109,23 @@ struct ResidentVolume {
   std::uint64_t last_used = 0;
 };
 
+// A label map on the device (labels.cpp): its labels as R16_UINT, one image.
+struct ResidentLabels {
+  Image image;
+  std::uint64_t last_used = 0;
+};
+
+// The label tables a frame with a label map reads (pass_common.glsl SPEC_LABELS), rewritten by
+// each such frame: each label value's slot (256 x 256 R8_UINT, value v at (v % 256, v / 256)),
+// and each slot's row of the sampled table and of g (TfTables::label_*). A 1^3 label map and one
+// zero row until then keep the descriptors valid.
+struct LabelImages {
+  Image empty_map, slots, color_opacity, anisotropy;
+  Buffer slots_staging, rows_staging, g_staging;
+  int rows = 0;
+  bool staged = false;  // the staging holds tables the next frame's commands must copy in
+};
+
 // Images and buffers of one frame size, kept between frames of the same size.
 struct FrameResources {
   // w, h, light side, layers, fp16, chunked, chromatic (the eye state holds T per channel)
@@ -147,9 +164,9 @@ class RendererImpl {
   vk::raii::QueryPool timestamps{nullptr};
   static constexpr std::uint32_t kMaxTimestamps = 2 * 64 + 2;
   // By pass (0 light, 1 eye, 2 light grid) and PipelineKey.
-  std::map<
-      std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int, int, int>,
-      vk::raii::Pipeline>
+  std::map<std::tuple<int, int, int, int, int, int, int, int, int, int, int, int, int, int, int,
+                      int, int>,
+           vk::raii::Pipeline>
       pipelines;
   Image tf_color, tf_anisotropy, tf_integral_a, tf_integral_b, phase_table;
   // The RGB phase table of the last Mie scene (by GpuPhaseTable::key); a 2-texel white table
@@ -169,6 +186,9 @@ class RendererImpl {
   bool field_pending = false;  // staged, to be copied in by the next frame's commands
   Buffer params_buffer, tf_staging;
   std::map<std::string, ResidentVolume> volumes;
+  std::map<std::string, ResidentLabels> label_maps;  // by volume id
+  LabelImages labels;
+  const Image* frame_labels = nullptr;  // the label map of the frame being rendered, or null
   std::uint64_t use_counter = 0;
   std::optional<FrameResources> frame;
   // Several lights: each light's share of the frame's target (lights.cpp), by the lights'
@@ -177,11 +197,20 @@ class RendererImpl {
 
  private:
   Result<ResidentVolume*> resident(const formats::Volume& volume, double& upload_ms);
+  // Label maps (labels.cpp). init_labels: the placeholders. resident_labels: the label map's
+  // image, uploaded on first use (other label maps, then volumes other than `keep`, make
+  // room). stage_labels: a frame's label tables into the staging (images resized to its rows);
+  // record_labels: the staged tables copied in, ready for the passes.
+  Status init_labels();
+  Result<const Image*> resident_labels(const formats::Volume& labels, const std::string& keep,
+                                       double& upload_ms);
+  Status stage_labels(const TfTables& tables, const scene::LabelSetup& setup);
+  void record_labels(vk::raii::CommandBuffer& cmd);
   Status ensure_frame(int width, int height, const SlicingPlan& plan, bool fp16, bool chromatic);
   struct PipelineKey {
     int light, phase_path, normalization, g_source, preintegration, skipping, surfaces,
         light_events, thin_light, clip_planes, chromatic, surface_term, point = 0, multiple = 0,
-                                                                        tiled = 0;
+                                                                        tiled = 0, labels = 0;
   };
   vk::Pipeline pipeline(int pass, const PipelineKey& key);
   Status ensure_rgb_table(const mie::GpuPhaseTable& table);
@@ -212,7 +241,7 @@ class RendererImpl {
     // light scatters at all (also when unshadowed: light.shadows false, T_light = 1).
     // point: a point or spot light (its light pass is the light grid's).
     bool fp16 = false, light_on = false, lit = false, preint = false, skipping = false,
-         surfaces = false, light_events = true, thin_light = false, point = false;
+         surfaces = false, light_events = true, thin_light = false, point = false, labels = false;
     int phase_path = 0;
     // Multiple scattering's diffuse light (null: none), and its textures' key.
     std::shared_ptr<const diffusion::Field> field;

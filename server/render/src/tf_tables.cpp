@@ -18,12 +18,50 @@ glm::vec2 split(double x) {
 }  // namespace
 
 TfTables build_tf_tables(const scene::TransferFunctionSetup& tf) {
-  TfTables t;
   double v0 = tf.points.front().value, v1 = tf.points.back().value;
   if (v1 <= v0) {  // one point (or all at one value): a constant table around it
     v0 -= 0.5;
     v1 += 0.5;
   }
+  return build_tf_tables(tf, v0, v1);
+}
+
+TfTables build_label_tables(const scene::LabelSetup& labels) {
+  // Slot 0's whole tables (its integrals stay: unused, as frames with labels are not
+  // pre-integrated), then each entry the most opaque slot's.
+  TfTables t = build_tf_tables(labels.slots.front(), labels.lo, labels.hi);
+  const std::size_t rows = labels.slots.size();
+  t.label_rows = int(rows);
+  t.label_color_opacity.resize(rows * kTfEntries);
+  t.label_anisotropy.resize(rows * kTfEntries);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const scene::TransferFunctionSetup& slot = labels.slots[r];
+    TfTables row;
+    if (slot.points.size() == 1) {  // constant (a label's colour and opacity): one entry
+      const scene::TfSample s = slot.evaluate(labels.lo);
+      row.color_opacity.assign(
+          kTfEntries,
+          glm::vec4(glm::vec3(s.color), float(shared::f64::pen_optical_depth_bits(s.opacity))));
+      row.anisotropy.assign(kTfEntries, float(s.g));
+    } else {
+      row = build_tf_tables(slot, labels.lo, labels.hi);
+    }
+    const auto at = std::ptrdiff_t(r * kTfEntries);
+    std::copy(row.color_opacity.begin(), row.color_opacity.end(),
+              t.label_color_opacity.begin() + at);
+    std::copy(row.anisotropy.begin(), row.anisotropy.end(), t.label_anisotropy.begin() + at);
+    for (std::size_t i = 0; i < std::size_t(kTfEntries); ++i) {
+      if (row.color_opacity[i].a > t.color_opacity[i].a) {
+        t.color_opacity[i] = row.color_opacity[i];
+        t.anisotropy[i] = row.anisotropy[i];
+      }
+    }
+  }
+  return t;
+}
+
+TfTables build_tf_tables(const scene::TransferFunctionSetup& tf, double v0, double v1) {
+  TfTables t;
   t.first_value = v0;
   t.last_value = v1;
   t.color_opacity.resize(kTfEntries);

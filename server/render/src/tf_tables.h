@@ -32,9 +32,21 @@ struct TfTables {
   //   integral_a[i] = (F_hi, F_lo, Gr_hi, Gr_lo), integral_b[i] = (Gg_hi, Gg_lo, Gb_hi, Gb_lo),
   //   F = integral of min(od, cap), G = integral of min(od, cap) * c.
   std::vector<glm::vec4> integral_a, integral_b;
+  // With a label map (scene::LabelSetup; pass_common.glsl SPEC_LABELS): each slot's sampled
+  // table over the same values, a row of kTfEntries per slot, slot 0 first. The tables above
+  // then hold the slots' union (per entry the most opaque slot's), for what bounds the frame
+  // (occupancy, the clip box, the plans); frames with labels are not pre-integrated.
+  int label_rows = 0;
+  std::vector<glm::vec4> label_color_opacity;
+  std::vector<float> label_anisotropy;
 };
 
+// Over the transfer function's own points.
 TfTables build_tf_tables(const scene::TransferFunctionSetup& tf);
+// Over [v0, v1] (v1 > v0): the entries' values.
+TfTables build_tf_tables(const scene::TransferFunctionSetup& tf, double v0, double v1);
+// A label map's tables over labels.lo .. labels.hi (labels.on()).
+TfTables build_label_tables(const scene::LabelSetup& labels);
 
 // One byte per brick: 1 where the sampled table can give a non-zero opacity for a value in
 // the brick's range (with its one-voxel apron), 0 where every sample is transparent. x fastest.

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "label_setup.h"
 #include "penumbra/scene/phase_tables.h"
 #include "shared_math.h"
 
@@ -158,7 +159,8 @@ ClipSetup make_clip(const protocol::Clip& clip, glm::dvec3 box_half, std::array<
 }  // namespace
 
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
-                                    store::PhaseTableStore* phase_tables) {
+                                    store::PhaseTableStore* phase_tables,
+                                    std::shared_ptr<const formats::Volume> labels) {
   FrameSetup setup;
 
   // The box is the physical extent scaled so that its longest side is 1 world unit.
@@ -246,6 +248,11 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats:
   const double densest = std::max({k.x, k.y, k.z});
   setup.tf.opacity_unit_distance /= densest;
   setup.tf.extinction = k / densest;
+  if (scene.volume.labels) {
+    auto resolved = make_label_setup(*scene.volume.labels, setup.tf, volume, std::move(labels));
+    if (!resolved) return resolved.error();
+    setup.labels = std::move(*resolved);
+  }
   return setup;
 }
 

@@ -281,8 +281,27 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   ++s.metrics.frame_cache_misses;
   auto volume = s.resolve(scene.volume);
   if (!volume) return volume.error();
+  // A label map (volume.labels): its own stored volume, or the volume itself.
+  std::shared_ptr<const formats::Volume> labels;
+  if (const auto& map = scene.volume.labels) {
+    if (map->id.empty()) {
+      labels = *volume;
+    } else {
+      protocol::VolumeRef ref;
+      ref.kind = protocol::VolumeRef::Kind::id;
+      ref.id = map->id;
+      auto found = s.resolve(ref);
+      if (!found) {
+        Error e = found.error();
+        if (e.field == "volume.id" || e.field == "id") e.field = "volume.labels.id";
+        e.message = "volume.labels.id: " + e.message;
+        return e;
+      }
+      labels = *found;
+    }
+  }
   const double load_ms = ms_between(start, Clock::now());
-  auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get());
+  auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get(), std::move(labels));
   if (!setup) return setup.error();
 
   auto job = std::make_shared<Job>();

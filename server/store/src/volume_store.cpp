@@ -254,6 +254,18 @@ bool is_volume_id(std::string_view id) {
   return true;
 }
 
+std::vector<std::pair<int, std::uint64_t>> present_values(const VolumeInfo& info) {
+  std::vector<std::pair<int, std::uint64_t>> out;
+  if (info.dtype == formats::Dtype::float32 || info.histogram.size() != 256) return out;
+  const int lo = int(info.range[0]), hi = int(info.range[1]);
+  if (hi - lo > 255) return out;
+  for (int v = lo; v <= hi; ++v)
+    if (const std::uint64_t n =
+            info.histogram[volume_file::histogram_bin(float(v), info.range[0], info.range[1])])
+      out.emplace_back(v, n);
+  return out;
+}
+
 VolumeInfo describe(const Volume& volume) {
   VolumeInfo info;
   info.id = volume.id;

@@ -23,6 +23,14 @@ struct VolumeDescription {
   std::uint64_t voxels = 0;
   std::uint64_t file_bytes = 0;
   std::vector<std::uint64_t> histogram;  // 256 bins over range; metadata endpoint only
+  // Metadata endpoint only: the values an integer volume holds and their voxel counts, where
+  // its range spans at most 256 integers (a label map's labels: volume.labels); else empty.
+  struct ValueCount {
+    int value = 0;
+    std::uint64_t voxels = 0;
+    friend bool operator==(const ValueCount&, const ValueCount&) = default;
+  };
+  std::vector<ValueCount> values;
   friend bool operator==(const VolumeDescription&, const VolumeDescription&) = default;
 };
 

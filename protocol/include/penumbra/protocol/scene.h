@@ -29,6 +29,59 @@ struct Limits {
   friend bool operator==(const Limits&, const Limits&) = default;
 };
 
+struct TfPoint {
+  double value = 0.0;
+  Vec3 color{1.0, 1.0, 1.0};  // [0, 1]
+  double opacity = 0.0;       // [0, 1]
+  double g = 0.0;             // (-1, 1)
+  // The single-scattering albedo (issue 18), [0, 1]: of the light the medium removes here it
+  // scatters albedo * color per channel and absorbs the rest. 1 (the default) is DESIGN.md's
+  // model, where the colour is the albedo; written in the canonical document only when not 1.
+  double albedo = 1.0;
+
+  friend bool operator==(const TfPoint&, const TfPoint&) = default;
+};
+
+// volume.labels (issue 17): a label map, an integer segmentation (uint8 or uint16 values,
+// or integers of another type within [0, kMaxLabelValue]) of the volume's dims, whose label at
+// each sample selects how the sample is classified there. Each entry of `table` gives its
+// label a constant colour, opacity, g and albedo, or (`points`) a transfer function of its
+// own over the volume's values; labels the table does not list take the scene's
+// transfer_function (unlisted "transfer_function") or are transparent ("hidden"). A hidden
+// entry (visible false) is transparent: it is neither seen nor casts a shadow. Labels are
+// never interpolated: each sample takes the label whose voxels around it weigh most under
+// trilinear weights (shaders/common/labels.glsl), so boundaries are smooth surfaces between
+// voxels and a colour is only ever one label's.
+inline constexpr int kMaxLabelEntries = 255;
+inline constexpr int kMaxLabelValue = 65535;
+inline constexpr std::size_t kMaxLabelNameLength = 128;
+
+enum class UnlistedLabels { transfer_function, hidden };
+
+struct LabelEntry {
+  int label = 1;     // [0, kMaxLabelValue], unique in the table
+  std::string name;  // for clients (at most kMaxLabelNameLength bytes); "" if not given
+  bool visible = true;
+  // Without points: the label's constant classification (as a transfer-function point).
+  Vec3 color{1.0, 1.0, 1.0};  // [0, 1]
+  double opacity = 1.0;       // [0, 1], per opacity_unit_distance
+  double g = 0.0;             // (-1, 1), read with phase.g_source "transfer_function"
+  double albedo = 1.0;        // [0, 1]
+  // Non-empty: the label's own transfer function over the volume's values (sorted, as
+  // transfer_function.points); color, opacity, g and albedo are then not given.
+  std::vector<TfPoint> points;
+
+  friend bool operator==(const LabelEntry&, const LabelEntry&) = default;
+};
+
+struct LabelMap {
+  std::string id;                 // the label map's volume id; "": the volume itself
+  std::vector<LabelEntry> table;  // at most kMaxLabelEntries, sorted by label
+  UnlistedLabels unlisted = UnlistedLabels::transfer_function;
+
+  friend bool operator==(const LabelMap&, const LabelMap&) = default;
+};
+
 struct VolumeRef {
   enum class Kind { id, builtin, path };
   Kind kind = Kind::builtin;
@@ -36,6 +89,7 @@ struct VolumeRef {
   std::string builtin = "cloud";  // kind == builtin: cloud | box | sphere | shell
   int size = 64;                  // kind == builtin: voxels per axis
   std::string path;               // kind == path
+  std::optional<LabelMap> labels;  // unset: no label map
 
   friend bool operator==(const VolumeRef&, const VolumeRef&) = default;
 };
@@ -85,19 +139,6 @@ struct Light {
   bool shadows = true;
 
   friend bool operator==(const Light&, const Light&) = default;
-};
-
-struct TfPoint {
-  double value = 0.0;
-  Vec3 color{1.0, 1.0, 1.0};  // [0, 1]
-  double opacity = 0.0;       // [0, 1]
-  double g = 0.0;             // (-1, 1)
-  // The single-scattering albedo (issue 18), [0, 1]: of the light the medium removes here it
-  // scatters albedo * color per channel and absorbs the rest. 1 (the default) is DESIGN.md's
-  // model, where the colour is the albedo; written in the canonical document only when not 1.
-  double albedo = 1.0;
-
-  friend bool operator==(const TfPoint&, const TfPoint&) = default;
 };
 
 inline constexpr double kMinExtinctionColor = 1e-3;
@@ -324,6 +365,7 @@ std::string_view to_string(GSource g_source);
 std::string_view to_string(MieSource source);
 std::string_view to_string(DropletDistribution distribution);
 std::string_view to_string(MieExtinction extinction);
+std::string_view to_string(UnlistedLabels unlisted);
 
 // "png", "exr", "jpeg" or its alias "jpg" (e.g. from an output file's extension); nullopt for
 // anything else.

@@ -87,6 +87,7 @@ struct FrameStats {
   bool chromatic = false;       // extinction per colour channel (the eye's T per channel)
   bool surface_term = false;    // the gradient surface term blended with the phase function
   int volume_tiles = 1;         // images the volume is held in (tiles beyond one device image)
+  int label_slots = 0;          // with a label map: its classifications (1 + table entries)
   // Multiple scattering (quality.multiple_scattering; penumbra/diffusion): whether the frame
   // adds the diffuse light, and why where the scene asked for "auto" or "on"; its field's grid
   // side (cells along the longest axis) and the time its solve took (0 when cached).

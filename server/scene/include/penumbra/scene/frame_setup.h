@@ -2,6 +2,7 @@
 // CPU reference) need, computed once, in double precision. DESIGN.md section 1 conventions.
 #pragma once
 
+#include <cstdint>
 #include <glm/glm.hpp>
 #include <memory>
 #include <vector>
@@ -84,6 +85,23 @@ struct SurfaceSetup {
   glm::dvec3 step{0.0};
 };
 
+// volume.labels resolved (protocol::LabelMap): the label map and how each of its labels
+// classifies the volume's values. Slot 0 takes the labels the table does not list (the scene's
+// transfer function, or transparent with unlisted "hidden"); slot i > 0 the table's entry i - 1
+// (transparent where it is hidden). Every slot's opacity_unit_distance and extinction are the
+// scene's (FrameSetup::tf). Both renderers pick a sample's slot from the eight voxels around it
+// (shaders/common/labels.glsl) and classify the volume's value there by that slot.
+struct LabelSetup {
+  std::shared_ptr<const formats::Volume> volume;  // null: no label map (the rest unused)
+  std::vector<TransferFunctionSetup> slots;       // at most kMaxLabelSlots
+  std::vector<std::uint8_t> slot_of;              // per label value 0 .. kMaxLabelValue
+  // The values every slot's table spans on the GPU: the union of the slots' points (the
+  // volume's range where every slot is constant).
+  double lo = 0.0, hi = 1.0;
+  bool on() const { return volume != nullptr; }
+};
+inline constexpr int kMaxLabelSlots = protocol::kMaxLabelEntries + 1;
+
 struct FrameSetup {
   glm::dvec3 box_half{0.5};  // the volume box is [-box_half, box_half], longest side 1
   ClipSetup clip;
@@ -94,6 +112,7 @@ struct FrameSetup {
   // the angle between the view and that light), over the background once (both renderers).
   std::vector<LightSetup> more_lights;
   TransferFunctionSetup tf;
+  LabelSetup labels;
   SurfaceSetup surface;
   protocol::Phase phase;
   protocol::Image image;
@@ -132,8 +151,17 @@ std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& 
 // (phase_tables.h); null: table ids are an error ("unsupported") and computed tables go
 // through default_phase_table_cache(). A table not in the cache is computed here, on the
 // calling thread (up to a few seconds; mie::validate bounds the cost).
+// labels: the label map scene.volume.labels names (its id's volume, or `volume` itself where
+// it names none); needed exactly when the scene has one. It must be an integer volume of the
+// volume's dims with labels in [0, kMaxLabelValue], not box-averaged (invalid_value, field
+// volume.labels.id, otherwise).
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
-                                    store::PhaseTableStore* phase_tables = nullptr);
+                                    store::PhaseTableStore* phase_tables = nullptr,
+                                    std::shared_ptr<const formats::Volume> labels = nullptr);
+
+// The slot of the label map at a normalized texture coordinate: the label-aware pick of
+// shaders/common/labels.glsl among the eight voxels around it (clamped to the edge).
+int label_slot(const LabelSetup& labels, glm::dvec3 texture_coordinate);
 
 // World position -> normalized texture coordinate in [0, 1]^3 of the box (outer voxel faces).
 inline glm::dvec3 world_to_texture(const FrameSetup& f, glm::dvec3 x) {

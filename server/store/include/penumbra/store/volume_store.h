@@ -34,6 +34,11 @@ struct VolumeInfo {
 
 VolumeInfo describe(const formats::Volume& volume);  // id, dims, ..., histogram (file_bytes 0)
 
+// The values an integer volume holds and their voxel counts, ascending, from its histogram:
+// exact where its range spans at most 256 integers (each bin then holds one), which every label
+// map of up to 256 labels 0 .. 255 does; empty for any other volume (float32, or wider).
+std::vector<std::pair<int, std::uint64_t>> present_values(const VolumeInfo& info);
+
 // True for a store id: 64 lowercase hex digits (^[0-9a-f]{64}$). Nothing else touches the
 // filesystem, so an id can never name a path outside the store.
 bool is_volume_id(std::string_view id);

@@ -1,0 +1,135 @@
+// Label maps over HTTP (issue 17, volume.labels), against a real penumbrad: a label map uploaded
+// beside its intensity volume lists its labels (GET /v1/volumes/{id} "values"), a scene renders
+// each label in its own colour and hides the ones it hides, and what is no label map (another
+// size, float values, an unknown id) is a 422 or 404 naming volume.labels.id.
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../support/daemon_process.h"
+#include "penumbra/image/frame.h"
+
+namespace penumbra {
+namespace {
+
+using json = nlohmann::json;
+using testing::decode_body;
+using testing::expect_error;
+using testing::is_hex64;
+
+class Daemon : public testing::DaemonProcess {};
+
+constexpr int kN = 32;
+
+// kN^3 bytes: label 1 where x < 16, 2 elsewhere, 0 (background) in the slab z < 4.
+std::string halves() {
+  std::string out;
+  for (int z = 0; z < kN; ++z)
+    for (int y = 0; y < kN; ++y)
+      for (int x = 0; x < kN; ++x) out.push_back(char(z < 4 ? 0 : (x < kN / 2 ? 1 : 2)));
+  return out;
+}
+
+json label_scene(const std::string& volume, const std::string& labels, bool show_two = true) {
+  return {{"volume",
+           {{"id", volume},
+            {"labels",
+             {{"id", labels},
+              {"unlisted", "hidden"},
+              {"table",
+               {{{"label", 1}, {"name", "left"}, {"color", {1, 0, 0}}, {"opacity", 0.2}},
+                {{"label", 2}, {"color", {0, 1, 0}}, {"opacity", 0.2}, {"visible", show_two}}}}}}}},
+          {"camera", {{"projection", "orthographic"}, {"position", {0, 0, 3}}, {"height", 1.2}}},
+          {"light", {{"direction", {0.6, 0.5, 0.62}}, {"intensity", 2.0}, {"ambient", 0.2}}},
+          {"phase", {{"model", "isotropic"}}},
+          {"image", {{"width", 48}, {"height", 48}, {"format", "exr"}}},
+          {"quality", {{"slices", 96}, {"light_resolution", 96}}}};
+}
+
+TEST_F(Daemon, LabelMapsShowEachLabelInItsColourAndHideWhatTheSceneHides) {
+  start();
+  const std::string intensity =
+      upload_raw(std::string(kN * kN * kN, char(200)), "32,32,32", "uint8");
+  const std::string labels = upload_raw(halves(), "32,32,32", "uint8");
+  ASSERT_TRUE(is_hex64(intensity));
+  ASSERT_TRUE(is_hex64(labels));
+
+  // The label map's labels and their voxels, for clients to list.
+  auto c = client();
+  auto info = c.Get("/v1/volumes/" + labels);
+  ASSERT_TRUE(info);
+  ASSERT_EQ(info->status, 200) << info->body;
+  EXPECT_EQ(json::parse(info->body)["values"],
+            json::parse(R"([{"value": 0, "voxels": 4096}, {"value": 1, "voxels": 14336},
+                            {"value": 2, "voxels": 14336}])"));
+  // A volume of many values lists none (its histogram cannot tell them apart).
+  const std::string ramp_bytes = [] {
+    std::string s;
+    for (int i = 0; i < kN * kN * kN; ++i) s.push_back(char(i % 251));
+    for (int i = 0; i < kN * kN * kN; ++i) s.push_back(char(i % 7));  // uint16: up to 1799
+    return s;
+  }();
+  const std::string wide = upload_raw(ramp_bytes, "32,32,32", "uint16");
+  auto wide_info = c.Get("/v1/volumes/" + wide);
+  ASSERT_TRUE(wide_info);
+  EXPECT_FALSE(json::parse(wide_info->body).contains("values"));
+
+  auto shown = render(label_scene(intensity, labels));
+  ASSERT_TRUE(shown);
+  ASSERT_EQ(shown->status, 200) << shown->body;
+  EXPECT_EQ(shown->get_header_value("X-Penumbra-Label-Slots"), "3");
+  const image::Frame f = decode_body(shown->body);
+  int red = 0, green = 0;
+  for (int y = 0; y < f.height; ++y)
+    for (int x = 0; x < f.width; ++x) {
+      const float* p = f.pixel(x, y);
+      if (p[3] < 1e-3f) continue;
+      EXPECT_EQ(p[2], 0.0f);
+      if (x < f.width / 2) {
+        EXPECT_EQ(p[1], 0.0f) << "green left of the boundary at " << x << "," << y;
+        red += p[0] > 0.0f;
+      } else {
+        EXPECT_EQ(p[0], 0.0f) << "red right of the boundary at " << x << "," << y;
+        green += p[1] > 0.0f;
+      }
+    }
+  EXPECT_GT(red, 300);
+  EXPECT_EQ(red, green);
+
+  // Label 2 hidden: nothing right of the boundary, and a new frame (ETag).
+  auto hidden = render(label_scene(intensity, labels, false));
+  ASSERT_TRUE(hidden);
+  ASSERT_EQ(hidden->status, 200) << hidden->body;
+  EXPECT_NE(hidden->get_header_value("ETag"), shown->get_header_value("ETag"));
+  const image::Frame h = decode_body(hidden->body);
+  for (int y = 0; y < h.height; ++y)
+    for (int x = h.width / 2; x < h.width; ++x) EXPECT_EQ(h.pixel(x, y)[3], 0.0f);
+
+  // The label map as its own volume: no id.
+  json own = label_scene(labels, labels);
+  own["volume"]["labels"].erase("id");
+  auto self = render(own);
+  ASSERT_TRUE(self);
+  EXPECT_EQ(self->status, 200) << self->body;
+
+  // What is no label map.
+  const std::string thin = upload_raw(std::string(kN * kN * 16, char(1)), "32,32,16", "uint8");
+  expect_error(render(label_scene(intensity, thin)), 422, "invalid_value", "volume.labels.id");
+  std::string floats;
+  for (int i = 0; i < kN * kN * kN; ++i) {
+    const float one = 1.0f;
+    floats.append(reinterpret_cast<const char*>(&one), 4);
+  }
+  const std::string float_map = upload_raw(floats, "32,32,32", "float32");
+  expect_error(render(label_scene(intensity, float_map)), 422, "invalid_value", "volume.labels.id");
+  expect_error(render(label_scene(intensity, std::string(64, 'e'))), 404, "not_found",
+               "volume.labels.id");
+  json duplicate = label_scene(intensity, labels);
+  duplicate["volume"]["labels"]["table"][1]["label"] = 1;
+  expect_error(render(duplicate), 422, "invalid_value", "volume.labels.table[1].label");
+}
+
+}  // namespace
+}  // namespace penumbra
