@@ -684,6 +684,124 @@ describe('the browser client against a real daemon', () => {
   });
 });
 
+describe('label maps (volume.labels)', () => {
+  let rec, page;
+  before(async () => {
+    rec = await openPage(browser, daemon.url);
+    page = rec.page;
+  });
+  after(async () => {
+    await rec.context.close();
+  });
+
+  // A 32³ uint8 volume and its label map, uploaded raw through the HTTP API: two balls side by
+  // side, label 1 on the left (−x) and label 2 on the right, 0 (background) elsewhere.
+  const n = 32;
+  const upload = async (bytes) => {
+    const r = await fetch(`${daemon.url}/v1/volumes?dims=${n},${n},${n}&dtype=uint8`,
+                          { method: 'POST', body: bytes, headers: { 'Content-Type': 'application/octet-stream' } });
+    assert.ok(r.ok, `upload: ${r.status} ${await r.clone().text()}`);
+    return (await r.json()).id;
+  };
+
+  test('a label map: its labels listed, in the scene document, recoloured and hidden', async () => {
+    const intensity = Buffer.alloc(n * n * n), labels = Buffer.alloc(n * n * n);
+    const counts = [0, 0, 0];
+    for (let z = 0; z < n; z++) for (let y = 0; y < n; y++) for (let x = 0; x < n; x++) {
+      const i = (z * n + y) * n + x;
+      const left = Math.hypot(x - 9, y - 16, z - 16), right = Math.hypot(x - 23, y - 16, z - 16);
+      labels[i] = left < 7 ? 1 : right < 7 ? 2 : 0;
+      counts[labels[i]]++;
+      intensity[i] = Math.round(255 * Math.max(0, 1 - Math.min(left, right) / 12));
+    }
+    const [volumeId, labelId] = [await upload(intensity), await upload(labels)];
+    const stored = await (await fetch(`${daemon.url}/v1/volumes`)).json();
+    await page.goto(`${daemon.url}/?size=${SIZE}&volume=${volumeId}`);
+    let frame = await fullFrameAfter(page, 0);
+    assert.equal(lastScene(rec).volume.labels, undefined, 'no label map at first');
+    assert.equal(await page.locator('#labels-map').inputValue(), '');
+
+    // Offered: none, the volume itself, and the stored volumes of its dims only.
+    const offered = await page.locator('#labels-map option:not([disabled])').evaluateAll((os) => os.map((o) => o.value));
+    assert.ok(offered.includes('') && offered.includes('id:' + labelId), `offered ${offered}`);
+    for (const key of offered.filter((k) => k.startsWith('id:'))) {
+      const v = stored.find((x) => x.id === key.slice(3));
+      assert.deepEqual(v.dims, [n, n, n], `a label map of another size is offered (${key})`);
+    }
+    assert.ok(!offered.includes('id:' + volumeId), 'the volume itself is offered as "self", not by id');
+    assert.ok(!offered.includes('id:' + daemon.demoId), 'the 64³ demo volume does not fit');
+
+    // Chosen: labels 0, 1 and 2 are listed with their voxel counts and a colour each; the
+    // background starts hidden.
+    await page.locator('#labels-map').selectOption('id:' + labelId);
+    await page.locator('#labels-list .label-row[data-label="2"]').waitFor();
+    frame = await fullFrameAfter(page, frame.seq);
+    const rows = await page.locator('#labels-list .label-row').evaluateAll((rs) => rs.map((r) => ({
+      label: Number(r.dataset.label),
+      visible: r.querySelector('input[type="checkbox"]').checked,
+      colour: r.querySelector('input[type="color"]').value,
+      voxels: r.querySelector('.label-voxels').textContent,
+    })));
+    assert.deepEqual(rows.map((r) => r.label), [0, 1, 2]);
+    assert.deepEqual(rows.map((r) => r.visible), [false, true, true], 'label 0 (background) starts hidden');
+    rows.forEach((r) => assert.equal(r.voxels, counts[r.label].toLocaleString('en-US'), `label ${r.label}'s voxels`));
+    for (const r of rows) assert.match(r.colour, /^#[0-9a-f]{6}$/);
+    assert.notEqual(rows[1].colour, rows[2].colour, 'labels 1 and 2 take distinct colours');
+    const linear = (hex) => page.evaluate(async (h) => (await import('/js/util.js')).hexToLinear(h), hex);
+
+    // The scene document and the frame's answer.
+    let labelsDoc = lastScene(rec).volume.labels;
+    assert.equal(labelsDoc.id, labelId);
+    assert.equal(lastScene(rec).volume.id, volumeId);
+    assert.deepEqual(labelsDoc.table, [
+      { label: 0, visible: false },
+      { label: 1, visible: true, color: await linear(rows[1].colour), opacity: 1 },
+      { label: 2, visible: true, color: await linear(rows[2].colour), opacity: 1 },
+    ]);
+    const answer = await rec.renders.filter((r) => r.scene.image.format === 'png').at(-1).request.response();
+    assert.equal(answer.headers()['x-penumbra-label-slots'], '4', '1 + the table\'s 3 entries');
+    const stat = () => page.locator('#frame-stats tr[data-header="X-Penumbra-Label-Slots"] td:last-child').textContent();
+    assert.equal((await stat()).trim(), '4');
+    assert.ok(frame.foreground > 0.02, `both labels are drawn (${frame.foreground})`);
+    await page.locator('#panel-labels').screenshot({ path: path.join(ARTIFACTS, '12-labels-panel.png') });
+    await shot(page, '12-labels');
+
+    // Label 2 hidden: it leaves the frame (the right ball), the document says so.
+    const both = frame;
+    await page.locator('#label-2-visible').uncheck();
+    frame = await fullFrameAfter(page, frame.seq);
+    labelsDoc = lastScene(rec).volume.labels;
+    assert.equal(labelsDoc.table.find((e) => e.label === 2).visible, false);
+    assert.equal(labelsDoc.table.find((e) => e.label === 1).visible, true);
+    const d = difference(both, frame);
+    assert.ok(d > 0.01, `hiding label 2 changed the frame (${d} of its pixels)`);
+    assert.ok(frame.foreground < both.foreground, 'less is drawn without label 2');
+    await shot(page, '12b-label-2-hidden');
+
+    // Label 1 recoloured: the colour reaches the document (linear) and the frame.
+    await page.locator('#label-1-color').fill('#00ff00');
+    const green = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual(lastScene(rec).volume.labels.table.find((e) => e.label === 1).color, [0, 1, 0]);
+    assert.ok(difference(frame, green) > 0.01, 'the colour changed the frame');
+
+    // Hide all, show all (every label but the background), then no label map at all.
+    await page.locator('#labels-hide-all').click();
+    frame = await fullFrameAfter(page, green.seq);
+    assert.ok(lastScene(rec).volume.labels.table.every((e) => e.visible === false));
+    assert.ok(frame.foreground < 0.01, `nothing is drawn with every label hidden (${frame.foreground})`);
+    await page.locator('#labels-show-all').click();
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual(lastScene(rec).volume.labels.table.map((e) => e.visible), [false, true, true]);
+    await page.locator('#labels-map').selectOption('');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).volume.labels, undefined);
+    assert.equal(await page.locator('#frame-stats tr[data-header="X-Penumbra-Label-Slots"]').count(), 0);
+    assert.equal(await page.locator('#labels-list .label-row').count(), 0);
+    assert.deepEqual(rec.errors, [], 'console errors');
+    assert.equal(await maxInflight(page), 1);
+  });
+});
+
 describe('a daemon with a token', () => {
   let tokenDaemon, rec;
   before(async () => {

@@ -8,9 +8,11 @@ import { OrbitCamera, attachOrbitControls } from './camera.js';
 import { ClipPanel } from './clip.js';
 import { ClipGizmo } from './clip_gizmo.js';
 import { FrameScheduler } from './frames.js';
+import { LabelPanel } from './labels.js';
 import { LightGizmo, describeLight } from './light.js';
 import { LightList } from './lights.js';
 import { PhasePlot } from './phase.js';
+import { showStats } from './stats.js';
 import { PRESETS, TransferFunctionEditor } from './tf.js';
 import { VolumeUpload } from './upload.js';
 import { clamp, debounce, fingerprint, hexToLinear, mib, round } from './util.js';
@@ -31,6 +33,8 @@ const camera = new OrbitCamera();
 // Clipping (clip.js): the plane "away from the camera" takes the view direction when set.
 const clip = new ClipPanel($, () => camera.basis().back.map((x) => -x),
                            (interactive) => { clipGizmo.draw(); lightOrSceneChanged(interactive); });
+// Label maps (labels.js): the scene's volume.labels, refilled whenever the volume changes.
+const labels = new LabelPanel($, api, { onChange: (i) => lightOrSceneChanged(i), showMessage, clearMessage });
 
 const state = {
   volume: null,          // {ref, info} info: {range, histogram, dims, dtype} or null (builtin)
@@ -94,7 +98,7 @@ function phaseDocument() {
 }
 
 function volumeRef() {
-  return state.volume ? state.volume.ref : { builtin: 'cloud', size: 64 };
+  return state.volume ? { ...state.volume.ref, labels: labels.toScene() } : { builtin: 'cloud', size: 64 };
 }
 
 // kind: 'preview' (JPEG, small, fixed cost), 'full' (the quality panel's settings), or a
@@ -204,61 +208,8 @@ function drawFrame(bitmap, wish, headers) {
   const badge = $('frame-badge');
   badge.classList.toggle('preview', !full);
   badge.textContent = `${full ? 'full' : 'preview'} ${w}×${h}` + (ms ? ` · ${ms} ms` : '');
-  showStats(headers, wish);
+  showStats($('frame-stats'), headers, wish);
   clearMessage('render');
-}
-
-const STATS = [
-  ['X-Penumbra-Slices', 'slices'],
-  ['X-Penumbra-Light-Resolution', 'light buffer'],
-  ['X-Penumbra-Light-Pass', 'light pass'],
-  ['X-Penumbra-Phase-Path', 'phase path'],
-  ['X-Penumbra-Precision', 'precision'],
-  ['X-Penumbra-Preintegrated', 'pre-integration'],
-  ['X-Penumbra-Space-Skipping', 'space skipping'],
-  ['X-Penumbra-Surfaces', 'hard surfaces'],
-  ['X-Penumbra-Light-Events', 'light events'],
-  ['X-Penumbra-Thin-Light', 'thin light'],
-  ['X-Penumbra-Chromatic', 'chromatic'],
-  ['X-Penumbra-Surface-Term', 'surface term'],
-  ['X-Penumbra-Volume-Tiles', 'volume tiles'],
-  ['X-Penumbra-Multiple-Scattering', 'multiple scattering'],
-  ['X-Penumbra-Multiple-Scattering-Reason', 'multiple scattering, why'],
-  ['X-Penumbra-Multiple-Ms', 'diffusion solve ms'],
-  ['X-Penumbra-Model-Error', 'model error (vs path tracer)'],
-  ['X-Penumbra-Lights', 'lights'],
-  ['X-Penumbra-Light-Slices', 'slices per light'],
-  ['X-Penumbra-Light-Grid', 'point-light grid'],
-  ['X-Penumbra-Predicted-Error', 'predicted error'],
-  ['X-Penumbra-Early-Termination', 'early termination'],
-  ['X-Penumbra-Chunks', 'chunks'],
-  ['X-Penumbra-Estimate-Ms', 'estimate ms'],
-  ['X-Penumbra-Render-Ms', 'render ms'],
-  ['X-Penumbra-Encode-Ms', 'encode ms'],
-  ['X-Penumbra-Queue-Ms', 'queue ms'],
-  ['X-Penumbra-Cache', 'frame cache'],
-];
-
-function showStats(headers, wish) {
-  const table = $('frame-stats');
-  table.replaceChildren();
-  const caption = table.createCaption();
-  caption.textContent = `The frame on screen (${wish.kind === 'preview' ? 'preview' : 'full'}, ` +
-    `${wish.scene.image.width}×${wish.scene.image.height}, ${wish.scene.image.format})`;
-  for (const [header, label] of STATS) {
-    let value = headers.get(header);
-    if (value === null) continue;
-    if (header === 'X-Penumbra-Predicted-Error') {
-      const target = wish.scene.quality.max_error;
-      // An explicit plan too costly to estimate says so ("not_estimated"), not a number.
-      value = (Number.isFinite(Number(value)) ? Number(value).toPrecision(3) : 'not estimated') +
-        (target ? ` (target ${target})` : '');
-    }
-    const row = table.insertRow();
-    row.dataset.header = header;
-    row.insertCell().textContent = label;
-    row.insertCell().textContent = value;
-  }
 }
 
 let settleTimer = 0;
@@ -697,6 +648,7 @@ async function selectVolume(key) {
   }
   tf.rescale(oldRange);
   tf.select(-1);  // the point editor showed values of the old range
+  labels.setVolume(state.volume, state.volumes);
   ready = true;
   lightOrSceneChanged(false);
 }
@@ -808,4 +760,4 @@ syncViewControls();
 connect();
 
 // For tests and the console: the page's parts (read-only use).
-window.penumbra = { api, camera, clip, clipGizmo, scheduler, tf, gizmo, lights, plot, state, buildScene };
+window.penumbra = { api, camera, clip, clipGizmo, scheduler, tf, gizmo, lights, labels, plot, state, buildScene };
