@@ -33,6 +33,7 @@ penumbra_test(test_phase LABEL unit SOURCES unit/test_phase.cpp LIBS penumbra::s
 penumbra_test(test_volumes LABEL unit SOURCES unit/test_volumes.cpp LIBS penumbra::scene)
 penumbra_test(test_frame_setup LABEL unit SOURCES unit/test_frame_setup.cpp LIBS penumbra::scene penumbra::shared_math)
 penumbra_test(test_label_maps LABEL unit SOURCES unit/test_labels.cpp LIBS penumbra::scene)
+penumbra_test(test_series LABEL unit SOURCES unit/test_series.cpp LIBS penumbra::protocol)
 penumbra_test(test_phase_tables LABEL unit SOURCES unit/test_phase_tables.cpp LIBS penumbra::scene)
 # With OpenImageIO itself, to count its interned strings, and the private text_fields.h.
 penumbra_test(test_image LABEL unit SOURCES unit/test_image.cpp
@@ -105,6 +106,10 @@ penumbra_test(test_labels_http LABEL http SOURCES http/test_labels_http.cpp
   LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
 target_compile_definitions(test_labels_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
 add_dependencies(test_labels_http penumbrad)
+penumbra_test(test_series_http LABEL http SOURCES http/test_series_http.cpp
+  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
+target_compile_definitions(test_series_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+add_dependencies(test_series_http penumbrad)
 # Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
 # truth computed in the test for the same scene and volume (the CPU reference, a closed form).
 # Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes

@@ -73,6 +73,11 @@ Result<formats::Volume> load_volume(const protocol::VolumeRef& ref) {
                    "volume ids name volumes in a daemon's store; the CLI renders "
                    "builtin volumes (\"builtin\") or files (\"path\")",
                    "volume.id"};
+    case protocol::VolumeRef::Kind::series:
+      return Error{"unsupported",
+                   "a series names volumes in a daemon's store; the CLI renders builtin volumes "
+                   "(\"builtin\") or files (\"path\")",
+                   "volume.series"};
     case protocol::VolumeRef::Kind::path: {
       auto volume = formats::load_volume_file(ref.path);
       if (!volume && volume.error().field == "path") {

@@ -59,7 +59,8 @@ constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 constexpr std::string_view kSceneFields[] = {
     "volume", "camera", "light",   "lights", "transfer_function",
     "phase",  "image",  "quality", "clip",   "surface"};
-constexpr std::string_view kVolumeFields[] = {"id", "builtin", "size", "path", "labels"};
+constexpr std::string_view kVolumeFields[] = {"id",     "builtin", "size",  "path",
+                                              "series", "index",   "labels"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
 constexpr std::string_view kLightFields[] = {
@@ -154,11 +155,11 @@ class SceneReader : detail::PointReader {
     }
     if (!object(field, kVolumeFields)) return;
     const json& object = *field.value;
-    const int kinds =
-        int(object.contains("id")) + int(object.contains("builtin")) + int(object.contains("path"));
+    const int kinds = int(object.contains("id")) + int(object.contains("builtin")) +
+                      int(object.contains("path")) + int(object.contains("series"));
     if (kinds != 1) {
       return fail("invalid_value", field.name,
-                  "volume must name exactly one of id, builtin or path, got " +
+                  "volume must name exactly one of id, builtin, path or series, got " +
                       (kinds == 0 ? std::string("none") : std::to_string(kinds) + " of them"));
     }
     if (object.contains("size") && !object.contains("builtin")) {
@@ -166,7 +167,14 @@ class SceneReader : detail::PointReader {
                   "volume.size is only allowed with volume.builtin (the size of a stored or "
                   "file volume comes from its data)");
     }
-    if (const Field id = at(field, "id"); id.value) {
+    if (object.contains("index") && !object.contains("series")) {
+      return fail("invalid_value", child(field.name, "index"),
+                  "volume.index is only allowed with volume.series (the frame of a series)");
+    }
+    if (const Field series = at(field, "series"); series.value) {
+      volume.kind = VolumeRef::Kind::series;
+      read_series(series, at(field, "index"), volume);
+    } else if (const Field id = at(field, "id"); id.value) {
       volume.kind = VolumeRef::Kind::id;
       if (string(id, volume.id) && !valid_id(volume.id)) {
         fail("invalid_value", id.name,
@@ -197,6 +205,30 @@ class SceneReader : detail::PointReader {
       volume.labels.emplace();
       if (auto e = detail::read_label_map(labels, limits_, *volume.labels)) error_ = std::move(e);
     }
+  }
+
+  // volume.series: the frames' ids in order, and the one shown.
+  void read_series(const Field& field, const Field& index, VolumeRef& volume) {
+    const json& array = *field.value;
+    const std::string allowed = "an array of 1 to " + std::to_string(kMaxSeriesFrames) +
+                                " volume ids (the frames, in order)";
+    if (!array.is_array())
+      return fail("invalid_type", field.name,
+                  field.name + " must be " + allowed + ", got " + describe(array));
+    if (array.empty() || array.size() > std::size_t(kMaxSeriesFrames))
+      return fail("out_of_range", field.name,
+                  field.name + " must be " + allowed + ", got " + std::to_string(array.size()));
+    volume.series.resize(array.size());
+    for (std::size_t i = 0; i < array.size(); ++i) {
+      const Field id{&array[i], element(field.name, i)};
+      if (string(id, volume.series[i]) && !valid_id(volume.series[i]))
+        fail("invalid_value", id.name,
+             id.name +
+                 " must be a volume id (1 to 128 characters from A-Z, a-z, 0-9, ':', '_' "
+                 "and '-'), got " +
+                 describe(*id.value));
+    }
+    integer(index, 0, int(array.size()) - 1, volume.index);
   }
 
   // Phase-table ids are SHA-256 content hashes chosen by the server.

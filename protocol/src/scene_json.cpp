@@ -112,6 +112,10 @@ json to_json(const Scene& scene) {
     case VolumeRef::Kind::path:
       volume["path"] = scene.volume.path;
       break;
+    case VolumeRef::Kind::series:
+      volume["series"] = scene.volume.series;
+      volume["index"] = scene.volume.index;
+      break;
   }
   if (const auto& labels = scene.volume.labels) volume["labels"] = labels_json(*labels);
 

@@ -25,3 +25,8 @@ target_link_libraries(bench_mie PRIVATE penumbra::mie penumbra::warnings)
 add_executable(bench_multiple_scattering bench_multiple_scattering.cpp)
 target_link_libraries(bench_multiple_scattering PRIVATE penumbra::render penumbra::reference
   nlohmann_json::nlohmann_json penumbra::warnings)
+
+# Label maps (issue 17): the label pick's cost per frame against the same cloud without labels,
+# and the error of both against the CPU reference.
+add_executable(bench_labels bench_labels.cpp)
+target_link_libraries(bench_labels PRIVATE penumbra::render penumbra::reference penumbra::warnings)

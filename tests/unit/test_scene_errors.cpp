@@ -40,7 +40,7 @@ const ErrorCase kDocumentErrors[] = {
 const ErrorCase kVolumeErrors[] = {
     {"NotObject", R"({"volume": "cloud"})", "invalid_type", "volume", "got \"cloud\""},
     {"NoKind", R"({"volume": {}})", "invalid_value", "volume",
-     "exactly one of id, builtin or path"},
+     "exactly one of id, builtin, path or series"},
     {"OnlySize", R"({"volume": {"size": 8}})", "invalid_value", "volume", "exactly one"},
     {"TwoKinds", R"({"volume": {"builtin": "cloud", "id": "abc"}})", "invalid_value", "volume",
      "got 2"},

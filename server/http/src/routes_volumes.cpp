@@ -25,6 +25,7 @@
 #include "penumbra/formats/loaders.h"
 #include "penumbra/formats/mapped_file.h"
 #include "penumbra/protocol/api.h"
+#include "penumbra/protocol/scene.h"
 #include "penumbra/store/volume_store.h"
 #include "request_checks.h"
 
@@ -155,61 +156,109 @@ void add_volume_routes(httplib::Server& server, Api& api) {
       if (!parsed) return refuse(parsed.error());
       options.raw = *parsed;
     }
+    // volume=all: every volume of a 4-D NIfTI, each stored, answered as a series (the ids in
+    // order: a scene's volume.series).
+    bool all = false;
     if (auto index = param(req, "volume")) {
       const auto* end = index->data() + index->size();
       const auto [ptr, ec] = std::from_chars(index->data(), end, options.volume_index);
-      if (ec != std::errc{} || ptr != end || options.volume_index < 0)
+      all = *index == "all";
+      if (!all && (ec != std::errc{} || ptr != end || options.volume_index < 0))
         return refuse({"invalid_value",
-                       "volume \"" + *index + "\" is not a volume index (0, 1, ...)", "volume"});
+                       "volume \"" + *index +
+                           "\" is not a volume index (0, 1, ...) or \"all\" (a 4-D NIfTI's "
+                           "volumes as a series)",
+                       "volume"});
+      if (all) options.volume_index = 0;
     }
     if (req.is_multipart_form_data())
       return refuse({"unsupported_media_type",
                      "send the volume file itself as the body, not a multipart form", "body"});
     store::VolumeStore& volumes = api.service.volumes();
-    auto pending = volumes.begin_put();
-    if (!pending) return refuse(pending.error());
+    auto first = volumes.begin_put();
+    if (!first) return refuse(first.error());
     // A small body is read into memory (within the body budget, as every other body), so that
     // an upload needs no more disk than its stored file; a large one goes to a file of its own.
-    Result<formats::Volume> volume = Error{"internal", "", ""};
+    std::string in_memory;
+    std::optional<BodyFile> on_disk;
+    std::optional<formats::MappedFile> mapped;
     if (length <= kBodyInMemoryBytes) {
-      std::string body;
-      body.reserve(std::size_t(length));
+      in_memory.reserve(std::size_t(length));
       if (!content([&](const char* data, std::size_t n) {
-            body.append(data, n);
+            in_memory.append(data, n);
             return true;
           }))
         return;  // httplib answers (limits), or the client has gone
-      options.sink = pending->get();
-      volume = formats::load_volume_bytes(
-          std::span(reinterpret_cast<const std::uint8_t*>(body.data()), body.size()), options);
     } else {
-      BodyFile body(volumes.temp_path("upload"), length);
+      on_disk.emplace(volumes.temp_path("upload"), length);
       std::optional<Error> failed;
-      if (!body.receive(content, failed)) {
+      if (!on_disk->receive(content, failed)) {
         if (failed) send_error(res, *failed);
         return;  // otherwise httplib answers (limits) or the client has gone
       }
-      auto mapped = formats::MappedFile::open(body.path(), "body");
-      if (!mapped) return send_error(res, mapped.error());
-      formats::ReleasingSink sink(**pending, *mapped);
-      options.sink = &sink;
-      volume = formats::load_volume_bytes(mapped->bytes(), options);
+      auto file = formats::MappedFile::open(on_disk->path(), "body");
+      if (!file) return send_error(res, file.error());
+      mapped.emplace(std::move(*file));
     }
-    if (!volume) return send_error(res, volume.error());
-    nlohmann::json source = {
-        {"format", volume->format},
-        {"source_dtype", volume->source_dtype.empty()
-                             ? std::string(formats::to_string(volume->dtype))
-                             : volume->source_dtype},
-        {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
-        {"downsample", volume->downsample}};
+    const std::span<const std::uint8_t> bytes =
+        mapped
+            ? mapped->bytes()
+            : std::span(reinterpret_cast<const std::uint8_t*>(in_memory.data()), in_memory.size());
+    // One volume of the body into the store: its pages let go as it is read, where mapped.
+    const auto store_one = [&](std::unique_ptr<store::PendingVolume> pending, int index,
+                               bool& created, nlohmann::json& source) -> Result<store::VolumeInfo> {
+      std::optional<formats::ReleasingSink> releasing;
+      if (mapped) releasing.emplace(*pending, *mapped);
+      options.sink = mapped ? static_cast<formats::VolumeSink*>(&*releasing) : pending.get();
+      options.volume_index = index;
+      auto volume = formats::load_volume_bytes(bytes, options);
+      if (!volume) return volume.error();
+      if (all && volume->format.rfind("nifti", 0) != 0)
+        return Error{"invalid_value",
+                     "volume=all reads the volumes of a 4-D NIfTI; this body is " + volume->format +
+                         " (leave volume out)",
+                     "volume"};
+      source = {{"format", volume->format},
+                {"source_dtype", volume->source_dtype.empty()
+                                     ? std::string(formats::to_string(volume->dtype))
+                                     : volume->source_dtype},
+                {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
+                {"downsample", volume->downsample}};
+      return volumes.commit(std::move(pending), &created);
+    };
     bool created = false;
-    auto info = volumes.commit(std::move(*pending), &created);
+    nlohmann::json source;
+    auto info = store_one(std::move(*first), options.volume_index, created, source);
     if (!info) return send_error(res, info.error());
-    res.set_header("Location", "/v1/volumes/" + info->id);
-    nlohmann::json answer = info_json(*info, false);
+    if (!all) {
+      res.set_header("Location", "/v1/volumes/" + info->id);
+      nlohmann::json answer = info_json(*info, false);
+      answer.update(source);
+      return send_json(res, created ? 201 : 200, answer);
+    }
+    nlohmann::json series = nlohmann::json::array({info->id});
+    nlohmann::json frames = nlohmann::json::array({info_json(*info, false)});
+    bool any_created = created;
+    for (int index = 1;; ++index) {
+      auto pending = volumes.begin_put();
+      if (!pending) return send_error(res, pending.error());
+      auto next = store_one(std::move(*pending), index, created, source);
+      if (!next && next.error().code == "out_of_range" && next.error().field == "volume") break;
+      if (!next) return send_error(res, next.error());
+      if (index >= protocol::kMaxSeriesFrames)
+        return send_error(
+            res, {"too_large",
+                  "the file holds more than " + std::to_string(protocol::kMaxSeriesFrames) +
+                      " volumes, the most a series has",
+                  "volume"});
+      series.push_back(next->id);
+      frames.push_back(info_json(*next, false));
+      any_created = any_created || created;
+    }
+    source.erase("source_dims");
+    nlohmann::json answer = {{"series", std::move(series)}, {"volumes", std::move(frames)}};
     answer.update(source);
-    send_json(res, created ? 201 : 200, answer);
+    send_json(res, any_created ? 201 : 200, answer);
   });
 
   server.Get("/v1/volumes", [&api](const httplib::Request&, httplib::Response& res) {

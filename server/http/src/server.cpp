@@ -354,6 +354,9 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
     gauge("penumbra_frames_abandoned_total",
           "Frames not rendered or cancelled mid-render: past their deadline, or their client left.",
           double(m.frames_abandoned), "counter");
+    gauge("penumbra_volumes_prefetched_total",
+          "A series' next frames uploaded to the device while the renderer was idle.",
+          double(m.volumes_prefetched), "counter");
     gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
           double(api.bodies.used()));
     gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",

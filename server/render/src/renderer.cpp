@@ -277,7 +277,8 @@ vk::Pipeline RendererImpl::pipeline(int pass, const PipelineKey& k) {
   return *pos->second;
 }
 
-Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, double& upload_ms) {
+Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, double& upload_ms,
+                                               bool evict) {
   auto it = volumes.find(volume.id);
   if (it != volumes.end()) {
     it->second.last_used = ++use_counter;
@@ -378,7 +379,8 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
       return &pos->second;
     }
     tiles.clear();  // this volume's partial tiles go before another is evicted
-    if (uploaded.error().code != "out_of_device_memory" || volumes.empty()) return uploaded.error();
+    if (uploaded.error().code != "out_of_device_memory" || volumes.empty() || !evict)
+      return uploaded.error();
     auto lru = std::min_element(volumes.begin(), volumes.end(), [](const auto& a, const auto& b) {
       return a.second.last_used < b.second.last_used;
     });
@@ -467,6 +469,23 @@ Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const form
                                        : render_lights(*impl_, setup, volume);
   impl_->cancel = nullptr;
   return out;
+}
+
+bool Renderer::prefetch(const formats::Volume& volume, double* upload_ms) {
+  return impl_->prefetch(volume, upload_ms);
+}
+
+bool RendererImpl::prefetch(const formats::Volume& volume, double* upload_ms) {
+  RendererImpl& r = *this;
+  if (r.volumes.contains(volume.id)) return true;
+  // Its texels (integers as 16 bits, floats as 32) and its staging copy, while it uploads.
+  const std::uint64_t texels =
+      std::uint64_t(volume.voxel_count()) * (volume.dtype == formats::Dtype::float32 ? 4 : 2);
+  if (r.memory.used() + 2 * texels > r.memory.budget() / 2) return false;
+  double ms = 0.0;
+  auto resident = r.resident(volume, ms, /*evict=*/false);
+  if (upload_ms) *upload_ms = ms;
+  return bool(resident);
 }
 
 std::uint64_t Renderer::device_bytes() const { return impl_->memory.used(); }

@@ -141,6 +141,7 @@ class RendererImpl {
 
   Status init();
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume);
+  bool prefetch(const formats::Volume& volume, double* upload_ms);  // Renderer::prefetch
 
   // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
   // each device submission.
@@ -196,7 +197,10 @@ class RendererImpl {
   std::map<std::string, std::vector<double>> light_targets;
 
  private:
-  Result<ResidentVolume*> resident(const formats::Volume& volume, double& upload_ms);
+  // The volume on the device, uploaded on first use; least recently used volumes make room
+  // unless !evict (Renderer::prefetch).
+  Result<ResidentVolume*> resident(const formats::Volume& volume, double& upload_ms,
+                                   bool evict = true);
   // Label maps (labels.cpp). init_labels: the placeholders. resident_labels: the label map's
   // image, uploaded on first use (other label maps, then volumes other than `keep`, make
   // room). stage_labels: a frame's label tables into the staging (images resized to its rows);

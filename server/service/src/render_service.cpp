@@ -57,7 +57,23 @@ struct Job {
   // Its request gave up (deadline, or the client left): not rendered if still queued, and
   // cancelled between device submissions if rendering.
   std::atomic<bool> abandoned{false};
+  // volume.series: the frames after this one, uploaded once it is done if the device is idle.
+  std::vector<std::string> prefetch;
 };
+
+// A series frame's next frames to prefetch: the `count` after `index` (wrapping, as playback
+// loops), other than the frame itself.
+std::vector<std::string> frames_after(const protocol::VolumeRef& ref, std::size_t count) {
+  std::vector<std::string> out;
+  const std::size_t n = ref.series.size();
+  for (std::size_t step = 1; step <= count && step < n; ++step) {
+    const std::string& id = ref.series[(std::size_t(ref.index) + step) % n];
+    if (id != ref.series[std::size_t(ref.index)] &&
+        std::find(out.begin(), out.end(), id) == out.end())
+      out.push_back(id);
+  }
+  return out;
+}
 
 }  // namespace
 
@@ -77,6 +93,12 @@ class RenderServiceImpl {
   bool stopping = false;
   std::atomic<bool> rendering{false};  // the worker has a frame on the device
   std::thread worker;
+  // A series' next frames read from the store into its host cache ahead of the worker's
+  // uploads (prefetch), on a thread of their own so that reading and rendering overlap: ids
+  // to read, newest request's first, under queue_mutex.
+  std::deque<std::string> to_read;
+  std::condition_variable read_cv;
+  std::thread reader;
 
   // Builtin and path volumes, least recently used first out once they pass
   // options.host_cache_bytes (a client walking through builtin sizes, or a file edited again
@@ -104,7 +126,41 @@ class RenderServiceImpl {
       queue.clear();
     }
     queue_cv.notify_all();
+    read_cv.notify_all();
     if (worker.joinable()) worker.join();
+    if (reader.joinable()) reader.join();
+  }
+
+  // Prefetches only what a shutdown or a waiting frame can wait for: a store file up to this
+  // size (32 MiB reads in ~0.25 s here; a 1 GiB volume's frames are read when shown).
+  static constexpr std::uint64_t kMaxPrefetchBytes = std::uint64_t(256) << 20;
+  bool small_enough(const std::string& id) const {
+    const auto info = store->info(id);
+    return info && info->file_bytes <= kMaxPrefetchBytes;
+  }
+
+  void run_reader() {
+    for (;;) {
+      std::string id;
+      {
+        std::unique_lock lock(queue_mutex);
+        read_cv.wait(lock, [&] { return stopping || !to_read.empty(); });
+        if (stopping) return;
+        id = std::move(to_read.front());
+        to_read.pop_front();
+      }
+      if (small_enough(id)) (void)store->get(id);  // into the host cache; errors: when shown
+    }
+  }
+
+  void read_ahead(const std::vector<std::string>& ids) {
+    {
+      std::lock_guard lock(queue_mutex);
+      if (stopping) return;
+      // The newest request's frames replace what an older one asked for (playback moved on).
+      to_read.assign(ids.begin(), ids.end());
+    }
+    read_cv.notify_one();
   }
 
   void run_worker() {
@@ -133,11 +189,41 @@ class RenderServiceImpl {
       rendering = false;
       if (!output && output.error().code == "cancelled") ++metrics.frames_abandoned;
       job->promise.set_value(std::move(output));
+      prefetch(job->prefetch);
+    }
+  }
+
+  // A series' next frames, read (into the host cache) and uploaded while no frame waits, or
+  // where the frame that waits first is that one (it needs it: playback that asks for the next
+  // frame as soon as it has one). A frame that arrives meanwhile waits for one upload at most.
+  void prefetch(const std::vector<std::string>& ids) {
+    for (const std::string& id : ids) {
+      {
+        std::lock_guard lock(queue_mutex);
+        if (stopping || (!queue.empty() && queue.front()->volume->id != id)) return;
+      }
+      if (!small_enough(id)) continue;
+      auto volume = store->get(id);
+      if (!volume) continue;  // its frame will name the error
+      double upload_ms = 0.0;
+      if (renderer->prefetch(**volume, &upload_ms) && upload_ms > 0.0) ++metrics.volumes_prefetched;
     }
   }
 
   Result<std::shared_ptr<const formats::Volume>> resolve(const protocol::VolumeRef& ref) {
     using Kind = protocol::VolumeRef::Kind;
+    if (ref.kind == Kind::series) {  // the frame shown: a stored volume
+      protocol::VolumeRef frame;
+      frame.kind = Kind::id;
+      frame.id = ref.series.at(std::size_t(ref.index));
+      auto volume = resolve(frame);
+      if (!volume && volume.error().field == "volume.id") {
+        Error e = volume.error();
+        e.field = "volume.series[" + std::to_string(ref.index) + "]";
+        return e;
+      }
+      return volume;
+    }
     if (ref.kind == Kind::id) {
       // Name the field as the scene document spells it, like every other scene error.
       auto volume = store->get(ref.id);
@@ -249,6 +335,7 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
   impl->renderer = std::move(*renderer);
   RenderServiceImpl* raw = impl.get();
   impl->worker = std::thread([raw] { raw->run_worker(); });
+  impl->reader = std::thread([raw] { raw->run_reader(); });
   return std::unique_ptr<RenderService>(new RenderService(std::move(impl)));
 }
 
@@ -307,6 +394,10 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   auto job = std::make_shared<Job>();
   job->setup = std::move(*setup);
   job->volume = *volume;
+  if (scene.volume.kind == protocol::VolumeRef::Kind::series) {
+    job->prefetch = frames_after(scene.volume, 2);
+    s.read_ahead(frames_after(scene.volume, 3));
+  }
   job->supersede_key = supersede_key;
   job->enqueued = Clock::now();
   const auto budget =

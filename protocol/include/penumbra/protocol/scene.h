@@ -82,13 +82,21 @@ struct LabelMap {
   friend bool operator==(const LabelMap&, const LabelMap&) = default;
 };
 
+// volume.series (issue 17): a time series, the list of its frames' volume ids in order (a 4-D
+// NIfTI uploaded with ?volume=all answers one), and `index`, the frame this scene shows. The
+// whole list is in the scene, as every volume is named by its content: any replica renders any
+// frame, and the daemon prefetches the frames after `index` while it is idle.
+inline constexpr int kMaxSeriesFrames = 1024;
+
 struct VolumeRef {
-  enum class Kind { id, builtin, path };
+  enum class Kind { id, builtin, path, series };
   Kind kind = Kind::builtin;
   std::string id;                 // kind == id: content hash
   std::string builtin = "cloud";  // kind == builtin: cloud | box | sphere | shell
   int size = 64;                  // kind == builtin: voxels per axis
   std::string path;               // kind == path
+  std::vector<std::string> series;  // kind == series: 1 .. kMaxSeriesFrames volume ids
+  int index = 0;                    // kind == series: the frame shown, [0, series.size())
   std::optional<LabelMap> labels;  // unset: no label map
 
   friend bool operator==(const VolumeRef&, const VolumeRef&) = default;

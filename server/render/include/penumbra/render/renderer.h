@@ -168,6 +168,12 @@ class Renderer {
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume,
                               const std::function<bool()>& cancelled = {});
 
+  // Uploads the volume ahead of its frames (a series' next frames: service/render_service.cpp)
+  // where it is not resident and fits beside what is, within half the memory budget, so that
+  // frames keep room: nothing is evicted for it. True where it is resident now. Not
+  // thread-safe, as render().
+  bool prefetch(const formats::Volume& volume, double* upload_ms = nullptr);
+
   std::uint64_t device_bytes() const;
   void set_varying_g(PhaseEvaluation evaluation);
   void set_preintegration(Preintegration mode);

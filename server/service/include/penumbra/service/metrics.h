@@ -33,6 +33,8 @@ struct Metrics {
   // Frames not rendered, or cancelled while rendering, because their request gave up (its
   // deadline passed or its client left).
   std::atomic<std::uint64_t> frames_abandoned{0};
+  // A series' next frames uploaded to the device while the worker was idle (volume.series).
+  std::atomic<std::uint64_t> volumes_prefetched{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;
