@@ -362,7 +362,9 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   if (auto hit = s.cache_get(etag)) {
     ++s.metrics.frame_cache_hits;
     hit->cached = true;
+    // What this answer cost: no load, queue, upload or encode (the stats say how it was made).
     hit->queue_ms = hit->encode_ms = hit->load_ms = 0.0;
+    hit->stats.upload_ms = 0.0;
     return *hit;
   }
   ++s.metrics.frame_cache_misses;
