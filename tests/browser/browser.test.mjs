@@ -802,6 +802,157 @@ describe('label maps (volume.labels)', () => {
   });
 });
 
+describe('time series (volume.series)', () => {
+  let rec, page;
+  before(async () => {
+    rec = await openPage(browser, daemon.url);
+    page = rec.page;
+  });
+  after(async () => {
+    await rec.context.close();
+  });
+
+  // Six 32³ uint8 frames uploaded raw: a ball at the centre whose radius grows frame by frame
+  // (3, 5, ... 13 voxels), so that every frame draws differently.
+  const n = 32;
+  const ball = (radius) => {
+    const bytes = Buffer.alloc(n * n * n);
+    for (let z = 0; z < n; z++) for (let y = 0; y < n; y++) for (let x = 0; x < n; x++) {
+      const d = Math.hypot(x - 15.5, y - 15.5, z - 15.5);
+      bytes[(z * n + y) * n + x] = Math.round(255 * Math.min(1, Math.max(0, 1 - (d - radius) / 4)));
+    }
+    return bytes;
+  };
+  const upload = async (bytes) => {
+    const r = await fetch(`${daemon.url}/v1/volumes?dims=${n},${n},${n}&dtype=uint8`,
+                          { method: 'POST', body: bytes, headers: { 'Content-Type': 'application/octet-stream' } });
+    assert.ok(r.ok, `upload: ${r.status} ${await r.clone().text()}`);
+    return (await r.json()).id;
+  };
+  const isFrame = (request) => request.url().endsWith('/v1/render') && request.method() === 'POST' &&
+    JSON.parse(request.postData()).image.format === 'png';
+  const idle = () => page.waitForFunction(() => {
+    const p = window.penumbra;
+    return p.series.idle && !p.scheduler.inflight && !p.scheduler.wanted;
+  }, null, { timeout: 60000, polling: 50 });
+  let ids = [];
+
+  test('?series= opens a series: the time slider, the frame in the scene, play and pause', { timeout: 300000 }, async () => {
+    for (let k = 0; k < 6; k++) ids.push(await upload(ball(3 + 2 * k)));
+    await page.goto(`${daemon.url}/?size=${SIZE}&series=${ids.join(',')}`);
+    let frame = await fullFrameAfter(page, 0);
+    assert.deepEqual(lastScene(rec).volume, { series: ids, index: 0 });
+    const slider = page.locator('#series-index');
+    assert.equal(await slider.isVisible(), true, 'the time slider is shown');
+    assert.deepEqual([await slider.getAttribute('min'), await slider.getAttribute('max'), await slider.inputValue()],
+                     ['0', '5', '0']);
+    assert.equal((await page.locator('#series-frame').textContent()).trim(), 'frame 1 / 6');
+    assert.ok(frame.foreground > 0.001, `frame 0's ball is drawn (${frame.foreground})`);
+    assert.equal(await page.locator('#frame-stats tr[data-header="X-Penumbra-Upload-Ms"]').count(), 1,
+                 'the upload time is in the stats table');
+
+    // The slider moved to frame 3: previews, then its full frame; the scene names the list and
+    // the index, not a volume id.
+    await slider.fill('3');
+    const third = await fullFrameAfter(page, frame.seq);
+    const volume = lastScene(rec).volume;
+    assert.equal(volume.index, 3);
+    assert.deepEqual(volume.series, ids);
+    assert.equal('id' in volume, false, 'no volume.id with a series');
+    assert.equal((await page.locator('#series-frame').textContent()).trim(), 'frame 4 / 6');
+    const d = difference(frame, third);
+    assert.ok(d > 0.01, `frame 3 (a larger ball) differs from frame 0 (${d} of the pixels)`);
+    assert.ok(third.foreground > frame.foreground, 'the larger ball covers more of the frame');
+    await page.locator('#panel-series').screenshot({ path: path.join(ARTIFACTS, '13-series-panel.png') });
+    await shot(page, '13-series-frame-3');
+
+    // Play: full frames of the next indices, looping, each asked for once the previous one is
+    // drawn and no sooner than PLAY_MS after it; the daemon had prefetched each, so none
+    // waited on an upload.
+    await idle();
+    const answered = [], asked = [];
+    let enough;
+    const three = new Promise((resolve) => { enough = resolve; });
+    const onRequest = (r) => { if (isFrame(r)) asked.push({ at: Date.now(), index: JSON.parse(r.postData()).volume.index }); };
+    const onResponse = (r) => {
+      if (!isFrame(r.request())) return;
+      answered.push({ index: JSON.parse(r.request().postData()).volume.index, status: r.status(),
+                      upload: r.headers()['x-penumbra-upload-ms'], cache: r.headers()['x-penumbra-cache'] });
+      if (answered.length >= 3) enough();
+    };
+    page.on('request', onRequest);
+    page.on('response', onResponse);
+    const previews = rec.renders.filter((r) => r.scene.image.format === 'jpeg').length;
+    await page.locator('#series-play').click();
+    await page.locator('#series-play[data-state="playing"]').waitFor();
+    assert.equal((await page.locator('#series-play').textContent()).trim(), 'pause');
+    await three;
+    assert.deepEqual(answered.slice(0, 3).map((a) => a.index), [4, 5, 0], 'consecutive frames, looping');
+    assert.ok(answered.every((a) => a.status === 200), JSON.stringify(answered));
+    // A frame the daemon's frame cache answers (frame 0 again, after the loop) waited on
+    // nothing, though it repeats the headers of its first render (upload time included).
+    for (const a of answered.slice(1))
+      assert.ok(Number(a.upload) === 0 || a.cache === 'hit', `frame ${a.index} waited on an upload: ${JSON.stringify(answered)}`);
+    for (let i = 1; i < asked.length; i++)
+      assert.ok(asked[i].at - asked[i - 1].at >= 90, `frames asked for ${asked[i].at - asked[i - 1].at} ms apart`);
+    assert.equal(rec.renders.filter((r) => r.scene.image.format === 'jpeg').length, previews, 'no previews while playing');
+
+    // Pause: the frame in flight (if any) ends, and nothing more is asked for.
+    await page.locator('#series-play').click();
+    await page.locator('#series-play[data-state="paused"]').waitFor();
+    await idle();
+    frame = await fullFrameAfter(page, 0);
+    const count = rec.renders.length;
+    const shown = await page.evaluate(() => window.penumbra.series.index);
+    assert.equal(await slider.inputValue(), String(shown), 'the slider follows playback');
+    assert.equal((await page.locator('#series-frame').textContent()).trim(), `frame ${shown + 1} / 6`);
+    assert.equal(lastScene(rec).volume.index, shown);
+    // Nothing to wait for: no request may come. Longer than a playback step and the settle delay.
+    await page.waitForTimeout(600);
+    assert.equal(rec.renders.length, count, 'no frame asked for once paused');
+    assert.equal(await page.evaluate(() => window.penumbra.series.idle), true);
+    page.off('request', onRequest);
+    page.off('response', onResponse);
+    assert.deepEqual(rec.errors, [], 'console errors');
+    assert.equal(await maxInflight(page), 1);
+  });
+
+  test('a series of the stored volumes with this volume\'s dims', { timeout: 120000 }, async () => {
+    const before = await frameState(page);
+    const stored = await (await fetch(`${daemon.url}/v1/volumes`)).json();
+    const same = stored.filter((v) => v.dims.join() === [n, n, n].join()).map((v) => v.id);
+    const shownId = ids[await page.evaluate(() => window.penumbra.series.index)];
+    await page.locator('#series-make').click();
+    await page.waitForFunction((k) => window.penumbra.series.ids.length === k, same.length);
+    const frame = await fullFrameAfter(page, before.seq);
+    const volume = lastScene(rec).volume;
+    assert.deepEqual(volume.series, same, 'every stored 32³ volume, in the order GET /v1/volumes lists them');
+    assert.equal(volume.index, same.indexOf(shownId), 'the frame shown stays shown');
+    assert.equal(await page.locator('#series-index').getAttribute('max'), String(same.length - 1));
+    assert.ok(difference(before, frame) < 0.01, 'the same volume is drawn');
+    assert.deepEqual(rec.errors, [], 'console errors');
+  });
+
+  const example4d = '/usr/lib/python3/dist-packages/nibabel/tests/data/example4d.nii.gz';
+  test('a 4-D NIfTI uploaded through the page opens as a time series', { timeout: 180000, skip: !fs.existsSync(example4d) && 'no nibabel test data' }, async () => {
+    const before = await frameState(page);
+    await page.locator('#volume-file').setInputFiles(example4d);
+    await page.waitForFunction(() => /time series of 2 volumes/.test(document.getElementById('message-text').textContent),
+                               null, { timeout: 60000 });
+    const frame = await fullFrameAfter(page, before.seq, 120000);
+    const volume = lastScene(rec).volume;
+    assert.equal(volume.series.length, 2);
+    assert.equal(volume.index, 0);
+    const upload = (await rec.page.evaluate(() => window.penumbra.state.volume.info));
+    assert.deepEqual(upload.dims, [128, 96, 24]);
+    assert.equal(await page.locator('#series-index').getAttribute('max'), '1');
+    assert.equal((await page.locator('#series-frame').textContent()).trim(), 'frame 1 / 2');
+    assert.match(await page.locator('#message-text').textContent(), /nifti-1, a time series of 2 volumes of 128×96×24 /);
+    assert.ok(frame.width === SIZE);
+    assert.deepEqual(rec.errors, [], 'console errors');
+  });
+});
+
 describe('a daemon with a token', () => {
   let tokenDaemon, rec;
   before(async () => {

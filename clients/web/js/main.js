@@ -12,6 +12,7 @@ import { LabelPanel } from './labels.js';
 import { LightGizmo, describeLight } from './light.js';
 import { LightList } from './lights.js';
 import { PhasePlot } from './phase.js';
+import { SeriesPanel } from './series.js';
 import { showStats } from './stats.js';
 import { PRESETS, TransferFunctionEditor } from './tf.js';
 import { VolumeUpload } from './upload.js';
@@ -35,6 +36,9 @@ const clip = new ClipPanel($, () => camera.basis().back.map((x) => -x),
                            (interactive) => { clipGizmo.draw(); lightOrSceneChanged(interactive); });
 // Label maps (labels.js): the scene's volume.labels, refilled whenever the volume changes.
 const labels = new LabelPanel($, api, { onChange: (i) => lightOrSceneChanged(i), showMessage, clearMessage });
+// Time series (series.js): the scene's volume {series, index} while the series is the volume.
+const series = new SeriesPanel($, api, { onChange: (i) => lightOrSceneChanged(i), settle: () => settle(),
+                                         select: (key) => loadVolumes(key), showMessage, clearMessage });
 
 const state = {
   volume: null,          // {ref, info} info: {range, histogram, dims, dtype} or null (builtin)
@@ -98,7 +102,8 @@ function phaseDocument() {
 }
 
 function volumeRef() {
-  return state.volume ? { ...state.volume.ref, labels: labels.toScene() } : { builtin: 'cloud', size: 64 };
+  if (!state.volume) return { builtin: 'cloud', size: 64 };
+  return { ...(state.volume.series ? series.toScene() : state.volume.ref), labels: labels.toScene() };
 }
 
 // kind: 'preview' (JPEG, small, fixed cost), 'full' (the quality panel's settings), or a
@@ -183,7 +188,10 @@ const canvas = $('frame');
 const scheduler = new FrameScheduler({
   render: (scene, options) => api.render(scene, options),
   draw: drawFrame,
-  onError: (error) => showMessage(describeError(error, 'The frame could not be rendered'), { source: 'render' }),
+  onError: (error) => {
+    series.pause();  // playback stops at an error
+    showMessage(describeError(error, 'The frame could not be rendered'), { source: 'render' });
+  },
   onBusy: (busy) => canvas.classList.toggle('busy', busy),
 });
 
@@ -209,6 +217,7 @@ function drawFrame(bitmap, wish, headers) {
   badge.classList.toggle('preview', !full);
   badge.textContent = `${full ? 'full' : 'preview'} ${w}×${h}` + (ms ? ` · ${ms} ms` : '');
   showStats($('frame-stats'), headers, wish);
+  series.drawn(wish);
   clearMessage('render');
 }
 
@@ -619,13 +628,14 @@ function fillVolumes(selectKey) {
   builtins.label = 'builtin';
   for (const [name, size] of BUILTINS) builtins.append(new Option(`${name} ${size}³`, `builtin:${name}:${size}`));
   s.append(builtins);
+  series.addOption(s, state.volumes);
   s.value = selectKey;
   if (s.value !== selectKey) s.selectedIndex = 0;
 }
 
 async function loadVolumes(selectKey) {
   state.volumes = await api.get('/v1/volumes');
-  const wanted = selectKey || (params.get('volume') ? 'id:' + params.get('volume') : '') ||
+  const wanted = selectKey || series.fromParams(params) || (params.get('volume') ? 'id:' + params.get('volume') : '') ||
     (state.volume && state.volume.key) || (state.volumes.length ? 'id:' + state.volumes[0].id : 'builtin:cloud:64');
   fillVolumes(wanted);
   await selectVolume($('volume-select').value);
@@ -633,7 +643,12 @@ async function loadVolumes(selectKey) {
 
 async function selectVolume(key) {
   const oldRange = tf.range.slice();
-  if (key.startsWith('id:')) {
+  if (key.startsWith('series:')) {
+    const { info, range, text } = await series.frames(state.volumes);
+    state.volume = { key, ref: series.toScene(), info, series: true };
+    tf.setVolume(range, info.histogram);
+    $('volume-info').textContent = text;
+  } else if (key.startsWith('id:')) {
     const id = key.slice(3);
     const info = await api.get('/v1/volumes/' + encodeURIComponent(id));
     state.volume = { key, ref: { id }, info };
@@ -649,6 +664,7 @@ async function selectVolume(key) {
   tf.rescale(oldRange);
   tf.select(-1);  // the point editor showed values of the old range
   labels.setVolume(state.volume, state.volumes);
+  series.setVolume(state.volume, state.volumes);
   ready = true;
   lightOrSceneChanged(false);
 }
@@ -663,6 +679,7 @@ new VolumeUpload($, api, {
   showMessage,
   clearMessage,
   stored: (id) => loadVolumes('id:' + id),
+  storedSeries: (ids) => series.open(ids, 0),
 });
 
 // ---- save and copy ------------------------------------------------------------------------
@@ -760,4 +777,4 @@ syncViewControls();
 connect();
 
 // For tests and the console: the page's parts (read-only use).
-window.penumbra = { api, camera, clip, clipGizmo, scheduler, tf, gizmo, lights, labels, plot, state, buildScene };
+window.penumbra = { api, camera, clip, clipGizmo, scheduler, tf, gizmo, lights, labels, series, plot, state, buildScene };

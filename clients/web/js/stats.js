@@ -30,6 +30,7 @@ export const STATS = [
   ['X-Penumbra-Render-Ms', 'render ms'],
   ['X-Penumbra-Encode-Ms', 'encode ms'],
   ['X-Penumbra-Queue-Ms', 'queue ms'],
+  ['X-Penumbra-Upload-Ms', 'volume upload ms'],
   ['X-Penumbra-Cache', 'frame cache'],
 ];
 

@@ -1,12 +1,15 @@
 // Volume uploads from the page: a file chosen in the drop zone or dropped onto the view goes to
 // POST /v1/volumes (with the raw-volume fields where the user gave them), its progress shown
 // while it is sent and read; once stored, `stored(id)` selects it, and what the daemon made of
-// it (format, dims, a box-average) is said in a message.
+// it (format, dims, a box-average) is said in a message. A 4-D NIfTI (its header read here,
+// gzipped or not) goes with ?volume=all where the time-series box is ticked: every volume is
+// stored and `storedSeries(ids)` opens them as a time series.
 import { describeError } from './api.js';
+import { niftiVolumes } from './series.js';
 import { mib } from './util.js';
 
 export class VolumeUpload {
-  // $: the page's element lookup; api: its Api; on: { showMessage, clearMessage, stored }.
+  // $: the page's element lookup; api: its Api; on: { showMessage, clearMessage, stored, storedSeries }.
   constructor($, api, on) {
     this.$ = $;
     this.api = api;
@@ -65,13 +68,22 @@ export class VolumeUpload {
     $('upload-text').textContent = `${file.name}: starting`;
     on.clearMessage('upload');
     try {
-      const answer = await this.api.upload('/v1/volumes' + this.rawQuery(), file, (loaded, total) => {
+      const raw = this.rawQuery();
+      const volumes = !raw && $('upload-series').checked ? await niftiVolumes(file) : 0;
+      const answer = await this.api.upload('/v1/volumes' + (volumes > 1 ? '?volume=all' : raw), file, (loaded, total) => {
         $('upload-progress').value = total ? loaded / total : 0;
         $('upload-text').textContent = `${file.name}: ${mib(loaded)} of ${mib(total)}` +
           (loaded >= total ? ' sent, the daemon is reading it' : '');
       });
       $('upload-progress').value = 1;
       $('upload-text').textContent = `${file.name}: stored`;
+      if (Array.isArray(answer.series)) {
+        const v = answer.volumes[0];
+        on.showMessage(`Uploaded ${file.name}: ${answer.format}, a time series of ${answer.series.length} volumes of ` +
+                       `${v.dims.join('×')} ${v.dtype}.`, { kind: 'info', source: 'upload' });
+        await on.storedSeries(answer.series);
+        return;
+      }
       const shrunk = answer.downsample && answer.downsample.some((f) => f > 1)
         ? `, box-averaged by ${answer.downsample.join('×')} from ${answer.source_dims.join('×')}` : '';
       on.showMessage(`Uploaded ${file.name}: ${answer.format} ${answer.dims.join('×')} ${answer.dtype}${shrunk}.`,
