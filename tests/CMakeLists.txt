@@ -90,40 +90,33 @@ penumbra_test(test_cli LABEL gpu SOURCES gpu/test_cli.cpp
 target_compile_definitions(test_cli PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
 add_dependencies(test_cli penumbra)
 pkg_check_modules(httplib_client REQUIRED IMPORTED_TARGET cpp-httplib)
-penumbra_test(test_daemon LABEL http SOURCES http/test_daemon.cpp
-  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_daemon PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>" PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
-add_dependencies(test_daemon penumbrad penumbra)
-penumbra_test(test_phase_http LABEL http SOURCES http/test_phase_http.cpp
-  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_phase_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_phase_http penumbrad)
-penumbra_test(test_scene_features LABEL http SOURCES http/test_scene_features.cpp
-  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_scene_features PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_scene_features penumbrad)
-penumbra_test(test_labels_http LABEL http SOURCES http/test_labels_http.cpp
-  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_labels_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_labels_http penumbrad)
-penumbra_test(test_series_http LABEL http SOURCES http/test_series_http.cpp
-  LIBS penumbra::image penumbra::protocol PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_series_http PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_series_http penumbrad)
+# penumbra_http_test(name SOURCES ... [LIBS ...]): a test against a real penumbrad
+# (tests/support/daemon_process.h starts it from PENUMBRAD), labelled http, with the client's
+# libraries.
+function(penumbra_http_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  penumbra_test(${name} LABEL http SOURCES ${ARG_SOURCES}
+    LIBS ${ARG_LIBS} penumbra::image penumbra::protocol PkgConfig::httplib_client
+    nlohmann_json::nlohmann_json)
+  target_compile_definitions(${name} PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
+  add_dependencies(${name} penumbrad)
+endfunction()
+penumbra_http_test(test_daemon SOURCES http/test_daemon.cpp)
+target_compile_definitions(test_daemon PRIVATE PENUMBRA_CLI="$<TARGET_FILE:penumbra>")
+add_dependencies(test_daemon penumbra)
+penumbra_http_test(test_phase_http SOURCES http/test_phase_http.cpp)
+penumbra_http_test(test_scene_features SOURCES http/test_scene_features.cpp)
+penumbra_http_test(test_labels_http SOURCES http/test_labels_http.cpp)
+penumbra_http_test(test_series_http SOURCES http/test_series_http.cpp)
+penumbra_http_test(test_uploads_http SOURCES http/test_uploads_http.cpp)
 # Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
 # truth computed in the test for the same scene and volume (the CPU reference, a closed form).
 # Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes
 # fewer rays under the sanitizers), for the daemon's planner and estimate under ASan and UBSan.
-penumbra_test(test_accuracy LABEL http SOURCES http/test_accuracy.cpp
-  LIBS penumbra::reference penumbra::scene penumbra::image penumbra::protocol
-  penumbra::shared_math PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_accuracy PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_accuracy penumbrad)
+penumbra_http_test(test_accuracy SOURCES http/test_accuracy.cpp
+  LIBS penumbra::reference penumbra::scene penumbra::shared_math)
 # The browser client's files at / (server/http/src/routes_static.cpp).
-penumbra_test(test_static LABEL http SOURCES http/test_static.cpp
-  LIBS PkgConfig::httplib_client nlohmann_json::nlohmann_json)
-target_compile_definitions(test_static PRIVATE PENUMBRAD="$<TARGET_FILE:penumbrad>")
-add_dependencies(test_static penumbrad)
+penumbra_http_test(test_static SOURCES http/test_static.cpp)
 
 # The browser client end to end (tests/browser): a real penumbrad and Debian's headless
 # Chromium, driven by playwright-core (deploy/setup.sh installs both). Screenshots go to

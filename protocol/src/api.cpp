@@ -96,6 +96,65 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
   }
 }
 
+Status check_upload_name(std::string_view name) {
+  const auto refuse = [&](const std::string& why) {
+    return Error{"invalid_value",
+                 "upload name \"" + std::string(name.substr(0, kMaxUploadNameBytes)) +
+                     (name.size() > kMaxUploadNameBytes ? "...\" " : "\" ") + why,
+                 "upload"};
+  };
+  if (name.empty() || name.size() > kMaxUploadNameBytes)
+    return refuse("must have 1 to " + std::to_string(kMaxUploadNameBytes) + " characters");
+  bool hex = name.size() == 64;
+  for (const char c : name) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '-';
+    if (!ok) return refuse("may hold only A-Z a-z 0-9 . _ -");
+    hex = hex && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
+  }
+  if (hex) return refuse("has the form of a volume id (64 lowercase hex digits); choose another");
+  return Ok{};
+}
+
+nlohmann::json to_json(const UploadProgress& p) {
+  nlohmann::json j = {{"upload", p.upload},
+                      {"state", p.state},
+                      {"body_bytes", p.body_bytes},
+                      {"received_bytes", p.received_bytes},
+                      {"slices", p.slices},
+                      {"slices_written", p.slices_written},
+                      {"ids", p.ids},
+                      {"elapsed_ms", p.elapsed_ms}};
+  if (p.error) j.update(error_body(*p.error));
+  return j;
+}
+
+Result<UploadProgress> parse_upload_progress(const nlohmann::json& body) {
+  try {
+    UploadProgress p;
+    p.upload = body.at("upload").get<std::string>();
+    p.state = body.at("state").get<std::string>();
+    if (p.state != "receiving" && p.state != "decoding" && p.state != "finishing" &&
+        p.state != "stored" && p.state != "failed")
+      throw NotAnInteger("state must be receiving, decoding, finishing, stored or failed");
+    p.body_bytes = integer<std::uint64_t>(body.at("body_bytes"), "body_bytes");
+    p.received_bytes = integer<std::uint64_t>(body.at("received_bytes"), "received_bytes");
+    p.slices = integer<int>(body.at("slices"), "slices");
+    p.slices_written = integer<int>(body.at("slices_written"), "slices_written");
+    p.ids = body.at("ids").get<std::vector<std::string>>();
+    p.elapsed_ms = body.at("elapsed_ms").get<double>();
+    if (body.contains("error")) {
+      p.error = parse_error_body(body);
+      if (!p.error) throw NotAnInteger("error must be {code, message, field}");
+    }
+    return p;
+  } catch (const nlohmann::json::exception& ex) {
+    return Error{"invalid_type", std::string("not an upload's progress: ") + ex.what(), ""};
+  } catch (const NotAnInteger& ex) {
+    return Error{"invalid_type", std::string("not an upload's progress: ") + ex.what(), ""};
+  }
+}
+
 nlohmann::json to_json(const PhaseCurve& c) {
   return {{"model", c.model},
           {"normalization", c.normalization},

@@ -1,7 +1,7 @@
 # HTTP routes and status codes (cpp-httplib), and the penumbrad daemon.
 pkg_check_modules(httplib REQUIRED IMPORTED_TARGET cpp-httplib)
 add_library(penumbra_http src/server.cpp src/routes_volumes.cpp src/routes_render.cpp src/routes_phase.cpp
-  src/routes_static.cpp src/openapi.cpp src/connections.cpp)
+  src/routes_static.cpp src/openapi.cpp src/connections.cpp src/uploads.cpp)
 add_library(penumbra::http ALIAS penumbra_http)
 target_include_directories(penumbra_http PUBLIC include)
 target_link_libraries(penumbra_http PUBLIC penumbra::service

@@ -4,7 +4,8 @@
 //   light.direction is a unit vector, transfer_function.points strictly increase in value,
 //   and to_json round-trips: parse_scene(to_json(s)) == s (scene.h).
 // The same bytes, when they are JSON, also go through the client-side response parsers
-// (parse_volume_description, parse_phase_curve, parse_error_body), which must not throw.
+// (parse_volume_description, parse_upload_progress, parse_phase_curve, parse_error_body),
+// which must not throw.
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -56,6 +57,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!document.is_discarded()) {
     (void)parse_scene(document);
     (void)parse_volume_description(document);
+    (void)parse_upload_progress(document);
     (void)parse_phase_curve(document);
     (void)parse_error_body(document);
   }

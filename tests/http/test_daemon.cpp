@@ -877,11 +877,19 @@ TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
   const int fd = connect_loopback(port());
   ASSERT_GE(fd, 0);
   std::string request =
-      "POST /v1/volumes?dims=64,64,64&dtype=float32 HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+      "POST /v1/volumes?dims=64,64,64&dtype=float32&upload=half HTTP/1.1\r\nHost: 127.0.0.1\r\n"
       "Content-Type: application/octet-stream\r\nContent-Length: 1048576\r\n\r\n";
   request += float_ball(64, 0.3).substr(0, 524288);
   ASSERT_TRUE(send_all(fd, request));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // Killed once the daemon has the half (its progress says so), not after a guessed sleep.
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  for (std::uint64_t received = 0; received < 524288 && Clock::now() < deadline;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    auto r = client().Get("/v1/volumes/half");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << r->body;
+    received = json::parse(r->body).at("received_bytes").get<std::uint64_t>();
+  }
   kill9();
   ::close(fd);
 

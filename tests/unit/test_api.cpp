@@ -63,5 +63,47 @@ TEST(Api, PhaseCurveRoundTrips) {
   EXPECT_EQ(parsed->g, 0.6);
 }
 
+TEST(Api, UploadNamesAreNeverVolumeIds) {
+  for (const std::string& good : {std::string("a"), std::string("ct-2026.12.25_scan"),
+                                  std::string("A"), std::string(64, 'z')})
+    EXPECT_TRUE(check_upload_name(good)) << good;
+  // 63 and 65 hex digits are names; 64 lowercase hex digits are a volume id, uppercase not.
+  EXPECT_TRUE(check_upload_name(std::string(63, 'a')));
+  EXPECT_TRUE(check_upload_name(std::string(64, 'A')));
+  for (const std::string& bad :
+       {std::string(), std::string(65, 'a'), std::string(64, 'a'), std::string("a/b"),
+        std::string("a b"), std::string(".."), std::string("x\x01"), std::string("\xc3\xa9")}) {
+    Status st = check_upload_name(bad);
+    if (bad == "..") {
+      EXPECT_TRUE(st) << "dots alone are a name: it never reaches a path";
+      continue;
+    }
+    ASSERT_FALSE(st) << bad;
+    EXPECT_EQ(st.error().code, "invalid_value");
+    EXPECT_EQ(st.error().field, "upload");
+  }
+}
+
+TEST(Api, UploadProgressRoundTrips) {
+  UploadProgress p{
+      "ct", "failed", 1000, 600, 12, 3, {"ab"}, 12.5, Error{"client_closed", "gone", "body"}};
+  auto parsed = parse_upload_progress(to_json(p));
+  ASSERT_TRUE(parsed) << parsed.error().message;
+  EXPECT_EQ(parsed->upload, "ct");
+  EXPECT_EQ(parsed->state, "failed");
+  EXPECT_EQ(parsed->received_bytes, 600u);
+  EXPECT_EQ(parsed->slices_written, 3);
+  EXPECT_EQ(parsed->ids, std::vector<std::string>{"ab"});
+  ASSERT_TRUE(parsed->error);
+  EXPECT_EQ(parsed->error->code, "client_closed");
+  EXPECT_EQ(parsed->error->field, "body");
+  nlohmann::json body = to_json(p);
+  body["state"] = "done";
+  EXPECT_FALSE(parse_upload_progress(body));
+  body = to_json(p);
+  body["received_bytes"] = -1;
+  EXPECT_FALSE(parse_upload_progress(body));
+}
+
 }  // namespace
 }  // namespace penumbra::protocol

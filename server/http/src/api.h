@@ -9,6 +9,7 @@
 
 #include "body_budget.h"
 #include "penumbra/http/server.h"
+#include "uploads.h"
 
 namespace penumbra::http {
 
@@ -20,6 +21,7 @@ struct Api {
   std::atomic<std::uint64_t> bodies_waited{0};         // requests that waited for room
   std::atomic<std::uint64_t> bodies_refused{0};        // 503s for lack of body budget
   protocol::Limits limits;
+  UploadBoard uploads;  // named uploads' progress (GET /v1/volumes/{name})
   const protocol::Limits& service_limits() const { return limits; }
 };
 

@@ -18,7 +18,7 @@ inline int status_for(const Error& e) {
   if (c == "forbidden") return 403;
   if (c == "not_found") return 404;
   if (c == "method_not_allowed") return 405;
-  if (c == "superseded") return 409;
+  if (c == "superseded" || c == "conflict") return 409;
   if (c == "too_large" || c == "volume_too_large" || c == "out_of_device_memory" ||
       c == "body_too_large")
     return 413;

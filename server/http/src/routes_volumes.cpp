@@ -11,6 +11,9 @@
 // whatever its size (gzip NRRD and .nii.gz inflate their samples in memory; DICOM and OpenVDB
 // are assembled in memory: GDCM and OpenVDB read whole slices and grids). A smaller body is
 // read into memory, within the body budget, so that it needs no disk but its stored file.
+//
+// An upload named by ?upload=<name> has its progress on the UploadBoard: GET
+// /v1/volumes/{name} answers it (protocol::UploadProgress) while it loads and after it ends.
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -69,7 +72,9 @@ class BodyFile {
 
   // Reads the whole body into the file. false: the client went away, or the body broke a
   // limit (httplib answers those itself), or the disk failed (`error` says how).
-  bool receive(const httplib::ContentReader& content, std::optional<Error>& error) {
+  // `ticket`, where the upload is named, counts the bytes as they arrive.
+  bool receive(const httplib::ContentReader& content, UploadTicket* ticket,
+               std::optional<Error>& error) {
     const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
     if (fd < 0) {
       error = io_error("cannot create", errno);
@@ -94,6 +99,7 @@ class BodyFile {
         data += n;
         length -= std::size_t(n);
         bytes += std::uint64_t(n);
+        if (ticket) ticket->received(std::uint64_t(n));
       }
       return true;
     });
@@ -124,6 +130,12 @@ class BodyFile {
 void add_volume_routes(httplib::Server& server, Api& api) {
   server.Post("/v1/volumes", [&api](const httplib::Request& req, httplib::Response& res,
                                     const httplib::ContentReader& content) {
+    // A named upload's progress, from here on (a bad name is refused first, unrecorded).
+    std::unique_ptr<UploadTicket> ticket;
+    const auto fail = [&](const Error& error) {
+      if (ticket) ticket->failed(error);
+      send_error(res, error);
+    };
     // A request refused before its body is read still has its body read (and dropped, as
     // httplib did when it read every body before the handler), so that the client, still
     // sending, gets the answer rather than a reset connection.
@@ -133,19 +145,26 @@ void add_volume_routes(httplib::Server& server, Api& api) {
         (void)content([](const httplib::MultipartFormData&) { return true; }, drop);
       else
         (void)content(drop);
-      send_error(res, error);
+      fail(error);
     };
     // A body past --max-body-mib is refused before the query is looked at, as for every other
     // route (httplib drains it without passing it on).
     const std::uint64_t length =
         std::strtoull(req.get_header_value("Content-Length").c_str(), nullptr, 10);
+    if (auto name = param(req, "upload")) {
+      if (Status valid = protocol::check_upload_name(*name); !valid) return refuse(valid.error());
+      auto began = api.uploads.begin(*name, length);
+      if (!began) return refuse(began.error());
+      ticket = std::move(*began);
+    }
     if (length > api.options.max_body_bytes)
       return refuse(transport_error(413, api.options.max_body_bytes));
     for (const auto& [key, _] : req.params)
-      if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" && key != "volume")
+      if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" &&
+          key != "volume" && key != "upload")
         return refuse({"unknown_field",
                        "unknown query parameter '" + key +
-                           "' (allowed: dims, dtype, spacing, endian, volume)",
+                           "' (allowed: dims, dtype, spacing, endian, volume, upload)",
                        key});
     formats::LoadOptions options;
     options.limits = api.service.load_limits();
@@ -186,18 +205,19 @@ void add_volume_routes(httplib::Server& server, Api& api) {
       in_memory.reserve(std::size_t(length));
       if (!content([&](const char* data, std::size_t n) {
             in_memory.append(data, n);
+            if (ticket) ticket->received(n);
             return true;
           }))
         return;  // httplib answers (limits), or the client has gone
     } else {
       on_disk.emplace(volumes.temp_path("upload"), length);
       std::optional<Error> failed;
-      if (!on_disk->receive(content, failed)) {
-        if (failed) send_error(res, *failed);
+      if (!on_disk->receive(content, ticket.get(), failed)) {
+        if (failed) fail(*failed);
         return;  // otherwise httplib answers (limits) or the client has gone
       }
       auto file = formats::MappedFile::open(on_disk->path(), "body");
-      if (!file) return send_error(res, file.error());
+      if (!file) return fail(file.error());
       mapped.emplace(std::move(*file));
     }
     const std::span<const std::uint8_t> bytes =
@@ -209,7 +229,11 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                                bool& created, nlohmann::json& source) -> Result<store::VolumeInfo> {
       std::optional<formats::ReleasingSink> releasing;
       if (mapped) releasing.emplace(*pending, *mapped);
-      options.sink = mapped ? static_cast<formats::VolumeSink*>(&*releasing) : pending.get();
+      formats::VolumeSink* sink =
+          mapped ? static_cast<formats::VolumeSink*>(&*releasing) : pending.get();
+      std::optional<ProgressSink> counted;
+      if (ticket) sink = &counted.emplace(*sink, *ticket);
+      options.sink = sink;
       options.volume_index = index;
       auto volume = formats::load_volume_bytes(bytes, options);
       if (!volume) return volume.error();
@@ -224,13 +248,17 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                                      : volume->source_dtype},
                 {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
                 {"downsample", volume->downsample}};
-      return volumes.commit(std::move(pending), &created);
+      if (ticket) ticket->finishing();
+      auto stored = volumes.commit(std::move(pending), &created);
+      if (stored && ticket) ticket->volume_stored(stored->id);
+      return stored;
     };
     bool created = false;
     nlohmann::json source;
     auto info = store_one(std::move(*first), options.volume_index, created, source);
-    if (!info) return send_error(res, info.error());
+    if (!info) return fail(info.error());
     if (!all) {
+      if (ticket) ticket->stored();
       res.set_header("Location", "/v1/volumes/" + info->id);
       nlohmann::json answer = info_json(*info, false);
       answer.update(source);
@@ -241,16 +269,15 @@ void add_volume_routes(httplib::Server& server, Api& api) {
     bool any_created = created;
     for (int index = 1;; ++index) {
       auto pending = volumes.begin_put();
-      if (!pending) return send_error(res, pending.error());
+      if (!pending) return fail(pending.error());
       auto next = store_one(std::move(*pending), index, created, source);
       if (!next && next.error().code == "out_of_range" && next.error().field == "volume") break;
-      if (!next) return send_error(res, next.error());
+      if (!next) return fail(next.error());
       if (index >= protocol::kMaxSeriesFrames)
-        return send_error(
-            res, {"too_large",
-                  "the file holds more than " + std::to_string(protocol::kMaxSeriesFrames) +
-                      " volumes, the most a series has",
-                  "volume"});
+        return fail({"too_large",
+                     "the file holds more than " + std::to_string(protocol::kMaxSeriesFrames) +
+                         " volumes, the most a series has",
+                     "volume"});
       series.push_back(next->id);
       frames.push_back(info_json(*next, false));
       any_created = any_created || created;
@@ -258,6 +285,7 @@ void add_volume_routes(httplib::Server& server, Api& api) {
     source.erase("source_dims");
     nlohmann::json answer = {{"series", std::move(series)}, {"volumes", std::move(frames)}};
     answer.update(source);
+    if (ticket) ticket->stored();
     send_json(res, any_created ? 201 : 200, answer);
   });
 
@@ -269,13 +297,22 @@ void add_volume_routes(httplib::Server& server, Api& api) {
 
   server.Get("/v1/volumes/([^/]+)", [&api](const httplib::Request& req, httplib::Response& res) {
     const std::string id = req.matches[1];
+    // Not a volume id: an upload's name, whose progress this answers (upload names and
+    // volume ids never share a form: protocol::check_upload_name).
+    if (!store::is_volume_id(id)) {
+      if (auto progress = api.uploads.find(id)) return send_json(res, 200, to_json(*progress));
+      // Only a name of the allowed alphabet is echoed.
+      return send_error(res,
+                        {"not_found",
+                         protocol::check_upload_name(id)
+                             ? "no upload named \"" + id + "\" in progress or ended in the last " +
+                                   std::to_string(UploadBoard::kKeepEnded.count()) +
+                                   " minutes, and it is not a volume id (64 lowercase hex)"
+                             : std::string("no volume with id (malformed id)"),
+                         "id"});
+    }
     auto info = api.service.volumes().info(id);
-    // Only an id of the store's alphabet is echoed (as the store's own errors do).
-    if (!info)
-      return send_error(res, {"not_found",
-                              "no volume with id " +
-                                  (store::is_volume_id(id) ? id : std::string("(malformed id)")),
-                              "id"});
+    if (!info) return send_error(res, {"not_found", "no volume with id " + id, "id"});
     send_json(res, 200, info_json(*info, true));
   });
 
