@@ -2,7 +2,9 @@
 // made to cut every volume into small tiles (RendererOptions::tile_voxels) renders what the
 // one-image renderer renders, to float rounding, for frames whose every pass samples across
 // the tiles' seams: the light pass, the eye pass's pieces and their hard-surface samples and
-// gradients, a point light's grid, clip planes, and integer and float volumes.
+// gradients, a point light's grid, clip planes, and integer and float volumes. The tiled
+// renderer also uploads in slabs of one z-slice (RendererOptions::upload_slab_bytes), so the
+// same frames check slab uploads; a cancelled upload keeps nothing and stops within a slab.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,6 +27,7 @@ class VolumeTiles : public testing::GpuSuite {
     // faces.
     render::RendererOptions options;
     options.tile_voxels = {24, 20, 16};
+    options.upload_slab_bytes = 1;  // one z-slice per slab
     auto tiled = render::Renderer::create(*context_, options);
     ASSERT_TRUE(tiled) << tiled.error().message;
     tiled_ = std::move(*tiled).release();
@@ -141,6 +144,37 @@ TEST_F(VolumeTiles, AVolumeBeyondOneImageIsTiledByItself) {
   EXPECT_EQ(small_budget->stats.volume_tiles, 2);
   EXPECT_EQ(whole->stats.volume_tiles, 1);
   EXPECT_LT(testing::compare(small_budget->frame, whole->frame).max_abs, 2e-5);
+}
+
+// A background upload (Renderer::prefetch) that a frame stops keeps nothing, stops after the
+// slab it is in, and leaves the renderer whole: the next frame uploads and renders as ever.
+TEST_F(VolumeTiles, ACancelledUploadKeepsNothing) {
+  render::RendererOptions options;
+  options.upload_slab_bytes = 40 * 36 * 4 * 3;  // three z-slices of float32
+  auto renderer = render::Renderer::create(*context_, options);
+  ASSERT_TRUE(renderer) << renderer.error().message;
+  formats::Volume v = volume(formats::Dtype::float32);
+  v.id = "test:tiles:cancelled";
+  const std::uint64_t idle_bytes = (*renderer)->device_bytes();  // its own tables
+  int asked = 0;
+  const std::function<bool()> stop_after_two = [&] { return ++asked > 2; };
+  EXPECT_FALSE((*renderer)->prefetch(v, nullptr, stop_after_two, /*evict=*/true));
+  EXPECT_EQ(asked, 3) << "asked before each slab after the first, and stopped at the third";
+  EXPECT_FALSE((*renderer)->is_resident(v.id));
+  EXPECT_EQ((*renderer)->device_bytes(), idle_bytes) << "the partial image went";
+
+  double upload_ms = -1;
+  EXPECT_TRUE((*renderer)->prefetch(v, &upload_ms, {}, /*evict=*/true));
+  EXPECT_GT(upload_ms, 0.0);
+  EXPECT_TRUE((*renderer)->is_resident(v.id));
+  auto setup = scene::make_frame_setup(base_scene(), v);
+  ASSERT_TRUE(setup);
+  auto after = (*renderer)->render(*setup, v);
+  auto whole = renderer_->render(*setup, v);
+  ASSERT_TRUE(after) << after.error().message;
+  ASSERT_TRUE(whole) << whole.error().message;
+  EXPECT_EQ(after->stats.upload_ms, 0.0) << "resident from the prefetch";
+  EXPECT_LT(testing::compare(after->frame, whole->frame).max_abs, 2e-5);
 }
 
 }  // namespace

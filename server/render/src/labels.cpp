@@ -118,6 +118,7 @@ Result<const Image*> RendererImpl::resident_labels(const formats::Volume& volume
           (lru == volumes.end() || it->second.last_used < lru->second.last_used))
         lru = it;
     if (lru == volumes.end()) return why;
+    note_resident(lru->first, false);
     volumes.erase(lru);
   }
 }

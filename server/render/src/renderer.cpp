@@ -301,8 +301,11 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                            options.tile_voxels);
   if (!layout) return layout.error();
   const float to_texel = volume.dtype == formats::Dtype::uint8 ? 257.0f : 1.0f;
-  // Tile by tile, each through its own staging buffer (so the staging memory is one tile's);
-  // least recently used volumes make room, and a volume that cannot fit fails with sizes.
+  // Tile by tile, each in slabs of z-slices through one staging buffer of at most
+  // options.upload_slab_bytes (so that the staging memory is a slab's, whatever the volume's
+  // size, and a cancelled upload stops within a slab: a background upload gives way to a
+  // frame); least recently used volumes make room, and a volume that cannot fit fails with
+  // sizes.
   const auto upload_tiles = [&](std::vector<Image>& tiles) -> Status {
     for (int index = 0; index < layout->tiles(); ++index) {
       const glm::ivec3 t = layout->tile(index);
@@ -315,31 +318,39 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                      vk::ImageViewType::e3D};
       auto image = memory.create_image(desc, layout->tiled() ? "volume tile" : "volume texture");
       if (!image) return image.error();
-      const std::uint64_t bytes =
-          std::uint64_t(extent.x) * std::uint64_t(extent.y) * std::uint64_t(extent.z) * texel_bytes;
-      auto staging = memory.create_buffer(bytes, vk::BufferUsageFlagBits::eTransferSrc,
+      const std::uint64_t slice_bytes =
+          std::uint64_t(extent.x) * std::uint64_t(extent.y) * texel_bytes;
+      const int slab = int(std::clamp<std::uint64_t>(options.upload_slab_bytes / slice_bytes, 1,
+                                                     std::uint64_t(extent.z)));
+      auto staging = memory.create_buffer(slice_bytes * std::uint64_t(slab),
+                                          vk::BufferUsageFlagBits::eTransferSrc,
                                           MemoryDomain::upload, "volume staging");
       if (!staging) return staging.error();
       auto* texels16 = static_cast<std::uint16_t*>(staging->mapped);
       auto* texels32 = static_cast<float*>(staging->mapped);
-      std::size_t out = 0;
-      for (int z = lo.z; z < lo.z + extent.z; ++z)
-        for (int y = lo.y; y < lo.y + extent.y; ++y) {
-          const float* row =
-              volume.values.data() +
-              (std::size_t(z) * std::size_t(dims.y) + std::size_t(y)) * std::size_t(dims.x) +
-              std::size_t(lo.x);
-          if (integer) {
-            for (int x = 0; x < extent.x; ++x)
-              texels16[out++] = std::uint16_t(std::lround(row[x] * to_texel));
-          } else {
-            std::memcpy(texels32 + out, row, std::size_t(extent.x) * sizeof(float));
-            out += std::size_t(extent.x);
+      for (int z0 = 0; z0 < extent.z; z0 += slab) {
+        if (z0 > 0 && cancelled()) return cancelled_error();
+        const int depth = std::min(slab, extent.z - z0);
+        std::size_t out = 0;
+        for (int z = lo.z + z0; z < lo.z + z0 + depth; ++z)
+          for (int y = lo.y; y < lo.y + extent.y; ++y) {
+            const float* row =
+                volume.values.data() +
+                (std::size_t(z) * std::size_t(dims.y) + std::size_t(y)) * std::size_t(dims.x) +
+                std::size_t(lo.x);
+            if (integer) {
+              for (int x = 0; x < extent.x; ++x)
+                texels16[out++] = std::uint16_t(std::lround(row[x] * to_texel));
+            } else {
+              std::memcpy(texels32 + out, row, std::size_t(extent.x) * sizeof(float));
+              out += std::size_t(extent.x);
+            }
           }
-        }
-      Status st = ctx.submit_and_wait(
-          [&](vk::raii::CommandBuffer& cmd) { upload_image(cmd, *staging, *image); });
-      if (!st) return st;
+        Status st = ctx.submit_and_wait([&](vk::raii::CommandBuffer& cmd) {
+          upload_slab(cmd, *staging, *image, z0, depth, z0 == 0, z0 + depth == extent.z);
+        });
+        if (!st) return st;
+      }
       tiles.push_back(std::move(*image));
     }
     return Ok{};
@@ -375,6 +386,7 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                            value_scale,
                            ++use_counter};
       auto [pos, _] = volumes.emplace(volume.id, std::move(entry));
+      note_resident(volume.id, true);
       upload_ms = ms_since(t0);
       return &pos->second;
     }
@@ -384,6 +396,7 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
     auto lru = std::min_element(volumes.begin(), volumes.end(), [](const auto& a, const auto& b) {
       return a.second.last_used < b.second.last_used;
     });
+    note_resident(lru->first, false);
     volumes.erase(lru);
   }
 }
@@ -471,21 +484,39 @@ Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const form
   return out;
 }
 
-bool Renderer::prefetch(const formats::Volume& volume, double* upload_ms) {
-  return impl_->prefetch(volume, upload_ms);
+bool Renderer::prefetch(const formats::Volume& volume, double* upload_ms,
+                        const std::function<bool()>& cancelled, bool evict) {
+  impl_->cancel = cancelled ? &cancelled : nullptr;
+  const bool done = impl_->prefetch(volume, upload_ms, evict);
+  impl_->cancel = nullptr;
+  return done;
 }
 
-bool RendererImpl::prefetch(const formats::Volume& volume, double* upload_ms) {
+bool RendererImpl::prefetch(const formats::Volume& volume, double* upload_ms, bool evict) {
   RendererImpl& r = *this;
   if (r.volumes.contains(volume.id)) return true;
-  // Its texels (integers as 16 bits, floats as 32) and its staging copy, while it uploads.
+  // Its texels (integers as 16 bits, floats as 32), within half the budget beside what is
+  // resident, unless it may evict.
   const std::uint64_t texels =
       std::uint64_t(volume.voxel_count()) * (volume.dtype == formats::Dtype::float32 ? 4 : 2);
-  if (r.memory.used() + 2 * texels > r.memory.budget() / 2) return false;
+  if (!evict && r.memory.used() + texels > r.memory.budget() / 2) return false;
   double ms = 0.0;
-  auto resident = r.resident(volume, ms, /*evict=*/false);
+  auto resident = r.resident(volume, ms, evict);
   if (upload_ms) *upload_ms = ms;
   return bool(resident);
+}
+
+bool Renderer::is_resident(const std::string& id) const {
+  std::lock_guard lock(impl_->resident_mutex);
+  return impl_->resident_ids.contains(id);
+}
+
+void RendererImpl::note_resident(const std::string& id, bool resident) {
+  std::lock_guard lock(resident_mutex);
+  if (resident)
+    resident_ids.insert(id);
+  else
+    resident_ids.erase(id);
 }
 
 std::uint64_t Renderer::device_bytes() const { return impl_->memory.used(); }

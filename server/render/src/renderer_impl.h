@@ -12,7 +12,9 @@
 #include <glm/gtc/packing.hpp>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <set>
 #include <tuple>
 
 #include "bricks.h"
@@ -82,6 +84,28 @@ inline void memory_barrier(vk::raii::CommandBuffer& cmd, vk::PipelineStageFlags 
   cmd.pipelineBarrier(src_stage, dst_stage, {}, barrier, {}, {});
 }
 
+// Copies `depth` z-slices from a staging buffer into a 3D image at z0: the first slab takes the
+// image to a transfer destination, the last leaves it ready for sampling.
+inline void upload_slab(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Image& image,
+                        int z0, int depth, bool first, bool last) {
+  using S = vk::PipelineStageFlagBits;
+  using A = vk::AccessFlagBits;
+  if (first)
+    image_barrier(cmd, *image.image, vk::ImageLayout::eUndefined,
+                  vk::ImageLayout::eTransferDstOptimal, S::eTopOfPipe, {}, S::eTransfer,
+                  A::eTransferWrite);
+  vk::BufferImageCopy region{
+      .imageSubresource = {vk::ImageAspectFlagBits::eColor, 0, 0, 1},
+      .imageOffset = {0, 0, z0},
+      .imageExtent = {image.desc.extent.width, image.desc.extent.height, std::uint32_t(depth)}};
+  cmd.copyBufferToImage(*staging.buffer, *image.image, vk::ImageLayout::eTransferDstOptimal,
+                        region);
+  if (last)
+    image_barrier(cmd, *image.image, vk::ImageLayout::eTransferDstOptimal,
+                  vk::ImageLayout::eShaderReadOnlyOptimal, S::eTransfer, A::eTransferWrite,
+                  S::eComputeShader, A::eShaderRead);
+}
+
 // Copies a staging buffer into a whole image and leaves it ready for sampling.
 inline void upload_image(vk::raii::CommandBuffer& cmd, const Buffer& staging, const Image& image) {
   using S = vk::PipelineStageFlagBits;
@@ -141,7 +165,11 @@ class RendererImpl {
 
   Status init();
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume);
-  bool prefetch(const formats::Volume& volume, double* upload_ms);  // Renderer::prefetch
+  bool prefetch(const formats::Volume& volume, double* upload_ms, bool evict);  // Renderer::
+  // The ids in `volumes`, for Renderer::is_resident on other threads.
+  mutable std::mutex resident_mutex;
+  std::set<std::string> resident_ids;
+  void note_resident(const std::string& id, bool resident);
 
   // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
   // each device submission.

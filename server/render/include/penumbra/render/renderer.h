@@ -61,6 +61,10 @@ struct RendererOptions {
   // Voxels per tile along each axis for every volume (0: one image where the device allows,
   // tiles only beyond its limits). Tests set it to cut small volumes into tiles.
   glm::ivec3 tile_voxels{0, 0, 0};
+  // A volume uploads in slabs of z-slices through a staging buffer of at most this many bytes
+  // (one slice at least): the staging memory, and how long a cancelled upload (a background
+  // one that gives way to a frame) keeps the device. Tests set it small.
+  std::uint64_t upload_slab_bytes = 16ull << 20;
 };
 
 // One light's part of a frame of several (scene::FrameSetup::more_lights).
@@ -168,11 +172,16 @@ class Renderer {
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume,
                               const std::function<bool()>& cancelled = {});
 
-  // Uploads the volume ahead of its frames (a series' next frames: service/render_service.cpp)
-  // where it is not resident and fits beside what is, within half the memory budget, so that
-  // frames keep room: nothing is evicted for it. True where it is resident now. Not
-  // thread-safe, as render().
-  bool prefetch(const formats::Volume& volume, double* upload_ms = nullptr);
+  // Uploads the volume ahead of its frames (a series' next frames, a preview copy's full
+  // volume: service/render_service.cpp) where it is not resident. Without `evict` it must fit
+  // beside what is resident within half the memory budget, so that frames keep room: nothing
+  // is evicted for it; with it, least recently used volumes make room as for a frame.
+  // `cancelled`, asked between slabs of the upload, stops it (nothing is kept). True where it
+  // is resident now. Not thread-safe, as render().
+  bool prefetch(const formats::Volume& volume, double* upload_ms = nullptr,
+                const std::function<bool()>& cancelled = {}, bool evict = false);
+  // Whether the volume of this id is on the device now. Thread-safe.
+  bool is_resident(const std::string& id) const;
 
   std::uint64_t device_bytes() const;
   void set_varying_g(PhaseEvaluation evaluation);
