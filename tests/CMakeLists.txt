@@ -65,6 +65,7 @@ penumbra_test(test_formats_hostile LABEL unit SOURCES unit/test_formats_hostile.
 penumbra_test(test_formats_render LABEL gpu SOURCES gpu/test_formats_render.cpp
   LIBS penumbra::render penumbra::reference penumbra::scene)
 penumbra_test(test_volume_store LABEL unit SOURCES unit/test_volume_store.cpp LIBS penumbra::scene)
+penumbra_test(test_volume_copies LABEL unit SOURCES unit/test_volume_copies.cpp LIBS penumbra::scene)
 penumbra_test(test_mie LABEL unit SOURCES unit/test_mie.cpp LIBS penumbra::mie)
 penumbra_test(test_phase_table LABEL unit SOURCES unit/test_phase_table.cpp
   LIBS penumbra::mie penumbra::protocol penumbra::shared_math)

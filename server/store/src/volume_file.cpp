@@ -196,7 +196,9 @@ Result<Header> parse_header(const std::string& text, const fs::path& path) {
   } catch (const json::exception& e) {
     return corrupt(path, std::string("bad header field (") + e.what() + ")");
   }
-  if (info.id != path.stem().string()) return corrupt(path, "the header's id is not the file's");
+  // A volume file is named by its id; a preview copy (<volume id>.preview) by its volume's.
+  if (path.extension() == ".pvol" && info.id != path.stem().string())
+    return corrupt(path, "the header's id is not the file's");
   if (!is_volume_id(info.id) || !is_volume_id(header.payload_sha256)) {
     return corrupt(path, "malformed id or checksum in the header");
   }
@@ -491,7 +493,7 @@ Result<Header> read_header(const fs::path& path) {
   return read_header_from(file.get(), *size, path);
 }
 
-Result<Volume> read(const fs::path& path) {
+Result<Volume> read(const fs::path& path, const std::function<bool()>& stop) {
   Fd file(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (file.get() < 0 && errno == ENOENT) {
     return Error{"not_found", "no volume with id " + path.stem().string(), "id"};
@@ -512,6 +514,8 @@ Result<Volume> read(const fs::path& path) {
   std::vector<std::uint8_t> chunk;
   Sha256 sha;
   for (std::size_t at = 0; at < volume.values.size(); at += kChunkValues) {
+    if (stop && stop())
+      return Error{"cancelled", "the read of " + path.string() + " was stopped", ""};
     const std::size_t count = std::min(kChunkValues, volume.values.size() - at);
     chunk.resize(count * bytes_per_value(info.dtype));
     if (int err = read_all(file.get(), chunk.data(), chunk.size()); err != 0) {
@@ -532,6 +536,33 @@ Result<Volume> read(const fs::path& path) {
     return corrupt(path, "the dims, spacing, dtype or values do not hash to its id");
   }
   return volume;
+}
+
+Result<formats::RowReader> open_rows(const fs::path& path) {
+  auto file = std::make_shared<Fd>(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (file->get() < 0) return io_error("cannot open", path, errno);
+  const auto size = file_size(file->get(), path);
+  if (!size) return size.error();
+  const auto header = read_header_from(file->get(), *size, path);
+  if (!header) return header.error();
+  const VolumeInfo info = header->info;
+  const std::size_t value_bytes = bytes_per_value(info.dtype);
+  auto bytes = std::make_shared<std::vector<std::uint8_t>>(std::size_t(info.dims[0]) * value_bytes);
+  return formats::RowReader([=](int y, int z, std::span<float> row) -> Status {
+    const std::uint64_t index =
+        (std::uint64_t(z) * std::uint64_t(info.dims[1]) + std::uint64_t(y)) *
+        std::uint64_t(info.dims[0]);
+    const off_t offset = off_t(kPreambleBytes + kReservedHeaderBytes + index * value_bytes);
+    for (std::size_t got = 0; got < bytes->size();) {
+      const ssize_t n =
+          ::pread(file->get(), bytes->data() + got, bytes->size() - got, offset + off_t(got));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return io_error("cannot read back", path, n < 0 ? errno : EIO);
+      got += std::size_t(n);
+    }
+    decode(bytes->data(), row.size(), info.dtype, row.data());
+    return Ok{};
+  });
 }
 
 Status fsync_dir(const fs::path& dir) {

@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -96,7 +97,14 @@ Result<Header> read_header(const std::filesystem::path& path);
 // Reads the whole volume and checks everything: the header as above, the payload's SHA-256,
 // the range and histogram, and content_hash(volume) == id (so a flipped digit in the spacing
 // is caught too). Errors: "corrupt_volume", "not_found" (the file vanished), "io_error".
-Result<formats::Volume> read(const std::filesystem::path& path);
+// `stop`, asked between chunks, stops the read: "cancelled".
+Result<formats::Volume> read(const std::filesystem::path& path,
+                             const std::function<bool()>& stop = {});
+
+// Rows of a stored volume's payload (formats::RowReader: row y of slice z), read from the file
+// as they are asked for; the header is checked as read_header does, the payload is not (a
+// file just written). Errors: those of read_header.
+Result<formats::RowReader> open_rows(const std::filesystem::path& path);
 
 // fsyncs a directory so that renames and unlinks in it survive a crash.
 Status fsync_dir(const std::filesystem::path& dir);

@@ -7,8 +7,10 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <climits>
 #include <condition_variable>
 #include <cstdio>
 #include <future>
@@ -69,6 +71,50 @@ class VolumeStoreImpl {
   }
 
   fs::path path_of(const std::string& id) const { return volumes_dir / (id + ".pvol"); }
+  fs::path preview_path_of(const std::string& id) const { return volumes_dir / (id + ".preview"); }
+  static std::string preview_key(const std::string& id) { return id + ".preview"; }
+
+  // The limits whose downsampling makes a volume's preview copy (PreviewPolicy).
+  formats::LoadLimits preview_limits() const {
+    formats::LoadLimits limits;
+    limits.max_dim = previews.max_dim;
+    limits.max_voxels = std::uint64_t(previews.max_dim) * std::uint64_t(previews.max_dim) *
+                        std::uint64_t(previews.max_dim);
+    limits.max_source_voxels = UINT64_MAX;
+    limits.max_source_dim = INT_MAX;
+    return limits;
+  }
+  std::array<int, 3> preview_factors(const VolumeInfo& info) const {
+    if (info.voxels <= previews.min_voxels) return {1, 1, 1};
+    return formats::downsample_factors(info.dims, preview_limits());
+  }
+
+  // Writes the preview copy of a stored volume from its rows, where the policy names one: to
+  // tmp/, then renamed beside the volume. A failure leaves no copy (frames use the volume).
+  void write_preview(const VolumeInfo& info, const formats::RowReader& rows) {
+    if (preview_factors(info) == std::array<int, 3>{1, 1, 1}) return;
+    auto writer = volume_file::Writer::create(tmp_dir / (random_suffix() + ".preview"));
+    if (!writer) return;
+    struct WriterSink : formats::VolumeSink {
+      volume_file::Writer& writer;
+      explicit WriterSink(volume_file::Writer& w) : writer(w) {}
+      Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
+                   Dtype dtype) override {
+        return writer.begin(dims, spacing, dtype);
+      }
+      Status write(std::span<const float> slice) override { return writer.write(slice); }
+    } sink(**writer);
+    if (!formats::volume_from_rows(info.dims, info.spacing, info.dtype, rows, preview_limits(),
+                                   &sink))
+      return;
+    if (!(*writer)->finish()) return;
+    const fs::path final_path = preview_path_of(info.id);
+    if (::rename((*writer)->path().c_str(), final_path.c_str()) != 0) return;
+    (void)volume_file::fsync_dir(volumes_dir);
+    // Removed while its copy was written: the copy goes too.
+    std::lock_guard lock(mutex);
+    if (!index.contains(info.id)) ::unlink(final_path.c_str());
+  }
 
   Status lock_dir(const fs::path& dir) {
     const fs::path lock_path = dir / "lock";
@@ -112,7 +158,9 @@ class VolumeStoreImpl {
 
   Status scan() {
     std::error_code ec;
+    std::vector<fs::path> previews_found;
     for (const auto& entry : fs::directory_iterator(volumes_dir, ec)) {
+      if (entry.path().extension() == ".preview") previews_found.push_back(entry.path());
       if (entry.path().extension() != ".pvol" || !entry.is_regular_file()) continue;
       auto header = volume_file::read_header(entry.path());
       if (header) {
@@ -125,6 +173,11 @@ class VolumeStoreImpl {
       skipped.push_back(std::move(file));
     }
     if (ec) return io_error("cannot list", volumes_dir, ec);
+    // A copy whose volume is gone (removed by a store that crashed before it removed the
+    // copy; shared directories leave them to the store that removes the volume).
+    if (sharing == Sharing::exclusive)
+      for (const fs::path& copy : previews_found)
+        if (!index.contains(copy.stem().string())) ::unlink(copy.c_str());
     if (!skipped.empty()) (void)volume_file::fsync_dir(volumes_dir);
     return Ok{};
   }
@@ -235,6 +288,7 @@ class VolumeStoreImpl {
   fs::path volumes_dir;
   fs::path tmp_dir;
   Sharing sharing;
+  PreviewPolicy previews;
   int lock_fd = -1;
 
   mutable std::mutex mutex;  // guards everything below
@@ -285,8 +339,9 @@ VolumeStore::~VolumeStore() = default;
 
 Result<std::unique_ptr<VolumeStore>> VolumeStore::open(const fs::path& dir,
                                                        std::uint64_t host_cache_bytes,
-                                                       Sharing sharing) {
+                                                       Sharing sharing, PreviewPolicy previews) {
   auto impl = std::make_unique<VolumeStoreImpl>(dir, host_cache_bytes, sharing);
+  impl->previews = previews;
   for (const fs::path& sub : {impl->volumes_dir, impl->tmp_dir}) {
     std::error_code ec;
     fs::create_directories(sub, ec);
@@ -314,16 +369,27 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
     store.writing.insert(id);
   }
   auto stored = store.write_file(volume);
+  const auto kept_volume = std::make_shared<const Volume>(std::move(volume));
   {
     std::lock_guard lock(store.mutex);
     store.writing.erase(id);
     if (stored) {
       store.index[id] = *stored;
-      store.cache.insert(id, std::make_shared<const Volume>(std::move(volume)));
+      store.cache.insert(id, kept_volume);
     }
   }
   store.put_done.notify_all();
   if (stored && created) *created = true;
+  if (stored) {
+    const Volume& kept = *kept_volume;
+    const auto rows = [&kept](int y, int z, std::span<float> row) -> Status {
+      const std::size_t at =
+          (std::size_t(z) * std::size_t(kept.dims[1]) + std::size_t(y)) * std::size_t(kept.dims[0]);
+      std::copy_n(kept.values.data() + at, row.size(), row.data());
+      return Ok{};
+    };
+    store.write_preview(*stored, rows);
+  }
   return stored;
 }
 
@@ -382,10 +448,15 @@ Result<VolumeInfo> VolumeStore::commit(std::unique_ptr<PendingVolume> pending, b
   }
   store.put_done.notify_all();
   if (stored && created) *created = true;
+  // The preview copy from the stored file's rows (in the page cache: just written and read
+  // back for the histogram), one output slab in memory.
+  if (stored)
+    if (auto rows = volume_file::open_rows(final_path)) store.write_preview(*stored, *rows);
   return stored;
 }
 
-Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
+Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id,
+                                                       const std::function<bool()>& stop) {
   VolumeStoreImpl& store = *impl_;
   store.refresh(id);
   std::promise<LoadResult> promise;
@@ -403,7 +474,7 @@ Result<std::shared_ptr<const Volume>> VolumeStore::get(const std::string& id) {
   }
   if (pending.valid()) return pending.get();
 
-  auto loaded = volume_file::read(store.path_of(id));
+  auto loaded = volume_file::read(store.path_of(id), stop);
   LoadResult result = loaded ? LoadResult(std::make_shared<const Volume>(std::move(loaded).value()))
                              : LoadResult(loaded.error());
   {
@@ -450,7 +521,36 @@ Status VolumeStore::remove(const std::string& id) {
   if (::unlink(path.c_str()) != 0 && errno != ENOENT) return io_error("cannot remove", path, errno);
   store.index.erase(id);
   store.cache.erase(id);
+  const fs::path copy = store.preview_path_of(id);
+  ::unlink(copy.c_str());  // none, for most volumes
+  store.cache.erase(VolumeStoreImpl::preview_key(id));
   return volume_file::fsync_dir(store.volumes_dir);
+}
+
+Result<std::shared_ptr<const Volume>> VolumeStore::preview(const std::string& id) {
+  VolumeStoreImpl& store = *impl_;
+  const std::string key = VolumeStoreImpl::preview_key(id);
+  {
+    std::lock_guard lock(store.mutex);
+    if (!is_volume_id(id) || !store.index.contains(id)) return not_found(id);
+    if (auto hit = store.cache.find(key)) return hit;
+  }
+  const fs::path path = store.preview_path_of(id);
+  auto loaded = volume_file::read(path);
+  if (!loaded) {
+    if (loaded.error().code == "not_found")
+      return Error{"not_found", "volume " + id + " has no preview copy", "id"};
+    if (loaded.error().code == "corrupt_volume") ::unlink(path.c_str());
+    return loaded.error();
+  }
+  auto shared = std::make_shared<const Volume>(std::move(loaded).value());
+  std::lock_guard lock(store.mutex);
+  if (store.index.contains(id)) store.cache.insert(key, shared);
+  return shared;
+}
+
+std::array<int, 3> VolumeStore::preview_factors(const VolumeInfo& info) const {
+  return impl_->preview_factors(info);
 }
 
 std::vector<std::string> VolumeStore::skipped() const {

@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -72,6 +73,15 @@ class PendingVolume : public formats::VolumeSink {
   std::unique_ptr<volume_file::Writer> writer_;
 };
 
+// The low-resolution copy the store keeps beside each large volume (<id>.preview), which
+// preview frames (quality.preview) render while the full volume is not on the device: the
+// volume box-averaged by the smallest integer factor per axis that leaves at most max_dim
+// voxels along each (formats::downsample_factors), for volumes of more than min_voxels.
+struct PreviewPolicy {
+  std::uint64_t min_voxels = std::uint64_t(1) << 25;  // 32 Mi voxels (512 x 512 x 128)
+  int max_dim = 256;
+};
+
 // Whether other processes (replicas of the daemon) may use the same data directory.
 //  - exclusive: this store owns the directory (the default).
 //  - shared: several stores, in several processes or machines (a ReadWriteMany volume), use
@@ -92,7 +102,8 @@ class VolumeStore {
   // "io_error".
   static Result<std::unique_ptr<VolumeStore>> open(const std::filesystem::path& dir,
                                                    std::uint64_t host_cache_bytes,
-                                                   Sharing sharing = Sharing::exclusive);
+                                                   Sharing sharing = Sharing::exclusive,
+                                                   PreviewPolicy previews = {});
   ~VolumeStore();
 
   // Stores a volume (its id is set to content_hash). Storing the same data again is a no-op
@@ -111,7 +122,18 @@ class VolumeStore {
   // Loads through the host cache. Error "not_found" (field "id") for unknown ids. A file
   // whose payload fails its checksum gives "corrupt_volume"; it is renamed <name>.corrupt and
   // dropped from the index (putting the same data again stores it afresh).
-  Result<std::shared_ptr<const formats::Volume>> get(const std::string& id);
+  // `stop`, asked as the file is read, gives up a read no one waits for any more (a
+  // background load at shutdown): "cancelled".
+  Result<std::shared_ptr<const formats::Volume>> get(const std::string& id,
+                                                     const std::function<bool()>& stop = {});
+  // The volume's low-resolution copy (PreviewPolicy), through the host cache; its own id is
+  // its content hash. put() and commit() write it for a volume the policy names, after the
+  // volume itself (a crash between leaves a volume without one). Errors: "not_found" (no such
+  // volume, or it has no copy: small, or stored before copies were kept), "corrupt_volume"
+  // (the copy is removed; the volume is untouched), "io_error".
+  Result<std::shared_ptr<const formats::Volume>> preview(const std::string& id);
+  // What preview() gives without reading it: the factor per axis, {1, 1, 1} for none.
+  std::array<int, 3> preview_factors(const VolumeInfo& info) const;
   std::optional<VolumeInfo> info(const std::string& id) const;
   std::vector<VolumeInfo> list() const;  // sorted by id
   std::size_t size() const;              // how many list() would give, without copying them
