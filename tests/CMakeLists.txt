@@ -110,6 +110,7 @@ penumbra_http_test(test_scene_features SOURCES http/test_scene_features.cpp)
 penumbra_http_test(test_labels_http SOURCES http/test_labels_http.cpp)
 penumbra_http_test(test_series_http SOURCES http/test_series_http.cpp)
 penumbra_http_test(test_uploads_http SOURCES http/test_uploads_http.cpp)
+penumbra_http_test(test_volume_copies_http SOURCES http/test_volume_copies_http.cpp)
 # Accuracy over HTTP (issue 15): frames of a real penumbrad at max_error 0.01 against ground
 # truth computed in the test for the same scene and volume (the CPU reference, a closed form).
 # Labelled http, so tests/sanitizers/run.sh runs it too (about 18 s there: the reference takes

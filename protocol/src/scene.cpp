@@ -83,8 +83,8 @@ constexpr std::string_view kClipFields[] = {"box", "planes", "shadows"};
 constexpr std::string_view kSurfaceFields[] = {"weight", "gradient", "specular", "shininess"};
 constexpr std::string_view kClipBoxFields[] = {"min", "max", "space"};
 constexpr std::string_view kClipPlaneFields[] = {"point", "normal"};
-constexpr std::string_view kQualityFields[] = {"slices", "light_resolution", "precision",
-                                               "max_error", "multiple_scattering"};
+constexpr std::string_view kQualityFields[] = {"slices",    "light_resolution",    "precision",
+                                               "max_error", "multiple_scattering", "preview"};
 
 // ---- Limits that are not in Limits because they are physics, not policy ----------------------
 
@@ -555,6 +555,7 @@ class SceneReader : detail::PointReader {
     enumeration(at(field, "precision"), kPrecisions, quality.precision);
     number(at(field, "max_error"), open_closed(0.0, 1.0), quality.max_error);
     enumeration(at(field, "multiple_scattering"), kMultipleScattering, quality.multiple_scattering);
+    boolean(at(field, "preview"), quality.preview);
   }
 
   void surface(const Field& field, std::optional<Surface>& out) {

@@ -179,6 +179,7 @@ json to_json(const Scene& scene) {
   // Written only where it is not the default, so that earlier scenes keep their documents.
   if (q.multiple_scattering != MultipleScattering::off)
     quality["multiple_scattering"] = to_string(q.multiple_scattering);
+  if (q.preview) quality["preview"] = true;
 
   json document = {{"volume", std::move(volume)},
                    {"camera", camera},

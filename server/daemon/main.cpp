@@ -4,6 +4,7 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -100,6 +101,13 @@ int main(int argc, char** argv) {
         "hold every volume as tiles of this many voxels per side (0: one image where the device "
         "allows; for tests and benchmarks of tiled volumes)",
         "0"}},
+      {"preview-voxels",
+       {"preview-voxels",
+        "stored volumes of more voxels get a low-resolution copy, which preview frames "
+        "(quality.preview) show while the full volume is not on the device",
+        "33554432"}},
+      {"preview-max-dim",
+       {"preview-max-dim", "voxels per axis of a low-resolution copy, at most (>= 2)", "256"}},
       {"host-cache-mib",
        {"host-cache-mib",
         "volumes kept in host memory: uploaded ones, and builtin and file ones, each", "2048"}},
@@ -204,6 +212,8 @@ int main(int argc, char** argv) {
   options.device_budget = std::uint64_t(number("device-budget-mib")) << 20;
   options.tile_voxels = int(std::max(0ll, number("tile-voxels")));
   options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
+  options.previews.min_voxels = std::uint64_t(number("preview-voxels"));
+  options.previews.max_dim = int(std::clamp(number("preview-max-dim"), 2ll, 1ll << 20));
   options.frame_cache_bytes = std::uint64_t(number("frame-cache-mib")) << 20;
   options.mie_cache_bytes = std::uint64_t(number("mie-cache-mib")) << 20;
   options.queue_length = int(number("queue-length"));

@@ -17,8 +17,16 @@ and the ratios against the smallest size, so that frame time is seen against vox
 With --tiled, each volume is also rendered by a second daemon that holds it as 2 x 2 x 2 tiles
 (--tile-voxels), the frame time against the one-image daemon's.
 
+With --previews, the daemon is restarted on the same data directory (nothing on the device or
+in host memory) and the browser client's preview frames (128^2 JPEG, 96 slices, a 64^2 light
+buffer, quality.preview) are asked for every 100 ms, as a drag asks for them: the first one's
+time and which copy of the volume it showed (X-Penumbra-Volume-Copy), the preview frames'
+median and longest times while the full volume loads and uploads behind them, and when the
+first preview of the full volume came, against the first full frame above (which waits for the
+whole volume).
+
 Usage: tests/bench/bench_volumes.py [--build build] [--sizes 256,512,1024x1024x512] [--frames 5]
-       [--tiled] [--json out.json]
+       [--tiled] [--previews] [--json out.json]
 """
 import argparse
 import json
@@ -63,6 +71,18 @@ def phantom(nx, ny, nz):
 class Daemon:
     def __init__(self, build, flags=()):
         self.dir = tempfile.mkdtemp(prefix="penumbra_bench_volumes_")
+        self.build, self.flags = build, flags
+        self.launch()
+
+    def restart(self):
+        """A fresh process on the same data directory: nothing on the device or in memory."""
+        self.proc.terminate()
+        self.proc.wait(60)
+        self.log.close()
+        self.launch()
+
+    def launch(self):
+        build, flags = self.build, self.flags
         exe = os.path.join(build, "penumbrad")
         self.log = open(os.path.join(self.dir, "log"), "w+")
         self.proc = subprocess.Popen([exe, "--port", "0", "--data-dir",
@@ -143,12 +163,47 @@ def frames(daemon, volume_id, count):
     return first_ms, first_headers, times, slices, predicted, tiles
 
 
+def preview_scene(volume_id, azimuth_deg):
+    """The browser client's preview of a drag: small, a fixed plan, quality.preview."""
+    s = scene(volume_id, azimuth_deg)
+    s["image"] = {"width": 128, "height": 128, "format": "jpeg"}
+    s["quality"] = {"slices": 96, "light_resolution": 64, "preview": True}
+    return s
+
+
+def previews(daemon, volume_id, limit_s=120.0):
+    """Preview frames every 100 ms from a cold daemon until one shows the full volume."""
+    daemon.restart()
+    start = time.time()
+    times, copies, full_after_s, step = [], [], None, 0
+    while time.time() - start < limit_s:
+        t0 = time.time()
+        _, h, _ = daemon.request("POST", "/v1/render",
+                                 json.dumps(preview_scene(volume_id, step * 0.5)).encode())
+        times.append((time.time() - t0) * 1000)
+        copies.append(h.get("X-Penumbra-Volume-Copy", "?"))
+        step += 1
+        if copies[-1] == "full":
+            full_after_s = time.time() - start
+            break
+        time.sleep(max(0.0, 0.1 - (time.time() - t0)))
+    loading = times[:-1] if full_after_s is not None else times
+    return {"preview_first_ms": round(times[0], 1), "preview_first_copy": copies[0],
+            "previews_while_loading": len(loading),
+            "preview_ms_median_while_loading": round(statistics.median(loading), 1) if loading else None,
+            "preview_ms_max_while_loading": round(max(loading), 1) if loading else None,
+            "preview_full_after_s": None if full_after_s is None else round(full_after_s, 2)}
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--build", default="build")
     parser.add_argument("--sizes", default="256,512,1024x1024x512")
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--json")
+    parser.add_argument("--previews", action="store_true",
+                        help="also measure preview frames from a cold daemon (quality.preview: the "
+                             "volume's low-resolution copy while the full one loads)")
     parser.add_argument("--tiled", action="store_true",
                         help="also render each volume held as 2 x 2 x 2 tiles (a daemon with "
                              "--tile-voxels half its longest axis) and compare frame times")
@@ -188,6 +243,8 @@ def main():
                    "frame_ms_median": round(statistics.median(times), 1),
                    "frame_ms_all": [round(t, 1) for t in times],
                    "slices": slices, "predicted_error": predicted, "tiles": sorted(tiles)}
+            if args.previews:
+                row.update(previews(daemon, volume_id))
             if args.tiled:
                 side = (max(nx, ny, nz) + 1) // 2
                 tiled = Daemon(args.build, ["--tile-voxels", str(side)])
@@ -221,6 +278,18 @@ def main():
               f" {r['first_render_ms']:.0f}) | {r['frame_ms_median']} |"
               f" {'/'.join(sorted(set(r['slices'])))} | {'/'.join(sorted(set(r['predicted_error'])))} |"
               f" {r['voxels'] / base['voxels']:.1f}x | {r['frame_ms_median'] / base['frame_ms_median']:.2f}x |")
+    if args.previews:
+        print()
+        print("| dims | first preview ms (copy) | previews while loading | their median ms |"
+              " their longest ms | full volume in previews after s | first full frame ms |"
+              " first preview / first full frame |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|")
+        for r in rows:
+            print(f"| {'x'.join(map(str, r['dims']))} | {r['preview_first_ms']}"
+                  f" ({r['preview_first_copy']}) | {r['previews_while_loading']} |"
+                  f" {r['preview_ms_median_while_loading']} | {r['preview_ms_max_while_loading']} |"
+                  f" {r['preview_full_after_s']} | {r['first_frame_ms']} |"
+                  f" {r['preview_first_ms'] / r['first_frame_ms']:.3f} |")
     if args.tiled:
         print()
         print("| dims | tiles | frame ms (median) | one image frame ms | tiled / one image |")

@@ -121,6 +121,8 @@ function buildScene(kind) {
       slices: q.mode === 'explicit' ? Math.min(q.slices, PREVIEW_SLICES) : PREVIEW_SLICES,
       light_resolution: q.mode === 'explicit' ? Math.min(q.light, PREVIEW_LIGHT) : PREVIEW_LIGHT,
       precision: q.precision,
+      // A large volume not on the device yet: its low-resolution copy now (issue 17).
+      preview: true,
     };
   } else if (q.mode === 'explicit') {
     quality = { slices: q.slices, light_resolution: q.light, precision: q.precision };

@@ -15,6 +15,7 @@ export const STATS = [
   ['X-Penumbra-Chromatic', 'chromatic'],
   ['X-Penumbra-Surface-Term', 'surface term'],
   ['X-Penumbra-Volume-Tiles', 'volume tiles'],
+  ['X-Penumbra-Volume-Copy', 'volume copy'],
   ['X-Penumbra-Label-Slots', 'label slots'],
   ['X-Penumbra-Multiple-Scattering', 'multiple scattering'],
   ['X-Penumbra-Multiple-Scattering-Reason', 'multiple scattering, why'],

@@ -98,6 +98,13 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   res.set_header("X-Penumbra-Load-Ms", fixed(f.load_ms));
   res.set_header("X-Penumbra-Upload-Ms", fixed(st.upload_ms));
   res.set_header("X-Penumbra-Cache", f.cached ? "hit" : "miss");
+  // quality.preview: which copy of the volume the frame shows ("full", or the low-resolution
+  // copy's box-averaging factors per axis, e.g. "4x4x2").
+  const auto& c = f.volume_copy;
+  res.set_header("X-Penumbra-Volume-Copy", f.from_copy()
+                                               ? std::to_string(c[0]) + "x" + std::to_string(c[1]) +
+                                                     "x" + std::to_string(c[2])
+                                               : "full");
   res.set_header("Server-Timing",
                  "load;dur=" + fixed(f.load_ms) + ", queue;dur=" + fixed(f.queue_ms) +
                      ", upload;dur=" + fixed(st.upload_ms) + ", render;dur=" + fixed(st.render_ms) +

@@ -94,7 +94,8 @@ constexpr const char* kExposedHeaders =
     "X-Penumbra-Light-Pass, X-Penumbra-Phase-Path, X-Penumbra-Precision, "
     "X-Penumbra-Preintegrated, X-Penumbra-Space-Skipping, X-Penumbra-Surfaces, "
     "X-Penumbra-Light-Events, X-Penumbra-Thin-Light, X-Penumbra-Chromatic, "
-    "X-Penumbra-Surface-Term, X-Penumbra-Volume-Tiles, X-Penumbra-Label-Slots, "
+    "X-Penumbra-Surface-Term, X-Penumbra-Volume-Tiles, X-Penumbra-Volume-Copy, "
+    "X-Penumbra-Label-Slots, "
     "X-Penumbra-Multiple-Scattering, "
     "X-Penumbra-Multiple-Scattering-Reason, X-Penumbra-Multiple-Ms, X-Penumbra-Model-Error, "
     "X-Penumbra-Lights, "
@@ -355,8 +356,13 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           "Frames not rendered or cancelled mid-render: past their deadline, or their client left.",
           double(m.frames_abandoned), "counter");
     gauge("penumbra_volumes_prefetched_total",
-          "A series' next frames uploaded to the device while the renderer was idle.",
+          "Volumes uploaded to the device while the renderer was idle: a series' next frames, "
+          "and the full volumes behind preview copies' frames.",
           double(m.volumes_prefetched), "counter");
+    gauge("penumbra_frames_from_copy_total",
+          "Preview frames shown from a volume's low-resolution copy while the full volume was "
+          "not on the device (quality.preview).",
+          double(m.frames_from_copy), "counter");
     gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
           double(api.bodies.used()));
     gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",

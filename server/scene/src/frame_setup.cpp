@@ -160,8 +160,11 @@ ClipSetup make_clip(const protocol::Clip& clip, glm::dvec3 box_half, std::array<
 
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
                                     store::PhaseTableStore* phase_tables,
-                                    std::shared_ptr<const formats::Volume> labels) {
+                                    std::shared_ptr<const formats::Volume> labels,
+                                    const std::array<int, 3>* full_dims) {
   FrameSetup setup;
+  // The voxel grid the scene's conventions refer to (a copy's full volume's).
+  const std::array<int, 3>& grid = full_dims ? *full_dims : volume.dims;
 
   // The box is the physical extent scaled so that its longest side is 1 world unit.
   const glm::dvec3 extent = glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]) *
@@ -172,13 +175,12 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats:
                  "volume"};
   }
   setup.box_half = extent / longest / 2.0;
-  setup.clip = make_clip(scene.clip, setup.box_half, volume.dims);
+  setup.clip = make_clip(scene.clip, setup.box_half, grid);
 
   auto camera = make_camera(scene.camera, scene.image);
   if (!camera) return camera.error();
   setup.camera = *camera;
-  const glm::dvec3 voxel =
-      2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
+  const glm::dvec3 voxel = 2.0 * setup.box_half / glm::dvec3(grid[0], grid[1], grid[2]);
   const double min_distance = 0.5 * std::min({voxel.x, voxel.y, voxel.z});
   auto light = make_light(scene.light, min_distance);
   if (!light) return light.error();
@@ -195,22 +197,23 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats:
   std::stable_sort(
       setup.tf.points.begin(), setup.tf.points.end(),
       [](const protocol::TfPoint& a, const protocol::TfPoint& b) { return a.value < b.value; });
-  const int max_dim = std::max({volume.dims[0], volume.dims[1], volume.dims[2]});
+  const int max_dim = std::max({grid[0], grid[1], grid[2]});
   setup.tf.opacity_unit_distance =
       scene.transfer_function.opacity_unit_distance.value_or(1.0 / double(max_dim));
 
   if (const auto& sf = scene.surface; sf && sf->weight > 0.0) {
-    // The scene's gradient is in the value range per voxel of the finest axis.
-    const glm::dvec3 voxel =
-        2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
+    // The scene's gradient is in the value range per voxel of the finest axis; the eye pass
+    // takes it over the samples' own voxels.
     const double finest = std::min({voxel.x, voxel.y, voxel.z});
+    const glm::dvec3 sampled =
+        2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
     const double range = std::max(double(volume.range[1]) - double(volume.range[0]), 1e-30);
     setup.surface.on = true;
     setup.surface.weight = sf->weight;
     setup.surface.inv_gradient = finest / (sf->gradient * range);
     setup.surface.specular = sf->specular;
     setup.surface.shininess = sf->shininess;
-    setup.surface.step = 0.5 * voxel;  // as the eye pass's surface term takes it (eye_pass.comp)
+    setup.surface.step = 0.5 * sampled;  // as the eye pass's surface term takes it (eye_pass.comp)
   }
 
   setup.phase = scene.phase;

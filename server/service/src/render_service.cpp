@@ -61,6 +61,15 @@ struct Job {
   std::vector<std::string> prefetch;
 };
 
+// The id of the stored volume a scene shows (its id, or its series' frame); empty for builtin
+// and path volumes.
+std::string stored_id(const protocol::VolumeRef& ref) {
+  using Kind = protocol::VolumeRef::Kind;
+  if (ref.kind == Kind::id) return ref.id;
+  if (ref.kind == Kind::series) return ref.series.at(std::size_t(ref.index));
+  return "";
+}
+
 // A series frame's next frames to prefetch: the `count` after `index` (wrapping, as playback
 // loops), other than the frame itself.
 std::vector<std::string> frames_after(const protocol::VolumeRef& ref, std::size_t count) {
@@ -99,6 +108,13 @@ class RenderServiceImpl {
   std::deque<std::string> to_read;
   std::condition_variable read_cv;
   std::thread reader;
+  // A preview frame shown from a volume's low-resolution copy asks for the full volume: the
+  // reader reads it (first, before to_read), then the worker uploads it while no frame waits,
+  // giving way to each frame that arrives. Under queue_mutex; the newest request's replaces.
+  std::string full_wanted;
+  std::shared_ptr<const formats::Volume> full_ready;
+  std::string full_reading;  // the reader is reading it now
+  std::atomic<bool> stop_reads{false};
 
   // Builtin and path volumes, least recently used first out once they pass
   // options.host_cache_bytes (a client walking through builtin sizes, or a file edited again
@@ -121,6 +137,7 @@ class RenderServiceImpl {
       std::lock_guard lock(queue_mutex);
       if (stopping && !worker.joinable()) return;
       stopping = true;
+      stop_reads = true;
       for (auto& job : queue)
         job->promise.set_value(Error{"shutting_down", "the daemon is shutting down", ""});
       queue.clear();
@@ -142,15 +159,59 @@ class RenderServiceImpl {
   void run_reader() {
     for (;;) {
       std::string id;
+      bool full = false;
       {
         std::unique_lock lock(queue_mutex);
-        read_cv.wait(lock, [&] { return stopping || !to_read.empty(); });
+        read_cv.wait(lock, [&] { return stopping || !to_read.empty() || !full_wanted.empty(); });
         if (stopping) return;
-        id = std::move(to_read.front());
-        to_read.pop_front();
+        full = !full_wanted.empty();
+        if (full) {
+          id = std::exchange(full_wanted, {});
+          full_reading = id;
+        } else {
+          id = std::move(to_read.front());
+          to_read.pop_front();
+        }
       }
-      if (small_enough(id)) (void)store->get(id);  // into the host cache; errors: when shown
+      if (!full) {
+        if (small_enough(id)) (void)store->get(id);  // into the host cache; errors: when shown
+        continue;
+      }
+      // Any size: a shutdown stops the read between chunks.
+      auto volume = store->get(id, [this] { return stop_reads.load(); });
+      {
+        std::lock_guard lock(queue_mutex);
+        full_reading.clear();
+        if (volume) full_ready = *volume;  // else its full frames will name the error
+      }
+      if (volume) queue_cv.notify_one();
     }
+  }
+
+  // The full volume behind a preview copy's frame, loaded and uploaded behind it.
+  void want_full(const std::string& id) {
+    {
+      std::lock_guard lock(queue_mutex);
+      if (stopping || full_reading == id || (full_ready && full_ready->id == id)) return;
+      full_wanted = id;
+    }
+    read_cv.notify_one();
+  }
+
+  // Uploads full_ready while no frame waits; a frame that arrives stops it within a slab
+  // (render::RendererOptions::upload_slab_bytes), and it starts again once the device is idle.
+  void upload_full(std::shared_ptr<const formats::Volume> volume) {
+    const std::function<bool()> frame_waits = [this] {
+      std::lock_guard lock(queue_mutex);
+      return stopping || !queue.empty();
+    };
+    double upload_ms = 0.0;
+    const bool done = renderer->prefetch(*volume, &upload_ms, frame_waits, /*evict=*/true);
+    std::lock_guard lock(queue_mutex);
+    // Kept for the next idle moment only where a frame stopped it (not a failure to fit).
+    const bool stopped_by_frame = !done && (stopping || !queue.empty());
+    if (!stopped_by_frame && full_ready == volume) full_ready.reset();
+    if (done && upload_ms > 0.0) ++metrics.volumes_prefetched;
   }
 
   void read_ahead(const std::vector<std::string>& ids) {
@@ -168,8 +229,14 @@ class RenderServiceImpl {
       std::shared_ptr<Job> job;
       {
         std::unique_lock lock(queue_mutex);
-        queue_cv.wait(lock, [&] { return stopping || !queue.empty(); });
-        if (queue.empty()) return;  // stopping and drained
+        queue_cv.wait(lock, [&] { return stopping || !queue.empty() || full_ready; });
+        if (queue.empty() && stopping) return;  // stopping and drained
+        if (queue.empty()) {  // idle: the full volume behind a preview copy's frames
+          auto full = full_ready;
+          lock.unlock();
+          upload_full(std::move(full));
+          continue;
+        }
         job = queue.front();
         queue.pop_front();
       }
@@ -305,7 +372,8 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
   impl->options = options;
   impl->loaded = store::HostCache(options.host_cache_bytes);
   const auto sharing = options.shared_data_dir ? store::Sharing::shared : store::Sharing::exclusive;
-  auto store = store::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing);
+  auto store = store::VolumeStore::open(options.data_dir, options.host_cache_bytes, sharing,
+                                        options.previews);
   if (!store) return store.error();
   impl->store = std::move(*store);
   auto phase_tables =
@@ -368,7 +436,29 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     return *hit;
   }
   ++s.metrics.frame_cache_misses;
-  auto volume = s.resolve(scene.volume);
+  // A preview frame of a stored volume that is not on the device: its low-resolution copy now,
+  // the full volume loaded and uploaded behind it. Not with a label map, whose dims are the
+  // full volume's.
+  std::array<int, 3> copy_factors{1, 1, 1};
+  std::shared_ptr<const formats::Volume> copy;
+  if (const std::string id = stored_id(scene.volume); scene.quality.preview &&
+                                                      !scene.volume.labels && !id.empty() &&
+                                                      !s.renderer->is_resident(id)) {
+    if (const auto info = s.store->info(id)) {
+      copy_factors = s.store->preview_factors(*info);
+      auto found = copy_factors != std::array<int, 3>{1, 1, 1}
+                       ? s.store->preview(id)
+                       : Result<std::shared_ptr<const formats::Volume>>(Error{"not_found", "", ""});
+      if (found) {
+        copy = *found;
+        s.want_full(id);
+      } else {
+        copy_factors = {1, 1, 1};  // no copy (stored before copies were kept): the volume
+      }
+    }
+  }
+  auto volume =
+      copy ? Result<std::shared_ptr<const formats::Volume>>(copy) : s.resolve(scene.volume);
   if (!volume) return volume.error();
   // A label map (volume.labels): its own stored volume, or the volume itself.
   std::shared_ptr<const formats::Volume> labels;
@@ -390,7 +480,11 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     }
   }
   const double load_ms = ms_between(start, Clock::now());
-  auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get(), std::move(labels));
+  std::optional<std::array<int, 3>> full_dims;
+  if (copy)
+    if (const auto info = s.store->info(stored_id(scene.volume))) full_dims = info->dims;
+  auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get(), std::move(labels),
+                                       full_dims ? &*full_dims : nullptr);
   if (!setup) return setup.error();
 
   auto job = std::make_shared<Job>();
@@ -460,10 +554,24 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   frame.format = scene.image.format;
   frame.etag = etag;
   frame.stats = rendered->stats;
+  frame.volume_copy = copy_factors;
+  if (frame.from_copy()) {
+    // Not the scene's frame: another ETag (If-None-Match with it never matches the scene's),
+    // and no estimate of its error against the full volume.
+    frame.etag.insert(frame.etag.size() - 1, "-copy");
+    frame.stats.error_estimated = false;
+    ++s.metrics.frames_from_copy;
+  }
   frame.queue_ms = ms_between(job->enqueued, job->started);
   frame.load_ms = load_ms;
-  auto bytes = image::encode(rendered->frame, scene.image.format, scene.image.exposure,
-                             render::frame_provenance(scene, (*volume)->id, rendered->stats));
+  // A copy's frame names the volume the scene names, and the copy it shows.
+  image::Provenance provenance = render::frame_provenance(
+      scene, frame.from_copy() ? stored_id(scene.volume) : (*volume)->id, frame.stats);
+  if (frame.from_copy())
+    provenance.emplace_back("volume_copy", std::to_string(copy_factors[0]) + "x" +
+                                               std::to_string(copy_factors[1]) + "x" +
+                                               std::to_string(copy_factors[2]));
+  auto bytes = image::encode(rendered->frame, scene.image.format, scene.image.exposure, provenance);
   if (!bytes) return bytes.error();
   frame.bytes = std::move(*bytes);
   frame.encode_ms = ms_between(rendered_at, Clock::now());
@@ -473,7 +581,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                         frame.stats.space_skipping, frame.stats.precision);
   s.metrics.encode_ms.observe(frame.encode_ms);
   s.metrics.queue_ms.observe(frame.queue_ms);
-  s.cache_put(frame);
+  if (!frame.from_copy()) s.cache_put(frame);
   return frame;
 }
 

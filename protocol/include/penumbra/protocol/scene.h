@@ -257,6 +257,11 @@ struct Quality {
   Precision precision = Precision::float32;
   double max_error = 0.01;  // target relative RMSE, (0, 1]
   MultipleScattering multiple_scattering = MultipleScattering::off;
+  // A preview frame (issue 17, multi-resolution): while a stored volume's full resolution is
+  // not on the device, the frame is rendered from its low-resolution copy (store::PreviewPolicy:
+  // volumes over 32 Mi voxels, at most 256 per axis) and the full volume is loaded and uploaded
+  // behind it, so that a preview never waits on a large upload. Frames say which copy they show.
+  bool preview = false;
 
   friend bool operator==(const Quality&, const Quality&) = default;
 };

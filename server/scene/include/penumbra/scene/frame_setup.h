@@ -155,9 +155,14 @@ std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& 
 // it names none); needed exactly when the scene has one. It must be an integer volume of the
 // volume's dims with labels in [0, kMaxLabelValue], not box-averaged (invalid_value, field
 // volume.labels.id, otherwise).
+// full_dims: where `volume` is a stored volume's low-resolution copy (quality.preview), the
+// full volume's dims. The scene's voxel conventions refer to them, so that the copy's frame is
+// the full volume's scene at a lower resolution: the default opacity unit distance, clip
+// boxes in voxels, a point light's r_min and the surface gradient's unit. Null: volume.dims.
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
                                     store::PhaseTableStore* phase_tables = nullptr,
-                                    std::shared_ptr<const formats::Volume> labels = nullptr);
+                                    std::shared_ptr<const formats::Volume> labels = nullptr,
+                                    const std::array<int, 3>* full_dims = nullptr);
 
 // The slot of the label map at a normalized texture coordinate: the label-aware pick of
 // shaders/common/labels.glsl among the eight voxels around it (clamped to the edge).

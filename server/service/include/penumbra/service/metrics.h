@@ -33,8 +33,11 @@ struct Metrics {
   // Frames not rendered, or cancelled while rendering, because their request gave up (its
   // deadline passed or its client left).
   std::atomic<std::uint64_t> frames_abandoned{0};
-  // A series' next frames uploaded to the device while the worker was idle (volume.series).
+  // Volumes uploaded to the device while the worker was idle: a series' next frames
+  // (volume.series), and the full volumes behind preview copies' frames.
   std::atomic<std::uint64_t> volumes_prefetched{0};
+  // Preview frames shown from a volume's low-resolution copy (quality.preview).
+  std::atomic<std::uint64_t> frames_from_copy{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;

@@ -38,6 +38,7 @@ struct ServiceOptions {
   // no constant caps the voxels or the axes here.
   formats::LoadLimits load_limits{.max_voxels = std::uint64_t(1) << 40, .max_dim = 1 << 20};
   std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
+  store::PreviewPolicy previews;  // which stored volumes get a low-resolution copy
   render::ContextOptions device;
 };
 
@@ -50,6 +51,12 @@ struct EncodedFrame {
   double queue_ms = 0.0;  // waiting for the device
   double encode_ms = 0.0;
   bool cached = false;  // served from the frame cache
+  // quality.preview of a stored volume not on the device: the frame shows its low-resolution
+  // copy, box-averaged by these factors per axis ({1, 1, 1}: the volume itself). Such a frame
+  // is not cached, its ETag is not the scene's, and its error against the full volume is not
+  // estimated.
+  std::array<int, 3> volume_copy{1, 1, 1};
+  bool from_copy() const { return volume_copy != std::array<int, 3>{1, 1, 1}; }
 };
 
 class RenderServiceImpl;
