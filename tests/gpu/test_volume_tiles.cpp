@@ -4,7 +4,7 @@
 // the tiles' seams: the light pass, the eye pass's pieces and their hard-surface samples and
 // gradients, a point light's grid, clip planes, and integer and float volumes. The tiled
 // renderer also uploads in slabs of one z-slice (RendererOptions::upload_slab_bytes), so the
-// same frames check slab uploads; a cancelled upload keeps nothing and stops within a slab.
+// same frames check slab uploads; a stopped upload stops within a slab and goes on from there.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -146,25 +146,30 @@ TEST_F(VolumeTiles, AVolumeBeyondOneImageIsTiledByItself) {
   EXPECT_LT(testing::compare(small_budget->frame, whole->frame).max_abs, 2e-5);
 }
 
-// A background upload (Renderer::prefetch) that a frame stops keeps nothing, stops after the
-// slab it is in, and leaves the renderer whole: the next frame uploads and renders as ever.
-TEST_F(VolumeTiles, ACancelledUploadKeepsNothing) {
+// A background upload (Renderer::prefetch) that a frame stops stops after the slab it is in and
+// keeps what it uploaded: asked again for the same volume it goes on from there, and the frame
+// is the one-image renderer's. An upload of another volume lets the partial one go, so that
+// the volume starts over.
+TEST_F(VolumeTiles, AStoppedUploadGoesOnWhereItStopped) {
   render::RendererOptions options;
-  options.upload_slab_bytes = 40 * 36 * 4 * 3;  // three z-slices of float32
+  options.upload_slab_bytes = 40 * 36 * 4 * 3;  // three z-slices of float32: 10 slabs
   auto renderer = render::Renderer::create(*context_, options);
   ASSERT_TRUE(renderer) << renderer.error().message;
   formats::Volume v = volume(formats::Dtype::float32);
-  v.id = "test:tiles:cancelled";
+  v.id = "test:tiles:stopped";
   const std::uint64_t idle_bytes = (*renderer)->device_bytes();  // its own tables
   int asked = 0;
-  const std::function<bool()> stop_after_two = [&] { return ++asked > 2; };
-  EXPECT_FALSE((*renderer)->prefetch(v, nullptr, stop_after_two, /*evict=*/true));
-  EXPECT_EQ(asked, 3) << "asked before each slab after the first, and stopped at the third";
+  const std::function<bool()> stop_at_third = [&] { return ++asked >= 3; };
+  const std::function<bool()> count = [&] { return ++asked, false; };
+  EXPECT_FALSE((*renderer)->prefetch(v, nullptr, stop_at_third, /*evict=*/true));
+  EXPECT_EQ(asked, 3) << "asked before each slab after the first; stopped before the fourth";
   EXPECT_FALSE((*renderer)->is_resident(v.id));
-  EXPECT_EQ((*renderer)->device_bytes(), idle_bytes) << "the partial image went";
+  EXPECT_GT((*renderer)->device_bytes(), idle_bytes) << "its three slabs are kept";
 
+  asked = 0;
   double upload_ms = -1;
-  EXPECT_TRUE((*renderer)->prefetch(v, &upload_ms, {}, /*evict=*/true));
+  EXPECT_TRUE((*renderer)->prefetch(v, &upload_ms, count, /*evict=*/true));
+  EXPECT_EQ(asked, 6) << "slabs 4 to 10, not all ten again";
   EXPECT_GT(upload_ms, 0.0);
   EXPECT_TRUE((*renderer)->is_resident(v.id));
   auto setup = scene::make_frame_setup(base_scene(), v);
@@ -175,6 +180,30 @@ TEST_F(VolumeTiles, ACancelledUploadKeepsNothing) {
   ASSERT_TRUE(whole) << whole.error().message;
   EXPECT_EQ(after->stats.upload_ms, 0.0) << "resident from the prefetch";
   EXPECT_LT(testing::compare(after->frame, whole->frame).max_abs, 2e-5);
+
+  // Stopped again for a second volume, then another upload: it starts over.
+  formats::Volume w = v;
+  w.id = "test:tiles:stopped:2";
+  asked = 0;
+  EXPECT_FALSE((*renderer)->prefetch(w, nullptr, stop_at_third, true));
+  formats::Volume other = v;
+  other.id = "test:tiles:other";
+  EXPECT_TRUE((*renderer)->prefetch(other, nullptr, {}, true));
+  asked = 0;
+  EXPECT_TRUE((*renderer)->prefetch(w, nullptr, count, true));
+  EXPECT_EQ(asked, 9) << "all ten slabs again";
+
+  // Tiles (one z-slice a slab): stopped in the third tile, the frame's own upload goes on from
+  // there, and the frame is the one image's.
+  formats::Volume t = v;
+  t.id = "test:tiles:stopped:tiled";
+  asked = 0;
+  const std::function<bool()> stop_at_40 = [&] { return ++asked >= 40; };
+  EXPECT_FALSE(tiled_->prefetch(t, nullptr, stop_at_40, true));
+  auto tiled_frame = tiled_->render(*setup, t);
+  ASSERT_TRUE(tiled_frame) << tiled_frame.error().message;
+  EXPECT_EQ(tiled_frame->stats.volume_tiles, 8);
+  EXPECT_LT(testing::compare(tiled_frame->frame, whole->frame).max_abs, 2e-5);
 }
 
 }  // namespace

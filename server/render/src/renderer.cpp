@@ -301,13 +301,23 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                            options.tile_voxels);
   if (!layout) return layout.error();
   const float to_texel = volume.dtype == formats::Dtype::uint8 ? 257.0f : 1.0f;
+  // An upload of this volume that was stopped goes on where it stopped; one of another volume
+  // gives its memory back.
+  std::optional<PartialUpload> resume;
+  if (partial && partial->id == volume.id) resume = std::move(partial);
+  partial.reset();
   // Tile by tile, each in slabs of z-slices through one staging buffer of at most
   // options.upload_slab_bytes (so that the staging memory is a slab's, whatever the volume's
   // size, and a cancelled upload stops within a slab: a background upload gives way to a
   // frame); least recently used volumes make room, and a volume that cannot fit fails with
   // sizes.
   const auto upload_tiles = [&](std::vector<Image>& tiles) -> Status {
-    for (int index = 0; index < layout->tiles(); ++index) {
+    int first_z = 0;
+    if (resume) {
+      tiles = std::move(resume->tiles);
+      first_z = resume->z0;
+    }
+    for (int index = int(tiles.size()); index < layout->tiles(); ++index) {
       const glm::ivec3 t = layout->tile(index);
       const glm::ivec3 lo = layout->lo(t), extent = layout->hi(t) - lo;
       ImageDesc desc{vk::ImageType::e3D,
@@ -316,7 +326,14 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
                      1,
                      vk::ImageUsageFlagBits::eSampled | vk::ImageUsageFlagBits::eTransferDst,
                      vk::ImageViewType::e3D};
-      auto image = memory.create_image(desc, layout->tiled() ? "volume tile" : "volume texture");
+      Result<Image> image = Error{"internal", "", ""};
+      if (resume && resume->current) {
+        image = std::move(*resume->current);
+      } else {
+        image = memory.create_image(desc, layout->tiled() ? "volume tile" : "volume texture");
+        first_z = 0;
+      }
+      resume.reset();
       if (!image) return image.error();
       const std::uint64_t slice_bytes =
           std::uint64_t(extent.x) * std::uint64_t(extent.y) * texel_bytes;
@@ -328,8 +345,12 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
       if (!staging) return staging.error();
       auto* texels16 = static_cast<std::uint16_t*>(staging->mapped);
       auto* texels32 = static_cast<float*>(staging->mapped);
-      for (int z0 = 0; z0 < extent.z; z0 += slab) {
-        if (z0 > 0 && cancelled()) return cancelled_error();
+      for (int z0 = first_z; z0 < extent.z; z0 += slab) {
+        if (z0 > first_z && cancelled()) {
+          // Kept for the next time it is asked for: its tiles so far, and this one to z0.
+          partial = PartialUpload{volume.id, std::move(tiles), std::move(*image), z0};
+          return cancelled_error();
+        }
         const int depth = std::min(slab, extent.z - z0);
         std::size_t out = 0;
         for (int z = lo.z + z0; z < lo.z + z0 + depth; ++z)
@@ -352,6 +373,7 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
         if (!st) return st;
       }
       tiles.push_back(std::move(*image));
+      first_z = 0;
     }
     return Ok{};
   };
@@ -391,6 +413,8 @@ Result<ResidentVolume*> RendererImpl::resident(const formats::Volume& volume, do
       return &pos->second;
     }
     tiles.clear();  // this volume's partial tiles go before another is evicted
+    if (uploaded.error().code == "cancelled") return uploaded.error();  // kept in `partial`
+    partial.reset();
     if (uploaded.error().code != "out_of_device_memory" || volumes.empty() || !evict)
       return uploaded.error();
     auto lru = std::min_element(volumes.begin(), volumes.end(), [](const auto& a, const auto& b) {

@@ -166,6 +166,16 @@ class RendererImpl {
   Status init();
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume);
   bool prefetch(const formats::Volume& volume, double* upload_ms, bool evict);  // Renderer::
+  // A volume upload that was stopped between slabs (a background upload giving way to a frame):
+  // its finished tiles, the tile under way, and the z-slice it goes on from. resident() of the
+  // same volume goes on from there; of another, lets it go.
+  struct PartialUpload {
+    std::string id;
+    std::vector<Image> tiles;
+    std::optional<Image> current;
+    int z0 = 0;
+  };
+  std::optional<PartialUpload> partial;
   // The ids in `volumes`, for Renderer::is_resident on other threads.
   mutable std::mutex resident_mutex;
   std::set<std::string> resident_ids;
