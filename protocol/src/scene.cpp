@@ -59,8 +59,8 @@ constexpr std::string_view kBuiltins[] = {"cloud", "box", "sphere", "shell"};
 constexpr std::string_view kSceneFields[] = {
     "volume", "camera", "light",   "lights", "transfer_function",
     "phase",  "image",  "quality", "clip",   "surface"};
-constexpr std::string_view kVolumeFields[] = {"id",     "builtin", "size",  "path",
-                                              "series", "index",   "labels"};
+constexpr std::string_view kVolumeFields[] = {"id",     "builtin", "size",   "path",
+                                              "series", "index",   "labels", "downsample"};
 constexpr std::string_view kCameraFields[] = {"projection", "position",  "target",
                                               "up",         "fov_y_deg", "height"};
 constexpr std::string_view kLightFields[] = {
@@ -205,6 +205,30 @@ class SceneReader : detail::PointReader {
       volume.labels.emplace();
       if (auto e = detail::read_label_map(labels, limits_, *volume.labels)) error_ = std::move(e);
     }
+    if (const Field factors = at(field, "downsample"); factors.value && !error_) {
+      read_downsample(factors, volume.downsample);
+      if (!error_ && volume.downsampled() && volume.labels)
+        fail("unsupported", factors.name,
+             "volume.downsample cannot be combined with volume.labels: a label map has the "
+             "volume's own dims and is never box-averaged");
+    }
+  }
+
+  // volume.downsample: n, or [nx, ny, nz], each 1 .. kMaxDownsample.
+  void read_downsample(const Field& field, std::array<int, 3>& out) {
+    const json& value = *field.value;
+    if (value.is_array()) {
+      if (value.size() != 3)
+        return fail("invalid_value", field.name,
+                    "volume.downsample must be an integer or an array of 3 integers (voxels "
+                    "averaged per axis), got " +
+                        describe(value));
+      for (std::size_t i = 0; i < 3 && !error_; ++i)
+        integer(Field{&value[i], element(field.name, i)}, 1, kMaxDownsample, out[i]);
+      return;
+    }
+    int n = 1;
+    if (integer(field, 1, kMaxDownsample, n)) out = {n, n, n};
   }
 
   // volume.series: the frames' ids in order, and the one shown.

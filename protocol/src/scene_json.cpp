@@ -118,6 +118,8 @@ json to_json(const Scene& scene) {
       break;
   }
   if (const auto& labels = scene.volume.labels) volume["labels"] = labels_json(*labels);
+  // Written only where it is not 1: earlier scenes keep their documents.
+  if (scene.volume.downsampled()) volume["downsample"] = scene.volume.downsample;
 
   const Camera& c = scene.camera;
   const json camera = {{"projection", to_string(c.projection)},

@@ -5,6 +5,8 @@
 // scene's ETag; the full volume is loaded and uploaded behind it, after which the same scene
 // shows the full volume, equal to a frame without quality.preview. The copy is the store's:
 // it survives a restart, stays out of listings, and goes when its volume is deleted.
+// volume.downsample is the scene's own lower resolution (a frame like any other, that says so),
+// and a volume the device cannot hold is box-averaged until it fits, and says so.
 #include <gtest/gtest.h>
 #include <httplib.h>
 
@@ -148,6 +150,76 @@ TEST_F(Daemon, APreviewFrameShowsTheCopyWhileTheFullVolumeLoads) {
   ASSERT_TRUE(removed);
   EXPECT_EQ(removed->status, 204);
   EXPECT_EQ(copies_on_disk(), 0);
+}
+
+// volume.downsample: the scene's own choice of resolution, a frame like any other (cached, the
+// scene's ETag, its error estimated) that says what it shows; box-averaged by 2 it is the
+// store's 2 x 2 x 2 copy exactly, so its frame is the preview copy's.
+TEST_F(Daemon, AnExplicitDownsampleIsTheSceneAtThatResolution) {
+  start({"--preview-voxels", "32768", "--preview-max-dim", "32"});
+  const std::string id = upload_raw(ball(), "64,64,64", "uint8");
+  ASSERT_TRUE(is_hex64(id));
+  auto copy = render(scene_of(id, true));
+  ASSERT_TRUE(copy);
+  ASSERT_EQ(copy->status, 200) << copy->body;
+  ASSERT_EQ(copy->get_header_value("X-Penumbra-Volume-Copy"), "2x2x2");
+
+  json halved = scene_of(id, false);
+  halved["volume"]["downsample"] = 2;
+  auto r = render(halved);
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(r->get_header_value("X-Penumbra-Volume-Copy"), "2x2x2");
+  EXPECT_EQ(r->get_header_value("X-Penumbra-Cache"), "miss");
+  EXPECT_LT(relative_l1(decode_body(copy->body), decode_body(r->body)), 1e-6);
+  auto again = render(halved);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->get_header_value("X-Penumbra-Cache"), "hit") << "a frame of its own scene";
+  EXPECT_EQ(again->get_header_value("ETag"), r->get_header_value("ETag"));
+
+  // Per axis, and at max_error: estimated like any frame.
+  halved["volume"]["downsample"] = {1, 2, 4};
+  halved["quality"] = {{"max_error", 0.05}};
+  r = render(halved);
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(r->get_header_value("X-Penumbra-Volume-Copy"), "1x2x4");
+  EXPECT_NE(r->get_header_value("X-Penumbra-Predicted-Error"), "not_estimated");
+
+  // Refused at the edge: out of range, malformed, or with a label map.
+  for (const json& bad : {json(0), json(65), json({2, 2}), json("2"), json({1, 0, 1})}) {
+    json s = scene_of(id, false);
+    s["volume"]["downsample"] = bad;
+    auto refused = render(s);
+    ASSERT_TRUE(refused);
+    EXPECT_EQ(refused->status, bad.is_string() ? 400 : 422) << bad.dump() << ": " << refused->body;
+    EXPECT_NE(refused->body.find("volume.downsample"), std::string::npos) << refused->body;
+  }
+  json labelled = scene_of(id, false);
+  labelled["volume"]["downsample"] = 2;
+  labelled["volume"]["labels"] = {{"table", {{{"label", 120}, {"color", {1, 0, 0}}}}}};
+  testing::expect_error(render(labelled), 422, "unsupported", "volume.downsample");
+}
+
+// A stored volume this daemon's device cannot hold (stored by a daemon with a larger device
+// budget) is box-averaged until it fits, and the frame says so, instead of failing.
+TEST_F(Daemon, AVolumeTheDeviceCannotHoldIsBoxAveragedAndSaysSo) {
+  start();
+  std::string big(160 * 160 * 160, '\0');
+  for (std::size_t i = 0; i < big.size(); ++i) big[i] = char((i * 7919) % 200);
+  const std::string id = upload_raw(big, "160,160,160", "uint8");
+  ASSERT_TRUE(is_hex64(id));
+  EXPECT_EQ(stop(), 0);
+  // 24 MiB of device: half of it, at 4 bytes a voxel, holds 3 Mi voxels of the 3.9 Mi.
+  start({"--device-budget-mib", "24"});
+  json s = scene_of(id, false);
+  s["image"]["width"] = s["image"]["height"] = 32;
+  auto r = render(s);
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const std::string copy = r->get_header_value("X-Penumbra-Volume-Copy");
+  EXPECT_NE(copy, "full");
+  EXPECT_TRUE(copy == "2x1x1" || copy == "1x2x1" || copy == "1x1x2") << copy;
 }
 
 TEST_F(Daemon, SmallVolumesAndLabelMapsAlwaysShowTheFullVolume) {

@@ -17,6 +17,40 @@ namespace {
 using nlohmann::json;
 using namespace scene_test;
 
+// ---- volume.downsample (issue 17) -------------------------------------------------------------
+
+TEST(SceneDownsample, FactorsAreReadAndWrittenOnlyWhereNotOne) {
+  const Scene n = parse_ok(R"({"volume": {"builtin": "cloud", "downsample": 3}})");
+  EXPECT_EQ(n.volume.downsample, (std::array<int, 3>{3, 3, 3}));
+  const Scene axes = parse_ok(R"({"volume": {"id": "abc", "downsample": [1, 2, 64]}})");
+  EXPECT_EQ(axes.volume.downsample, (std::array<int, 3>{1, 2, 64}));
+  auto again = parse_scene(to_json(axes));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, axes);
+  EXPECT_EQ(to_json(axes)["volume"]["downsample"], json({1, 2, 64}));
+  // 1 (or [1, 1, 1]) is the volume itself: nothing is written, the scene's hash is unchanged.
+  const Scene one = parse_ok(R"({"volume": {"builtin": "cloud", "downsample": [1, 1, 1]}})");
+  EXPECT_FALSE(one.volume.downsampled());
+  EXPECT_FALSE(to_json(one)["volume"].contains("downsample"));
+  EXPECT_EQ(canonical_hash(one), canonical_hash(parse_ok(std::string(kMinimal))));
+}
+
+TEST(SceneDownsample, BadFactorsNameTheField) {
+  const auto bad = [](const char* value) {
+    return parse_scene_text(std::string(R"({"volume": {"builtin": "cloud", "downsample": )") +
+                            value + "}}");
+  };
+  EXPECT_TRUE(fails_with(bad("0"), "out_of_range", "volume.downsample", ""));
+  EXPECT_TRUE(fails_with(bad("65"), "out_of_range", "volume.downsample", ""));
+  EXPECT_TRUE(fails_with(bad("1.5"), "invalid_type", "volume.downsample", ""));
+  EXPECT_TRUE(fails_with(bad("[2, 2]"), "invalid_value", "volume.downsample", "3 integers"));
+  EXPECT_TRUE(fails_with(bad("[2, 0, 2]"), "out_of_range", "volume.downsample[1]", ""));
+  EXPECT_TRUE(fails_with(bad(R"("2")"), "invalid_type", "volume.downsample", ""));
+  EXPECT_TRUE(fails_with(parse_scene_text(R"({"volume": {"builtin": "cloud", "downsample": 2,
+                                      "labels": {"table": [{"label": 1}]}}})"),
+                         "unsupported", "volume.downsample", "label map"));
+}
+
 // ---- Clipping (issue 16) ----------------------------------------------------------------------
 
 TEST(SceneClip, BoxPlanesAndShadowsAreReadAndRoundTrip) {

@@ -63,29 +63,12 @@ std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const Load
   return factor;
 }
 
-Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
-                                const std::array<double, 3>& spacing, Dtype dtype,
-                                const RowReader& read_row, const LoadLimits& limits,
-                                VolumeSink* sink) {
-  // Voxel sizes far from any physical one would overflow (or vanish in) the box-averaged
-  // spacing and the extent dims * spacing: every format's header is held to this range.
-  for (int a = 0; a < 3; ++a) {
-    if (!(spacing[a] >= 1e-30 && spacing[a] <= 1e30))
-      return Error{"out_of_range",
-                   "spacing[" + std::to_string(a) + "] is " + std::to_string(spacing[a]) +
-                       "; voxel sizes must be between 1e-30 and 1e30",
-                   "spacing"};
-  }
-  const std::array<std::int64_t, 3> extent{source_dims[0], source_dims[1], source_dims[2]};
-  if (auto count = checked_source_voxel_count(extent, limits, "dims"); !count) {
-    return count.error();
-  }
-  const std::array<int, 3> factor = downsample_factors(source_dims, limits);
+// The rows box-averaged by `factor` voxels per axis (volume_from_rows, box_average).
+static Result<Volume> rows_by_factor(const std::array<int, 3>& source_dims,
+                                     const std::array<double, 3>& spacing, Dtype dtype,
+                                     const RowReader& read_row, const std::array<int, 3>& factor,
+                                     VolumeSink* sink) {
   const bool whole = factor == std::array<int, 3>{1, 1, 1};
-  if (!whole && !limits.downsample) {  // checked_source_voxel_count already refused it
-    return Error{"internal", "a source beyond the limits reached volume_from_rows", ""};
-  }
-
   Volume volume;
   volume.dtype = dtype;
   volume.source_dims = source_dims;
@@ -175,6 +158,47 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
     volume.id = content_hash(volume);
   }
   return volume;
+}
+
+Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
+                                const std::array<double, 3>& spacing, Dtype dtype,
+                                const RowReader& read_row, const LoadLimits& limits,
+                                VolumeSink* sink) {
+  // Voxel sizes far from any physical one would overflow (or vanish in) the box-averaged
+  // spacing and the extent dims * spacing: every format's header is held to this range.
+  for (int a = 0; a < 3; ++a) {
+    if (!(spacing[a] >= 1e-30 && spacing[a] <= 1e30))
+      return Error{"out_of_range",
+                   "spacing[" + std::to_string(a) + "] is " + std::to_string(spacing[a]) +
+                       "; voxel sizes must be between 1e-30 and 1e30",
+                   "spacing"};
+  }
+  const std::array<std::int64_t, 3> extent{source_dims[0], source_dims[1], source_dims[2]};
+  if (auto count = checked_source_voxel_count(extent, limits, "dims"); !count) {
+    return count.error();
+  }
+  const std::array<int, 3> factor = downsample_factors(source_dims, limits);
+  const bool whole = factor == std::array<int, 3>{1, 1, 1};
+  if (!whole && !limits.downsample) {  // checked_source_voxel_count already refused it
+    return Error{"internal", "a source beyond the limits reached volume_from_rows", ""};
+  }
+
+  return rows_by_factor(source_dims, spacing, dtype, read_row, factor, sink);
+}
+
+Result<Volume> box_average(const Volume& volume, const std::array<int, 3>& factors) {
+  for (int a = 0; a < 3; ++a)
+    if (factors[a] < 1)
+      return Error{"invalid_value", "box-averaging factors must be >= 1", "downsample"};
+  const auto rows = [&volume](int y, int z, std::span<float> row) -> Status {
+    const std::size_t at = (std::size_t(z) * std::size_t(volume.dims[1]) + std::size_t(y)) *
+                           std::size_t(volume.dims[0]);
+    std::copy_n(volume.values.data() + at, row.size(), row.data());
+    return Ok{};
+  };
+  std::array<int, 3> clamped = factors;  // beyond an axis, the whole axis in one voxel
+  for (int a = 0; a < 3; ++a) clamped[a] = std::min(clamped[a], std::max(volume.dims[a], 1));
+  return rows_by_factor(volume.dims, volume.spacing, volume.dtype, rows, clamped, nullptr);
 }
 
 }  // namespace penumbra::formats

@@ -341,6 +341,21 @@ class RenderServiceImpl {
     return shared;
   }
 
+  // A volume box-averaged by `factors` (formats::box_average), kept with the builtin and path
+  // volumes in the host cache.
+  Result<std::shared_ptr<const formats::Volume>> box_averaged(
+      const std::shared_ptr<const formats::Volume>& volume, const std::array<int, 3>& factors) {
+    const std::string key = "downsample:" + volume->id + ":" + std::to_string(factors[0]) + "," +
+                            std::to_string(factors[1]) + "," + std::to_string(factors[2]);
+    std::lock_guard lock(volumes_mutex);
+    if (auto hit = loaded.find(key)) return hit;
+    auto averaged = formats::box_average(*volume, factors);
+    if (!averaged) return averaged.error();
+    auto shared = std::make_shared<const formats::Volume>(std::move(*averaged));
+    loaded.insert(key, shared);
+    return shared;
+  }
+
   std::optional<EncodedFrame> cache_get(const std::string& etag) {
     std::lock_guard lock(cache_mutex);
     auto it = cache_index.find(etag);
@@ -441,9 +456,9 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   // full volume's.
   std::array<int, 3> copy_factors{1, 1, 1};
   std::shared_ptr<const formats::Volume> copy;
-  if (const std::string id = stored_id(scene.volume); scene.quality.preview &&
-                                                      !scene.volume.labels && !id.empty() &&
-                                                      !s.renderer->is_resident(id)) {
+  if (const std::string id = stored_id(scene.volume);
+      scene.quality.preview && !scene.volume.labels && !scene.volume.downsampled() && !id.empty() &&
+      !s.renderer->is_resident(id)) {
     if (const auto info = s.store->info(id)) {
       copy_factors = s.store->preview_factors(*info);
       auto found = copy_factors != std::array<int, 3>{1, 1, 1}
@@ -460,6 +475,28 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   auto volume =
       copy ? Result<std::shared_ptr<const formats::Volume>>(copy) : s.resolve(scene.volume);
   if (!volume) return volume.error();
+  // volume.downsample, and the fallback for a volume the device cannot hold (stored by a
+  // daemon with a larger device, or opened under a smaller --device-budget-mib): the volume
+  // box-averaged, by the scene's factors or the smallest that fit the load limits, whichever
+  // is larger per axis. The frame is the scene's, at that resolution, and says so.
+  std::array<int, 3> full_grid = (*volume)->dims;
+  const std::string volume_name = copy ? stored_id(scene.volume) : (*volume)->id;
+  std::array<int, 3> averaged{1, 1, 1};
+  if (!copy) {
+    const std::array<int, 3> fit = formats::downsample_factors((*volume)->dims, s.load_limits);
+    for (int a = 0; a < 3; ++a) averaged[a] = std::max(scene.volume.downsample[a], fit[a]);
+    if (averaged != std::array<int, 3>{1, 1, 1}) {
+      if (scene.volume.labels)  // a label map of the volume's dims cannot be averaged with it
+        return Error{"volume_too_large",
+                     "the volume does not fit this daemon's device, and a volume with "
+                     "volume.labels is never box-averaged",
+                     "volume.labels"};
+      auto smaller = s.box_averaged(*volume, averaged);
+      if (!smaller) return smaller.error();
+      averaged = (*smaller)->downsample;  // as applied (a factor beyond an axis is its dims)
+      volume = *smaller;
+    }
+  }
   // A label map (volume.labels): its own stored volume, or the volume itself.
   std::shared_ptr<const formats::Volume> labels;
   if (const auto& map = scene.volume.labels) {
@@ -481,8 +518,11 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   }
   const double load_ms = ms_between(start, Clock::now());
   std::optional<std::array<int, 3>> full_dims;
-  if (copy)
+  if (copy) {
     if (const auto info = s.store->info(stored_id(scene.volume))) full_dims = info->dims;
+  } else if (averaged != std::array<int, 3>{1, 1, 1}) {
+    full_dims = full_grid;
+  }
   auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get(), std::move(labels),
                                        full_dims ? &*full_dims : nullptr);
   if (!setup) return setup.error();
@@ -554,8 +594,9 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   frame.format = scene.image.format;
   frame.etag = etag;
   frame.stats = rendered->stats;
-  frame.volume_copy = copy_factors;
-  if (frame.from_copy()) {
+  frame.volume_copy = copy ? copy_factors : averaged;
+  frame.stand_in = bool(copy);
+  if (frame.stand_in) {
     // Not the scene's frame: another ETag (If-None-Match with it never matches the scene's),
     // and no estimate of its error against the full volume.
     frame.etag.insert(frame.etag.size() - 1, "-copy");
@@ -565,8 +606,8 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   frame.queue_ms = ms_between(job->enqueued, job->started);
   frame.load_ms = load_ms;
   // A copy's frame names the volume the scene names, and the copy it shows.
-  image::Provenance provenance = render::frame_provenance(
-      scene, frame.from_copy() ? stored_id(scene.volume) : (*volume)->id, frame.stats);
+  image::Provenance provenance =
+      render::frame_provenance(scene, frame.from_copy() ? volume_name : (*volume)->id, frame.stats);
   if (frame.from_copy())
     provenance.emplace_back("volume_copy", std::to_string(copy_factors[0]) + "x" +
                                                std::to_string(copy_factors[1]) + "x" +
@@ -581,7 +622,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                         frame.stats.space_skipping, frame.stats.precision);
   s.metrics.encode_ms.observe(frame.encode_ms);
   s.metrics.queue_ms.observe(frame.queue_ms);
-  if (!frame.from_copy()) s.cache_put(frame);
+  if (!frame.stand_in) s.cache_put(frame);
   return frame;
 }
 

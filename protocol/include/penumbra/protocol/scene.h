@@ -88,6 +88,8 @@ struct LabelMap {
 // frame, and the daemon prefetches the frames after `index` while it is idle.
 inline constexpr int kMaxSeriesFrames = 1024;
 
+constexpr int kMaxDownsample = 64;
+
 struct VolumeRef {
   enum class Kind { id, builtin, path, series };
   Kind kind = Kind::builtin;
@@ -98,6 +100,12 @@ struct VolumeRef {
   std::vector<std::string> series;  // kind == series: 1 .. kMaxSeriesFrames volume ids
   int index = 0;                    // kind == series: the frame shown, [0, series.size())
   std::optional<LabelMap> labels;  // unset: no label map
+  // volume.downsample (issue 17): the volume box-averaged by these factors per axis, each 1 to
+  // kMaxDownsample, before it is rendered; an integer n is [n, n, n]. The scene's voxel
+  // conventions stay the volume's (a frame of the same scene at a lower resolution). Not with
+  // a label map.
+  std::array<int, 3> downsample{1, 1, 1};
+  bool downsampled() const { return downsample != std::array<int, 3>{1, 1, 1}; }
 
   friend bool operator==(const VolumeRef&, const VolumeRef&) = default;
 };

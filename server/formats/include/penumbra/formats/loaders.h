@@ -110,6 +110,12 @@ Result<Volume> volume_from_rows(const std::array<int, 3>& source_dims,
                                 const RowReader& read_row, const LoadLimits& limits,
                                 VolumeSink* sink = nullptr);
 
+// The volume box-averaged by `factors` voxels per axis (each >= 1; one beyond an axis's
+// dims averages the whole axis), as volume_from_rows averages a source beyond the limits:
+// dims ceil(dims / factor), the physical extent kept, integers rounded. volume.downsample
+// ({1, 1, 1} where nothing was averaged) and source_dims say what was done.
+Result<Volume> box_average(const Volume& volume, const std::array<int, 3>& factors);
+
 // How stored samples become values: decode `type` in byte order, then
 // value = sample * slope + intercept (NIfTI scl_*, DICOM rescale). With slope 1 and intercept
 // 0, uint8 and uint16 keep their Dtype; everything else is float32.

@@ -51,11 +51,13 @@ struct EncodedFrame {
   double queue_ms = 0.0;  // waiting for the device
   double encode_ms = 0.0;
   bool cached = false;  // served from the frame cache
-  // quality.preview of a stored volume not on the device: the frame shows its low-resolution
-  // copy, box-averaged by these factors per axis ({1, 1, 1}: the volume itself). Such a frame
-  // is not cached, its ETag is not the scene's, and its error against the full volume is not
-  // estimated.
+  // The volume the frame shows, box-averaged by these factors per axis ({1, 1, 1}: the volume
+  // itself): volume.downsample, or the fallback for a volume the device cannot hold, or
+  // (stand_in) quality.preview's low-resolution copy of a stored volume not on the device. A
+  // stand-in's frame is not cached, its ETag is not the scene's, and its error against the
+  // full volume is not estimated.
   std::array<int, 3> volume_copy{1, 1, 1};
+  bool stand_in = false;
   bool from_copy() const { return volume_copy != std::array<int, 3>{1, 1, 1}; }
 };
 
