@@ -9,8 +9,9 @@ import fs from 'node:fs';
 import path from 'node:path';
 import { after, before, describe, test } from 'node:test';
 import {
-  ARTIFACTS, CHROMIUM, PENUMBRAD, SIZE, difference, drag, frameState, fullFrameAfter, lastScene,
-  launch, maxInflight, openPage, plotDifference, plotState, shot, startDaemon,
+  ARTIFACTS, CHROMIUM, PENUMBRAD, SIZE, difference, drag, frameState, fullFrameAfter, interceptUploads,
+  lastScene, launch, maxInflight, nifti4dFile, nrrdFile, openPage, plotDifference, plotState, recordTexts,
+  shot, startDaemon,
 } from './helpers.mjs';
 
 let browser, daemon;
@@ -949,6 +950,117 @@ describe('time series (volume.series)', () => {
     assert.equal((await page.locator('#series-frame').textContent()).trim(), 'frame 1 / 2');
     assert.match(await page.locator('#message-text').textContent(), /nifti-1, a time series of 2 volumes of 128×96×24 /);
     assert.ok(frame.width === SIZE);
+    assert.deepEqual(rec.errors, [], 'console errors');
+  });
+});
+
+describe('upload progress (named uploads: GET /v1/volumes/<name> while the daemon decodes)', () => {
+  let rec, page;
+  before(async () => {
+    rec = await openPage(browser, daemon.url);
+    page = rec.page;
+    await page.goto(`${daemon.url}/?size=${SIZE}`);
+    await fullFrameAfter(page, 0);
+  });
+  after(async () => {
+    await rec.context.close();
+  });
+
+  // A progress answer as the daemon writes it, for the upload `name`.
+  const progress = (name, fields) => ({ upload: name, state: 'receiving', body_bytes: 0, received_bytes: 0,
+                                        slices: 0, slices_written: 0, ids: [], elapsed_ms: 5, ...fields });
+  const seenText = (pattern) => page.waitForFunction((source) =>
+    (window.__texts['upload-text'] || []).some((t) => new RegExp(source).test(t)), pattern.source, { timeout: 30000 });
+  const uploaded = (pattern) => page.waitForFunction((source) =>
+    new RegExp(source).test(document.getElementById('message-text').textContent), pattern.source, { timeout: 60000 });
+
+  test('the POST is named, the page polls the name: decoding, finishing, then stored', async () => {
+    const dims = [20, 20, 24];
+    const file = nrrdFile(dims, (x, y, z) => (x * 7 + y * 3 + z * 11) % 200);
+    // While the POST is held (the daemon has not seen it): decoding 7 of 24 slices, then finishing.
+    const up = await interceptUploads(page, (k, name) => progress(name, {
+      state: k === 1 ? 'decoding' : 'finishing', body_bytes: file.length, received_bytes: file.length,
+      slices: dims[2], slices_written: k === 1 ? 7 : dims[2] }));
+    try {
+      const texts = await recordTexts(page, 'upload-text');
+      const before = await frameState(page);
+      await page.locator('#volume-file').setInputFiles({ name: 'grid.nrrd', mimeType: 'application/octet-stream', buffer: file });
+      await seenText(/grid\.nrrd: finishing/);
+      up.release();
+      await uploaded(/Uploaded grid\.nrrd/);
+      const pollsAtAnswer = up.polls.length;
+      await fullFrameAfter(page, before.seq);
+      const id = lastScene(rec).volume.id;
+
+      assert.equal(up.posts.length, 1);
+      const name = up.posts[0].searchParams.get('upload');
+      assert.match(name, /^web-[0-9a-z]+-[0-9a-z]+$/, 'the upload is named');
+      assert.equal([...up.posts[0].searchParams.keys()].join(), 'upload', 'nothing else in the query');
+      assert.equal(await page.locator('#upload').getAttribute('data-name'), name);
+      assert.ok(up.polls.length >= 2 && up.polls.every((p) => p.name === name), `polls: ${JSON.stringify(up.polls)}`);
+      const history = await texts();
+      const at = (t) => history.indexOf(t);
+      assert.ok(at('grid.nrrd: decoding 7 / 24 slices') >= 0, `decoding shown: ${JSON.stringify(history)}`);
+      assert.ok(at('grid.nrrd: decoding 7 / 24 slices') < at('grid.nrrd: finishing'), JSON.stringify(history));
+      assert.equal(history[history.length - 1], 'grid.nrrd: stored');
+      assert.equal(await page.locator('#upload-progress').evaluate((p) => p.value), 1);
+      // The daemon followed the same name, and still answers for it.
+      const record = await (await fetch(`${daemon.url}/v1/volumes/${name}`)).json();
+      assert.deepEqual({ ...record, elapsed_ms: 0 }, progress(name, {
+        state: 'stored', body_bytes: file.length, received_bytes: file.length, slices: dims[2],
+        slices_written: dims[2], ids: [id], elapsed_ms: 0 }));
+      for (const answer of up.daemon) assert.equal(answer.upload, name);
+      // No poll once the upload answered (one already under way may end), none left running.
+      assert.ok(up.polls.length <= pollsAtAnswer + 1, `${up.polls.length} polls, ${pollsAtAnswer} when it answered`);
+      assert.equal(await page.locator('#upload').getAttribute('data-watching'), 'false');
+      assert.deepEqual(rec.errors, [], 'console errors');
+    } finally {
+      await up.stop();
+    }
+  });
+
+  test('the name joins ?volume=all (the volume counted) and the raw fields', { timeout: 120000 }, async () => {
+    const dims = [16, 16, 8, 2];
+    const file = nifti4dFile(dims, (x, y, z, t) => (x + 2 * y + 5 * z + 90 * t) % 256);
+    const up = await interceptUploads(page, (k, name) => progress(name, {
+      state: 'decoding', body_bytes: file.length, received_bytes: file.length, slices: dims[2],
+      slices_written: k === 1 ? 3 : 5, ids: k === 1 ? [] : ['a'.repeat(64)] }));
+    try {
+      const texts = await recordTexts(page, 'upload-text');
+      await page.locator('#volume-file').setInputFiles({ name: 'pair.nii', mimeType: 'application/octet-stream', buffer: file });
+      await seenText(/pair\.nii: volume 2 of 2: decoding 5 \/ 8 slices/);
+      up.release();
+      await uploaded(/Uploaded pair\.nii: .*a time series of 2 volumes/);
+      const query = up.posts[0].searchParams;
+      assert.equal(query.get('volume'), 'all');
+      const name = query.get('upload');
+      assert.match(name, /^web-/);
+      assert.ok(up.polls.every((p) => p.name === name));
+      assert.ok((await texts()).includes('pair.nii: volume 1 of 2: decoding 3 / 8 slices'), JSON.stringify(await texts()));
+      const record = await (await fetch(`${daemon.url}/v1/volumes/${name}`)).json();
+      assert.equal(record.state, 'stored');
+      await page.waitForFunction(() => window.penumbra.series.ids.length === 2);
+      assert.deepEqual(record.ids, await page.evaluate(() => window.penumbra.series.ids), 'the series is the volumes stored');
+    } finally {
+      await up.stop();
+    }
+
+    // Raw fields: dims and dtype, then the name (nothing held: the daemon answers as it may).
+    await page.locator('details.raw summary').click();
+    await page.locator('#raw-dims').fill('12, 10, 6');
+    await page.locator('#raw-dtype').selectOption('uint8');
+    const posted = page.waitForRequest((r) => r.method() === 'POST' && new URL(r.url()).pathname === '/v1/volumes');
+    const raw = Buffer.alloc(12 * 10 * 6, 0);
+    raw.forEach((_, i) => { raw[i] = (i * 13) % 251; });
+    await page.locator('#volume-file').setInputFiles({ name: 'cells.raw', mimeType: 'application/octet-stream', buffer: raw });
+    const query = new URL((await posted).url()).searchParams;
+    await uploaded(/Uploaded cells\.raw: raw 12×10×6 uint8/);
+    assert.equal(query.get('dims'), '12,10,6');
+    assert.equal(query.get('dtype'), 'uint8');
+    assert.match(query.get('upload'), /^web-/);
+    assert.notEqual(query.get('upload'), up.posts[0].searchParams.get('upload'), 'a name per upload');
+    await page.locator('#raw-dims').fill('');
+    await page.locator('#raw-dtype').selectOption('');
     assert.deepEqual(rec.errors, [], 'console errors');
   });
 });

@@ -91,7 +91,9 @@ export async function openPage(browser, url, { permissions = [] } = {}) {
       return p;
     };
   });
-  const rec = { errors: [], expectedFailures: [], renders: [], page, context };
+  // An upload's progress polled before the daemon has read the upload's headers is a 404 the
+  // page expects and ignores (upload_progress.js); Chromium still logs it.
+  const rec = { errors: [], expectedFailures: ['/v1/volumes/web-'], renders: [], page, context };
   page.on('console', (m) => {
     if (m.type() !== 'error') return;
     const where = m.location() && m.location().url ? m.location().url : '';
@@ -206,3 +208,91 @@ export async function drag(page, selector, from, to, { steps = 12, button = 'lef
   await page.mouse.up({ button });
 }
 
+
+// ---- uploads -------------------------------------------------------------------------------
+
+// An NRRD file of uint8 voxels value(x, y, z), x fastest.
+export function nrrdFile([nx, ny, nz], value) {
+  const voxels = Buffer.alloc(nx * ny * nz);
+  for (let z = 0, i = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++) voxels[i++] = value(x, y, z);
+  return Buffer.concat([Buffer.from(`NRRD0004\ntype: uint8\ndimension: 3\nsizes: ${nx} ${ny} ${nz}\nencoding: raw\n\n`), voxels]);
+}
+
+// A single-file 4-D NIfTI-1 (.nii, little-endian) of uint8 voxels value(x, y, z, t).
+export function nifti4dFile([nx, ny, nz, nt], value) {
+  const header = Buffer.alloc(352);
+  header.writeInt32LE(348, 0);  // sizeof_hdr
+  [4, nx, ny, nz, nt, 1, 1, 1].forEach((d, i) => header.writeInt16LE(d, 40 + 2 * i));  // dim
+  header.writeInt16LE(2, 70);  // datatype: DT_UINT8
+  header.writeInt16LE(8, 72);  // bitpix
+  [1, 1, 1, 1, 1, 1, 1, 1].forEach((d, i) => header.writeFloatLE(d, 76 + 4 * i));  // pixdim
+  header.writeFloatLE(352, 108);  // vox_offset
+  header.writeFloatLE(1, 112);  // scl_slope
+  header.write('n+1\0', 344, 'latin1');  // magic; bytes 348..351: no extension
+  const voxels = Buffer.alloc(nx * ny * nz * nt);
+  let i = 0;
+  for (let t = 0; t < nt; t++) for (let z = 0; z < nz; z++) for (let y = 0; y < ny; y++) for (let x = 0; x < nx; x++)
+    voxels[i++] = value(x, y, z, t);
+  return Buffer.concat([header, voxels]);
+}
+
+// Records every text the element `id` shows from now on; returns a function that reads the
+// list (in the page: window.__texts[id]).
+export async function recordTexts(page, id) {
+  await page.evaluate((id) => {
+    const el = document.getElementById(id);
+    const list = [];
+    window.__texts = { ...(window.__texts || {}), [id]: list };
+    window.__observers = window.__observers || {};
+    if (window.__observers[id]) window.__observers[id].disconnect();
+    window.__observers[id] = new MutationObserver((records) => {
+      for (const r of records)
+        list.push(r.addedNodes.length ? [...r.addedNodes].map((n) => n.textContent).join('') : el.textContent);
+    });
+    window.__observers[id].observe(el, { childList: true, characterData: true, subtree: true });
+  }, id);
+  return () => page.evaluate((id) => window.__texts[id], id);
+}
+
+// The page's named uploads (POST /v1/volumes?upload=<name>) made deterministic: each POST is
+// held until release(); its polls (GET /v1/volumes/<name>) are answered with fabricate(k, name)
+// (k: the poll's number, from 1) while it is held, and after it with the daemon's own answer
+// once the daemon has the name (until then fabricate's: the page never gets the 404 that the
+// console would report). Records the POSTs' URLs, the polls (name, whether released) and the
+// daemon's answers passed on; stop() removes the routes.
+export async function interceptUploads(page, fabricate) {
+  const seen = { posts: [], polls: [], daemon: [] };
+  let released = false, open;
+  const gate = new Promise((resolve) => { open = resolve; });
+  const match = (url) => (url.pathname === '/v1/volumes' && url.searchParams.has('upload')) ||
+    url.pathname.startsWith('/v1/volumes/web-');
+  const handler = async (route) => {
+    const request = route.request();
+    const url = new URL(request.url());
+    if (request.method() === 'POST') {
+      seen.posts.push(url);
+      await gate;
+      return route.continue();
+    }
+    if (request.method() !== 'GET') return route.continue();
+    const name = decodeURIComponent(url.pathname.slice('/v1/volumes/'.length));
+    seen.polls.push({ name, released });
+    if (released) {
+      const response = await route.fetch();
+      if (response.status() === 200) {
+        seen.daemon.push(await response.json());
+        return route.fulfill({ response });
+      }
+    }
+    return route.fulfill({ status: 200, contentType: 'application/json', body: JSON.stringify(fabricate(seen.polls.length, name)) });
+  };
+  await page.route(match, handler);
+  return {
+    ...seen,
+    release() {
+      released = true;
+      open();
+    },
+    stop: () => page.unroute(match, handler),
+  };
+}

@@ -3,9 +3,12 @@
 // while it is sent and read; once stored, `stored(id)` selects it, and what the daemon made of
 // it (format, dims, a box-average) is said in a message. A 4-D NIfTI (its header read here,
 // gzipped or not) goes with ?volume=all where the time-series box is ticked: every volume is
-// stored and `storedSeries(ids)` opens them as a time series.
+// stored and `storedSeries(ids)` opens them as a time series. Each upload is named
+// (?upload=web-...): while its request is outstanding the daemon is asked how far it has got
+// (upload_progress.js), and the status says it (decoding 120 / 512 slices, finishing).
 import { describeError } from './api.js';
 import { niftiVolumes } from './series.js';
+import { describeProgress, uploadName, watchUpload, withParam } from './upload_progress.js';
 import { mib } from './util.js';
 
 export class VolumeUpload {
@@ -61,20 +64,50 @@ export class VolumeUpload {
     return '?' + q.toString();
   }
 
+  // Sends the file under a name of its own and, while the daemon answers, follows what it does
+  // with it (upload_progress.js): the bytes sent, then the slices decoded, then finishing.
   async upload(file) {
     const { $, on } = this;
+    const name = uploadName();
+    this.current = name;
     $('upload').hidden = false;
+    $('upload').dataset.name = name;
     $('upload-progress').value = 0;
     $('upload-text').textContent = `${file.name}: starting`;
     on.clearMessage('upload');
+    // What the status says, while this is the page's latest upload: the bytes sent until the
+    // daemon reports a later phase, then that phase.
+    let daemonPhase = false;
+    const show = (fraction, text) => {
+      if (this.current !== name) return;
+      $('upload-progress').value = fraction;
+      const line = `${file.name}: ${text}`;
+      if ($('upload-text').textContent !== line) $('upload-text').textContent = line;
+    };
+    let stopWatch = () => {};
+    const unwatch = () => {
+      stopWatch();
+      if (this.current === name) $('upload').dataset.watching = 'false';
+    };
     try {
       const raw = this.rawQuery();
       const volumes = !raw && $('upload-series').checked ? await niftiVolumes(file) : 0;
-      const answer = await this.api.upload('/v1/volumes' + (volumes > 1 ? '?volume=all' : raw), file, (loaded, total) => {
-        $('upload-progress').value = total ? loaded / total : 0;
-        $('upload-text').textContent = `${file.name}: ${mib(loaded)} of ${mib(total)}` +
-          (loaded >= total ? ' sent, the daemon is reading it' : '');
+      const all = volumes > 1;
+      const query = withParam(all ? '?volume=all' : raw, 'upload', name);
+      stopWatch = watchUpload(this.api, name, (progress) => {
+        const said = describeProgress(progress, { all, volumes });
+        if (!said) return;
+        daemonPhase = true;
+        show(said.fraction, said.text);
       });
+      $('upload').dataset.watching = 'true';
+      const answer = await this.api.upload('/v1/volumes' + query, file, (loaded, total) => {
+        if (daemonPhase) return;
+        const sent = loaded >= total;
+        show(total ? loaded / total : 0, sent ? `${mib(total)} sent, the daemon is reading it`
+          : `sending ${Math.floor(100 * (total ? loaded / total : 0))}% (${mib(loaded)} of ${mib(total)})`);
+      });
+      unwatch();
       $('upload-progress').value = 1;
       $('upload-text').textContent = `${file.name}: stored`;
       if (Array.isArray(answer.series)) {
@@ -92,6 +125,8 @@ export class VolumeUpload {
     } catch (e) {
       $('upload-text').textContent = `${file.name}: refused`;
       on.showMessage(describeError(e, `The upload of ${file.name} failed`), { source: 'upload' });
+    } finally {
+      unwatch();
     }
   }
 }
