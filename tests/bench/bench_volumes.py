@@ -175,13 +175,15 @@ def previews(daemon, volume_id, limit_s=120.0):
     """Preview frames every 100 ms from a cold daemon until one shows the full volume."""
     daemon.restart()
     start = time.time()
-    times, copies, full_after_s, step = [], [], None, 0
+    times, copies, parts, full_after_s, step = [], [], [], None, 0
     while time.time() - start < limit_s:
         t0 = time.time()
         _, h, _ = daemon.request("POST", "/v1/render",
                                  json.dumps(preview_scene(volume_id, step * 0.5)).encode())
         times.append((time.time() - t0) * 1000)
         copies.append(h.get("X-Penumbra-Volume-Copy", "?"))
+        parts.append("queue {:.0f} / load {:.0f} / upload {:.0f} / render {:.0f}".format(
+            *(header_ms(h, k) for k in ("Queue-Ms", "Load-Ms", "Upload-Ms", "Render-Ms"))))
         step += 1
         if copies[-1] == "full":
             full_after_s = time.time() - start
@@ -192,6 +194,7 @@ def previews(daemon, volume_id, limit_s=120.0):
             "previews_while_loading": len(loading),
             "preview_ms_median_while_loading": round(statistics.median(loading), 1) if loading else None,
             "preview_ms_max_while_loading": round(max(loading), 1) if loading else None,
+            "preview_longest_parts": parts[times.index(max(loading))] if loading else None,
             "preview_full_after_s": None if full_after_s is None else round(full_after_s, 2)}
 
 
@@ -281,13 +284,15 @@ def main():
     if args.previews:
         print()
         print("| dims | first preview ms (copy) | previews while loading | their median ms |"
-              " their longest ms | full volume in previews after s | first full frame ms |"
+              " their longest ms (queue / load / upload / render) | full volume in previews after s |"
+              " first full frame ms |"
               " first preview / first full frame |")
         print("|---|---|---:|---:|---:|---:|---:|---:|")
         for r in rows:
             print(f"| {'x'.join(map(str, r['dims']))} | {r['preview_first_ms']}"
                   f" ({r['preview_first_copy']}) | {r['previews_while_loading']} |"
-                  f" {r['preview_ms_median_while_loading']} | {r['preview_ms_max_while_loading']} |"
+                  f" {r['preview_ms_median_while_loading']} | {r['preview_ms_max_while_loading']}"
+                  f" ({r['preview_longest_parts']}) |"
                   f" {r['preview_full_after_s']} | {r['first_frame_ms']} |"
                   f" {r['preview_first_ms'] / r['first_frame_ms']:.3f} |")
     if args.tiled:

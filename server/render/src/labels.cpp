@@ -104,7 +104,12 @@ Result<const Image*> RendererImpl::resident_labels(const formats::Volume& volume
     }
     const Error why = image ? staging.error() : image.error();
     if (why.code != "out_of_device_memory") return why;
-    // Room: the least recently used label map, else volume, other than this frame's.
+    // Room: a stopped upload's partial volume, then the least recently used label map, else
+    // volume, other than this frame's.
+    if (partial) {
+      partial.reset();
+      continue;
+    }
     auto lru_label = std::min_element(
         label_maps.begin(), label_maps.end(),
         [](const auto& a, const auto& b) { return a.second.last_used < b.second.last_used; });
