@@ -795,8 +795,18 @@ TEST_F(Daemon, AnUploadIsStreamedNotHeldInMemory) {
   const std::string id = upload_raw(body, "512,384,256", "uint16");
   ASSERT_TRUE(is_hex64(id));
   const long grown_mib = (status_kib("VmHWM") - before) / 1024;
-  EXPECT_LT(grown_mib, 48) << "peak resident memory grew by " << grown_mib
-                           << " MiB during a 96 MiB upload";
+  // About 24 MiB here: the mapped body's pages in flight, the store's write and read-back
+  // buffers, and those of the volume's low-resolution copy (50 Mi voxels: over
+  // --preview-voxels). Held whole, the body and the values would add 288 MiB. Under
+  // AddressSanitizer freed blocks stay resident in its quarantine, so both passes' buffers
+  // count at once (51 MiB measured).
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr long kLimitMib = 80;
+#else
+  constexpr long kLimitMib = 48;
+#endif
+  EXPECT_LT(grown_mib, kLimitMib) << "peak resident memory grew by " << grown_mib
+                                  << " MiB during a 96 MiB upload";
   std::cerr << "peak resident memory during a 96 MiB upload: +" << grown_mib << " MiB\n";
   body.clear();
 
@@ -882,14 +892,18 @@ TEST_F(Daemon, KillDuringUploadLosesOnlyThatUpload) {
   request += float_ball(64, 0.3).substr(0, 524288);
   ASSERT_TRUE(send_all(fd, request));
   // Killed once the daemon has the half (its progress says so), not after a guessed sleep.
+  // A 404 first is the daemon not having read the request's headers yet.
   const auto deadline = Clock::now() + std::chrono::seconds(30);
-  for (std::uint64_t received = 0; received < 524288 && Clock::now() < deadline;) {
+  std::uint64_t received = 0;
+  while (received < 524288 && Clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     auto r = client().Get("/v1/volumes/half");
     ASSERT_TRUE(r);
+    if (r->status == 404) continue;
     ASSERT_EQ(r->status, 200) << r->body;
     received = json::parse(r->body).at("received_bytes").get<std::uint64_t>();
   }
+  ASSERT_GE(received, 524288u) << "the daemon never had half the body";
   kill9();
   ::close(fd);
 

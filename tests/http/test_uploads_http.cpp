@@ -36,15 +36,27 @@ class Daemon : public testing::DaemonProcess {
     return parsed ? *parsed : protocol::UploadProgress{};
   }
 
+  // The progress, or an empty one while the daemon answers 404: it has not yet read the
+  // upload's headers (a request sent is not yet a request handled).
+  protocol::UploadProgress progress_or_none(const std::string& name) {
+    auto r = client().Get("/v1/volumes/" + name);
+    EXPECT_TRUE(r);
+    if (!r || r->status == 404) return {};
+    EXPECT_EQ(r->status, 200) << r->body;
+    auto parsed = protocol::parse_upload_progress(json::parse(r->body));
+    EXPECT_TRUE(parsed) << parsed.error().message << ": " << r->body;
+    return parsed ? *parsed : protocol::UploadProgress{};
+  }
+
   // Polls the progress until `done` holds of it (30 s at most: a busy machine under the
   // sanitizers), and returns the last one seen.
   template <class Pred>
   protocol::UploadProgress wait_for(const std::string& name, Pred done) {
     const auto deadline = Clock::now() + std::chrono::seconds(30);
-    protocol::UploadProgress p = progress(name);
+    protocol::UploadProgress p = progress_or_none(name);
     while (!done(p) && Clock::now() < deadline && !::testing::Test::HasFailure()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
-      p = progress(name);
+      p = progress_or_none(name);
     }
     EXPECT_TRUE(done(p)) << "upload " << name << " stayed " << p.state << " (" << p.received_bytes
                          << " of " << p.body_bytes << " bytes, " << p.slices_written << " of "

@@ -28,9 +28,15 @@ export ASAN_SYMBOLIZER_PATH=${ASAN_SYMBOLIZER_PATH:-$(command -v llvm-symbolizer
 # would only slow the daemon down and report its own allocations.
 unset PENUMBRA_VALIDATION
 
-# The test programs labelled unit or http in tests/CMakeLists.txt, and what the HTTP tests run.
+# The test programs labelled unit or http in tests/CMakeLists.txt (penumbra_http_test() declares
+# the HTTP ones), and what the HTTP tests run.
 targets=$(grep -oP 'penumbra_test\(\K\w+(?= LABEL (unit|http)\b)' tests/CMakeLists.txt)
+targets="$targets $(grep -oP '^penumbra_http_test\(\K\w+' tests/CMakeLists.txt)"
 targets="$targets penumbrad penumbra"
+[[ $targets == *test_daemon* ]] || {
+  echo "sanitizers: found no HTTP test programs in tests/CMakeLists.txt" >&2
+  exit 1
+}
 
 start=$SECONDS
 mkdir -p "$build"
