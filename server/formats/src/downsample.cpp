@@ -190,15 +190,19 @@ Result<Volume> box_average(const Volume& volume, const std::array<int, 3>& facto
   for (int a = 0; a < 3; ++a)
     if (factors[a] < 1)
       return Error{"invalid_value", "box-averaging factors must be >= 1", "downsample"};
-  const auto rows = [&volume](int y, int z, std::span<float> row) -> Status {
+  std::array<int, 3> clamped = factors;  // beyond an axis, the whole axis in one voxel
+  for (int a = 0; a < 3; ++a) clamped[a] = std::min(clamped[a], std::max(volume.dims[a], 1));
+  return rows_by_factor(volume.dims, volume.spacing, volume.dtype, rows_of(volume), clamped,
+                        nullptr);
+}
+
+RowReader rows_of(const Volume& volume) {
+  return [&volume](int y, int z, std::span<float> row) -> Status {
     const std::size_t at = (std::size_t(z) * std::size_t(volume.dims[1]) + std::size_t(y)) *
                            std::size_t(volume.dims[0]);
     std::copy_n(volume.values.data() + at, row.size(), row.data());
     return Ok{};
   };
-  std::array<int, 3> clamped = factors;  // beyond an axis, the whole axis in one voxel
-  for (int a = 0; a < 3; ++a) clamped[a] = std::min(clamped[a], std::max(volume.dims[a], 1));
-  return rows_by_factor(volume.dims, volume.spacing, volume.dtype, rows, clamped, nullptr);
 }
 
 }  // namespace penumbra::formats

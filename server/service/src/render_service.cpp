@@ -456,6 +456,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   // full volume's.
   std::array<int, 3> copy_factors{1, 1, 1};
   std::shared_ptr<const formats::Volume> copy;
+  std::array<int, 3> copied_dims{};  // the full volume's, where the copy stands in
   if (const std::string id = stored_id(scene.volume);
       scene.quality.preview && !scene.volume.labels && !scene.volume.downsampled() && !id.empty() &&
       !s.renderer->is_resident(id)) {
@@ -466,6 +467,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                        : Result<std::shared_ptr<const formats::Volume>>(Error{"not_found", "", ""});
       if (found) {
         copy = *found;
+        copied_dims = info->dims;
         s.want_full(id);
       } else {
         copy_factors = {1, 1, 1};  // no copy (stored before copies were kept): the volume
@@ -519,7 +521,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   const double load_ms = ms_between(start, Clock::now());
   std::optional<std::array<int, 3>> full_dims;
   if (copy) {
-    if (const auto info = s.store->info(stored_id(scene.volume))) full_dims = info->dims;
+    full_dims = copied_dims;
   } else if (averaged != std::array<int, 3>{1, 1, 1}) {
     full_dims = full_grid;
   }

@@ -95,21 +95,13 @@ class VolumeStoreImpl {
     if (preview_factors(info) == std::array<int, 3>{1, 1, 1}) return;
     auto writer = volume_file::Writer::create(tmp_dir / (random_suffix() + ".preview"));
     if (!writer) return;
-    struct WriterSink : formats::VolumeSink {
-      volume_file::Writer& writer;
-      explicit WriterSink(volume_file::Writer& w) : writer(w) {}
-      Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
-                   Dtype dtype) override {
-        return writer.begin(dims, spacing, dtype);
-      }
-      Status write(std::span<const float> slice) override { return writer.write(slice); }
-    } sink(**writer);
+    PendingVolume sink(std::move(*writer));  // the sink an upload writes into
     if (!formats::volume_from_rows(info.dims, info.spacing, info.dtype, rows, preview_limits(),
                                    &sink))
       return;
-    if (!(*writer)->finish()) return;
+    if (!sink.writer_->finish()) return;
     const fs::path final_path = preview_path_of(info.id);
-    if (::rename((*writer)->path().c_str(), final_path.c_str()) != 0) return;
+    if (::rename(sink.writer_->path().c_str(), final_path.c_str()) != 0) return;
     (void)volume_file::fsync_dir(volumes_dir);
     // Removed while its copy was written: the copy goes too.
     std::lock_guard lock(mutex);
@@ -380,16 +372,7 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
   }
   store.put_done.notify_all();
   if (stored && created) *created = true;
-  if (stored) {
-    const Volume& kept = *kept_volume;
-    const auto rows = [&kept](int y, int z, std::span<float> row) -> Status {
-      const std::size_t at =
-          (std::size_t(z) * std::size_t(kept.dims[1]) + std::size_t(y)) * std::size_t(kept.dims[0]);
-      std::copy_n(kept.values.data() + at, row.size(), row.data());
-      return Ok{};
-    };
-    store.write_preview(*stored, rows);
-  }
+  if (stored) store.write_preview(*stored, formats::rows_of(*kept_volume));
   return stored;
 }
 

@@ -85,6 +85,8 @@ std::array<int, 3> downsample_factors(const std::array<int, 3>& dims, const Load
 // One row of source samples as values: fills `row` (source dims[0] floats) for row y of
 // slice z. Returning an error stops the load.
 using RowReader = std::function<Status(int y, int z, std::span<float> row)>;
+// The rows of a volume in memory (it must outlive the reader).
+RowReader rows_of(const Volume& volume);
 
 // Where a load's values go when they must not be held in memory (a streamed upload written
 // straight into the store, store::PendingVolume): begin() once with the loaded volume's

@@ -69,6 +69,7 @@ class PendingVolume : public formats::VolumeSink {
 
  private:
   friend class VolumeStore;
+  friend class VolumeStoreImpl;  // its preview copies
   explicit PendingVolume(std::unique_ptr<volume_file::Writer> writer);
   std::unique_ptr<volume_file::Writer> writer_;
 };
