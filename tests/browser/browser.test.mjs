@@ -874,9 +874,12 @@ describe('time series (volume.series)', () => {
     const answered = [], asked = [];
     let enough;
     const three = new Promise((resolve) => { enough = resolve; });
-    const onRequest = (r) => { if (isFrame(r)) asked.push({ at: Date.now(), index: JSON.parse(r.postData()).volume.index }); };
+    // When the browser sent each frame (its own clock, not this process's: request events reach
+    // the test late by as much as a loaded machine delays them).
+    const onRequest = () => {};
     const onResponse = (r) => {
       if (!isFrame(r.request())) return;
+      asked.push({ at: r.request().timing().startTime, index: JSON.parse(r.request().postData()).volume.index });
       answered.push({ index: JSON.parse(r.request().postData()).volume.index, status: r.status(),
                       upload: r.headers()['x-penumbra-upload-ms'], cache: r.headers()['x-penumbra-cache'] });
       if (answered.length >= 3) enough();
