@@ -59,6 +59,7 @@ nlohmann::json to_json(const VolumeDescription& v) {
     for (const auto& c : v.values) values.push_back({{"value", c.value}, {"voxels", c.voxels}});
     j["values"] = std::move(values);
   }
+  j.update(to_json(v.meta));
   return j;
 }
 
@@ -88,6 +89,9 @@ Result<VolumeDescription> parse_volume_description(const nlohmann::json& body) {
         v.values.push_back({integer<int>(c.at("value"), "values"),
                             integer<std::uint64_t>(c.at("voxels"), "values")});
     }
+    auto meta = parse_volume_meta(body);
+    if (!meta) return meta.error();
+    v.meta = std::move(*meta);
     return v;
   } catch (const nlohmann::json::exception& ex) {
     return Error{"invalid_type", std::string("not a volume description: ") + ex.what(), ""};

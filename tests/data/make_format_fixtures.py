@@ -143,6 +143,167 @@ def dicom_series(out_dir):
     return {"ct_series": entry, "ct_series.zip": zipped}
 
 
+SEG_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.66.4"
+
+
+def write_seg(path, like, segments, frames, rows, columns, pixel_spacing, orientation,
+              spacing_between=None, fractional=False):
+    """A DICOM SEG written by pydicom from the standard's modules (PS3.3 A.51): `segments`
+    [(number, label, cielab)], `frames` [(segment number, position, pixels[rows, columns])],
+    BINARY pixels packed least significant bit first across frames, FRACTIONAL as uint8."""
+    from pydicom.dataset import Dataset, FileMetaDataset
+    from pydicom.sequence import Sequence
+    from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+    meta = FileMetaDataset()
+    meta.MediaStorageSOPClassUID = SEG_SOP_CLASS
+    meta.MediaStorageSOPInstanceUID = generate_uid(entropy_srcs=[path])
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID = SEG_SOP_CLASS
+    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+    ds.Modality = "SEG"
+    ds.SeriesInstanceUID = generate_uid(entropy_srcs=[path, "series"])
+    ds.StudyInstanceUID = like.StudyInstanceUID
+    ds.FrameOfReferenceUID = like.FrameOfReferenceUID
+    ds.SamplesPerPixel = 1
+    ds.PhotometricInterpretation = "MONOCHROME2"
+    ds.Rows, ds.Columns = rows, columns
+    ds.NumberOfFrames = len(frames)
+    ds.BitsAllocated = ds.BitsStored = 8 if fractional else 1
+    ds.HighBit = 7 if fractional else 0
+    ds.PixelRepresentation = 0
+    ds.SegmentationType = "FRACTIONAL" if fractional else "BINARY"
+    if fractional:
+        ds.SegmentationFractionalType = "PROBABILITY"
+        ds.MaximumFractionalValue = 255
+    items = []
+    for number, label, lab in segments:
+        item = Dataset()
+        item.SegmentNumber = number
+        item.SegmentLabel = label
+        item.SegmentAlgorithmType = "MANUAL"
+        item.RecommendedDisplayCIELabValue = list(lab)
+        items.append(item)
+    ds.SegmentSequence = Sequence(items)
+    shared = Dataset()
+    plane = Dataset()
+    plane.ImageOrientationPatient = [f"{v:.6f}" for v in orientation]
+    measures = Dataset()
+    measures.PixelSpacing = [f"{v:.6f}" for v in pixel_spacing]
+    measures.SliceThickness = "1.0"
+    if spacing_between:
+        measures.SpacingBetweenSlices = f"{spacing_between:.6f}"
+    shared.PlaneOrientationSequence = Sequence([plane])
+    shared.PixelMeasuresSequence = Sequence([measures])
+    ds.SharedFunctionalGroupsSequence = Sequence([shared])
+    per_frame = []
+    for number, position, _ in frames:
+        item = Dataset()
+        where = Dataset()
+        where.ImagePositionPatient = [f"{v:.6f}" for v in position]
+        which = Dataset()
+        which.ReferencedSegmentNumber = number
+        item.PlanePositionSequence = Sequence([where])
+        item.SegmentIdentificationSequence = Sequence([which])
+        per_frame.append(item)
+    ds.PerFrameFunctionalGroupsSequence = Sequence(per_frame)
+    stack = np.stack([pixels for _, _, pixels in frames]).astype(np.uint8)
+    data = stack.tobytes() if fractional else np.packbits(stack.ravel(), bitorder="little").tobytes()
+    ds.PixelData = data + (b"\0" if len(data) % 2 else b"")
+    ds["PixelData"].VR = "OB"
+    ds.save_as(path, write_like_original=False)
+
+
+def label_entry(path, labels, spacing, origin, axes, segments):
+    """The label map a SEG must load as, indexed labels[x, y, z], beside it as raw uint8."""
+    raw = path + ".labels"
+    with open(raw, "wb") as f:
+        f.write(np.ascontiguousarray(np.transpose(labels, (2, 1, 0))).astype(np.uint8).tobytes())
+    return {"path": path, "format": "dicom-seg", "labels": raw, "dims": list(labels.shape),
+            "spacing": [float(v) for v in spacing], "origin": [float(v) for v in origin],
+            "axes": [[float(v) for v in a] for a in axes], "segments": segments}
+
+
+def dicom_segmentations(out_dir):
+    out = {}
+    # dcmqi's real SEGs (pydicom's test data), one frame of a liver, both byte orders.
+    for name in ["liver_1frame.dcm", "liver_expb_1frame.dcm"]:
+        path = os.path.join(PYDICOM_DATA, name)
+        ds = pydicom.dcmread(path)
+        pixels = ds.pixel_array.astype(np.uint8)[np.newaxis]  # (frame, row, column)
+        measures = ds.SharedFunctionalGroupsSequence[0].PixelMeasuresSequence[0]
+        row_spacing, column_spacing = (float(v) for v in measures.PixelSpacing)
+        o = [float(v) for v in
+             ds.SharedFunctionalGroupsSequence[0].PlaneOrientationSequence[0]
+             .ImageOrientationPatient]
+        position = [float(v) for v in
+                    ds.PerFrameFunctionalGroupsSequence[0].PlanePositionSequence[0]
+                    .ImagePositionPatient]
+        labels = np.transpose(pixels * int(ds.SegmentSequence[0].SegmentNumber), (2, 1, 0))
+        entry = label_entry(path, labels,
+                            [column_spacing, row_spacing, float(measures.SpacingBetweenSlices)],
+                            position, [o[:3], o[3:], list(np.cross(o[:3], o[3:]))],
+                            [{"label": int(s.SegmentNumber), "name": str(s.SegmentLabel)}
+                             for s in ds.SegmentSequence])
+        entry["frame_of_reference"] = str(ds.FrameOfReferenceUID)
+        out[name] = entry
+
+    # A SEG drawn on the six-slice CT series (ct_series), with only the frames that hold
+    # something, in no particular order: segment 1 a disc on slices 1-3, segment 3 a square on
+    # slices 2 and 4 that overlaps the disc on slice 2 (3 wins there).
+    ct = [pydicom.dcmread(os.path.join(out_dir, "ct_series", f))
+          for f in sorted(os.listdir(os.path.join(out_dir, "ct_series"))) if f.endswith(".dcm")]
+    o = [float(v) for v in ct[0].ImageOrientationPatient]
+    normal = np.cross(o[:3], o[3:])
+    ct.sort(key=lambda d: float(np.dot([float(v) for v in d.ImagePositionPatient], normal)))
+    rows, columns = int(ct[0].Rows), int(ct[0].Columns)
+    yy, xx = np.mgrid[0:rows, 0:columns]
+    disc = ((xx - 60) ** 2 + (yy - 70) ** 2 <= 20 ** 2).astype(np.uint8)
+    square = ((xx >= 70) & (xx < 100) & (yy >= 50) & (yy < 75)).astype(np.uint8)
+    position = [[float(v) for v in d.ImagePositionPatient] for d in ct]
+    frames = [(3, position[4], square), (1, position[2], disc), (1, position[1], np.roll(disc, 5, 1)),
+              (3, position[2], square), (1, position[3], np.roll(disc, -4, 0))]
+    labels = np.zeros((6, rows, columns), np.uint8)  # (slice, row, column)
+    for number, p, pixels in frames:
+        k = position.index(p)
+        labels[k] = np.maximum(labels[k], pixels * number)
+    hidden = int((disc & square).sum())
+    seg_path = os.path.join(out_dir, "ct_series_seg.dcm")
+    write_seg(seg_path, ct[0], [(3, "Vessel", (30000, 20000, 45000)),
+                                (1, "Tumour", (53000, 40000, 30000))],
+              frames, rows, columns, [float(v) for v in ct[0].PixelSpacing], o)
+    ps = [float(v) for v in ct[0].PixelSpacing]
+    out["ct_series_seg.dcm"] = label_entry(
+        seg_path, np.transpose(labels, (2, 1, 0)), [ps[1], ps[0], 2.5], position[0],
+        [o[:3], o[3:], list(normal)],
+        [{"label": 1, "name": "Tumour", "hidden_voxels": hidden}, {"label": 3, "name": "Vessel"}])
+
+    # Its own grid: 5 x 3 frames (15 bits: frames do not start on a byte) at slices 0, 2 and 3
+    # of planes 1.5 mm apart, slice 1 left out; and the same as FRACTIONAL, 8 bits each.
+    rng = np.random.default_rng(5)
+    small = [rng.integers(0, 2, (3, 5)).astype(np.uint8) for _ in range(3)]
+    base = np.array([10.0, -20.0, 30.0])
+    tilted = [0.0, 0.8, 0.6, 1.0, 0.0, 0.0]
+    n = np.cross(tilted[:3], tilted[3:])
+    small_frames = [(2, list(base + n * 1.5 * k), pixels) for k, pixels in zip([3, 0, 2], small)]
+    small_labels = np.zeros((4, 3, 5), np.uint8)
+    for (_, _, pixels), k in zip(small_frames, [3, 0, 2]):
+        small_labels[k] = pixels * 2
+    for name, fractional in [("small_seg.dcm", False), ("small_seg_fractional.dcm", True)]:
+        path = os.path.join(out_dir, name)
+        frames_here = small_frames
+        if fractional:  # 128 and above of 255 is inside; 127 is not
+            frames_here = [(s, p, np.where(px > 0, 128 + 60 * px, 127 * (1 - px)))
+                           for s, p, px in small_frames]
+        write_seg(path, ct[0], [(2, "Lesion", (50000, 30000, 35000))], frames_here, 3, 5,
+                  [0.5, 0.75], tilted, spacing_between=1.5, fractional=fractional)
+        out[name] = label_entry(path, np.transpose(small_labels, (2, 1, 0)), [0.75, 0.5, 1.5],
+                                list(base), [tilted[:3], tilted[3:], list(n)],
+                                [{"label": 2, "name": "Lesion"}])
+    return out
+
+
 def nrrd_files(out_dir):
     rng = np.random.default_rng(7)
     out = {}
@@ -202,6 +363,7 @@ def main():
     expected.update(nifti_expectations())
     expected.update(dicom_expectations())
     expected.update(dicom_series(out_dir))
+    expected.update(dicom_segmentations(out_dir))
     expected.update(nrrd_files(out_dir))
     expected.update(vdb_file(out_dir))
     with open(os.path.join(out_dir, "expected.json"), "w") as f:

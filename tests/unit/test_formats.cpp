@@ -120,6 +120,134 @@ TEST_F(Formats, DicomSeriesFolderAndZipMatchPydicom) {
   expect_matches(*uploaded, want("ct_series.zip"));
 }
 
+// A label map against the one pydicom's pixel_array gives (every voxel), with its grid and
+// segments.
+void expect_labels(const Volume& volume, const json& want) {
+  EXPECT_EQ(volume.format, "dicom-seg");
+  ASSERT_EQ(volume.dims, (want["dims"].get<std::array<int, 3>>()));
+  const auto spacing = want["spacing"].get<std::array<double, 3>>();
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(volume.spacing[a], spacing[a], 1e-6 * spacing[a]);
+  const Bytes labels = read_bytes(want["labels"].get<std::string>());
+  ASSERT_EQ(labels.size(), volume.values.size());
+  std::size_t wrong = 0, labelled = 0;
+  for (std::size_t i = 0; i < labels.size(); ++i) {
+    wrong += volume.values[i] != float(labels[i]);
+    labelled += labels[i] != 0;
+  }
+  EXPECT_EQ(wrong, 0u) << "of " << labels.size() << " voxels";
+  EXPECT_GT(labelled, 0u);
+  EXPECT_EQ(volume.dtype, Dtype::uint8);
+  EXPECT_EQ(volume.id, content_hash(volume));
+  ASSERT_TRUE(volume.meta.patient);
+  const auto origin = want["origin"].get<std::array<double, 3>>();
+  const auto axes = want["axes"].get<std::array<std::array<double, 3>, 3>>();
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(volume.meta.patient->origin[c], origin[c], 1e-5);
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(volume.meta.patient->axes[a][c], axes[a][c], 1e-6);
+  }
+  const auto& segments = want["segments"];
+  ASSERT_EQ(volume.meta.segments.size(), segments.size());
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    EXPECT_EQ(volume.meta.segments[i].label, segments[i]["label"].get<int>());
+    EXPECT_EQ(volume.meta.segments[i].name, segments[i]["name"].get<std::string>());
+    EXPECT_EQ(volume.meta.segments[i].hidden_voxels, segments[i].value("hidden_voxels", 0u));
+    EXPECT_TRUE(volume.meta.segments[i].color);
+  }
+}
+
+double srgb_to_linear(double c) {
+  return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
+}
+
+TEST_F(Formats, DicomSegMatchesPydicom) {
+  // dcmqi's liver, little and big endian: a real SEG from 3D Slicer.
+  for (const char* name : {"liver_1frame.dcm", "liver_expb_1frame.dcm"}) {
+    SCOPED_TRACE(name);
+    const json& entry = want(name);
+    const Bytes bytes = read_bytes(entry["path"].get<std::string>());
+    EXPECT_TRUE(is_dicom_segmentation(bytes));
+    auto volume = load_volume_bytes(bytes, LoadOptions{});
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_labels(*volume, entry);
+    EXPECT_EQ(volume->meta.patient->frame_of_reference,
+              entry["frame_of_reference"].get<std::string>());
+    // Slicer's liver is sRGB (221, 130, 101) (its GenericAnatomyColors), which dcmqi wrote as
+    // CIELab; back in linear sRGB it is within a unit of 8 bits of that.
+    const auto color = *volume->meta.segments[0].color;
+    const std::array<double, 3> slicer{221, 130, 101};
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(color[c], srgb_to_linear(slicer[c] / 255.0),
+                  srgb_to_linear((slicer[c] + 1.5) / 255.0) - srgb_to_linear(slicer[c] / 255.0))
+          << "channel " << c;
+  }
+  EXPECT_FALSE(is_dicom_segmentation(read_bytes(want("CT_small.dcm")["path"].get<std::string>())));
+
+  // Drawn on the CT series: placed into its grid, empty slices and all.
+  auto ct = load_volume_file(*dir_ / "ct_series");
+  ASSERT_TRUE(ct.ok()) << ct.error().message;
+  ASSERT_TRUE(ct->meta.patient);
+  const json& seg = want("ct_series_seg.dcm");
+  LoadOptions options;
+  options.grid = SegmentationGrid{ct->dims, ct->spacing, *ct->meta.patient};
+  const Bytes seg_bytes = read_bytes(seg["path"].get<std::string>());
+  auto labels = load_volume_bytes(seg_bytes, options);
+  ASSERT_TRUE(labels.ok()) << labels.error().message;
+  expect_labels(*labels, seg);
+  EXPECT_EQ(labels->dims, ct->dims);
+  // Without the grid its frames span slices 1 to 4 only.
+  auto own = load_volume_bytes(seg_bytes, LoadOptions{});
+  ASSERT_TRUE(own.ok()) << own.error().message;
+  EXPECT_EQ(own->dims, (std::array<int, 3>{128, 128, 4}));
+  EXPECT_NEAR(own->meta.patient->origin[2], seg["origin"][2].get<double>() + 2.5, 1e-5);
+
+  // Its own grid, tilted, a plane left out, frames not byte-aligned; and FRACTIONAL.
+  for (const char* name : {"small_seg.dcm", "small_seg_fractional.dcm"}) {
+    SCOPED_TRACE(name);
+    auto volume = load_volume_bytes(read_bytes(*dir_ / name), LoadOptions{});
+    ASSERT_TRUE(volume.ok()) << volume.error().message;
+    expect_labels(*volume, want(name));
+  }
+}
+
+TEST_F(Formats, DicomSegOffItsGridIsRefused) {
+  auto ct = load_volume_file(*dir_ / "ct_series");
+  ASSERT_TRUE(ct.ok()) << ct.error().message;
+  const Bytes seg = read_bytes(*dir_ / "ct_series_seg.dcm");
+  const auto with = [&](auto change) {
+    LoadOptions options;
+    options.grid = SegmentationGrid{ct->dims, ct->spacing, *ct->meta.patient};
+    change(*options.grid);
+    return load_volume_bytes(seg, options);
+  };
+  const auto expect_grid_error = [](const Result<Volume>& r, const std::string& words) {
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().field, "grid");
+    EXPECT_NE(r.error().message.find(words), std::string::npos) << r.error().message;
+  };
+  expect_grid_error(with([](SegmentationGrid& g) { g.patient.origin[0] += 0.3; }),
+                    "not on one of its voxels");
+  expect_grid_error(with([](SegmentationGrid& g) { g.dims[2] = 3; }), "outside");
+  expect_grid_error(with([](SegmentationGrid& g) { g.spacing[1] *= 2; }), "pixel spacing");
+  expect_grid_error(with([](SegmentationGrid& g) {
+                      g.patient.axes[0] = {0, 1, 0};
+                    }),
+                    "oriented unlike");
+  expect_grid_error(with([](SegmentationGrid& g) { g.patient.frame_of_reference = "1.2.3"; }),
+                    "FrameOfReferenceUID");
+  // A grid for a body that is no SEG.
+  LoadOptions options;
+  options.grid = SegmentationGrid{ct->dims, ct->spacing, *ct->meta.patient};
+  auto plain =
+      load_volume_bytes(read_bytes(want("CT_small.dcm")["path"].get<std::string>()), options);
+  ASSERT_FALSE(plain.ok());
+  EXPECT_EQ(plain.error().field, "grid");
+  // Cut short anywhere: an error, never a crash.
+  for (std::size_t keep : {seg.size() / 2, seg.size() - 7, std::size_t(400)}) {
+    auto cut = load_dicom_seg(std::span(seg).first(keep));
+    EXPECT_FALSE(cut.ok()) << keep;
+  }
+}
+
 TEST_F(Formats, InconsistentSeriesAreRefused) {
   expect_error(load_volume_file(*dir_ / "bad_duplicate"), "invalid_value");
   expect_error(load_volume_file(*dir_ / "bad_uneven"), "unsupported");
@@ -172,7 +300,10 @@ TEST_F(Formats, ContentNotNameDecides) {
     if (entry.contains("volume")) options.volume_index = entry["volume"];
     auto by_path = load_volume_file(renamed, options);
     ASSERT_TRUE(by_path.ok()) << by_path.error().message;
-    expect_matches(*by_path, entry);
+    if (!entry.contains("labels"))
+      expect_matches(*by_path, entry);
+    else if (key != "ct_series_seg.dcm")  // that one's expected grid is the CT's
+      expect_labels(*by_path, entry);
     auto by_bytes = load_volume_bytes(read_bytes(renamed), options);
     ASSERT_TRUE(by_bytes.ok()) << by_bytes.error().message;
     EXPECT_EQ(by_bytes->id, by_path->id);
@@ -212,7 +343,7 @@ TEST_F(Formats, TruncatedRealFilesGiveErrors) {
 TEST_F(Formats, UnsupportedRealDicomFilesSayWhy) {
   const std::string data = "/usr/lib/python3/dist-packages/pydicom/data/test_files/";
   expect_error(load_volume_file(data + "SC_rgb_rle.dcm"), "unsupported");    // colour
-  expect_error(load_volume_file(data + "liver_1frame.dcm"), "unsupported");  // 1-bit
+  // 1-bit pixels are a segmentation's only (liver_1frame.dcm loads as one: DicomSegMatchesPydicom).
 }
 
 }  // namespace

@@ -91,7 +91,17 @@ Result<Volume> into_sink(Result<Volume> volume, VolumeSink* sink) {
 Result<Volume> load_volume_bytes(std::span<const std::uint8_t> bytes, const LoadOptions& options) {
   const LoadLimits& limits = options.limits;
   VolumeSink* sink = options.sink;
-  switch (detect_format(bytes)) {
+  const VolumeFormat format = detect_format(bytes);
+  if (format == VolumeFormat::dicom && is_dicom_segmentation(bytes)) {
+    return into_sink(load_dicom_seg(bytes, limits, options.grid ? &*options.grid : nullptr), sink);
+  }
+  if (options.grid) {
+    return Error{"invalid_value",
+                 "grid places a DICOM SEG into a volume's grid, and the body is not a DICOM "
+                 "Segmentation",
+                 "grid"};
+  }
+  switch (format) {
     case VolumeFormat::nrrd:
       return load_nrrd(bytes, limits, options.data_dir, sink);
     case VolumeFormat::nifti1:

@@ -4,49 +4,20 @@
 // are decoded. Geometry follows PS3.3 C.7.6.2: x along the row direction (between columns,
 // PixelSpacing[1]), y along the column direction (PixelSpacing[0]), z along row x column.
 #include <gdcmImageReader.h>
-#include <gdcmStringFilter.h>
 #include <gdcmTrace.h>
 
 #include <algorithm>
 #include <bit>
-#include <charconv>
 #include <cmath>
 #include <cstring>
-#include <istream>
 #include <numeric>
-#include <streambuf>
 
 #include "dicom_check.h"
+#include "dicom_common.h"
 #include "penumbra/formats/loaders.h"
 
 namespace penumbra::formats {
 namespace {
-
-Error dicom_error(std::string code, std::string message, std::string field = "body") {
-  return Error{std::move(code), "DICOM " + std::move(message), std::move(field)};
-}
-
-// A read-only, seekable istream over bytes already in memory (GDCM reads from streams).
-class SpanBuffer : public std::streambuf {
- public:
-  explicit SpanBuffer(std::span<const std::uint8_t> bytes) {
-    char* begin = const_cast<char*>(reinterpret_cast<const char*>(bytes.data()));
-    setg(begin, begin, begin + bytes.size());
-  }
-
- protected:
-  pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override {
-    const off_type base = dir == std::ios_base::beg   ? 0
-                          : dir == std::ios_base::cur ? gptr() - eback()
-                                                      : egptr() - eback();
-    return seekpos(pos_type(base + off), std::ios_base::in);
-  }
-  pos_type seekpos(pos_type pos, std::ios_base::openmode) override {
-    if (pos < 0 || pos > egptr() - eback()) return pos_type(off_type(-1));
-    setg(eback(), eback() + off_type(pos), egptr());
-    return pos;
-  }
-};
 
 // One decoded image: its pixels (native byte order) and what places it in a series.
 struct Slice {
@@ -61,35 +32,8 @@ struct Slice {
   double slice_thickness = 0.0, spacing_between = 0.0;  // 0: absent
   int instance = 0;
   std::string series;
+  std::string frame_of_reference;
 };
-
-// The numbers of a decimal-string element ("a\\b\\c"); unparsable entries are dropped.
-std::vector<double> numbers_of(const gdcm::StringFilter& filter, const gdcm::DataSet& ds,
-                               gdcm::Tag tag) {
-  std::vector<double> values;
-  if (!ds.FindDataElement(tag)) return values;
-  const std::string text = filter.ToString(tag);
-  std::size_t pos = 0;
-  while (pos <= text.size()) {
-    const auto end = std::min(text.find('\\', pos), text.size());
-    std::string_view part(text.data() + pos, end - pos);
-    while (!part.empty() && part.front() == ' ') part.remove_prefix(1);
-    while (!part.empty() && (part.back() == ' ' || part.back() == '\0')) part.remove_suffix(1);
-    if (part.size() > 1 && part.front() == '+') part.remove_prefix(1);
-    double value = 0.0;
-    const auto [ptr, ec] = std::from_chars(part.data(), part.data() + part.size(), value);
-    if (ec == std::errc{} && ptr == part.data() + part.size() && std::isfinite(value)) {
-      values.push_back(value);
-    }
-    pos = end + 1;
-  }
-  return values;
-}
-
-double number_of(const gdcm::StringFilter& filter, const gdcm::DataSet& ds, gdcm::Tag tag) {
-  const auto values = numbers_of(filter, ds, tag);
-  return values.empty() ? 0.0 : values.front();
-}
 
 std::optional<SampleType> sample_type(const gdcm::PixelFormat& format) {
   using S = gdcm::PixelFormat;
@@ -248,6 +192,12 @@ Result<Slice> read_slice(std::span<const std::uint8_t> bytes, const LoadLimits& 
   if (ds.FindDataElement(gdcm::Tag(0x0020, 0x000e))) {
     slice.series = filter.ToString(gdcm::Tag(0x0020, 0x000e));
   }
+  if (ds.FindDataElement(gdcm::Tag(0x0020, 0x0052))) {
+    slice.frame_of_reference = filter.ToString(gdcm::Tag(0x0020, 0x0052));
+    while (!slice.frame_of_reference.empty() &&
+           (slice.frame_of_reference.back() == ' ' || slice.frame_of_reference.back() == '\0'))
+      slice.frame_of_reference.pop_back();
+  }
   for (int a = 0; a < 2; ++a) {
     if (!std::isfinite(slice.spacing[a]) || slice.spacing[a] <= 0.0) {
       return dicom_error("out_of_range", "pixel spacing must be finite and greater than 0",
@@ -262,6 +212,32 @@ double declared_z_spacing(const Slice& slice) {
   if (slice.spacing_between > 0.0) return slice.spacing_between;
   if (slice.slice_thickness > 0.0) return slice.slice_thickness;
   return 1.0;
+}
+
+// Where `first` (the lowest slice along `normal`) places the volume in the patient; nullopt
+// for an image without ImagePositionPatient. A volume box-averaged on load has its voxel
+// (0, 0, 0) at the centre of the source voxels it averages.
+std::optional<protocol::PatientFrame> patient_frame(const Slice& first,
+                                                    const std::array<double, 3>& normal,
+                                                    const Volume& volume) {
+  if (!first.has_position) return std::nullopt;
+  protocol::PatientFrame frame;
+  const auto& o = first.orientation;
+  frame.axes = {{{o[0], o[1], o[2]}, {o[3], o[4], o[5]}, normal}};
+  const std::array<int, 3> factor = volume.downsample;
+  for (int c = 0; c < 3; ++c) {
+    frame.origin[c] = first.position[c];
+    for (int a = 0; a < 3; ++a) {
+      const double source_spacing = volume.spacing[a] / double(factor[a]);
+      frame.origin[c] += 0.5 * double(factor[a] - 1) * source_spacing * frame.axes[a][c];
+    }
+  }
+  frame.frame_of_reference = first.frame_of_reference;
+  return frame;
+}
+
+std::array<double, 3> normal_of(const std::array<double, 6>& o) {
+  return {o[1] * o[5] - o[2] * o[4], o[2] * o[3] - o[0] * o[5], o[0] * o[4] - o[1] * o[3]};
 }
 
 // Rows of slices (each `frames` deep) as values, each slice with its own rescale.
@@ -305,7 +281,9 @@ Result<Volume> load_dicom(std::span<const std::uint8_t> bytes, const LoadLimits&
   // otherwise) is for multi-frame images.
   if (slice->frames == 1) spacing[2] = declared_z_spacing(*slice);
   if (!std::isfinite(spacing[2]) || spacing[2] <= 0.0) spacing[2] = declared_z_spacing(*slice);
-  return assemble({&*slice}, {slice->columns, slice->rows, slice->frames}, spacing, limits);
+  auto volume = assemble({&*slice}, {slice->columns, slice->rows, slice->frames}, spacing, limits);
+  if (volume) volume->meta.patient = patient_frame(*slice, normal_of(slice->orientation), *volume);
+  return volume;
 }
 
 Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& files,
@@ -360,9 +338,7 @@ Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& f
   }
 
   // Distance of each slice along the normal (row direction x column direction).
-  const auto& o = first.orientation;
-  const std::array<double, 3> normal{o[1] * o[5] - o[2] * o[4], o[2] * o[3] - o[0] * o[5],
-                                     o[0] * o[4] - o[1] * o[3]};
+  const std::array<double, 3> normal = normal_of(first.orientation);
   const bool positioned =
       std::all_of(slices.begin(), slices.end(), [](const Slice& s) { return s.has_position; });
   std::vector<double> distance(slices.size());
@@ -396,7 +372,10 @@ Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& f
   std::vector<const Slice*> sorted;
   for (std::size_t i : order) sorted.push_back(&slices[i]);
   const std::array<int, 3> dims{first.columns, first.rows, int(slices.size())};
-  return assemble(sorted, dims, {first.spacing[0], first.spacing[1], z_spacing}, limits);
+  auto volume = assemble(sorted, dims, {first.spacing[0], first.spacing[1], z_spacing}, limits);
+  // Sorted by instance number (no positions): not placed in the patient.
+  if (volume && positioned) volume->meta.patient = patient_frame(*sorted.front(), normal, *volume);
+  return volume;
 }
 
 }  // namespace penumbra::formats

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "penumbra/protocol/result.h"
+#include "penumbra/protocol/volume_meta.h"
 
 namespace penumbra::protocol {
 
@@ -32,6 +33,9 @@ struct VolumeDescription {
     friend bool operator==(const ValueCount&, const ValueCount&) = default;
   };
   std::vector<ValueCount> values;
+  // Metadata endpoint and upload answers only: where the file placed the volume in the patient
+  // (DICOM) and a segmentation's segments (DICOM SEG); see volume_meta.h.
+  VolumeMeta meta;
   friend bool operator==(const VolumeDescription&, const VolumeDescription&) = default;
 };
 

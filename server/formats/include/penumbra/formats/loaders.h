@@ -188,6 +188,23 @@ Result<Volume> load_nifti(std::span<const std::uint8_t> bytes, int volume_index 
 Result<Volume> load_dicom(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
 Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& slices,
                                  const LoadLimits& limits = {});
+// The grid a DICOM SEG is placed into: that of the volume it was drawn on (a CT stored
+// before, whose VolumeMeta::patient says where its voxels lie).
+struct SegmentationGrid {
+  std::array<int, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing{1, 1, 1};
+  protocol::PatientFrame patient;
+};
+// True for DICOM Part 10 bytes of the Segmentation Storage SOP class (its file meta says so).
+bool is_dicom_segmentation(std::span<const std::uint8_t> bytes);
+// A DICOM SEG (BINARY or FRACTIONAL) as a label map: each voxel the number of the segment it
+// lies in (0: none; overlaps take the higher number), uint8 where every number is below 256,
+// else uint16; meta.segments their names and colours, meta.patient the grid. With `grid` the
+// map has its dims and spacing and every frame must lie on its voxels (errors name "grid");
+// without, the frames are stacked along their normal (dicom_seg.cpp). Never downsampled: beyond
+// the limits is an error.
+Result<Volume> load_dicom_seg(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {},
+                              const SegmentationGrid* grid = nullptr);
 // A zip of slices (entries without the DICOM preamble, and DICOMDIR, are skipped); sizes are
 // checked against max_decoded_bytes before and while inflating.
 Result<Volume> load_dicom_zip(std::span<const std::uint8_t> bytes, const LoadLimits& limits = {});
@@ -213,6 +230,8 @@ struct LoadOptions {
   std::filesystem::path data_dir;  // detached NRRD data files (empty: refused)
   LoadLimits limits;
   VolumeSink* sink = nullptr;  // where the values go instead of the Volume (volume_from_rows)
+  // A DICOM SEG's grid (load_dicom_seg); set for any other body, an error naming "grid".
+  std::optional<SegmentationGrid> grid;
 };
 
 // Detects the format from content (detect_format) and loads it; bytes no format claims are

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "penumbra/protocol/result.h"
+#include "penumbra/protocol/volume_meta.h"
 
 namespace penumbra::formats {
 
@@ -31,6 +32,9 @@ struct Volume {
   std::array<int, 3> source_dims{0, 0, 0};  // voxels in the file; 0: same as dims
   std::array<int, 3> downsample{1, 1, 1};   // source voxels averaged per voxel, per axis
   std::string source_dtype;                 // sample type in the file ("int16", ...); "": dtype
+  // Where the file placed the volume in the patient (DICOM) and a segmentation's segments
+  // (DICOM SEG): kept beside the volume by the store, not part of its content hash.
+  protocol::VolumeMeta meta;
 
   std::size_t voxel_count() const {
     return std::size_t(dims[0]) * std::size_t(dims[1]) * std::size_t(dims[2]);
