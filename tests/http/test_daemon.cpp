@@ -158,11 +158,7 @@ TEST_F(Daemon, UploadsNiftiDicomAndSeriesFromContent) {
   start();
   auto c = client();
   const std::string fixtures = path("fixtures").string();
-  ASSERT_EQ(
-      std::system(("/usr/bin/python3 " PENUMBRA_SOURCE_DIR "/tests/data/make_format_fixtures.py " +
-                   fixtures + " >/dev/null")
-                      .c_str()),
-      0);
+  ASSERT_TRUE(testing::write_format_fixtures(fixtures));
   struct Upload {
     std::string file, query, format;
   };

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <cstdlib>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -129,6 +131,94 @@ TEST_F(Daemon, LabelMapsShowEachLabelInItsColourAndHideWhatTheSceneHides) {
   json duplicate = label_scene(intensity, labels);
   duplicate["volume"]["labels"]["table"][1]["label"] = 1;
   expect_error(render(duplicate), 422, "invalid_value", "volume.labels.table[1].label");
+}
+
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// A DICOM SEG (written by pydicom on the fixture CT series: tests/data/make_format_fixtures.py)
+// uploaded with ?grid=<the CT's id> becomes a label map of the CT's dims, lists its segments'
+// names and colours, and renders with the CT; a grid that cannot hold it, or a body that is no
+// SEG, is a 422 naming grid and stores nothing.
+TEST_F(Daemon, ADicomSegIsALabelMapOnTheGridOfItsCt) {
+  start();
+  auto c = client();
+  const std::string fixtures = path("fixtures").string();
+  ASSERT_TRUE(testing::write_format_fixtures(fixtures));
+  auto ct =
+      c.Post("/v1/volumes", file_bytes(fixtures + "/ct_series.zip"), "application/octet-stream");
+  ASSERT_TRUE(ct);
+  ASSERT_EQ(ct->status, 201) << ct->body;
+  const json ct_answer = json::parse(ct->body);
+  ASSERT_TRUE(ct_answer.contains("patient")) << ct->body;
+  const std::string ct_id = ct_answer["id"];
+  const std::string seg_bytes = file_bytes(fixtures + "/ct_series_seg.dcm");
+
+  auto seg = c.Post("/v1/volumes?grid=" + ct_id, seg_bytes, "application/octet-stream");
+  ASSERT_TRUE(seg);
+  ASSERT_EQ(seg->status, 201) << seg->body;
+  const json answer = json::parse(seg->body);
+  EXPECT_EQ(answer["format"], "dicom-seg");
+  EXPECT_EQ(answer["dims"], ct_answer["dims"]);
+  EXPECT_EQ(answer["patient"], ct_answer["patient"]);
+  ASSERT_EQ(answer["segments"].size(), 2u) << seg->body;
+  EXPECT_EQ(answer["segments"][0]["name"], "Tumour");
+  EXPECT_EQ(answer["segments"][1]["label"], 3);
+  EXPECT_GT(answer["segments"][0]["hidden_voxels"].get<int>(), 0);
+  const std::string seg_id = answer["id"];
+  auto info = c.Get("/v1/volumes/" + seg_id);
+  ASSERT_TRUE(info);
+  const json described = json::parse(info->body);
+  EXPECT_EQ(described["segments"], answer["segments"]);
+  ASSERT_EQ(described["values"].size(), 3u) << info->body;  // 0, 1, 3
+  EXPECT_EQ(described["values"][2]["value"], 3);
+
+  // The CT with its segments, in their own colours; all hidden, nothing shows.
+  json table = json::array();
+  for (const json& s : answer["segments"])
+    table.push_back(
+        {{"label", s["label"]}, {"name", s["name"]}, {"color", s["color"]}, {"opacity", 0.5}});
+  json scene = label_scene(ct_id, seg_id);
+  scene["volume"]["labels"]["table"] = table;
+  auto shown = render(scene);
+  ASSERT_TRUE(shown);
+  ASSERT_EQ(shown->status, 200) << shown->body;
+  const image::Frame f = decode_body(shown->body);
+  int seen = 0;
+  for (int y = 0; y < f.height; ++y)
+    for (int x = 0; x < f.width; ++x) seen += f.pixel(x, y)[3] > 1e-3f;
+  EXPECT_GT(seen, 50);
+  for (json& entry : scene["volume"]["labels"]["table"]) entry["visible"] = false;
+  auto none = render(scene);
+  ASSERT_TRUE(none);
+  ASSERT_EQ(none->status, 200) << none->body;
+  const image::Frame n = decode_body(none->body);
+  for (int y = 0; y < n.height; ++y)
+    for (int x = 0; x < n.width; ++x) EXPECT_EQ(n.pixel(x, y)[3], 0.0f);
+
+  // What cannot be placed: nothing is stored.
+  const std::size_t stored = volume_list().size();
+  const std::string raw = upload_raw(std::string(kN * kN * kN, char(1)), "32,32,32", "uint8");
+  const std::size_t with_raw = volume_list().size();
+  EXPECT_EQ(with_raw, stored + 1);
+  const auto post = [&](const std::string& query, const std::string& body) {
+    return c.Post("/v1/volumes" + query, body, "application/octet-stream");
+  };
+  expect_error(post("?grid=" + raw, seg_bytes), 422, "invalid_value", "grid");
+  expect_error(post("?grid=" + std::string(64, 'b'), seg_bytes), 404, "not_found", "grid");
+  expect_error(post("?grid=nope", seg_bytes), 404, "not_found", "grid");
+  const std::string one_slice =
+      file_bytes("/usr/lib/python3/dist-packages/pydicom/data/test_files/CT_small.dcm");
+  expect_error(post("?grid=" + ct_id, one_slice), 422, "invalid_value", "grid");
+  auto small = post("", one_slice);
+  ASSERT_TRUE(small);
+  ASSERT_EQ(small->status, 201) << small->body;
+  // CT_small is slice 0 of the series: the SEG's frames on slices 1 to 4 lie beyond it.
+  expect_error(post("?grid=" + json::parse(small->body)["id"].get<std::string>(), seg_bytes), 422,
+               "invalid_value", "grid");
+  EXPECT_EQ(volume_list().size(), with_raw + 1);
 }
 
 }  // namespace

@@ -22,6 +22,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -50,6 +51,15 @@ inline std::string read_text(const std::filesystem::path& path) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
+}
+
+// Writes the volume-format fixtures (tests/data/make_format_fixtures.py: real files' copies,
+// a DICOM series and its SEG, ...) into `dir`; false if the script failed.
+inline bool write_format_fixtures(const std::filesystem::path& dir) {
+  const std::string command = "/usr/bin/python3 " PENUMBRA_SOURCE_DIR
+                              "/tests/data/make_format_fixtures.py " +
+                              dir.string() + " >/dev/null";
+  return std::system(command.c_str()) == 0;
 }
 
 inline std::vector<std::uint8_t> bytes_of(const std::string& body) {

@@ -1,6 +1,8 @@
 // Response bodies of the /v1 API round-trip through the shared protocol types.
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include "penumbra/protocol/api.h"
 
 namespace penumbra::protocol {
@@ -53,6 +55,40 @@ TEST(Api, VolumeDescriptionRefusesNumbersThatDoNotFit) {
     ASSERT_FALSE(parsed) << key << " = " << value.dump();
     EXPECT_EQ(parsed.error().code, "invalid_type");
   }
+}
+
+// A volume's meta (a DICOM volume's place in the patient, a SEG's segments) round-trips, and
+// what no loader writes is refused with what was wrong.
+TEST(Api, VolumeMetaRoundTripsAndRefusesWhatDoesNotFit) {
+  VolumeDescription v{"ab", {64, 32, 16}, {1, 2, 0.5}, "uint8", {0, 3}, 32768, 65700, {1}};
+  v.meta.patient =
+      PatientFrame{{-158.1, -179.0, -75.7}, {{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}}, "1.2.3"};
+  v.meta.segments = {{1, "Tumour", std::array<double, 3>{0.6, 0.2, 0.1}, 12}, {3, "Vessel", {}, 0}};
+  auto parsed = parse_volume_description(to_json(v));
+  ASSERT_TRUE(parsed) << parsed.error().message;
+  EXPECT_EQ(*parsed, v);
+  EXPECT_FALSE(to_json(v)["segments"][1].contains("color"));
+  EXPECT_FALSE(to_json(v)["segments"][1].contains("hidden_voxels"));
+  const nlohmann::json good = to_json(v.meta);
+  for (const auto& [pointer, value, words] :
+       std::vector<std::tuple<std::string, nlohmann::json, std::string>>{
+           {"/patient/origin", {1, 2}, "patient.origin"},
+           {"/patient/origin/0", "x", "patient.origin"},
+           {"/patient/axes", {{1, 0, 0}}, "patient.axes"},
+           {"/segments/0/label", 70000, "label"},
+           {"/segments/0/label", 1.5, "label"},
+           {"/segments/1/label", 1, "ascending"},
+           {"/segments/0/color/2", 1.5, "[0, 1]"},
+           {"/segments/0/name", std::string(200, 'n'), "longer"},
+           {"/segments/0/hidden_voxels", -3, "hidden_voxels"}}) {
+    nlohmann::json body = good;
+    body[nlohmann::json::json_pointer(pointer)] = value;
+    auto bad = parse_volume_meta(body);
+    ASSERT_FALSE(bad) << pointer << " = " << value.dump();
+    EXPECT_EQ(bad.error().code, "invalid_type");
+    EXPECT_NE(bad.error().message.find(words), std::string::npos) << bad.error().message;
+  }
+  EXPECT_TRUE(parse_volume_meta(nlohmann::json::object())->empty());
 }
 
 TEST(Api, PhaseCurveRoundTrips) {

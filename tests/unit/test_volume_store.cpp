@@ -669,3 +669,76 @@ TEST_F(VolumeStoreTest, AStreamedVolumeOnAFullDiskGivesStorageFull) {
 
 }  // namespace
 }  // namespace penumbra::store
+
+namespace penumbra::store {
+namespace {
+
+protocol::VolumeMeta segmentation_meta(const std::string& name) {
+  protocol::VolumeMeta meta;
+  meta.patient =
+      protocol::PatientFrame{{-10.5, 2.25, 40}, {{{1, 0, 0}, {0, 0, -1}, {0, 1, 0}}}, "1.2.840.1"};
+  meta.segments.push_back({1, name, std::array<double, 3>{0.5, 0.25, 0.125}, 7});
+  meta.segments.push_back({4, "Vessel", std::nullopt, 0});
+  return meta;
+}
+
+// A volume's meta (VolumeInfo::meta) lives beside it: through put and commit, a restart, a
+// re-upload with other meta, and removal; a damaged or orphaned sidecar harms nothing.
+TEST_F(VolumeStoreTest, MetaIsKeptBesideItsVolume) {
+  VolumeStore& store = open();
+  Volume labels = cloud(8, Dtype::uint8);
+  labels.meta = segmentation_meta("Tumour");
+  auto info = store.put(labels);
+  ASSERT_TRUE(info.ok()) << info.error().message;
+  EXPECT_EQ(info->meta, labels.meta);
+  EXPECT_EQ(store.info(info->id)->meta, labels.meta);
+  const fs::path sidecar = dir_ / "volumes" / (info->id + ".meta");
+  EXPECT_TRUE(fs::exists(sidecar));
+  EXPECT_EQ(info->id, content_hash(labels));  // not part of the id
+
+  // The same values again: without meta the kept one stays; with other meta it is replaced.
+  Volume bare = labels;
+  bare.meta = {};
+  EXPECT_EQ(store.put(bare)->meta, labels.meta);
+  Volume renamed = labels;
+  renamed.meta = segmentation_meta("Lesion");
+  auto streamed = stream(store, renamed);
+  ASSERT_TRUE(streamed.ok());
+  (*streamed)->set_meta(renamed.meta);
+  auto again = store.commit(std::move(*streamed));
+  ASSERT_TRUE(again.ok()) << again.error().message;
+  EXPECT_EQ(again->meta, renamed.meta);
+  EXPECT_EQ(store.info(info->id)->meta.segments[0].name, "Lesion");
+
+  // A streamed volume of its own carries its meta too; a restart reads both back.
+  Volume other = cloud(8, Dtype::uint8, 1);
+  other.meta.patient = segmentation_meta("x").patient;
+  auto pending = stream(store, other);
+  ASSERT_TRUE(pending.ok());
+  (*pending)->set_meta(other.meta);
+  auto other_info = store.commit(std::move(*pending));
+  ASSERT_TRUE(other_info.ok()) << other_info.error().message;
+  EXPECT_TRUE(files_in("tmp").empty());
+  open();
+  EXPECT_EQ(store_->info(info->id)->meta, renamed.meta);
+  EXPECT_EQ(store_->info(other_info->id)->meta, other.meta);
+  EXPECT_TRUE(store_->info(other_info->id)->meta.segments.empty());
+
+  // A damaged sidecar is ignored (the volume loads, without meta); an orphan is removed.
+  {
+    std::ofstream(dir_ / "volumes" / (other_info->id + ".meta"), std::ios::trunc)
+        << "{\"patient\":";
+  }
+  const fs::path orphan = dir_ / "volumes" / (std::string(64, 'a') + ".meta");
+  { std::ofstream(orphan) << "{}"; }
+  open();
+  EXPECT_TRUE(store_->info(other_info->id)->meta.empty());
+  EXPECT_TRUE(store_->get(other_info->id).ok());
+  EXPECT_FALSE(fs::exists(orphan));
+
+  ASSERT_TRUE(store_->remove(info->id).ok());
+  EXPECT_FALSE(fs::exists(sidecar));
+}
+
+}  // namespace
+}  // namespace penumbra::store

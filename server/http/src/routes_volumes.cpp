@@ -12,6 +12,10 @@
 // are assembled in memory: GDCM and OpenVDB read whole slices and grids). A smaller body is
 // read into memory, within the body budget, so that it needs no disk but its stored file.
 //
+// A DICOM SEG is a label map (formats::load_dicom_seg); ?grid=<id> places it into the grid of
+// the volume it was drawn on. The answer and the metadata endpoint carry what a file says
+// beyond its voxels (protocol::VolumeMeta: patient, segments).
+//
 // An upload named by ?upload=<name> has its progress on the UploadBoard: GET
 // /v1/volumes/{name} answers it (protocol::UploadProgress) while it loads and after it ends.
 #include <fcntl.h>
@@ -45,6 +49,7 @@ nlohmann::json info_json(const store::VolumeInfo& info, bool with_histogram) {
   d.voxels = info.voxels;
   d.file_bytes = info.file_bytes;
   if (with_histogram) {
+    d.meta = info.meta;
     d.histogram = info.histogram;
     for (const auto& [value, voxels] : store::present_values(info))
       d.values.push_back({value, voxels});
@@ -161,10 +166,10 @@ void add_volume_routes(httplib::Server& server, Api& api) {
       return refuse(transport_error(413, api.options.max_body_bytes));
     for (const auto& [key, _] : req.params)
       if (key != "dims" && key != "dtype" && key != "spacing" && key != "endian" &&
-          key != "volume" && key != "upload")
+          key != "volume" && key != "upload" && key != "grid")
         return refuse({"unknown_field",
                        "unknown query parameter '" + key +
-                           "' (allowed: dims, dtype, spacing, endian, volume, upload)",
+                           "' (allowed: dims, dtype, spacing, endian, volume, upload, grid)",
                        key});
     formats::LoadOptions options;
     options.limits = api.service.load_limits();
@@ -189,6 +194,26 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                            "volumes as a series)",
                        "volume"});
       if (all) options.volume_index = 0;
+    }
+    // grid=<id>: a DICOM SEG placed into the grid of the volume it was drawn on, which must say
+    // where it lies in the patient (a DICOM series stored before).
+    if (auto grid = param(req, "grid")) {
+      const auto target = store::is_volume_id(*grid) ? api.service.volumes().info(*grid)
+                                                     : std::optional<store::VolumeInfo>{};
+      if (!target)
+        return refuse({"not_found",
+                       store::is_volume_id(*grid)
+                           ? "grid names volume " + *grid + ", which this store does not hold"
+                           : std::string("grid must be a volume id (64 lowercase hex)"),
+                       "grid"});
+      if (!target->meta.patient)
+        return refuse({"invalid_value",
+                       "grid volume " + *grid +
+                           " does not say where it lies in the patient (it was not loaded from a "
+                           "DICOM series or image with ImagePositionPatient)",
+                       "grid"});
+      options.grid =
+          formats::SegmentationGrid{target->dims, target->spacing, *target->meta.patient};
     }
     if (req.is_multipart_form_data())
       return refuse({"unsupported_media_type",
@@ -249,6 +274,7 @@ void add_volume_routes(httplib::Server& server, Api& api) {
                 {"source_dims", volume->source_dims[0] > 0 ? volume->source_dims : volume->dims},
                 {"downsample", volume->downsample}};
       if (ticket) ticket->finishing();
+      pending->set_meta(volume->meta);
       auto stored = volumes.commit(std::move(pending), &created);
       if (stored && ticket) ticket->volume_stored(stored->id);
       return stored;
@@ -261,6 +287,7 @@ void add_volume_routes(httplib::Server& server, Api& api) {
       if (ticket) ticket->stored();
       res.set_header("Location", "/v1/volumes/" + info->id);
       nlohmann::json answer = info_json(*info, false);
+      answer.update(protocol::to_json(info->meta));
       answer.update(source);
       return send_json(res, created ? 201 : 200, answer);
     }

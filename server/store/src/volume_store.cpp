@@ -13,9 +13,11 @@
 #include <climits>
 #include <condition_variable>
 #include <cstdio>
+#include <fstream>
 #include <future>
 #include <list>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <set>
 #include <system_error>
@@ -73,6 +75,57 @@ class VolumeStoreImpl {
   fs::path path_of(const std::string& id) const { return volumes_dir / (id + ".pvol"); }
   fs::path preview_path_of(const std::string& id) const { return volumes_dir / (id + ".preview"); }
   static std::string preview_key(const std::string& id) { return id + ".preview"; }
+  fs::path meta_path_of(const std::string& id) const { return volumes_dir / (id + ".meta"); }
+
+  // The meta kept beside a volume; empty where there is none. A sidecar that does not parse
+  // (a torn write cannot happen: it is renamed into place) is ignored, never fatal to its
+  // volume.
+  protocol::VolumeMeta read_meta(const std::string& id) const {
+    std::ifstream in(meta_path_of(id));
+    if (!in) return {};
+    const nlohmann::json body = nlohmann::json::parse(in, nullptr, false);
+    if (body.is_discarded()) return {};
+    auto meta = protocol::parse_volume_meta(body);
+    return meta ? std::move(*meta) : protocol::VolumeMeta{};
+  }
+
+  // Keeps non-empty `meta` beside stored volume `info` (temporary file, fsync, rename) where it
+  // differs from what is kept, and in `info`.
+  Status keep_meta(VolumeInfo& info, const protocol::VolumeMeta& meta) {
+    if (meta.empty() || meta == info.meta) return Ok{};
+    const fs::path part = tmp_dir / (info.id + "." + random_suffix() + ".meta");
+    const std::string text = protocol::to_json(meta).dump();
+    const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (fd < 0) return io_error("cannot create", part, errno);
+    std::size_t written = 0;
+    while (written < text.size()) {
+      const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;
+      written += std::size_t(n);
+    }
+    const int err = written < text.size() ? (errno ? errno : EIO) : 0;
+    const bool synced = err == 0 && ::fsync(fd) == 0;
+    ::close(fd);
+    if (!synced) {
+      const int why = err ? err : errno;
+      ::unlink(part.c_str());
+      if (why == ENOSPC || why == EDQUOT)
+        return Error{"storage_full", "the data directory has no space for a volume's metadata", ""};
+      return io_error("cannot write", part, why);
+    }
+    const fs::path final_path = meta_path_of(info.id);
+    if (::rename(part.c_str(), final_path.c_str()) != 0) {
+      const int err = errno;
+      ::unlink(part.c_str());
+      return io_error("cannot rename " + part.string() + " to", final_path, err);
+    }
+    if (auto synced = volume_file::fsync_dir(volumes_dir); !synced) return synced.error();
+    info.meta = meta;
+    std::lock_guard lock(mutex);
+    if (const auto it = index.find(info.id); it != index.end()) it->second.meta = meta;
+    return Ok{};
+  }
 
   // The limits whose downsampling makes a volume's preview copy (PreviewPolicy).
   formats::LoadLimits preview_limits() const {
@@ -150,12 +203,14 @@ class VolumeStoreImpl {
 
   Status scan() {
     std::error_code ec;
-    std::vector<fs::path> previews_found;
+    std::vector<fs::path> previews_found;  // and metadata sidecars
     for (const auto& entry : fs::directory_iterator(volumes_dir, ec)) {
-      if (entry.path().extension() == ".preview") previews_found.push_back(entry.path());
+      if (entry.path().extension() == ".preview" || entry.path().extension() == ".meta")
+        previews_found.push_back(entry.path());
       if (entry.path().extension() != ".pvol" || !entry.is_regular_file()) continue;
       auto header = volume_file::read_header(entry.path());
       if (header) {
+        header->info.meta = read_meta(header->info.id);
         index[header->info.id] = header->info;
         continue;
       }
@@ -165,8 +220,8 @@ class VolumeStoreImpl {
       skipped.push_back(std::move(file));
     }
     if (ec) return io_error("cannot list", volumes_dir, ec);
-    // A copy whose volume is gone (removed by a store that crashed before it removed the
-    // copy; shared directories leave them to the store that removes the volume).
+    // A copy or metadata whose volume is gone (removed by a store that crashed before it
+    // removed them; shared directories leave them to the store that removes the volume).
     if (sharing == Sharing::exclusive)
       for (const fs::path& copy : previews_found)
         if (!index.contains(copy.stem().string())) ::unlink(copy.c_str());
@@ -211,6 +266,7 @@ class VolumeStoreImpl {
     }
     auto header = volume_file::read_header(path_of(id));
     if (!header) return;
+    header->info.meta = read_meta(id);
     std::lock_guard lock(mutex);
     index.emplace(id, header->info);
   }
@@ -245,6 +301,7 @@ class VolumeStoreImpl {
     for (const auto& id : unknown) {
       auto header = volume_file::read_header(path_of(id));
       if (!header) continue;
+      header->info.meta = read_meta(id);
       std::lock_guard lock(mutex);
       index.emplace(id, header->info);
     }
@@ -357,10 +414,17 @@ Result<VolumeInfo> VolumeStore::put(Volume volume, bool* created) {
     // One writer per id: a concurrent put of the same data waits for it, then finds it stored.
     std::unique_lock lock(store.mutex);
     store.put_done.wait(lock, [&] { return !store.writing.contains(id); });
-    if (const auto it = store.index.find(id); it != store.index.end()) return it->second;
+    if (const auto it = store.index.find(id); it != store.index.end()) {
+      VolumeInfo known = it->second;
+      lock.unlock();
+      if (auto kept = store.keep_meta(known, volume.meta); !kept) return kept.error();
+      return known;
+    }
     store.writing.insert(id);
   }
   auto stored = store.write_file(volume);
+  if (stored)
+    if (auto kept = store.keep_meta(*stored, volume.meta); !kept) stored = kept.error();
   const auto kept_volume = std::make_shared<const Volume>(std::move(volume));
   {
     std::lock_guard lock(store.mutex);
@@ -411,7 +475,10 @@ Result<VolumeInfo> VolumeStore::commit(std::unique_ptr<PendingVolume> pending, b
     store.put_done.wait(lock, [&] { return !store.writing.contains(id); });
     if (const auto it = store.index.find(id); it != store.index.end()) {
       ::unlink(part.c_str());  // the same data is stored already
-      return it->second;
+      VolumeInfo known = it->second;
+      lock.unlock();
+      if (auto kept = store.keep_meta(known, pending->meta_); !kept) return kept.error();
+      return known;
     }
     store.writing.insert(id);
   }
@@ -423,6 +490,8 @@ Result<VolumeInfo> VolumeStore::commit(std::unique_ptr<PendingVolume> pending, b
     stored = io_error("cannot rename " + part.string() + " to", final_path, err);
   } else if (auto synced = volume_file::fsync_dir(store.volumes_dir); !synced) {
     stored = synced.error();
+  } else if (auto kept = store.keep_meta(*stored, pending->meta_); !kept) {
+    stored = kept.error();
   }
   {
     std::lock_guard lock(store.mutex);
@@ -506,6 +575,7 @@ Status VolumeStore::remove(const std::string& id) {
   store.cache.erase(id);
   const fs::path copy = store.preview_path_of(id);
   ::unlink(copy.c_str());  // none, for most volumes
+  ::unlink(store.meta_path_of(id).c_str());
   store.cache.erase(VolumeStoreImpl::preview_key(id));
   return volume_file::fsync_dir(store.volumes_dir);
 }

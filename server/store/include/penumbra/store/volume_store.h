@@ -31,6 +31,10 @@ struct VolumeInfo {
   std::vector<std::uint64_t> histogram;  // 256 bins, evenly over range
   std::uint64_t file_bytes = 0;          // on disk
   std::uint64_t voxels = 0;
+  // What the file said beyond its voxels (formats::Volume::meta: where the volume lies in the
+  // patient, a segmentation's segments), kept beside the volume file as <id>.meta. Not part
+  // of the id: the same values stored again with other (non-empty) meta replace it.
+  protocol::VolumeMeta meta;
 };
 
 VolumeInfo describe(const formats::Volume& volume);  // id, dims, ..., histogram (file_bytes 0)
@@ -66,12 +70,15 @@ class PendingVolume : public formats::VolumeSink {
   Status begin(const std::array<int, 3>& dims, const std::array<double, 3>& spacing,
                formats::Dtype dtype) override;
   Status write(std::span<const float> slice) override;
+  // What the load said beyond the values (its Volume's meta), stored with them by commit().
+  void set_meta(protocol::VolumeMeta meta) { meta_ = std::move(meta); }
 
  private:
   friend class VolumeStore;
   friend class VolumeStoreImpl;  // its preview copies
   explicit PendingVolume(std::unique_ptr<volume_file::Writer> writer);
   std::unique_ptr<volume_file::Writer> writer_;
+  protocol::VolumeMeta meta_;
 };
 
 // The low-resolution copy the store keeps beside each large volume (<id>.preview), which
