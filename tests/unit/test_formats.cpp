@@ -199,6 +199,15 @@ TEST_F(Formats, DicomSegMatchesPydicom) {
   ASSERT_TRUE(own.ok()) << own.error().message;
   EXPECT_EQ(own->dims, (std::array<int, 3>{128, 128, 4}));
   EXPECT_NEAR(own->meta.patient->origin[2], seg["origin"][2].get<double>() + 2.5, 1e-5);
+  // The limits bound the label map, not the frames (5 x 128 x 128 pixels here, 128 x 128 x 4
+  // voxels): a SEG of many segments has far more frame pixels than voxels.
+  LoadOptions tight;
+  tight.limits.max_voxels = 70000;
+  EXPECT_TRUE(load_volume_bytes(seg_bytes, tight).ok());
+  tight.limits.max_voxels = 60000;
+  auto beyond = load_volume_bytes(seg_bytes, tight);
+  ASSERT_FALSE(beyond.ok());
+  EXPECT_EQ(beyond.error().field, "dims");
 
   // Its own grid, tilted, a plane left out, frames not byte-aligned; and FRACTIONAL.
   for (const char* name : {"small_seg.dcm", "small_seg_fractional.dcm"}) {

@@ -170,9 +170,14 @@ Result<Volume> load_dicom_seg(std::span<const std::uint8_t> bytes, const LoadLim
   const int frames = image.GetNumberOfDimensions() > 2
                          ? int(std::min<unsigned>(image.GetDimension(2), INT32_MAX))
                          : 1;
-  const auto plane_count = checked_voxel_count({columns, rows, frames}, limits, "dims");
-  if (!plane_count) return plane_count.error();
-  const std::uint64_t pixel_bytes = bits == 1 ? (*plane_count + 7) / 8 : *plane_count;
+  // Frames are checked by their bytes, not as voxels: a SEG of many segments holds a frame per
+  // segment and slice (thousands), far more pixels than the label map they make. Rows and
+  // columns are DICOM US (at most 65535), so the product cannot overflow.
+  if (columns < 1 || rows < 1 || frames < 1)
+    return seg_error("invalid_value", "has no pixels (Rows, Columns or NumberOfFrames is 0)");
+  const std::uint64_t pixel_count =
+      std::uint64_t(columns) * std::uint64_t(rows) * std::uint64_t(frames);
+  const std::uint64_t pixel_bytes = bits == 1 ? (pixel_count + 7) / 8 : pixel_count;
   if (pixel_bytes > limits.max_decoded_bytes)
     return seg_error("too_large", "pixels need more than the limit of " +
                                       std::to_string(limits.max_decoded_bytes) + " bytes");
