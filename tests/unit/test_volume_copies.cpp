@@ -178,3 +178,36 @@ TEST_F(VolumeCopies, LeftoverAndDamagedCopiesTouchNoVolume) {
 
 }  // namespace
 }  // namespace penumbra::store
+
+namespace penumbra::store {
+namespace {
+
+// A volume stored under a policy that named no copy gets one from ensure_preview, from the
+// host cache or from its file, equal to the copy put() writes; a second call finds it.
+TEST_F(VolumeCopies, EnsurePreviewWritesTheCopyOfAVolumeStoredWithout) {
+  {
+    auto without = VolumeStore::open(dir_, 64ull << 20, Sharing::exclusive,
+                                     PreviewPolicy{.min_voxels = 1u << 20, .max_dim = 8});
+    ASSERT_TRUE(without) << without.error().message;
+    ASSERT_TRUE((*without)->put(ramp()));
+  }
+  const std::string id = formats::content_hash(ramp());
+  for (const bool cached : {false, true}) {
+    SCOPED_TRACE(cached ? "from the host cache" : "from the file");
+    VolumeStore& store = open();
+    EXPECT_EQ(copies(), 0);
+    EXPECT_EQ(store.preview(id).error().code, "not_found");
+    if (cached) ASSERT_TRUE(store.get(id));
+    const Status ensured = store.ensure_preview(id);
+    ASSERT_TRUE(ensured) << ensured.error().message;
+    EXPECT_EQ(copies(), 1);
+    expect_copy_of_ramp(store, id);
+    EXPECT_TRUE(store.ensure_preview(id));
+    EXPECT_EQ(copies(), 1);
+    fs::remove(dir_ / "volumes" / (id + ".preview"));
+  }
+  EXPECT_EQ(open().ensure_preview(std::string(64, 'c')).error().code, "not_found");
+}
+
+}  // namespace
+}  // namespace penumbra::store

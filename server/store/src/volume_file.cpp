@@ -546,13 +546,16 @@ Result<formats::RowReader> open_rows(const fs::path& path) {
   const auto header = read_header_from(file->get(), *size, path);
   if (!header) return header.error();
   const VolumeInfo info = header->info;
+  // The payload follows the header as long as the file says it is: padded for a streamed
+  // volume (Writer), exact for one written whole (write()).
+  const std::uint64_t payload_at = kPreambleBytes + header->header_bytes;
   const std::size_t value_bytes = bytes_per_value(info.dtype);
   auto bytes = std::make_shared<std::vector<std::uint8_t>>(std::size_t(info.dims[0]) * value_bytes);
   return formats::RowReader([=](int y, int z, std::span<float> row) -> Status {
     const std::uint64_t index =
         (std::uint64_t(z) * std::uint64_t(info.dims[1]) + std::uint64_t(y)) *
         std::uint64_t(info.dims[0]);
-    const off_t offset = off_t(kPreambleBytes + kReservedHeaderBytes + index * value_bytes);
+    const off_t offset = off_t(payload_at + index * value_bytes);
     for (std::size_t got = 0; got < bytes->size();) {
       const ssize_t n =
           ::pread(file->get(), bytes->data() + got, bytes->size() - got, offset + off_t(got));

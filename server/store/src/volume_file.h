@@ -102,8 +102,9 @@ Result<formats::Volume> read(const std::filesystem::path& path,
                              const std::function<bool()>& stop = {});
 
 // Rows of a stored volume's payload (formats::RowReader: row y of slice z), read from the file
-// as they are asked for; the header is checked as read_header does, the payload is not (a
-// file just written). Errors: those of read_header.
+// as they are asked for, whichever way it was written; the header is checked as read_header
+// does, the payload is not (a file just written, or one a frame has read whole). Errors: those
+// of read_header.
 Result<formats::RowReader> open_rows(const std::filesystem::path& path);
 
 // fsyncs a directory so that renames and unlinks in it survive a crash.

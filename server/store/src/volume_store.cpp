@@ -602,6 +602,30 @@ Result<std::shared_ptr<const Volume>> VolumeStore::preview(const std::string& id
   return shared;
 }
 
+Status VolumeStore::ensure_preview(const std::string& id) {
+  VolumeStoreImpl& store = *impl_;
+  const auto known = info(id);
+  if (!known) return not_found(id);
+  if (store.preview_factors(*known) == std::array<int, 3>{1, 1, 1}) return Ok{};
+  std::error_code ec;
+  if (fs::exists(store.preview_path_of(id), ec)) return Ok{};
+  std::shared_ptr<const Volume> cached;
+  {
+    std::lock_guard lock(store.mutex);
+    cached = store.cache.find(id);
+  }
+  if (cached) {
+    store.write_preview(*known, formats::rows_of(*cached));
+  } else {
+    auto rows = volume_file::open_rows(store.path_of(id));
+    if (!rows) return rows.error();
+    store.write_preview(*known, *rows);
+  }
+  if (!fs::exists(store.preview_path_of(id), ec))
+    return Error{"io_error", "the preview copy of volume " + id + " could not be written", "id"};
+  return Ok{};
+}
+
 std::array<int, 3> VolumeStore::preview_factors(const VolumeInfo& info) const {
   return impl_->preview_factors(info);
 }

@@ -140,6 +140,10 @@ class VolumeStore {
   // volume, or it has no copy: small, or stored before copies were kept), "corrupt_volume"
   // (the copy is removed; the volume is untouched), "io_error".
   Result<std::shared_ptr<const formats::Volume>> preview(const std::string& id);
+  // Writes the copy of a volume stored without one (before copies were kept, or under a
+  // policy that named none) where the policy names one now; from the host cache where the
+  // volume is there, else from its file's rows. Ok where it has one already or needs none.
+  Status ensure_preview(const std::string& id);
   // What preview() gives without reading it: the factor per axis, {1, 1, 1} for none.
   std::array<int, 3> preview_factors(const VolumeInfo& info) const;
   std::optional<VolumeInfo> info(const std::string& id) const;
