@@ -95,6 +95,17 @@ TEST_F(Daemon, ASeriesPlaysBackWithoutWaitingOnUploads) {
   std::vector<std::string> gap = ids;
   gap[3] = std::string(64, 'e');
   expect_error(render(series_scene(gap, 3)), 404, "not_found", "volume.series[3]");
+  // Any frame, not only the one shown, and frames of another grid.
+  expect_error(render(series_scene(gap, 0)), 404, "not_found", "volume.series[3]");
+  std::vector<std::string> mixed = ids;
+  mixed[5] = upload_raw(std::string(32 * 32 * 16, char(100)), "32,32,16", "uint8");
+  expect_error(render(series_scene(mixed, 0)), 422, "invalid_value", "volume.series[5]");
+  auto stretched = client().Post("/v1/volumes?dims=32,32,32&dtype=uint8&spacing=1,1,2",
+                                 std::string(32 * 32 * 32, char(100)), "application/octet-stream");
+  ASSERT_TRUE(stretched);
+  ASSERT_EQ(stretched->status, 201) << stretched->body;
+  mixed[5] = json::parse(stretched->body)["id"];
+  expect_error(render(series_scene(mixed, 0)), 422, "invalid_value", "volume.series[5]");
   json stray = series_scene(ids, 0);
   stray["volume"] = {{"id", ids[0]}, {"index", 1}};
   expect_error(render(stray), 422, "invalid_value", "volume.index");

@@ -209,17 +209,63 @@ TEST_F(Daemon, AVolumeTheDeviceCannotHoldIsBoxAveragedAndSaysSo) {
   for (std::size_t i = 0; i < big.size(); ++i) big[i] = char((i * 7919) % 200);
   const std::string id = upload_raw(big, "160,160,160", "uint8");
   ASSERT_TRUE(is_hex64(id));
+  json s = scene_of(id, false);
+  s["image"]["width"] = s["image"]["height"] = 32;
+  auto full = render(s);  // this daemon's device holds it: the scene's frame
+  ASSERT_TRUE(full);
+  ASSERT_EQ(full->status, 200) << full->body;
+  EXPECT_EQ(full->get_header_value("X-Penumbra-Volume-Copy"), "full");
+  const std::string scene_etag = full->get_header_value("ETag");
   EXPECT_EQ(stop(), 0);
   // 24 MiB of device: half of it, at 4 bytes a voxel, holds 3 Mi voxels of the 3.9 Mi.
   start({"--device-budget-mib", "24"});
-  json s = scene_of(id, false);
-  s["image"]["width"] = s["image"]["height"] = 32;
   auto r = render(s);
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200) << r->body;
   const std::string copy = r->get_header_value("X-Penumbra-Volume-Copy");
   EXPECT_NE(copy, "full");
   EXPECT_TRUE(copy == "2x1x1" || copy == "1x2x1" || copy == "1x1x2") << copy;
+  // Not the scene's frame: an ETag of its own, which this daemon answers with 304 from its
+  // cache, while a client holding the full frame's keeps it (304 too).
+  const std::string fit_etag = r->get_header_value("ETag");
+  EXPECT_NE(fit_etag, scene_etag);
+  EXPECT_NE(fit_etag.find("-fit" + copy), std::string::npos) << fit_etag;
+  for (const std::string& held : {fit_etag, scene_etag}) {
+    auto again = render(s, {{"If-None-Match", held}});
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 304) << held;
+  }
+  auto cached = render(s);
+  ASSERT_TRUE(cached);
+  EXPECT_EQ(cached->get_header_value("X-Penumbra-Cache"), "hit");
+  EXPECT_EQ(cached->get_header_value("ETag"), fit_etag);
+}
+
+// A volume stored without a copy (before copies were kept; here under a policy that named
+// none) gets one: its first preview frame shows the full volume and the copy is written behind
+// it, and after a restart previews show the copy.
+TEST_F(Daemon, AVolumeStoredWithoutACopyGetsOneBehindItsFirstPreview) {
+  start({"--preview-voxels", "1000000000"});
+  const std::string id = upload_raw(ball(), "64,64,64", "uint8");
+  ASSERT_TRUE(is_hex64(id));
+  EXPECT_EQ(copies_on_disk(), 0);
+  ASSERT_EQ(stop(), 0);
+  start({"--preview-voxels", "32768", "--preview-max-dim", "32"});
+  auto first = render(scene_of(id, true));
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 200) << first->body;
+  EXPECT_EQ(first->get_header_value("X-Penumbra-Volume-Copy"), "full");
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  while (metric("penumbra_copies_written_total") < 1 && Clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_EQ(metric("penumbra_copies_written_total"), 1);
+  EXPECT_EQ(copies_on_disk(), 1);
+  restart();
+  auto copied = render(scene_of(id, true));
+  ASSERT_TRUE(copied);
+  ASSERT_EQ(copied->status, 200) << copied->body;
+  EXPECT_EQ(copied->get_header_value("X-Penumbra-Volume-Copy"), "2x2x2");
+  EXPECT_EQ(metric("penumbra_copies_written_total"), 0);  // found, not written again
 }
 
 TEST_F(Daemon, SmallVolumesAndLabelMapsAlwaysShowTheFullVolume) {

@@ -363,6 +363,10 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           "Preview frames shown from a volume's low-resolution copy while the full volume was "
           "not on the device (quality.preview).",
           double(m.frames_from_copy), "counter");
+    gauge("penumbra_copies_written_total",
+          "Low-resolution copies written for stored volumes that had none (stored before "
+          "copies were kept, or under a policy that named none).",
+          double(m.copies_written), "counter");
     gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
           double(api.bodies.used()));
     gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",

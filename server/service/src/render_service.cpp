@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <deque>
 #include <fstream>
 #include <future>
@@ -114,6 +116,7 @@ class RenderServiceImpl {
   std::string full_wanted;
   std::shared_ptr<const formats::Volume> full_ready;
   std::string full_reading;  // the reader is reading it now
+  std::deque<std::string> to_copy;  // volumes stored without a copy the policy now names
   std::atomic<bool> stop_reads{false};
 
   // Builtin and path volumes, least recently used first out once they pass
@@ -126,8 +129,10 @@ class RenderServiceImpl {
   std::map<std::string, protocol::Scene> scenes;
 
   std::mutex cache_mutex;
-  std::list<EncodedFrame> cache_lru;  // front = most recent
-  std::unordered_map<std::string, std::list<EncodedFrame>::iterator> cache_index;
+  // By the scene's ETag (a fallback frame's own ETag differs: see render()); front = most recent.
+  std::list<std::pair<std::string, EncodedFrame>> cache_lru;
+  std::unordered_map<std::string, std::list<std::pair<std::string, EncodedFrame>>::iterator>
+      cache_index;
   std::uint64_t cache_bytes = 0;
 
   ~RenderServiceImpl() { stop_worker(); }
@@ -159,19 +164,30 @@ class RenderServiceImpl {
   void run_reader() {
     for (;;) {
       std::string id;
-      bool full = false;
+      bool full = false, copy = false;
       {
         std::unique_lock lock(queue_mutex);
-        read_cv.wait(lock, [&] { return stopping || !to_read.empty() || !full_wanted.empty(); });
+        read_cv.wait(lock, [&] {
+          return stopping || !to_read.empty() || !full_wanted.empty() || !to_copy.empty();
+        });
         if (stopping) return;
         full = !full_wanted.empty();
         if (full) {
           id = std::exchange(full_wanted, {});
           full_reading = id;
+        } else if (!to_copy.empty()) {
+          copy = true;
+          id = std::move(to_copy.front());
+          to_copy.pop_front();
         } else {
           id = std::move(to_read.front());
           to_read.pop_front();
         }
+      }
+      if (copy) {
+        // From the host cache, where the frame that asked for it has just put the volume.
+        if (store->ensure_preview(id)) ++metrics.copies_written;
+        continue;
       }
       if (!full) {
         if (small_enough(id)) (void)store->get(id);  // into the host cache; errors: when shown
@@ -186,6 +202,17 @@ class RenderServiceImpl {
       }
       if (volume) queue_cv.notify_one();
     }
+  }
+
+  // The copy a volume stored without one should have (the policy names one now), written by
+  // the reader after the frame that found it missing.
+  void want_copy(const std::string& id) {
+    {
+      std::lock_guard lock(queue_mutex);
+      if (stopping || std::find(to_copy.begin(), to_copy.end(), id) != to_copy.end()) return;
+      to_copy.push_back(id);
+    }
+    read_cv.notify_one();
   }
 
   // The full volume behind a preview copy's frame, loaded and uploaded behind it.
@@ -277,6 +304,37 @@ class RenderServiceImpl {
     }
   }
 
+  // A series is one grid over time: every frame stored, each with frame 0's dims and spacing
+  // (playback, prefetch and a scene's clip box and camera all assume it). Metadata lookups
+  // only: no volume is read.
+  Status check_series(const protocol::VolumeRef& ref) const {
+    std::optional<store::VolumeInfo> first;
+    const auto text = [](const store::VolumeInfo& v) {
+      char out[160];
+      std::snprintf(out, sizeof out, "%dx%dx%d voxels of %g x %g x %g", v.dims[0], v.dims[1],
+                    v.dims[2], v.spacing[0], v.spacing[1], v.spacing[2]);
+      return std::string(out);
+    };
+    for (std::size_t k = 0; k < ref.series.size(); ++k) {
+      const std::string field = "volume.series[" + std::to_string(k) + "]";
+      auto info = store->info(ref.series[k]);
+      if (!info) return Error{"not_found", field + " names no volume in this store", field};
+      if (!first) {
+        first = std::move(info);
+        continue;
+      }
+      bool same = info->dims == first->dims;
+      for (int a = 0; a < 3; ++a)
+        same = same && std::abs(info->spacing[a] - first->spacing[a]) <= 1e-4 * first->spacing[a];
+      if (!same)
+        return Error{"invalid_value",
+                     field + " has " + text(*info) + " and volume.series[0] " + text(*first) +
+                         ": the frames of a series share one grid",
+                     field};
+    }
+    return Ok{};
+  }
+
   Result<std::shared_ptr<const formats::Volume>> resolve(const protocol::VolumeRef& ref) {
     using Kind = protocol::VolumeRef::Kind;
     if (ref.kind == Kind::series) {  // the frame shown: a stored volume
@@ -361,19 +419,19 @@ class RenderServiceImpl {
     auto it = cache_index.find(etag);
     if (it == cache_index.end()) return std::nullopt;
     cache_lru.splice(cache_lru.begin(), cache_lru, it->second);
-    return *it->second;
+    return it->second->second;
   }
 
-  void cache_put(const EncodedFrame& frame) {
+  void cache_put(const std::string& key, const EncodedFrame& frame) {
     if (frame.bytes.size() > options.frame_cache_bytes / 4) return;  // keep the cache useful
     std::lock_guard lock(cache_mutex);
-    if (cache_index.count(frame.etag)) return;
-    cache_lru.push_front(frame);
-    cache_index[frame.etag] = cache_lru.begin();
+    if (cache_index.count(key)) return;
+    cache_lru.emplace_front(key, frame);
+    cache_index[key] = cache_lru.begin();
     cache_bytes += frame.bytes.size();
     while (cache_bytes > options.frame_cache_bytes && !cache_lru.empty()) {
-      cache_bytes -= cache_lru.back().bytes.size();
-      cache_index.erase(cache_lru.back().etag);
+      cache_bytes -= cache_lru.back().second.bytes.size();
+      cache_index.erase(cache_lru.back().first);
       cache_lru.pop_back();
     }
   }
@@ -451,6 +509,8 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     return *hit;
   }
   ++s.metrics.frame_cache_misses;
+  if (scene.volume.kind == protocol::VolumeRef::Kind::series)
+    if (Status series = s.check_series(scene.volume); !series) return series.error();
   // A preview frame of a stored volume that is not on the device: its low-resolution copy now,
   // the full volume loaded and uploaded behind it. Not with a label map, whose dims are the
   // full volume's.
@@ -470,7 +530,10 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
         copied_dims = info->dims;
         s.want_full(id);
       } else {
-        copy_factors = {1, 1, 1};  // no copy (stored before copies were kept): the volume
+        // No copy (stored before copies were kept): the volume now, its copy written behind.
+        if (copy_factors != std::array<int, 3>{1, 1, 1} && found.error().code == "not_found")
+          s.want_copy(id);
+        copy_factors = {1, 1, 1};
       }
     }
   }
@@ -604,6 +667,14 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     frame.etag.insert(frame.etag.size() - 1, "-copy");
     frame.stats.error_estimated = false;
     ++s.metrics.frames_from_copy;
+  } else if (averaged != scene.volume.downsample) {
+    // This daemon's fallback averaged beyond what the scene asks (its device cannot hold the
+    // volume): the frame is not the one a replica with a larger device sends for the scene, so
+    // it has an ETag of its own. A client holding the scene's ETag (a better frame) still gets
+    // its 304; one holding this frame gets the full one from that replica.
+    frame.etag.insert(frame.etag.size() - 1, "-fit" + std::to_string(averaged[0]) + "x" +
+                                                 std::to_string(averaged[1]) + "x" +
+                                                 std::to_string(averaged[2]));
   }
   frame.queue_ms = ms_between(job->enqueued, job->started);
   frame.load_ms = load_ms;
@@ -624,7 +695,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                         frame.stats.space_skipping, frame.stats.precision);
   s.metrics.encode_ms.observe(frame.encode_ms);
   s.metrics.queue_ms.observe(frame.queue_ms);
-  if (!frame.stand_in) s.cache_put(frame);
+  if (!frame.stand_in) s.cache_put(etag, frame);
   return frame;
 }
 

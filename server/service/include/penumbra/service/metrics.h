@@ -38,6 +38,8 @@ struct Metrics {
   std::atomic<std::uint64_t> volumes_prefetched{0};
   // Preview frames shown from a volume's low-resolution copy (quality.preview).
   std::atomic<std::uint64_t> frames_from_copy{0};
+  // Low-resolution copies written for volumes stored without one (before copies were kept).
+  std::atomic<std::uint64_t> copies_written{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;
