@@ -190,6 +190,19 @@ TEST_F(Daemon, ADicomSegIsALabelMapOnTheGridOfItsCt) {
   for (int y = 0; y < f.height; ++y)
     for (int x = 0; x < f.width; ++x) seen += f.pixel(x, y)[3] > 1e-3f;
   EXPECT_GT(seen, 50);
+  // Opaque segments at the default quality: label boundaries are steps the midpoint rule
+  // resolves at first order, so the plan stops at four slices and four light texels per voxel
+  // and the frame says its error is not estimated (it asked for 640 slices and a light buffer
+  // of ~1000 texels before, and was a 503 after the daemon's 30 s deadline).
+  json opaque = scene;
+  opaque.erase("quality");
+  for (json& entry : opaque["volume"]["labels"]["table"]) entry["opacity"] = 1.0;
+  auto dense = render(opaque);
+  ASSERT_TRUE(dense);
+  ASSERT_EQ(dense->status, 200) << dense->body;
+  EXPECT_EQ(dense->get_header_value("X-Penumbra-Predicted-Error"), "not_estimated");
+  EXPECT_LE(std::stoi(dense->get_header_value("X-Penumbra-Slices")), 4 * 2 * 128);
+  EXPECT_LE(std::stoi(dense->get_header_value("X-Penumbra-Light-Resolution")), 4 * 2 * 128);
   for (json& entry : scene["volume"]["labels"]["table"]) entry["visible"] = false;
   auto none = render(scene);
   ASSERT_TRUE(none);

@@ -224,6 +224,41 @@ TEST(ErrorEstimate, VerifiesAtTheChosenPlanWhereCoarsePreviewsMislead) {
   EXPECT_EQ(std::adjacent_find(rendered.begin(), rendered.end()), rendered.end());
 }
 
+// A problem with its own cap (a label map's: EstimateProblem::max_slices) whose target lies
+// beyond it (first-order steps, error 3 h): the plan stops at the cap, no verification renders
+// previews beyond it, and the estimate says it is beyond (the frame: not_estimated). Within the
+// cap (a looser target) the same problem is estimated as any other.
+TEST(ErrorEstimate, ATargetBeyondTheProblemsCapStopsAtItAndSaysSo) {
+  for (const double target : {0.01, 0.5}) {
+    SCOPED_TRACE(target);
+    scene::FrameSetup setup = setup_at({0, 0, 2.5}, 30.0, 64);
+    setup.quality.max_error = target;
+    const PreviewWindow window = preview_window(setup, glm::dvec3(-0.5), glm::dvec3(0.5));
+    EstimateProblem problem{setup};
+    problem.window = window;
+    problem.max_slices = 120;
+    problem.plan_for = [](double s, double) { return plan_of(int(std::ceil(100 / s)), 8); };
+    int finest = 0;
+    problem.preview = [&](const SlicingPlan& p) -> Result<image::Frame> {
+      finest = std::max(finest, p.slices);
+      return patterned(window, {1.0, 1.0}, {3.0 / p.slices, 0.0});
+    };
+    auto e = estimate_error(problem);
+    ASSERT_TRUE(e);
+    const int slices = problem.plan_for(e->spacing_scale, 1.0).slices;
+    if (target == 0.01) {
+      EXPECT_TRUE(e->beyond_cap);
+      EXPECT_LE(slices, 120);
+      EXPECT_GE(slices, 110);  // at the cap, not short of it
+      EXPECT_EQ(e->verifications, 0);
+      EXPECT_LE(finest, 120);
+    } else {
+      EXPECT_FALSE(e->beyond_cap);
+      EXPECT_LT(slices, 120);
+    }
+  }
+}
+
 // Previews whose radiance is the same at every spacing while their alpha is not (alpha error
 // 20 h^2 on an alpha of 0.5, relative): the radiance alone would take the coarsest plan; the
 // plan must bring alpha within the target, and predict it.

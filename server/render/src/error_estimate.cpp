@@ -297,8 +297,13 @@ Estimator::Choice Estimator::choose(double scale, double light_scale, bool last)
   const std::vector<double> light_factors =
       problem_.light_free ? std::vector<double>{0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}
                           : std::vector<double>{1.0};
+  const int max_slices =
+      problem_.max_slices > 0 ? std::min(problem_.max_slices, kMaxAutoSlices) : kMaxAutoSlices;
   for (double b : light_factors) {
     if (last && b > coarsest) continue;
+    if (problem_.max_light_resolution > 0 && b < light_factors.back() &&
+        problem_.plan_for(scale, light_scale * b).light_resolution > problem_.max_light_resolution)
+      continue;  // finer than the cap: a coarser factor of the list stands for it
     const double light_part = light_error_ * std::pow(b, e_.light_order);
     const double budget =
         light_part < target ? std::sqrt(target * target - light_part * light_part) : 0.0;
@@ -311,8 +316,8 @@ Estimator::Choice Estimator::choose(double scale, double light_scale, bool last)
       wanted = std::min(wanted, std::pow(target / alpha_error_, 1.0 / e_.alpha_order));
     c.a = std::clamp(wanted, 1.0 / 3.0, coarsest);
     SlicingPlan p = problem_.plan_for(scale * c.a, light_scale * b);
-    if (p.slices > kMaxAutoSlices) {  // never beyond: the frame then reports its error
-      c.a *= double(p.slices) / kMaxAutoSlices;
+    if (p.slices > max_slices) {  // never beyond: the frame then reports its error
+      c.a *= double(p.slices) / max_slices;
       p = problem_.plan_for(scale * c.a, light_scale * b);
     }
     c.error = std::hypot(slice_error_ * std::pow(c.a, e_.order), light_part);
@@ -435,6 +440,17 @@ Result<Estimate> Estimator::first() {
     done_ = true;  // explicit: the error of the given plan
   } else {
     apply(choose(1.0, 1.0, false));
+    // A problem with a cap of its own (a label map's steps, first order at any spacing) that
+    // the first round finds short of the target is not verified: each verification's previews
+    // have twice the slices of its plan and cost more than the frame (a 64^3 map of opaque
+    // balls: 8.6 s of estimate for a 1 s frame, a 512^2 frame of the SEG fixture past the
+    // daemon's 30 s deadline). The frame is rendered at that round's plan, within the cap.
+    const double target = kTargetShare * setup.quality.max_error;
+    if ((problem_.max_slices > 0 || problem_.max_light_resolution > 0) &&
+        std::max(e_.error, e_.alpha_error) > target * 1.0001) {
+      e_.beyond_cap = true;
+      done_ = true;
+    }
   }
   e_.ms += ms_since(t0);
   return e_;
@@ -465,6 +481,9 @@ Result<Estimate> Estimator::verify() {
         c.b <= 1.0 / kRemeasureBelow)
       break;
   }
+  if ((problem_.max_slices > 0 || problem_.max_light_resolution > 0) &&
+      std::max(e_.error, e_.alpha_error) > kTargetShare * problem_.setup.quality.max_error * 1.0001)
+    e_.beyond_cap = true;  // verified beyond what the cap allows
   if (Status st = choose_termination(); !st) return st.error();
   e_.ms += ms_since(t0);
   return e_;

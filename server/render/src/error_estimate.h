@@ -61,6 +61,11 @@ struct Estimate {
   // False when the estimate was not made (an explicit plan whose previews would cost more
   // than kExplicitEstimateShare of the frame): `error` is then unknown, not 0.
   bool estimated = true;
+  // True where a problem with a cap of its own (max_slices, max_light_resolution) is found
+  // short of the target: after the first round (rendered at that round's plan, unverified:
+  // see Estimator::first), or after the verifications. Its error is then not known:
+  // extrapolated from coarse previews of steps, it overstates it many times.
+  bool beyond_cap = false;
 };
 
 // An explicit plan (quality.slices) is estimated only where its previews cost at most this
@@ -75,6 +80,12 @@ struct EstimateProblem {
   double eye_cost = 1.0;    // eye-pass work per pixel and slice (0.5 where bricks are skipped)
   PreviewWindow window;
   std::function<SlicingPlan(double spacing_scale, double light_scale)> plan_for;
+  // The finest plan the target may ask for, where it is tighter than the general cap
+  // (kMaxAutoSlices slices; 0: that cap alone): a frame with a label map, whose label
+  // boundaries are steps the midpoint rule resolves at first order at any spacing, stops at
+  // a few slices and light texels per voxel (render_frame.cpp, kLabelSamplesPerVoxel).
+  int max_slices = 0;
+  int max_light_resolution = 0;
   // Renders the window with the plan, on a transparent black background.
   std::function<Result<image::Frame>(const SlicingPlan&)> preview;
 };

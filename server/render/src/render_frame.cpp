@@ -160,8 +160,9 @@ Result<RenderOutput> RendererImpl::render(const scene::FrameSetup& setup,
     const SlicingPlan chosen = plan_for(estimate->spacing_scale, estimate->light_scale);
     // The skin model's own error (a normal from the gradient, a locally plane skin) does not
     // shrink with the slices or the light buffer that the estimate varies: a frame with hard
-    // surfaces says its error is not estimated rather than print a number that misses it.
-    stats.error_estimated = estimate->estimated && !choice.surfaces;
+    // surfaces says its error is not estimated rather than print a number that misses it; so
+    // does a frame whose target lies beyond its plan's cap (a label map's: Estimate::beyond_cap).
+    stats.error_estimated = estimate->estimated && !choice.surfaces && !estimate->beyond_cap;
     stats.predicted_error = estimate->error;
     stats.predicted_light_error = estimate->light_error;
     stats.predicted_alpha_error = estimate->alpha_error;
@@ -235,6 +236,12 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
       return dispatch(in, c, plan, window.width, window.height, scratch, &window);
     };
   };
+  // A label map's boundaries are steps that the midpoint rule (the only one with labels)
+  // resolves at first order at any spacing: a target the previews cannot reach within this
+  // many slices and light texels per voxel is not chased to 640 slices and 1024^2 texels (a
+  // 64^3 map of two opaque balls asked for them, 30 s on lavapipe); the frame stops there and
+  // says its error is not estimated (Estimate::beyond_cap).
+  constexpr double kLabelSamplesPerVoxel = 4.0;
   auto estimator = [&](const FrameChoice& c) {
     EstimateProblem problem{setup};
     problem.light_on = c.light_on;
@@ -243,6 +250,15 @@ Result<RendererImpl::Planned> RendererImpl::plan_frame(const FrameInputs& in,
     problem.eye_cost = c.skipping ? 0.5 : 1.0;
     problem.window = window;
     problem.plan_for = plan_for;
+    if (c.labels) {
+      // kLabelSamplesPerVoxel slices and light texels per voxel at most
+      // (EstimateProblem::max_slices): the model's plan has slices_per_voxel slices per voxel,
+      // and light texels one slice apart.
+      const SlicingPlan model = plan_for(1.0, 1.0);
+      const double per_voxel = std::max(model.slices_per_voxel, 1e-3) / kLabelSamplesPerVoxel;
+      problem.max_slices = int(std::ceil(model.slices / per_voxel));
+      problem.max_light_resolution = int(std::ceil(model.light_resolution / per_voxel));
+    }
     problem.preview = preview_with(c);
     return Estimator(std::move(problem));
   };
