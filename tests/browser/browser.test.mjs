@@ -5,13 +5,15 @@
 //
 //   PENUMBRAD=build/penumbrad node --test tests/browser/   (CTest runs it as browser_client)
 import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
 import fs from 'node:fs';
+import os from 'node:os';
 import path from 'node:path';
 import { after, before, describe, test } from 'node:test';
 import {
   ARTIFACTS, CHROMIUM, PENUMBRAD, SIZE, difference, drag, frameState, fullFrameAfter, interceptUploads,
   lastScene, launch, maxInflight, nifti4dFile, nrrdFile, openPage, plotDifference, plotState, recordTexts,
-  shot, startDaemon,
+  repo, shot, startDaemon,
 } from './helpers.mjs';
 
 let browser, daemon;
@@ -800,6 +802,134 @@ describe('label maps (volume.labels)', () => {
     assert.equal(await page.locator('#labels-list .label-row').count(), 0);
     assert.deepEqual(rec.errors, [], 'console errors');
     assert.equal(await maxInflight(page), 1);
+  });
+});
+
+describe('DICOM SEG label maps (?grid= the volume shown)', () => {
+  let rec, page, fixtures;
+  before(async () => {
+    // A 6-slice 128×128 CT series and a SEG drawn on it (segment 1 "Tumour", 3 "Vessel").
+    fixtures = fs.mkdtempSync(path.join(os.tmpdir(), 'penumbra-seg-'));
+    execFileSync('/usr/bin/python3', [path.join(repo, 'tests', 'data', 'make_format_fixtures.py'), fixtures]);
+    rec = await openPage(browser, daemon.url);
+    page = rec.page;
+  });
+  after(async () => {
+    await rec.context.close();
+    fs.rmSync(fixtures, { recursive: true, force: true });
+  });
+
+  const seg = () => path.join(fixtures, 'ct_series_seg.dcm');
+  // The page's upload of a file (POST /v1/volumes?upload=<name>): its URL and, once the page
+  // says `said`, the stored volume's metadata (the daemon's record of the name has its id;
+  // Chromium's own copy of the answer's body may be gone by then).
+  const uploadThroughPage = async (file, said) => {
+    const posted = page.waitForRequest((r) => r.method() === 'POST' && new URL(r.url()).pathname === '/v1/volumes');
+    await page.locator('#volume-file').setInputFiles(file);
+    const url = new URL((await posted).url());
+    await message(said);
+    const record = await (await fetch(`${daemon.url}/v1/volumes/${url.searchParams.get('upload')}`)).json();
+    assert.equal(record.state, 'stored', JSON.stringify(record));
+    const meta = await (await fetch(`${daemon.url}/v1/volumes/${record.ids[0]}`)).json();
+    return { url, meta };
+  };
+  const message = (pattern) => page.waitForFunction((source) =>
+    new RegExp(source).test(document.getElementById('message-text').textContent), pattern.source, { timeout: 60000 });
+  // Linear sRGB in [0, 1] -> 8-bit sRGB, as a colour swatch holds it.
+  const srgb8 = (c) => 255 * (c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055);
+  const channels = (hex) => [1, 3, 5].map((i) => parseInt(hex.slice(i, i + 2), 16));
+
+  test('a SEG uploaded while its CT is shown: on the CT\'s grid, the labels named and coloured', { timeout: 180000 }, async () => {
+    const r = await fetch(`${daemon.url}/v1/volumes`, { method: 'POST', body: fs.readFileSync(path.join(fixtures, 'ct_series.zip')) });
+    assert.ok(r.ok, `CT upload: ${r.status}`);
+    const ct = await r.json();
+    assert.ok(ct.patient, 'the CT has patient geometry');
+    await page.goto(`${daemon.url}/?size=${SIZE}&volume=${ct.id}`);
+    let frame = await fullFrameAfter(page, 0);
+    assert.equal(lastScene(rec).volume.id, ct.id);
+    // Explicit quality: an error target asks lavapipe for more than a test's frame may take
+    // with opaque labels in this thin (6-slice) volume.
+    await page.locator('input[name="q-mode"][value="explicit"]').check();
+    await page.locator('#q-slices').fill('96');
+    await page.locator('#q-light').fill('64');
+    await page.locator('#q-light').dispatchEvent('change');
+    await page.waitForFunction(() => window.penumbra.state.quality.light === 64);
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual([lastScene(rec).quality.slices, lastScene(rec).quality.light_resolution], [96, 64]);
+    const rendersBefore = rec.renders.length;
+
+    const { url, meta } = await uploadThroughPage(seg(),
+      /Uploaded ct_series_seg\.dcm: a DICOM SEG of 2 segments, placed on the volume's grid as its label map\./);
+    assert.equal(url.searchParams.get('grid'), ct.id, 'the SEG goes onto the CT shown');
+    assert.ok(url.searchParams.get('upload'), 'still a named upload');
+    assert.deepEqual(meta.dims, ct.dims, 'placed on the CT\'s grid');
+    // The labels panel has the new map chosen, with its labels listed; the CT stays shown.
+    await page.waitForFunction((id) => document.getElementById('labels-map').value === 'id:' + id &&
+      document.querySelector('#labels-list .label-row[data-label="3"]'), meta.id, { timeout: 60000 });
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(await page.locator('#message').getAttribute('data-kind'), 'info');
+    assert.equal(await page.locator('#volume-select').inputValue(), 'id:' + ct.id);
+    assert.ok(rec.renders.slice(rendersBefore).every((x) => x.scene.volume.id === ct.id),
+              'no frame of the label map as a volume');
+    const volume = lastScene(rec).volume;
+    assert.equal(volume.id, ct.id);
+    assert.equal(volume.labels.id, meta.id);
+
+    const segment = (label) => meta.segments.find((s) => s.label === label);
+    assert.deepEqual(meta.segments.map((s) => [s.label, s.name]), [[1, 'Tumour'], [3, 'Vessel']]);
+    const rows = await page.locator('#labels-list .label-row').evaluateAll((rs) => rs.map((r) => ({
+      label: Number(r.dataset.label), name: r.querySelector('.label-name').textContent,
+      colour: r.querySelector('input[type="color"]').value, title: r.title,
+    })));
+    assert.deepEqual(rows.map((x) => x.label), [0, 1, 3]);
+    const row = (label) => rows.find((x) => x.label === label);
+    assert.match(row(1).name, /Tumour/);
+    assert.match(row(3).name, /Vessel/);
+    assert.doesNotMatch(row(0).name, /Tumour|Vessel/);
+    for (const label of [1, 3]) {
+      const want = segment(label).color.map(srgb8), got = channels(row(label).colour);
+      got.forEach((c, i) => assert.ok(Math.abs(c - want[i]) <= 1,
+                                      `label ${label}'s swatch ${row(label).colour}, the segment's colour ${want}`));
+    }
+    // Where Tumour lies under Vessel, its row says how much of it is drawn as label 3.
+    assert.ok(segment(1).hidden_voxels > 0, 'the fixture\'s segments overlap');
+    assert.match(row(1).title, new RegExp(`^${segment(1).hidden_voxels.toLocaleString('en-US')} voxels shown as label 3`));
+    assert.equal(row(3).title, '');
+
+    // The scene's table: the names, and the segments' colours (linear).
+    const table = volume.labels.table;
+    for (const label of [1, 3]) {
+      const entry = table.find((e) => e.label === label);
+      assert.ok(entry, `label ${label} in the table`);
+      assert.equal(entry.name, segment(label).name);
+      assert.equal(entry.visible, true);
+      entry.color.forEach((c, i) => assert.ok(Math.abs(c - segment(label).color[i]) < 1e-2,
+                                              `label ${label}'s colour ${entry.color}, the segment's ${segment(label).color}`));
+    }
+    assert.equal(table.find((e) => e.label === 0).name, undefined, 'no segment, no name');
+    const rendered = await rec.renders.filter((x) => x.scene.image.format === 'png').at(-1).request.response();
+    assert.equal(rendered.status(), 200, 'the daemon takes the named table');
+    await page.locator('#panel-labels').screenshot({ path: path.join(ARTIFACTS, '12c-seg-labels-panel.png') });
+    assert.deepEqual(rec.errors, [], 'console errors');
+    assert.equal(await maxInflight(page), 1);
+  });
+
+  test('a SEG uploaded while a builtin is shown: on its own grid, and the message says so', { timeout: 180000 }, async () => {
+    let frame = await frameState(page);
+    await page.locator('#volume-select').selectOption('builtin:sphere:64');
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.deepEqual(lastScene(rec).volume, { builtin: 'sphere', size: 64 });
+
+    const { url, meta } = await uploadThroughPage(seg(),
+      /Uploaded ct_series_seg\.dcm: a DICOM SEG of 2 segments, 128×128×4 uint8, loaded on its own grid/);
+    assert.equal(url.searchParams.has('grid'), false, 'no grid to place it on');
+    assert.deepEqual(meta.dims, [128, 128, 4], 'the SEG\'s own grid: its frames stacked');
+    assert.match(await page.locator('#message-text').textContent(), /may not match the dims/);
+    // Stored as a volume of its own, it is shown as any upload is.
+    await page.waitForFunction((id) => window.penumbra.state.volume.ref.id === id, meta.id, { timeout: 60000 });
+    frame = await fullFrameAfter(page, frame.seq);
+    assert.equal(lastScene(rec).volume.id, meta.id);
+    assert.deepEqual(rec.errors, [], 'console errors');
   });
 });
 

@@ -5,8 +5,11 @@
 // visibility; or "TF": that label's voxels take the scene's transfer function (the daemon's
 // default for labels not in the table, so such a label is left out of it). Label 0, the
 // background, starts hidden and with the transfer function: shown, it is the volume's context.
+// A DICOM SEG's label map names its labels ("segments" in its metadata): a label with a
+// segment shows the segment's name, starts in its recommended colour, and keeps the name in
+// the scene's table.
 import { describeError } from './api.js';
-import { hexToLinear, round } from './util.js';
+import { hexToLinear, linearToHex, round } from './util.js';
 
 // Distinct colours for labels 1, 2, ...: label n takes PALETTE[(n - 1) % PALETTE.length].
 export const PALETTE = [
@@ -14,10 +17,22 @@ export const PALETTE = [
   '#bfef45', '#fabed4', '#469990', '#dcbeff', '#9a6324', '#fffac8', '#800000', '#aaffc3',
 ];
 const MAX_ENTRIES = 255;  // the daemon's limit on volume.labels.table
+const MAX_NAME_BYTES = 128;  // and on an entry's name (UTF-8)
 const LABEL_DTYPES = ['uint8', 'uint16'];
 
 const sameDims = (a, b) => Array.isArray(a) && Array.isArray(b) && a.length === b.length && a.every((x, i) => x === b[i]);
 const describe = (v) => `${v.dims.join('×')} ${v.dtype} · ${v.id.slice(0, 8)}`;
+
+// A name cut to the scene's limit in UTF-8 bytes, never inside a character (nor with a NUL).
+function sceneName(name) {
+  let out = '', bytes = 0;
+  for (const ch of name.replace(/\0/g, '')) {
+    bytes += new TextEncoder().encode(ch).length;
+    if (bytes > MAX_NAME_BYTES) break;
+    out += ch;
+  }
+  return out;
+}
 
 export class LabelPanel {
   // $: the page's element lookup; api: its Api; on: { onChange(interactive), showMessage, clearMessage }.
@@ -26,7 +41,7 @@ export class LabelPanel {
     this.api = api;
     this.on = on;
     this.key = '';       // '' (none), 'self' (the volume itself) or 'id:<label map id>'
-    this.rows = [];      // {label, voxels, hex, opacity, visible, look: 'colour' | 'tf'}
+    this.rows = [];      // {label, voxels, hex, opacity, visible, look: 'colour' | 'tf', name?, note?}
     this.volume = null;  // the page's volume ({key, ref, info}; info null for a builtin)
     this.volumes = [];
     this.ticket = 0;     // the newest choice: an older one's metadata answer is dropped
@@ -90,6 +105,13 @@ export class LabelPanel {
     return offered;
   }
 
+  // The stored label map `id` chosen as if in the select (one just uploaded onto the volume's
+  // grid); the select was refilled with it by setVolume.
+  chooseMap(id) {
+    this.$('labels-map').value = 'id:' + id;
+    return this.choose('id:' + id);
+  }
+
   // A label map chosen in the select: its labels from its metadata, then a frame.
   async choose(key) {
     const ticket = ++this.ticket;
@@ -110,7 +132,7 @@ export class LabelPanel {
                         'a label map needs the volume\'s dims');
       if (!info.values || !info.values.length)
         throw new Error('it lists no labels: a label map is a uint8 or uint16 volume whose values span at most 256 integers');
-      this.list(info.values);
+      this.list(info.values, info.segments);
     } catch (e) {
       if (ticket !== this.ticket) return;
       this.key = '';
@@ -121,16 +143,37 @@ export class LabelPanel {
     this.on.onChange(false);
   }
 
-  // Rows for the values a label map holds ([{value, voxels}]).
-  list(values) {
-    this.rows = values.map(({ value, voxels }) => ({
-      label: value, voxels,
-      hex: value === 0 ? '#808080' : PALETTE[(value - 1) % PALETTE.length],
-      opacity: 1,
-      visible: value !== 0,
-      look: value === 0 ? 'tf' : 'colour',
-    }));
+  // Rows for the values a label map holds ([{value, voxels}]), named and coloured by its
+  // segments where it has them ([{label, name, color?, hidden_voxels?}], ascending label).
+  list(values, segments = []) {
+    const byLabel = new Map((Array.isArray(segments) ? segments : []).map((s) => [s.label, s]));
+    this.rows = values.map(({ value, voxels }) => {
+      const segment = byLabel.get(value);
+      const row = {
+        label: value, voxels,
+        hex: value === 0 ? '#808080' : PALETTE[(value - 1) % PALETTE.length],
+        opacity: 1,
+        visible: value !== 0,
+        look: value === 0 ? 'tf' : 'colour',
+      };
+      if (!segment) return row;
+      if (typeof segment.name === 'string' && segment.name) row.name = segment.name;
+      if (Array.isArray(segment.color) && segment.color.length === 3) row.hex = linearToHex(segment.color);
+      if (segment.hidden_voxels > 0) row.note = this.overlapNote(segment, [...byLabel.values()]);
+      return row;
+    });
     this.render();
+  }
+
+  // Where a segment overlaps higher-numbered ones, the daemon labels those voxels with the
+  // highest: how many of this segment's are shown as another label (named where only one can be).
+  overlapNote(segment, segments) {
+    const higher = segments.filter((s) => s.label > segment.label);
+    const n = segment.hidden_voxels.toLocaleString('en-US');
+    const voxels = `${n} voxel${segment.hidden_voxels === 1 ? '' : 's'}`;
+    if (higher.length !== 1) return `${voxels} shown as a higher-numbered label where segments overlap`;
+    const other = higher[0];
+    return `${voxels} shown as label ${other.label}${other.name ? ` (${other.name})` : ''} where they overlap`;
   }
 
   render() {
@@ -159,8 +202,13 @@ export class LabelPanel {
         `<select id="${id('look')}" data-field="look" aria-label="label ${r.label} look" ` +
         `title="colour: the colour and opacity here; TF: the transfer function, as if there were no label map">` +
         `<option value="colour">colour</option><option value="tf">TF</option></select>`;
-      li.querySelector('.label-name').textContent = name;
-      li.querySelector('.label-name').title = r.label === 0 ? 'label 0: the background' : `label ${r.label}`;
+      const title = (r.label === 0 ? 'label 0: the background' : `label ${r.label}`) + (r.name ? `: ${r.name}` : '');
+      li.querySelector('.label-name').textContent = r.name ? `${name} ${r.name}` : name;
+      li.querySelector('.label-name').title = r.note ? `${title}; ${r.note}` : title;
+      if (r.note) {
+        li.title = r.note;
+        li.classList.add('overlapped');
+      }
       li.querySelector('.label-voxels').textContent = r.voxels.toLocaleString('en-US');
       li.querySelector('[data-field="visible"]').checked = r.visible;
       li.querySelector('[data-field="hex"]').value = r.hex;
@@ -213,8 +261,12 @@ export class LabelPanel {
       // A shown label with the transfer function is what an unlisted one is: left out.
       .filter((r) => !(r.look === 'tf' && r.visible))
       .slice(0, MAX_ENTRIES)
-      .map((r) => (r.look === 'tf' ? { label: r.label, visible: false }
-        : { label: r.label, visible: r.visible, color: hexToLinear(r.hex), opacity: round(r.opacity, 3) }));
+      .map((r) => ({
+        label: r.label,
+        ...(r.name ? { name: sceneName(r.name) } : {}),
+        ...(r.look === 'tf' ? { visible: false }
+          : { visible: r.visible, color: hexToLinear(r.hex), opacity: round(r.opacity, 3) }),
+      }));
     return labels;
   }
 }

@@ -676,12 +676,35 @@ $('volume-select').addEventListener('change', () => {
     showMessage(describeError(e, 'The volume could not be opened'), { source: 'volume' }));
 });
 
+// The stored volume shown, with its metadata ({key, id, info}), or null (a builtin, a time
+// series). selectVolume keeps GET /v1/volumes/{id}'s answer (its histogram says so) as info; the
+// list's entries lack patient geometry, so anything else is asked for again.
+async function shownVolume() {
+  const v = state.volume;
+  if (!v || v.series || !v.ref || !v.ref.id) return null;
+  const info = v.info && v.info.histogram ? v.info : await api.get('/v1/volumes/' + encodeURIComponent(v.ref.id));
+  return { key: v.key, id: v.ref.id, info };
+}
+
+// A label map stored on the grid of the volume `key` (a DICOM SEG uploaded onto it): listed
+// with the stored volumes, the volume left shown, and the map chosen in the labels panel while
+// that volume is still the one shown.
+async function storedLabels(id, key) {
+  state.volumes = await api.get('/v1/volumes');
+  fillVolumes(state.volume.key);
+  labels.setVolume(state.volume, state.volumes);
+  series.setVolume(state.volume, state.volumes);
+  if (state.volume.key === key) await labels.chooseMap(id);
+}
+
 // Uploads (upload.js): a file chosen or dropped on the view; the stored volume is selected.
 new VolumeUpload($, api, {
   showMessage,
   clearMessage,
   stored: (id) => loadVolumes('id:' + id),
   storedSeries: (ids) => series.open(ids, 0),
+  storedLabels,
+  shownVolume,
 });
 
 // ---- save and copy ------------------------------------------------------------------------

@@ -6,13 +6,35 @@
 // stored and `storedSeries(ids)` opens them as a time series. Each upload is named
 // (?upload=web-...): while its request is outstanding the daemon is asked how far it has got
 // (upload_progress.js), and the status says it (decoding 120 / 512 slices, finishing).
+// A DICOM SEG (a segmentation drawn on a CT or MR series) goes with ?grid=<the shown volume>
+// where that volume has patient geometry: the daemon places it on that volume's voxels, and
+// `storedLabels(id, key)` makes it the shown volume's label map instead of a volume of its own.
 import { describeError } from './api.js';
 import { niftiVolumes } from './series.js';
 import { describeProgress, uploadName, watchUpload, withParam } from './upload_progress.js';
 import { mib } from './util.js';
 
+// The SOP class UID of DICOM Segmentation Storage, not followed by more of a longer UID.
+const SEG_UID = /1\.2\.840\.10008\.5\.1\.4\.1\.1\.66\.4(?![0-9.])/;
+const SEG_HEAD = 4096;  // the file meta (with the SOP class) lies well inside this
+
+// Whether the file is a DICOM SEG: "DICM" at 128 (a DICOM part-10 file) and the SEG's SOP
+// class UID in its first bytes (the file meta's media storage SOP class: ASCII whatever the
+// transfer syntax, as the file meta is always explicit little-endian).
+export async function isDicomSeg(file) {
+  try {
+    const head = new Uint8Array(await file.slice(0, SEG_HEAD).arrayBuffer());
+    if (head.length < 132 || String.fromCharCode(...head.subarray(128, 132)) !== 'DICM') return false;
+    return SEG_UID.test(String.fromCharCode(...head));
+  } catch {
+    return false;
+  }
+}
+
 export class VolumeUpload {
-  // $: the page's element lookup; api: its Api; on: { showMessage, clearMessage, stored, storedSeries }.
+  // $: the page's element lookup; api: its Api; on: { showMessage, clearMessage, stored,
+  // storedSeries, storedLabels, shownVolume } (shownVolume(): the stored volume shown, as
+  // {key, id, info} with its metadata, or null for a builtin or a time series).
   constructor($, api, on) {
     this.$ = $;
     this.api = api;
@@ -91,9 +113,15 @@ export class VolumeUpload {
     };
     try {
       const raw = this.rawQuery();
-      const volumes = !raw && $('upload-series').checked ? await niftiVolumes(file) : 0;
+      // A SEG goes onto the shown volume's grid where it has one (patient geometry: a DICOM
+      // series); else on its own grid, which need not match the shown volume's dims.
+      const seg = !raw && await isDicomSeg(file);
+      const shown = seg ? await on.shownVolume() : null;
+      const grid = shown && shown.info && shown.info.patient ? shown : null;
+      const volumes = !raw && !seg && $('upload-series').checked ? await niftiVolumes(file) : 0;
       const all = volumes > 1;
-      const query = withParam(all ? '?volume=all' : raw, 'upload', name);
+      let query = withParam(all ? '?volume=all' : raw, 'upload', name);
+      if (grid) query = withParam(query, 'grid', grid.id);
       stopWatch = watchUpload(this.api, name, (progress) => {
         const said = describeProgress(progress, { all, volumes });
         if (!said) return;
@@ -115,6 +143,22 @@ export class VolumeUpload {
         on.showMessage(`Uploaded ${file.name}: ${answer.format}, a time series of ${answer.series.length} volumes of ` +
                        `${v.dims.join('×')} ${v.dtype}.`, { kind: 'info', source: 'upload' });
         await on.storedSeries(answer.series);
+        return;
+      }
+      if (answer.format === 'dicom-seg') {
+        const n = Array.isArray(answer.segments) ? answer.segments.length : 0;
+        const segments = `a DICOM SEG of ${n} segment${n === 1 ? '' : 's'}`;
+        if (grid) {
+          on.showMessage(`Uploaded ${file.name}: ${segments}, placed on the volume's grid as its label map.`,
+                         { kind: 'info', source: 'upload' });
+          await on.storedLabels(answer.id, grid.key);
+          return;
+        }
+        on.showMessage(`Uploaded ${file.name}: ${segments}, ${answer.dims.join('×')} ${answer.dtype}, loaded on ` +
+                       'its own grid: the volume shown has no DICOM patient geometry to place it on, so it may ' +
+                       'not match the dims of the volume it was drawn on (upload that series and show it first).',
+                       { kind: 'info', source: 'upload' });
+        await on.stored(answer.id);
         return;
       }
       const shrunk = answer.downsample && answer.downsample.some((f) => f > 1)
