@@ -194,6 +194,14 @@ TEST_F(Formats, DicomSegMatchesPydicom) {
   ASSERT_TRUE(labels.ok()) << labels.error().message;
   expect_labels(*labels, seg);
   EXPECT_EQ(labels->dims, ct->dims);
+  // In a folder with its CT: refused, saying how to upload the two.
+  fs::create_directories(*dir_ / "ct_with_seg");
+  for (const auto& e : fs::directory_iterator(*dir_ / "ct_series"))
+    fs::copy_file(e.path(), *dir_ / "ct_with_seg" / e.path().filename());
+  fs::copy_file(seg["path"].get<std::string>(), *dir_ / "ct_with_seg" / "seg.dcm");
+  auto mixed = load_volume_file(*dir_ / "ct_with_seg");
+  ASSERT_FALSE(mixed.ok());
+  EXPECT_NE(mixed.error().message.find("?grid="), std::string::npos) << mixed.error().message;
   // Without the grid its frames span slices 1 to 4 only.
   auto own = load_volume_bytes(seg_bytes, LoadOptions{});
   ASSERT_TRUE(own.ok()) << own.error().message;

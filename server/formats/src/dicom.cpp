@@ -298,6 +298,11 @@ Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>& f
   std::vector<Slice> slices;
   slices.reserve(files.size());
   for (std::size_t i = 0; i < files.size(); ++i) {
+    if (files.size() > 1 && is_dicom_segmentation(files[i]))
+      return dicom_error("invalid_value",
+                         "file " + std::to_string(i + 1) +
+                             " of the series is a DICOM SEG (a segmentation): upload the series "
+                             "without it, then the SEG on its own with ?grid=<the series' id>");
     auto slice = read_slice(files[i], limits, budget);
     if (!slice) {
       Error e = slice.error();
