@@ -30,7 +30,8 @@ set(SAN_LIB -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=un
 add_library(fuzz_protocol STATIC
   ${ROOT}/protocol/src/scene.cpp ${ROOT}/protocol/src/scene_json.cpp
   ${ROOT}/protocol/src/json_text.cpp ${ROOT}/protocol/src/api.cpp
-  ${ROOT}/protocol/src/phase_table.cpp ${ROOT}/protocol/src/labels.cpp)
+  ${ROOT}/protocol/src/phase_table.cpp ${ROOT}/protocol/src/labels.cpp
+  ${ROOT}/protocol/src/volume_meta.cpp)
 target_include_directories(fuzz_protocol PUBLIC ${ROOT}/protocol/include)
 target_link_libraries(fuzz_protocol PUBLIC nlohmann_json::nlohmann_json)
 target_compile_options(fuzz_protocol PRIVATE ${SAN_LIB})

@@ -17,6 +17,11 @@ Result<Volume> load_dicom_series(const std::vector<std::vector<std::uint8_t>>&,
                                  const LoadLimits&) {
   return left_out("DICOM");
 }
+bool is_dicom_segmentation(std::span<const std::uint8_t>) { return false; }
+Result<Volume> load_dicom_seg(std::span<const std::uint8_t>, const LoadLimits&,
+                              const SegmentationGrid*) {
+  return left_out("DICOM SEG");
+}
 Result<Volume> load_dicom_zip(std::span<const std::uint8_t>, const LoadLimits&) {
   return left_out("zip");
 }
