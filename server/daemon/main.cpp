@@ -108,6 +108,12 @@ int main(int argc, char** argv) {
         "33554432"}},
       {"preview-max-dim",
        {"preview-max-dim", "voxels per axis of a low-resolution copy, at most (>= 2)", "256"}},
+      {"estimate-on-copy",
+       {"estimate-on-copy",
+        "1: a full frame of a volume read from the store first is planned on its low-resolution "
+        "copy while it is read, then verified on it (0: estimated on the volume alone, as for "
+        "benchmarks' baselines)",
+        "1"}},
       {"host-cache-mib",
        {"host-cache-mib",
         "volumes kept in host memory: uploaded ones, and builtin and file ones, each", "2048"}},
@@ -214,6 +220,7 @@ int main(int argc, char** argv) {
   options.host_cache_bytes = std::uint64_t(number("host-cache-mib")) << 20;
   options.previews.min_voxels = std::uint64_t(number("preview-voxels"));
   options.previews.max_dim = int(std::clamp(number("preview-max-dim"), 2ll, 1ll << 20));
+  options.estimate_on_copy = flags["estimate-on-copy"].value == "1";
   options.frame_cache_bytes = std::uint64_t(number("frame-cache-mib")) << 20;
   options.mie_cache_bytes = std::uint64_t(number("mie-cache-mib")) << 20;
   options.queue_length = int(number("queue-length"));

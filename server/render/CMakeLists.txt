@@ -9,6 +9,7 @@ add_library(penumbra_render
   src/tf_tables.cpp
   src/labels.cpp
   src/renderer.cpp
+  src/plan_frame.cpp
   src/render_frame.cpp
   src/lights.cpp
   src/fields.cpp

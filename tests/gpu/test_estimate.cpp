@@ -9,6 +9,7 @@
 
 #include "../support/compare.h"
 #include "../support/gpu_suite.h"
+#include "penumbra/formats/loaders.h"
 #include "penumbra/reference/reference.h"
 #include "penumbra/render/renderer.h"
 
@@ -83,6 +84,70 @@ TEST_F(Estimate, DistantThenCloseUpInTheSameDirection) {
       distant_ms = st.estimate_ms;
   }
   EXPECT_GT(distant_ms, 0.0);
+}
+
+// A full volume's first frame planned on its low-resolution copy while the volume is read
+// (Renderer::plan_on_copy, issue 17): the copy's previews at the full volume's spacings, then
+// the frame verifies that plan on its own previews. The frame meets the 1% target against the
+// reference, predicts within 2x of what it achieves, says which part of the estimate the copy
+// made, and is cached as any estimate (the next frame estimates nothing). The same volume
+// under another id, estimated cold, reaches the target too; both are printed.
+TEST_F(Estimate, PlannedOnTheCopyThenVerifiedOnTheVolume) {
+  auto made = formats::make_builtin("cloud", 64);
+  ASSERT_TRUE(made);
+  formats::Volume full = std::move(*made);
+  full.id = "test:estimate:copy-full";
+  auto averaged = formats::box_average(full, {2, 2, 2});
+  ASSERT_TRUE(averaged) << averaged.error().message;
+  formats::Volume copy = std::move(*averaged);
+  copy.id = "test:estimate:copy";
+  formats::Volume cold = full;
+  cold.id = "test:estimate:copy-cold";
+  const glm::dvec3 p = glm::normalize(glm::dvec3(1.4, 0.9, 2.2)) * 2.4;
+  protocol::Scene s = cloud_scene({p.x, p.y, p.z}, 35.0);
+  s.image.width = s.image.height = 112;
+  const scene::FullVolume stands_for{full.dims, full.range};
+  auto copy_setup = scene::make_frame_setup(s, copy, nullptr, nullptr, &stands_for);
+  ASSERT_TRUE(copy_setup) << copy_setup.error().message;
+  auto planned = renderer_->plan_on_copy(*copy_setup, copy, full.id, full.dims);
+  ASSERT_TRUE(planned) << planned.error().message;
+  EXPECT_GT(planned->estimate_ms, 0.0);
+
+  auto setup = scene::make_frame_setup(s, full);
+  ASSERT_TRUE(setup) << setup.error().message;
+  const image::Frame truth = reference::render(*setup, full, {.step_voxels = 0.5});
+  const render::RenderOutput out = gpu(*setup, full);
+  const auto e = testing::compare(out.frame, truth);
+  const auto& st = out.stats;
+  auto cold_setup = scene::make_frame_setup(s, cold);
+  ASSERT_TRUE(cold_setup);
+  const render::RenderOutput cold_out = gpu(*cold_setup, cold);
+  const auto cold_e = testing::compare(cold_out.frame, truth);
+  std::printf(
+      "    from the copy: achieved %.3e predicted %.3e slices %d light %d, estimate %.0f ms on "
+      "the copy + %.0f ms verified\n"
+      "    cold:          achieved %.3e predicted %.3e slices %d light %d, estimate %.0f ms\n",
+      e.relative_rmse, st.predicted_error, st.plan.slices, st.plan.light_resolution,
+      st.estimate_copy_ms, st.estimate_ms, cold_e.relative_rmse, cold_out.stats.predicted_error,
+      cold_out.stats.plan.slices, cold_out.stats.plan.light_resolution, cold_out.stats.estimate_ms);
+  EXPECT_DOUBLE_EQ(st.estimate_copy_ms, planned->estimate_ms);
+  EXPECT_GT(st.estimate_ms, 0.0);  // the verification on the volume's own previews
+  EXPECT_TRUE(st.error_estimated);
+  EXPECT_LT(e.relative_rmse, 0.01);
+  EXPECT_LT(st.predicted_error, 2.0 * e.relative_rmse);
+  EXPECT_GT(st.predicted_error, e.relative_rmse / 2.0);
+  EXPECT_LT(cold_e.relative_rmse, 0.01);
+  EXPECT_EQ(cold_out.stats.estimate_copy_ms, 0.0);
+
+  // Cached: the next frame of the scene estimates nothing, on the copy or the volume.
+  const render::RenderOutput again = gpu(*setup, full);
+  EXPECT_EQ(again.stats.estimate_ms, 0.0);
+  EXPECT_EQ(again.stats.estimate_copy_ms, 0.0);
+  EXPECT_EQ(again.stats.plan.slices, st.plan.slices);
+  // A plan on the copy for a frame already estimated costs nothing.
+  auto replanned = renderer_->plan_on_copy(*copy_setup, copy, full.id, full.dims);
+  ASSERT_TRUE(replanned);
+  EXPECT_EQ(replanned->estimate_ms, 0.0);
 }
 
 // quality.slices 1024 on a 65x65 frame of a 32^3 box: the light buffer follows what the volume

@@ -152,6 +152,67 @@ TEST_F(Daemon, APreviewFrameShowsTheCopyWhileTheFullVolumeLoads) {
   EXPECT_EQ(copies_on_disk(), 0);
 }
 
+// Relative RMSE of a's colour channels against b's (b's RMS the denominator).
+double relative_rmse(const image::Frame& a, const image::Frame& b) {
+  double diff = 0, sum = 0;
+  for (std::size_t i = 0; i < a.rgba.size(); ++i) {
+    if (i % 4 == 3) continue;
+    const double d = double(a.rgba[i]) - double(b.rgba[i]);
+    diff += d * d;
+    sum += double(b.rgba[i]) * b.rgba[i];
+  }
+  return sum > 0 ? std::sqrt(diff / sum) : 1.0;
+}
+
+// A full frame (no quality.preview) of a volume that must be read from the store first: its
+// error estimate is made on the copy while the volume is read, then verified on the volume's
+// own previews (X-Penumbra-Estimate-Copy-Ms, penumbra_estimates_on_copy_total). The frame is
+// the full volume's, meets its target against a converged frame (1024 slices, a 256^2 light
+// buffer) and predicts within 2x of what it achieves. Once the volume is on the device, a new
+// view's estimate is the volume's own.
+TEST_F(Daemon, AFullFrameIsPlannedOnTheCopyWhileTheVolumeIsRead) {
+  start({"--preview-voxels", "32768", "--preview-max-dim", "32"});
+  const std::string id = upload_raw(ball(), "64,64,64", "uint8");
+  ASSERT_TRUE(is_hex64(id));
+  restart();  // nothing in host memory or on the device
+  json scene = scene_of(id, false);
+  scene["quality"] = {{"max_error", 0.04}};
+  auto first = render(scene);
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 200) << first->body;
+  EXPECT_EQ(first->get_header_value("X-Penumbra-Volume-Copy"), "full");
+  const double copy_ms = std::stod(first->get_header_value("X-Penumbra-Estimate-Copy-Ms"));
+  const double verify_ms = std::stod(first->get_header_value("X-Penumbra-Estimate-Ms"));
+  EXPECT_GT(copy_ms, 0.0);
+  EXPECT_GT(verify_ms, 0.0);
+  EXPECT_EQ(metric("penumbra_estimates_on_copy_total"), 1);
+  const std::string predicted_text = first->get_header_value("X-Penumbra-Predicted-Error");
+  ASSERT_NE(predicted_text, "not_estimated");
+  const double predicted = std::stod(predicted_text);
+
+  json converged_scene = scene;
+  converged_scene["quality"] = {{"slices", 1024}, {"light_resolution", 256}};
+  auto converged = render(converged_scene);
+  ASSERT_TRUE(converged);
+  ASSERT_EQ(converged->status, 200) << converged->body;
+  const double achieved = relative_rmse(decode_body(first->body), decode_body(converged->body));
+  std::cout << "planned on the copy: achieved " << achieved << " predicted " << predicted
+            << " slices " << first->get_header_value("X-Penumbra-Slices") << ", estimate "
+            << copy_ms << " ms on the copy + " << verify_ms << " ms verified\n";
+  EXPECT_LT(achieved, 0.04);
+  EXPECT_LT(predicted, 2.0 * achieved);
+  EXPECT_GT(predicted, 0.5 * achieved);
+
+  // On the device now: another view is estimated on the volume itself.
+  scene["camera"] = {{"position", {-2.2, 1.4, 2.0}}};
+  auto other = render(scene);
+  ASSERT_TRUE(other);
+  ASSERT_EQ(other->status, 200) << other->body;
+  EXPECT_EQ(std::stod(other->get_header_value("X-Penumbra-Estimate-Copy-Ms")), 0.0);
+  EXPECT_GT(std::stod(other->get_header_value("X-Penumbra-Estimate-Ms")), 0.0);
+  EXPECT_EQ(metric("penumbra_estimates_on_copy_total"), 1);
+}
+
 // volume.downsample: the scene's own choice of resolution, a frame like any other (cached, the
 // scene's ETag, its error estimated) that says what it shows; box-averaged by 2 it is the
 // store's 2 x 2 x 2 copy exactly, so its frame is the preview copy's.

@@ -405,6 +405,33 @@ TEST(TransferFunction, DefaultRampOverRange) {
   EXPECT_DOUBLE_EQ(setup->tf.evaluate(2.0).opacity, 0.025);
 }
 
+// A low-resolution copy (or a box-averaged volume) stands in for its full volume: averaging
+// narrows the value range (a CT's 3205 became its copy's 3067), but the scene is the full
+// volume's, so the default ramp, the default opacity unit distance and the surface
+// gradient's unit are the full volume's.
+TEST(TransferFunction, ACopyTakesItsFullVolumesConventions) {
+  const Volume copy = make_volume({32, 32, 16}, {2, 2, 2}, {0.0f, 3067.0f});
+  const FullVolume full{{64, 64, 32}, {0.0f, 3205.0f}};
+  protocol::Scene scene;
+  protocol::Surface surface;
+  surface.weight = 0.5;
+  surface.gradient = 0.2;
+  scene.surface = surface;
+  auto standing = make_frame_setup(scene, copy, nullptr, nullptr, &full);
+  ASSERT_TRUE(standing.ok());
+  ASSERT_EQ(standing->tf.points.size(), 2u);
+  EXPECT_EQ(standing->tf.points[1].value, 3205.0);
+  EXPECT_DOUBLE_EQ(standing->tf.opacity_unit_distance, 1.0 / 64.0);
+  Volume whole = make_volume({64, 64, 32}, {1, 1, 1}, {0.0f, 3205.0f});
+  auto own = make_frame_setup(scene, whole);
+  ASSERT_TRUE(own.ok());
+  EXPECT_DOUBLE_EQ(standing->surface.inv_gradient, own->surface.inv_gradient);
+  // Without it, the copy's own range.
+  auto alone = make_frame_setup(scene, copy);
+  ASSERT_TRUE(alone.ok());
+  EXPECT_EQ(alone->tf.points[1].value, 3067.0);
+}
+
 TEST(TransferFunction, DefaultForConstantVolume) {
   const auto points = default_transfer_function(make_volume({4, 4, 4}, {1, 1, 1}, {1.0f, 1.0f}));
   ASSERT_EQ(points.size(), 1u);

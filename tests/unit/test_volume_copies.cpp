@@ -197,7 +197,12 @@ TEST_F(VolumeCopies, EnsurePreviewWritesTheCopyOfAVolumeStoredWithout) {
     VolumeStore& store = open();
     EXPECT_EQ(copies(), 0);
     EXPECT_EQ(store.preview(id).error().code, "not_found");
-    if (cached) ASSERT_TRUE(store.get(id));
+    if (cached) {
+      ASSERT_TRUE(store.get(id));
+      EXPECT_TRUE(store.in_memory(id));
+    } else {
+      EXPECT_FALSE(store.in_memory(id));
+    }
     const Status ensured = store.ensure_preview(id);
     ASSERT_TRUE(ensured) << ensured.error().message;
     EXPECT_EQ(copies(), 1);

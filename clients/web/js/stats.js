@@ -28,6 +28,7 @@ export const STATS = [
   ['X-Penumbra-Early-Termination', 'early termination'],
   ['X-Penumbra-Chunks', 'chunks'],
   ['X-Penumbra-Estimate-Ms', 'estimate ms'],
+  ['X-Penumbra-Estimate-Copy-Ms', 'estimate on the low-res copy ms'],
   ['X-Penumbra-Render-Ms', 'render ms'],
   ['X-Penumbra-Encode-Ms', 'encode ms'],
   ['X-Penumbra-Queue-Ms', 'queue ms'],
@@ -44,6 +45,8 @@ export function showStats(table, headers, wish) {
   for (const [header, label] of STATS) {
     let value = headers.get(header);
     if (value === null) continue;
+    // Only a full volume's first frame read from the store has a part made on its copy.
+    if (header === 'X-Penumbra-Estimate-Copy-Ms' && Number(value) === 0) continue;
     if (header === 'X-Penumbra-Predicted-Error') {
       const target = wish.scene.quality.max_error;
       // An explicit plan too costly to estimate says so ("not_estimated"), not a number.

@@ -91,6 +91,7 @@ void send_frame(const httplib::Request& req, httplib::Response& res,
   // The share of a ray's radiance that early termination may leave behind (eye_pass.comp).
   res.set_header("X-Penumbra-Early-Termination", scientific(st.plan.early_termination));
   res.set_header("X-Penumbra-Estimate-Ms", fixed(st.estimate_ms));
+  res.set_header("X-Penumbra-Estimate-Copy-Ms", fixed(st.estimate_copy_ms));
   res.set_header("X-Penumbra-Chunks", std::to_string(st.plan.chunks));
   res.set_header("X-Penumbra-Render-Ms", fixed(st.render_ms));
   res.set_header("X-Penumbra-Encode-Ms", fixed(f.encode_ms));

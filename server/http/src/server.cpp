@@ -103,7 +103,8 @@ constexpr const char* kExposedHeaders =
     "X-Penumbra-Early-Termination, "
     "X-Penumbra-Predicted-Error, X-Penumbra-Predicted-Light-Error, "
     "X-Penumbra-Predicted-Alpha-Error, X-Penumbra-Chunks, X-Penumbra-Load-Ms, "
-    "X-Penumbra-Queue-Ms, X-Penumbra-Upload-Ms, X-Penumbra-Estimate-Ms, X-Penumbra-Render-Ms, "
+    "X-Penumbra-Queue-Ms, X-Penumbra-Upload-Ms, X-Penumbra-Estimate-Ms, "
+    "X-Penumbra-Estimate-Copy-Ms, X-Penumbra-Render-Ms, "
     "X-Penumbra-Encode-Ms, X-Penumbra-Cache";
 
 // Reserves the request's body in the body budget before httplib reads it, waiting for room
@@ -367,6 +368,10 @@ HttpServer::HttpServer(service::RenderService& service, const HttpOptions& optio
           "Low-resolution copies written for stored volumes that had none (stored before "
           "copies were kept, or under a policy that named none).",
           double(m.copies_written), "counter");
+    gauge("penumbra_estimates_on_copy_total",
+          "Full frames whose error estimate was made on the volume's low-resolution copy while "
+          "the volume was read from the store, then verified on the volume.",
+          double(m.estimates_on_copy), "counter");
     gauge("penumbra_request_body_bytes", "Request bodies being received (--inflight-body-mib).",
           double(api.bodies.used()));
     gauge("penumbra_body_budget_waits_total", "Requests that waited for room for their body.",

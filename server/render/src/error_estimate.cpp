@@ -268,6 +268,26 @@ double frame_cost(const SlicingPlan& p, double pixels, bool light_on, double eye
 
 Estimator::Estimator(EstimateProblem problem) : problem_(std::move(problem)) {}
 
+Estimator Estimator::resume(EstimateProblem problem, const Measured& m) {
+  Estimator resumed(std::move(problem));
+  resumed.e_ = m.e;
+  resumed.e_.ms = 0.0;
+  resumed.e_.verifications = 0;
+  resumed.e_.termination_scale = 1.0;  // chosen again on these previews
+  resumed.e_.termination_error = 0.0;
+  resumed.slice_error_ = m.slice_error;
+  resumed.light_error_ = m.light_error;
+  resumed.alpha_error_ = m.alpha_error;
+  // A problem whose first round was final (no window, an explicit plan, a cap) is not
+  // resumed (see RendererImpl::plan_frame); verify() then measures as after first().
+  resumed.done_ = false;
+  // Its plan was verified on the copy's previews: one verification on these is the last
+  // (the first of a cold estimate corrects round 0's coarse previews; this one what the copy
+  // cannot show).
+  resumed.verifications_ = 1;
+  return resumed;
+}
+
 void Estimator::set_preview(std::function<Result<image::Frame>(const SlicingPlan&)> preview) {
   problem_.preview = std::move(preview);
   rendered_.clear();
@@ -470,10 +490,11 @@ Result<Estimate> Estimator::verify() {
   if (done_) return e_;
   done_ = true;
   auto t0 = Clock::now();
-  for (int verification = 0; verification < kVerifications; ++verification) {
+  const int rounds = verifications_ > 0 ? verifications_ : kVerifications;
+  for (int verification = 0; verification < rounds; ++verification) {
     const double scale = e_.spacing_scale, light_scale = e_.light_scale;
     if (Status st = measure(scale, true); !st) return st.error();
-    const bool last = verification + 1 == kVerifications;
+    const bool last = verification + 1 == rounds;
     const Choice c = choose(scale, light_scale, last);
     apply(c);
     e_.verifications = verification + 1;

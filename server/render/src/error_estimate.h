@@ -49,6 +49,9 @@ struct Estimate {
   double alpha_error = 0.0;
   double alpha_order = 2.0;
   double ms = 0.0;        // time spent estimating (0 when cached)
+  // Time spent estimating on the volume's low-resolution copy while the full volume was read
+  // (Renderer::plan_on_copy): `ms` is then the verification on the full volume's previews.
+  double copy_ms = 0.0;
   int verifications = 0;  // rounds of previews at the chosen plan (see Estimator::verify)
   // RMS over the frame of each pixel's largest channel of volume radiance, from the first
   // preview: the floor of early termination's relative share (a ray whose own radiance is
@@ -131,6 +134,18 @@ class Estimator {
   // rounds (a plan already rendered costs nothing).
   Result<image::Frame> render_at(double spacing_scale, double light_scale);
 
+  // What the estimate has measured, to go on from in another problem: the same frame of the
+  // full volume after its low-resolution copy (render_frame.cpp, RendererImpl::CopyPlan).
+  struct Measured {
+    Estimate e;
+    double slice_error = 0.0, light_error = 0.0, alpha_error = 0.0;
+  };
+  Measured measured() const { return {e_, slice_error_, light_error_, alpha_error_}; }
+  // An estimator of `problem` at the plan `m` chose: its verify() measures the errors there
+  // again (with `problem`'s previews), chooses again and tests early termination anew; ms and
+  // verifications count its own work.
+  static Estimator resume(EstimateProblem problem, const Measured& m);
+
  private:
   struct Choice {
     double a = 1.0, b = 1.0, error = 0.0, alpha_error = 0.0, cost = 0.0;
@@ -146,6 +161,7 @@ class Estimator {
   Estimate e_;
   double slice_error_ = 0.0, light_error_ = 0.0, alpha_error_ = 0.0;  // at e_'s scales
   bool done_ = false;
+  int verifications_ = 0;  // rounds of verify() at most (0: kVerifications; resumed: 1)
 };
 
 // first() and verify() in one.

@@ -508,6 +508,22 @@ Result<RenderOutput> Renderer::render(const scene::FrameSetup& setup, const form
   return out;
 }
 
+Result<FrameStats> Renderer::plan_on_copy(const scene::FrameSetup& setup,
+                                          const formats::Volume& copy, const std::string& full_id,
+                                          const std::array<int, 3>& full_dims,
+                                          const std::function<bool()>& cancelled) {
+  // One light's frames only: several lights are planned each as its own frame (lights.cpp).
+  if (!setup.more_lights.empty() || setup.quality.slices || setup.labels.on()) return FrameStats{};
+  impl_->cancel = cancelled ? &cancelled : nullptr;
+  impl_->planning_for =
+      RendererImpl::PlanningFor{full_id, glm::ivec3(full_dims[0], full_dims[1], full_dims[2])};
+  auto out = impl_->render(setup, copy);
+  impl_->planning_for.reset();
+  impl_->cancel = nullptr;
+  if (!out) return out.error();
+  return out->stats;
+}
+
 bool Renderer::prefetch(const formats::Volume& volume, double* upload_ms,
                         const std::function<bool()>& cancelled, bool evict) {
   impl_->cancel = cancelled ? &cancelled : nullptr;

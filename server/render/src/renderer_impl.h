@@ -181,6 +181,14 @@ class RendererImpl {
   std::set<std::string> resident_ids;
   void note_resident(const std::string& id, bool resident);
 
+  // While Renderer::plan_on_copy renders a volume's low-resolution copy: the full volume's
+  // id, which keys the estimate, and its dims, which size the plan (the copy's previews at
+  // the full volume's slice spacings and light texels).
+  struct PlanningFor {
+    std::string id;
+    glm::ivec3 dims{0};
+  };
+  std::optional<PlanningFor> planning_for;
   // The frame being rendered may be abandoned (Renderer::render's `cancelled`): asked before
   // each device submission.
   const std::function<bool()>* cancel = nullptr;
@@ -306,6 +314,19 @@ class RendererImpl {
   Result<Planned> plan_frame(const FrameInputs& in, const FrameChoice& choice,
                              const PlanFor& plan_for);
   std::map<std::string, Planned> estimates;  // by estimate_key, see plan_frame
+  // The scenes in `estimates` by the key a plan on a copy has (plan_frame's copy_key): a
+  // plan on a copy of a volume whose frame is estimated already is not made.
+  std::set<std::string> estimated_scenes;
+  void keep_estimate(const std::string& key, const std::string& copy_key, const Planned& planned);
+  // Plans made so on copies, by the full volume's estimate key, each taken once by the full
+  // volume's frame, which verifies it on its own previews (plan_frame). With the choices its
+  // previews were rendered with that the key does not hold.
+  struct CopyPlan {
+    Planned planned;
+    Estimator::Measured measured;
+    bool surfaces = false, light_on = false, point = false;
+  };
+  std::map<std::string, CopyPlan> copy_plans;
 };
 
 // A frame of several lights (lights.cpp): each light's frame (scene::single_light_setup) by

@@ -116,9 +116,13 @@ double TransferFunctionSetup::max_opacity(double lo, double hi) const {
 }
 
 std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& volume) {
+  return default_transfer_function(volume.range);
+}
+
+std::vector<protocol::TfPoint> default_transfer_function(const std::array<float, 2>& range) {
   // 0.05 per voxel along the longest axis (the default opacity_unit_distance).
   constexpr double kMaxOpacity = 0.05;
-  const double lo = volume.range[0], hi = volume.range[1];
+  const double lo = range[0], hi = range[1];
   protocol::TfPoint first{lo, {1.0, 1.0, 1.0}, 0.0, 0.0};
   if (!(hi > lo)) {
     first.opacity = kMaxOpacity;  // a constant volume: one point, the ramp's top
@@ -161,10 +165,11 @@ ClipSetup make_clip(const protocol::Clip& clip, glm::dvec3 box_half, std::array<
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
                                     store::PhaseTableStore* phase_tables,
                                     std::shared_ptr<const formats::Volume> labels,
-                                    const std::array<int, 3>* full_dims) {
+                                    const FullVolume* full) {
   FrameSetup setup;
-  // The voxel grid the scene's conventions refer to (a copy's full volume's).
-  const std::array<int, 3>& grid = full_dims ? *full_dims : volume.dims;
+  // The voxel grid and value range the scene's conventions refer to (a copy's full volume's).
+  const std::array<int, 3>& grid = full ? full->dims : volume.dims;
+  const std::array<float, 2>& value_range = full ? full->range : volume.range;
 
   // The box is the physical extent scaled so that its longest side is 1 world unit.
   const glm::dvec3 extent = glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]) *
@@ -192,7 +197,7 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats:
   }
 
   setup.tf.points = scene.transfer_function.points;
-  if (setup.tf.points.empty()) setup.tf.points = default_transfer_function(volume);
+  if (setup.tf.points.empty()) setup.tf.points = default_transfer_function(value_range);
   // The parser sorts; a Scene built in code may not have, and evaluate() relies on it.
   std::stable_sort(
       setup.tf.points.begin(), setup.tf.points.end(),
@@ -207,7 +212,7 @@ Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats:
     const double finest = std::min({voxel.x, voxel.y, voxel.z});
     const glm::dvec3 sampled =
         2.0 * setup.box_half / glm::dvec3(volume.dims[0], volume.dims[1], volume.dims[2]);
-    const double range = std::max(double(volume.range[1]) - double(volume.range[0]), 1e-30);
+    const double range = std::max(double(value_range[1]) - double(value_range[0]), 1e-30);
     setup.surface.on = true;
     setup.surface.weight = sf->weight;
     setup.surface.inv_gradient = finest / (sf->gradient * range);

@@ -61,6 +61,20 @@ struct Job {
   std::atomic<bool> abandoned{false};
   // volume.series: the frames after this one, uploaded once it is done if the device is idle.
   std::vector<std::string> prefetch;
+  // A plan, not a frame: `volume` is a low-resolution copy, and the frame queued after this
+  // job, of the full volume of this id and these dims, is planned on it while the full volume
+  // is read (Renderer::plan_on_copy). Its request does not wait for it.
+  std::string plan_for_id;
+  std::array<int, 3> plan_for_dims{};
+};
+
+// Marks a planning job abandoned when its frame's request ends, however it ends: a plan no
+// frame will take is not made (a frame that took it has finished it: the queue is in order).
+struct AbandonOnExit {
+  std::shared_ptr<Job> job;
+  ~AbandonOnExit() {
+    if (job) job->abandoned = true;
+  }
 };
 
 // The id of the stored volume a scene shows (its id, or its series' frame); empty for builtin
@@ -267,6 +281,10 @@ class RenderServiceImpl {
         job = queue.front();
         queue.pop_front();
       }
+      if (!job->plan_for_id.empty()) {
+        plan_on_copy(*job);
+        continue;
+      }
       // Its request already gave up (and counted its deadline_exceeded), or gives up now.
       if (job->abandoned || Clock::now() > job->deadline) {
         ++metrics.frames_abandoned;
@@ -285,6 +303,24 @@ class RenderServiceImpl {
       job->promise.set_value(std::move(output));
       prefetch(job->prefetch);
     }
+  }
+
+  void plan_on_copy(Job& job) {
+    const std::function<bool()> cancelled = [&job] {
+      return job.abandoned || Clock::now() > job.deadline;
+    };
+    if (cancelled()) {
+      job.promise.set_value(Error{"cancelled", "the frame's request ended", ""});
+      return;
+    }
+    rendering = true;
+    auto planned = renderer->plan_on_copy(job.setup, *job.volume, job.plan_for_id,
+                                          job.plan_for_dims, cancelled);
+    rendering = false;
+    if (planned && planned->estimate_ms > 0.0) ++metrics.estimates_on_copy;
+    // Nobody waits for it: a failure leaves the frame to estimate on the full volume.
+    job.promise.set_value(planned ? Result<render::RenderOutput>(render::RenderOutput{{}, *planned})
+                                  : Result<render::RenderOutput>(planned.error()));
   }
 
   // A series' next frames, read (into the host cache) and uploaded while no frame waits, or
@@ -516,7 +552,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   // full volume's.
   std::array<int, 3> copy_factors{1, 1, 1};
   std::shared_ptr<const formats::Volume> copy;
-  std::array<int, 3> copied_dims{};  // the full volume's, where the copy stands in
+  scene::FullVolume copied;  // the full volume, where the copy stands in
   if (const std::string id = stored_id(scene.volume);
       scene.quality.preview && !scene.volume.labels && !scene.volume.downsampled() && !id.empty() &&
       !s.renderer->is_resident(id)) {
@@ -527,7 +563,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
                        : Result<std::shared_ptr<const formats::Volume>>(Error{"not_found", "", ""});
       if (found) {
         copy = *found;
-        copied_dims = info->dims;
+        copied = {info->dims, info->range};
         s.want_full(id);
       } else {
         // No copy (stored before copies were kept): the volume now, its copy written behind.
@@ -537,6 +573,45 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
       }
     }
   }
+  const auto budget =
+      deadline.count() > 0 ? std::min(deadline, s.options.deadline) : s.options.deadline;
+  // A full frame of a stored volume that must be read from the store first (neither on the
+  // device nor in host memory), with a low-resolution copy: the error estimate's rounds run on
+  // the copy while the volume is read (Renderer::plan_on_copy, queued before the frame), and
+  // the frame verifies that plan on its own previews. An automatic plan of one light without
+  // a label map (the only ones plan_on_copy plans).
+  AbandonOnExit planning;
+  if (const std::string id = stored_id(scene.volume);
+      s.options.estimate_on_copy && !copy && !scene.quality.preview && !scene.quality.slices &&
+      !scene.volume.labels && !scene.volume.downsampled() && !id.empty() &&
+      !s.renderer->is_resident(id) && !s.store->in_memory(id)) {
+    const auto info = s.store->info(id);
+    if (info && s.store->preview_factors(*info) != std::array<int, 3>{1, 1, 1}) {
+      auto found = s.store->preview(id);
+      const scene::FullVolume stands_for{info->dims, info->range};
+      auto setup = found ? scene::make_frame_setup(scene, **found, s.phase_tables.get(), nullptr,
+                                                   &stands_for)
+                         : Result<scene::FrameSetup>(found.error());
+      if (setup && setup->more_lights.empty()) {
+        auto job = std::make_shared<Job>();
+        job->setup = std::move(*setup);
+        job->volume = *found;
+        job->plan_for_id = id;
+        job->plan_for_dims = info->dims;
+        // Superseded with its frame's scene, never by its own frame (queued after it).
+        if (!supersede_key.empty()) job->supersede_key = supersede_key + "|plan";
+        job->enqueued = Clock::now();
+        job->deadline = start + budget;
+        std::lock_guard lock(s.queue_mutex);
+        // Room for the frame itself is kept: the plan never makes it queue_full.
+        if (!s.stopping && int(s.queue.size()) + 1 < s.options.queue_length) {
+          s.queue.push_back(job);
+          planning.job = std::move(job);
+        }
+      }
+      if (planning.job) s.queue_cv.notify_one();
+    }
+  }
   auto volume =
       copy ? Result<std::shared_ptr<const formats::Volume>>(copy) : s.resolve(scene.volume);
   if (!volume) return volume.error();
@@ -544,7 +619,7 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   // daemon with a larger device, or opened under a smaller --device-budget-mib): the volume
   // box-averaged, by the scene's factors or the smallest that fit the load limits, whichever
   // is larger per axis. The frame is the scene's, at that resolution, and says so.
-  std::array<int, 3> full_grid = (*volume)->dims;
+  const scene::FullVolume full_grid{(*volume)->dims, (*volume)->range};
   const std::string volume_name = copy ? stored_id(scene.volume) : (*volume)->id;
   std::array<int, 3> averaged{1, 1, 1};
   if (!copy) {
@@ -582,14 +657,14 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     }
   }
   const double load_ms = ms_between(start, Clock::now());
-  std::optional<std::array<int, 3>> full_dims;
+  std::optional<scene::FullVolume> full;
   if (copy) {
-    full_dims = copied_dims;
+    full = copied;
   } else if (averaged != std::array<int, 3>{1, 1, 1}) {
-    full_dims = full_grid;
+    full = full_grid;
   }
   auto setup = scene::make_frame_setup(scene, **volume, s.phase_tables.get(), std::move(labels),
-                                       full_dims ? &*full_dims : nullptr);
+                                       full ? &*full : nullptr);
   if (!setup) return setup.error();
 
   auto job = std::make_shared<Job>();
@@ -601,8 +676,6 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   }
   job->supersede_key = supersede_key;
   job->enqueued = Clock::now();
-  const auto budget =
-      deadline.count() > 0 ? std::min(deadline, s.options.deadline) : s.options.deadline;
   job->deadline = start + budget;
   auto future = job->promise.get_future();
   {
@@ -610,8 +683,10 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
     if (s.stopping) return Error{"shutting_down", "the daemon is shutting down", ""};
     if (!supersede_key.empty()) {
       for (auto it = s.queue.begin(); it != s.queue.end();) {
-        if ((*it)->supersede_key == supersede_key) {
-          ++s.metrics.superseded;
+        // And the plans of older frames of it (this frame's own plan is kept).
+        if ((*it)->supersede_key == supersede_key ||
+            (it->get() != planning.job.get() && (*it)->supersede_key == supersede_key + "|plan")) {
+          if ((*it)->plan_for_id.empty()) ++s.metrics.superseded;  // frames, not plans
           (*it)->promise.set_value(
               Error{"superseded", "a newer frame of this scene was requested", ""});
           it = s.queue.erase(it);

@@ -642,6 +642,11 @@ std::vector<SkippedFile> VolumeStore::skipped_files() const {
   return impl_->skipped;
 }
 
+bool VolumeStore::in_memory(const std::string& id) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->cache.contains(id);
+}
+
 std::uint64_t VolumeStore::cached_bytes() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->cache.bytes();

@@ -120,6 +120,10 @@ struct FrameStats {
   double upload_ms = 0.0;          // volume upload, 0 when resident
   double estimate_ms = 0.0;        // the error estimate (its small previews), 0 when cached
                                    // or not made
+  // The part of the estimate made on the volume's low-resolution copy while the full volume
+  // was read (Renderer::plan_on_copy), 0 where none was: estimate_ms is then the full volume's
+  // verification of that plan.
+  double estimate_copy_ms = 0.0;
   double error_order = 0.0;        // the measured order of the error in the slice spacing
   double render_ms = 0.0;          // command recording + GPU work + readback
   double light_ms = 0.0;           // GPU time of the light passes (device timestamps)
@@ -171,6 +175,18 @@ class Renderer {
   // it answers true the frame is abandoned with Error "cancelled" and the device is free.
   Result<RenderOutput> render(const scene::FrameSetup& setup, const formats::Volume& volume,
                               const std::function<bool()>& cancelled = {});
+
+  // Plans a frame of the full volume `full_id` of `full_dims` voxels on its low-resolution
+  // copy (a frame setup of the copy made with the full volume's dims: make_frame_setup's
+  // full_dims), while the full volume is read (service/render_service.cpp): the error
+  // estimate's rounds are rendered on the copy at the full volume's slice spacings and light
+  // texels, and the plan is kept for the full volume's first frame of the scene, which
+  // verifies it on its own previews (FrameStats::estimate_copy_ms, estimate_ms). Renders no
+  // frame; a frame already estimated, or whose plan is explicit, costs nothing. The stats say
+  // what it did (estimate_ms, upload_ms of the copy). `cancelled` as for render().
+  Result<FrameStats> plan_on_copy(const scene::FrameSetup& setup, const formats::Volume& copy,
+                                  const std::string& full_id, const std::array<int, 3>& full_dims,
+                                  const std::function<bool()>& cancelled = {});
 
   // Uploads the volume ahead of its frames (a series' next frames, a preview copy's full
   // volume: service/render_service.cpp) where it is not resident. Without `evict` it must fit

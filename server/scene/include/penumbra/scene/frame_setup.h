@@ -146,6 +146,7 @@ namespace penumbra::scene {
 // The default transfer function for a volume: a grey ramp over its value range, opacity 0 at
 // the minimum rising to 0.05 at the maximum (optical depth ~13 across a 256-voxel cube).
 std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& volume);
+std::vector<protocol::TfPoint> default_transfer_function(const std::array<float, 2>& range);
 
 // phase_tables: where phase.mie.table ids are looked up and computed Mie tables cached
 // (phase_tables.h); null: table ids are an error ("unsupported") and computed tables go
@@ -155,14 +156,22 @@ std::vector<protocol::TfPoint> default_transfer_function(const formats::Volume& 
 // it names none); needed exactly when the scene has one. It must be an integer volume of the
 // volume's dims with labels in [0, kMaxLabelValue], not box-averaged (invalid_value, field
 // volume.labels.id, otherwise).
-// full_dims: where `volume` is a stored volume's low-resolution copy (quality.preview), the
-// full volume's dims. The scene's voxel conventions refer to them, so that the copy's frame is
-// the full volume's scene at a lower resolution: the default opacity unit distance, clip
-// boxes in voxels, a point light's r_min and the surface gradient's unit. Null: volume.dims.
+// The full volume that `volume` stands in for where it is a stored volume's low-resolution
+// copy (quality.preview, Renderer::plan_on_copy) or the volume box-averaged: its dims and
+// value range.
+struct FullVolume {
+  std::array<int, 3> dims{};
+  std::array<float, 2> range{0.0f, 0.0f};
+};
+// full: where `volume` stands in for a full volume, that one. The scene's voxel and value
+// conventions refer to it, so that the frame is the full volume's scene at a lower
+// resolution: the default opacity unit distance, clip boxes in voxels, a point light's
+// r_min, the surface gradient's unit (dims), and the default transfer function's ramp and
+// the surface gradient's value unit (range: averaging narrows it). Null: `volume` itself.
 Result<FrameSetup> make_frame_setup(const protocol::Scene& scene, const formats::Volume& volume,
                                     store::PhaseTableStore* phase_tables = nullptr,
                                     std::shared_ptr<const formats::Volume> labels = nullptr,
-                                    const std::array<int, 3>* full_dims = nullptr);
+                                    const FullVolume* full = nullptr);
 
 // The slot of the label map at a normalized texture coordinate: the label-aware pick of
 // shaders/common/labels.glsl among the eight voxels around it (clamped to the edge).

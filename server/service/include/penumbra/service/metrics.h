@@ -40,6 +40,9 @@ struct Metrics {
   std::atomic<std::uint64_t> frames_from_copy{0};
   // Low-resolution copies written for volumes stored without one (before copies were kept).
   std::atomic<std::uint64_t> copies_written{0};
+  // Full frames whose error estimate was made on the volume's low-resolution copy while the
+  // volume was read (Renderer::plan_on_copy), then verified on the volume.
+  std::atomic<std::uint64_t> estimates_on_copy{0};
   // Requests by route and status: "route|status" -> count.
   void count_request(const std::string& route, int status);
   std::string requests_text() const;

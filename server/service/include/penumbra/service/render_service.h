@@ -39,6 +39,9 @@ struct ServiceOptions {
   formats::LoadLimits load_limits{.max_voxels = std::uint64_t(1) << 40, .max_dim = 1 << 20};
   std::vector<std::filesystem::path> import_allowlist;  // directories "volume.path" may name
   store::PreviewPolicy previews;  // which stored volumes get a low-resolution copy
+  // A full frame of a stored volume read from the store first is planned on its copy while
+  // the volume is read (Renderer::plan_on_copy); false: on the volume alone.
+  bool estimate_on_copy = true;
   render::ContextOptions device;
 };
 

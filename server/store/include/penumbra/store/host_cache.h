@@ -47,6 +47,7 @@ class HostCache {
     by_key_.erase(it);
   }
 
+  bool contains(const std::string& key) const { return by_key_.contains(key); }
   std::uint64_t bytes() const { return bytes_; }
   std::size_t size() const { return lru_.size(); }
 

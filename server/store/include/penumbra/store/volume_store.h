@@ -147,6 +147,8 @@ class VolumeStore {
   // What preview() gives without reading it: the factor per axis, {1, 1, 1} for none.
   std::array<int, 3> preview_factors(const VolumeInfo& info) const;
   std::optional<VolumeInfo> info(const std::string& id) const;
+  // Whether get(id) finds the volume in host memory now (no read).
+  bool in_memory(const std::string& id) const;
   std::vector<VolumeInfo> list() const;  // sorted by id
   std::size_t size() const;              // how many list() would give, without copying them
   Status remove(const std::string& id);
