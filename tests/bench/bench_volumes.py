@@ -14,6 +14,14 @@ slab by slab so the client holds it once), and reports
 
 and the ratios against the smallest size, so that frame time is seen against voxel count.
 
+With --copy-estimate, each volume with a low-resolution copy is rendered cold (a restarted
+daemon: nothing in memory or on the device) --runs times as the first frame of its scene: with
+the error estimate planned on the copy while the volume is read, then verified on it (the
+default), and with --estimate-on-copy 0 (estimated on the volume alone, after the read and the
+upload), as EXR. Each mode's median first-frame time, its parts, its plan and its predicted
+error, and the error it achieves against a converged frame (4x the slices, a 2x finer light
+buffer) of the warm daemon, relative RMSE of the radiance.
+
 With --tiled, each volume is also rendered by a second daemon that holds it as 2 x 2 x 2 tiles
 (--tile-voxels), the frame time against the one-image daemon's.
 
@@ -41,6 +49,7 @@ import tempfile
 import time
 import urllib.error
 import urllib.request
+import zlib
 
 import numpy as np
 
@@ -125,7 +134,8 @@ class Daemon:
             self.proc.wait(60)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-        shutil.rmtree(self.dir, ignore_errors=True)
+        if not os.environ.get("BENCH_KEEP_DIR"):
+            shutil.rmtree(self.dir, ignore_errors=True)
 
 
 def scene(volume_id, azimuth_deg):
@@ -161,6 +171,107 @@ def frames(daemon, volume_id, count):
         predicted.append(h.get("X-Penumbra-Predicted-Error", "?"))
         tiles.add(h.get("X-Penumbra-Volume-Tiles", "?"))
     return first_ms, first_headers, times, slices, predicted, tiles
+
+
+def read_exr(data):
+    """A scanline EXR of FLOAT channels, uncompressed or ZIP (what penumbrad writes), as a
+    (height, width, channels) array in the file's channel order (alphabetical: A, B, G, R)."""
+    assert data[:4] == b"\x76\x2f\x31\x01", "not an EXR file"
+    pos, attrs = 8, {}
+    while data[pos] != 0:
+        end = data.index(b"\0", pos)
+        name = data[pos:end].decode()
+        tend = data.index(b"\0", end + 1)
+        size = int.from_bytes(data[tend + 1:tend + 5], "little")
+        attrs[name] = data[tend + 5:tend + 5 + size]
+        pos = tend + 5 + size
+    pos += 1
+    channels, c = [], attrs["channels"]
+    i = 0
+    while c[i] != 0:
+        end = c.index(b"\0", i)
+        assert int.from_bytes(c[end + 1:end + 5], "little") == 2, "FLOAT channels only"
+        channels.append(c[i:end].decode())
+        i = end + 1 + 16
+    xmin, ymin, xmax, ymax = np.frombuffer(attrs["dataWindow"], "<i4")
+    width, height = int(xmax - xmin + 1), int(ymax - ymin + 1)
+    compression = attrs["compression"][0]
+    assert compression in (0, 3), "uncompressed or ZIP only"
+    lines_per_chunk = 16 if compression == 3 else 1
+    chunks = (height + lines_per_chunk - 1) // lines_per_chunk
+    offsets = np.frombuffer(data[pos:pos + 8 * chunks], "<u8")
+    image = np.zeros((height, width, len(channels)), np.float32)
+    for offset in (int(o) for o in offsets):
+        y = int.from_bytes(data[offset:offset + 4], "little", signed=True) - ymin
+        size = int.from_bytes(data[offset + 4:offset + 8], "little")
+        block = data[offset + 8:offset + 8 + size]
+        lines = min(lines_per_chunk, height - y)
+        raw_size = lines * width * len(channels) * 4
+        if compression == 3 and size < raw_size:
+            # Undo the predictor (each byte the previous one plus its delta, offset 128) ...
+            u = np.frombuffer(zlib.decompress(block), np.uint8).astype(np.int64)
+            u[1:] -= 128
+            t = (np.cumsum(u) & 0xFF).astype(np.uint8)
+            # ... and the split: the even bytes first, then the odd ones.
+            half = (len(t) + 1) // 2
+            raw = np.empty(len(t), np.uint8)
+            raw[0::2], raw[1::2] = t[:half], t[half:]
+        else:
+            raw = np.frombuffer(block, np.uint8)
+        values = np.frombuffer(raw.tobytes(), "<f4").reshape(lines, len(channels), width)
+        image[y:y + lines] = values.transpose(0, 2, 1)
+    return image, channels
+
+
+def relative_rmse(frame, truth, channels):
+    """Relative RMSE of the colour channels (the reference's RMS the denominator)."""
+    rgb = [channels.index(c) for c in "RGB"]
+    a, b = frame[..., rgb].astype(np.float64), truth[..., rgb].astype(np.float64)
+    return float(np.sqrt(np.sum((a - b) ** 2) / np.sum(b ** 2)))
+
+
+def copy_estimate(daemon, volume_id, runs):
+    """Cold first frames with the estimate planned on the copy and without, and their errors."""
+    exr_scene = scene(volume_id, 0)
+    exr_scene["image"]["format"] = "exr"
+    body = json.dumps(exr_scene).encode()
+    out = {}
+    base_flags = daemon.flags
+    for mode, flags in (("on_copy", base_flags), ("volume_alone", [*base_flags, "--estimate-on-copy", "0"])):
+        daemon.flags = flags
+        times, heads, frame = [], [], None
+        for _ in range(runs):
+            daemon.restart()
+            t0 = time.time()
+            _, h, data = daemon.request("POST", "/v1/render", body)
+            times.append((time.time() - t0) * 1000)
+            heads.append(h)
+            frame = data
+        median = statistics.median(times)
+        h = heads[times.index(sorted(times)[len(times) // 2])]
+        out[mode] = {"first_frame_ms": round(median, 1), "all_ms": [round(t, 1) for t in times],
+                     "parts": {k: header_ms(h, k) for k in ("Load-Ms", "Upload-Ms",
+                                                           "Estimate-Copy-Ms", "Estimate-Ms",
+                                                           "Render-Ms")},
+                     "slices": int(h.get("X-Penumbra-Slices", "0")),
+                     "light": int(h.get("X-Penumbra-Light-Resolution", "0")),
+                     "predicted": h.get("X-Penumbra-Predicted-Error", "?"),
+                     "frame": frame}
+    converged_scene = dict(exr_scene)
+    converged_scene["quality"] = {"slices": 4 * out["on_copy"]["slices"],
+                                  "light_resolution": min(2 * max(out["on_copy"]["light"], 64),
+                                                          2048)}
+    _, _, truth_data = daemon.request("POST", "/v1/render", json.dumps(converged_scene).encode())
+    truth, channels = read_exr(truth_data)
+    daemon.flags = base_flags  # the next sizes on a daemon of the given flags
+    daemon.restart()
+    for mode in out:
+        frame, _ = read_exr(out[mode].pop("frame"))
+        out[mode]["achieved"] = round(relative_rmse(frame, truth, channels), 5)
+    out["converged"] = converged_scene["quality"]
+    out["on_copy_over_volume_alone"] = round(out["on_copy"]["first_frame_ms"] /
+                                             out["volume_alone"]["first_frame_ms"], 3)
+    return out
 
 
 def preview_scene(volume_id, azimuth_deg):
@@ -207,6 +318,11 @@ def main():
     parser.add_argument("--previews", action="store_true",
                         help="also measure preview frames from a cold daemon (quality.preview: the "
                              "volume's low-resolution copy while the full one loads)")
+    parser.add_argument("--copy-estimate", action="store_true",
+                        help="also compare cold first frames planned on the copy with frames "
+                             "estimated on the volume alone (--estimate-on-copy 0)")
+    parser.add_argument("--runs", type=int, default=3,
+                        help="cold first frames per mode with --copy-estimate (median)")
     parser.add_argument("--tiled", action="store_true",
                         help="also render each volume held as 2 x 2 x 2 tiles (a daemon with "
                              "--tile-voxels half its longest axis) and compare frame times")
@@ -248,6 +364,8 @@ def main():
                    "slices": slices, "predicted_error": predicted, "tiles": sorted(tiles)}
             if args.previews:
                 row.update(previews(daemon, volume_id))
+            if args.copy_estimate and nx * ny * nz > 33554432:  # the default --preview-voxels
+                row["copy_estimate"] = copy_estimate(daemon, volume_id, args.runs)
             if args.tiled:
                 side = (max(nx, ny, nz) + 1) // 2
                 tiled = Daemon(args.build, ["--tile-voxels", str(side)])
@@ -295,6 +413,25 @@ def main():
                   f" ({r['preview_longest_parts']}) |"
                   f" {r['preview_full_after_s']} | {r['first_frame_ms']} |"
                   f" {r['preview_first_ms'] / r['first_frame_ms']:.3f} |")
+    if args.copy_estimate:
+        print()
+        print("| dims | first frame | ms (median) | load / upload / estimate on copy / estimate /"
+              " render ms | slices | light | predicted | achieved vs converged |"
+              " on copy / volume alone |")
+        print("|---|---|---:|---|---:|---:|---:|---:|---:|")
+        for r in rows:
+            c = r.get("copy_estimate")
+            if not c:
+                continue
+            for mode in ("on_copy", "volume_alone"):
+                m = c[mode]
+                p = m["parts"]
+                print(f"| {'x'.join(map(str, r['dims']))} | {mode.replace('_', ' ')} |"
+                      f" {m['first_frame_ms']} | {p['Load-Ms']:.0f} / {p['Upload-Ms']:.0f} /"
+                      f" {p['Estimate-Copy-Ms']:.0f} / {p['Estimate-Ms']:.0f} /"
+                      f" {p['Render-Ms']:.0f} | {m['slices']} | {m['light']} | {m['predicted']} |"
+                      f" {m['achieved']} |"
+                      f" {c['on_copy_over_volume_alone'] if mode == 'on_copy' else ''} |")
     if args.tiled:
         print()
         print("| dims | tiles | frame ms (median) | one image frame ms | tiled / one image |")
