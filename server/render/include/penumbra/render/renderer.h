@@ -177,8 +177,8 @@ class Renderer {
                               const std::function<bool()>& cancelled = {});
 
   // Plans a frame of the full volume `full_id` of `full_dims` voxels on its low-resolution
-  // copy (a frame setup of the copy made with the full volume's dims: make_frame_setup's
-  // full_dims), while the full volume is read (service/render_service.cpp): the error
+  // copy (a frame setup of the copy made for the full volume: make_frame_setup's
+  // scene::FullVolume), while the full volume is read (service/render_service.cpp): the error
   // estimate's rounds are rendered on the copy at the full volume's slice spacings and light
   // texels, and the plan is kept for the full volume's first frame of the scene, which
   // verifies it on its own previews (FrameStats::estimate_copy_ms, estimate_ms). Renders no
