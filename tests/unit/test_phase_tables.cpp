@@ -7,9 +7,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <random>
 #include <set>
 
+#include "../support/temp_dir.h"
 #include "penumbra/scene/phase_tables.h"
 
 namespace penumbra::store {
@@ -29,16 +29,7 @@ constexpr std::string_view kJson =
 
 class PhaseTableStoreTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    std::random_device random;
-    dir_ = fs::temp_directory_path() /
-           ("penumbra_tables_" + std::to_string(::getpid()) + "_" + std::to_string(random()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    store_.reset();
-    fs::remove_all(dir_);
-  }
+  void TearDown() override { store_.reset(); }  // before its directory goes
   PhaseTableStore& open(const protocol::PhaseTableLimits& limits = {}) {
     store_.reset();
     auto opened = PhaseTableStore::open(dir_, limits);
@@ -54,7 +45,8 @@ class PhaseTableStoreTest : public ::testing::Test {
     return names;
   }
 
-  fs::path dir_;
+  testing::TempDir temp_{"tables"};
+  const fs::path dir_ = temp_.path();
   std::unique_ptr<PhaseTableStore> store_;
 };
 

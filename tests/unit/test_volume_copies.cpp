@@ -11,8 +11,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <random>
 
+#include "../support/temp_dir.h"
 #include "penumbra/formats/loaders.h"
 #include "penumbra/store/volume_store.h"
 
@@ -25,16 +25,7 @@ using formats::Volume;
 
 class VolumeCopies : public ::testing::Test {
  protected:
-  void SetUp() override {
-    std::random_device random;
-    dir_ = fs::temp_directory_path() /
-           ("penumbra_copies_" + std::to_string(::getpid()) + "_" + std::to_string(random()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    store_.reset();
-    fs::remove_all(dir_);
-  }
+  void TearDown() override { store_.reset(); }  // before its directory goes
   // Copies for volumes of more than 800 voxels, at most 8 per axis.
   VolumeStore& open() {
     store_.reset();
@@ -50,7 +41,8 @@ class VolumeCopies : public ::testing::Test {
       n += e.path().extension() == ".preview" ? 1 : 0;
     return n;
   }
-  fs::path dir_;
+  testing::TempDir temp_{"copies"};
+  const fs::path dir_ = temp_.path();
   std::unique_ptr<VolumeStore> store_;
 };
 

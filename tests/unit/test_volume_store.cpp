@@ -9,9 +9,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <random>
 #include <thread>
 
+#include "../support/temp_dir.h"
 #include "penumbra/formats/loaders.h"
 #include "penumbra/store/host_cache.h"
 #include "penumbra/store/volume_store.h"
@@ -28,16 +28,9 @@ constexpr std::uint64_t kBigCache = 64ull << 20;
 // A fresh directory per test, removed afterwards.
 class VolumeStoreTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    std::random_device random;
-    dir_ = fs::temp_directory_path() /
-           ("penumbra_store_" + std::to_string(::getpid()) + "_" + std::to_string(random()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
+  void TearDown() override {  // before the directory goes
     store_.reset();
     if (mounted_) ::umount2(dir_.c_str(), MNT_DETACH);
-    fs::remove_all(dir_);
   }
 
   VolumeStore& open(std::uint64_t cache_bytes = kBigCache) {
@@ -57,7 +50,8 @@ class VolumeStoreTest : public ::testing::Test {
     return files;
   }
 
-  fs::path dir_;
+  testing::TempDir temp_{"store"};
+  const fs::path dir_ = temp_.path();
   bool mounted_ = false;
   std::unique_ptr<VolumeStore> store_;
 };
