@@ -1,10 +1,12 @@
 // The phase-table store (uploads by content id, kept across restarts, nothing stored on
 // error) and the resolution of phase.mie into the renderers' table (phase_tables.h).
 #include <gtest/gtest.h>
+#include <sys/mount.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -192,6 +194,34 @@ TEST_F(PhaseTableStoreTest, SharedStoresSeeEachOthersTables) {
   EXPECT_TRUE(fs::exists(dir_ / "phase-tables" / "x.0.part"));
   ASSERT_TRUE(PhaseTableStore::open(dir_).ok());
   EXPECT_FALSE(fs::exists(dir_ / "phase-tables" / "x.0.part"));
+}
+
+// A table past the disk's room: storage_full naming it, nothing half-written left beside the
+// tables, and the table stored before still there (volume_file::write_small_file, which a
+// volume's metadata sidecar shares).
+TEST_F(PhaseTableStoreTest, AFullDiskGivesStorageFullAndKeepsEarlierTables) {
+  if (::geteuid() != 0) GTEST_SKIP() << "mounting a tiny tmpfs needs root";
+  if (::mount("tmpfs", dir_.c_str(), "tmpfs", 0, "size=64k") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  struct Unmount {
+    const fs::path& dir;
+    ~Unmount() { ::umount2(dir.c_str(), MNT_DETACH); }
+  } unmount{dir_};
+  PhaseTableStore& store = open();
+  auto kept = store.put(kCsv);
+  ASSERT_TRUE(kept.ok()) << kept.error().message;
+  std::string big;  // 20000 rows, about 300 KB, into a 64 KiB filesystem
+  for (int i = 0; i < 20000; ++i)
+    big += std::to_string(180.0 * i / 19999.0) + ", " + std::to_string(1.0 + 1e-4 * i) + "\n";
+  auto too_big = store.put(big);
+  ASSERT_FALSE(too_big.ok());
+  EXPECT_EQ(too_big.error().code, "storage_full") << too_big.error().message;
+  EXPECT_NE(too_big.error().message.find("phase table"), std::string::npos)
+      << too_big.error().message;
+  EXPECT_EQ(files(), std::vector<std::string>{kept->id + ".table"});
+  store_.reset();
+  EXPECT_EQ(open().list().size(), 1u);
+  store_.reset();
 }
 
 TEST_F(PhaseTableStoreTest, MemoryOnlyStoreWritesNothing) {

@@ -83,17 +83,6 @@ std::string content_id(const protocol::PhaseTable& table) {
   return sha.hex();
 }
 
-int write_all(int fd, const char* bytes, std::size_t count) {
-  while (count > 0) {
-    const ssize_t n = ::write(fd, bytes, count);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) return errno;
-    bytes += n;
-    count -= std::size_t(n);
-  }
-  return 0;
-}
-
 }  // namespace
 
 std::string_view to_string(Kind kind) {
@@ -251,22 +240,7 @@ Status PhaseTableStore::load_existing() {
 Status PhaseTableStore::write_file(const std::string& id, std::string_view text) const {
   const fs::path part = dir_ / (id + "." + random_suffix() + ".part");
   const fs::path final_path = dir_ / (id + kTableExtension);
-  // A full disk may refuse even the file's creation (no inode, no room in the directory).
-  const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  int err = fd < 0 ? errno : write_all(fd, text.data(), text.size());
-  if (fd >= 0 && err == 0 && ::fsync(fd) != 0) err = errno;
-  if (fd >= 0 && ::close(fd) != 0 && err == 0) err = errno;
-  if (err == 0 && ::rename(part.c_str(), final_path.c_str()) != 0) err = errno;
-  if (err != 0) {
-    if (fd >= 0) ::unlink(part.c_str());
-    if (err == ENOSPC || err == EDQUOT)
-      return Error{"storage_full",
-                   "the disk is full: storing this phase table needs " +
-                       std::to_string(text.size() / 1024 + 1) + " KiB",
-                   ""};
-    return io_error("cannot write", final_path, err);
-  }
-  return volume_file::fsync_dir(dir_);
+  return volume_file::write_small_file(part, final_path, text, "this phase table");
 }
 
 Result<PhaseTableInfo> PhaseTableStore::put(std::string_view text, bool* created) {

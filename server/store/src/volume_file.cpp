@@ -568,6 +568,34 @@ Result<formats::RowReader> open_rows(const fs::path& path) {
   });
 }
 
+Status write_small_file(const fs::path& part, const fs::path& final_path, std::string_view bytes,
+                        std::string_view what) {
+  const auto failed = [&](int err, const char* step) -> Error {
+    if (err == ENOSPC || err == EDQUOT)
+      return Error{"storage_full",
+                   "the disk is full: storing " + std::string(what) + " needs " +
+                       std::to_string(bytes.size() / 1024 + 1) + " KiB",
+                   ""};
+    return io_error(step, part, err);
+  };
+  // A full disk may refuse even the file's creation (no inode, no room in the directory).
+  const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) return failed(errno, "cannot create");
+  int err = write_all(fd, bytes.data(), bytes.size());
+  if (err == 0 && ::fsync(fd) != 0) err = errno;
+  if (::close(fd) != 0 && err == 0) err = errno;
+  if (err != 0) {
+    ::unlink(part.c_str());
+    return failed(err, "cannot write");
+  }
+  if (::rename(part.c_str(), final_path.c_str()) != 0) {
+    err = errno;
+    ::unlink(part.c_str());
+    return io_error("cannot rename " + part.string() + " to", final_path, err);
+  }
+  return fsync_dir(final_path.parent_path());
+}
+
 Status fsync_dir(const fs::path& dir) {
   Fd handle(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
   if (handle.get() < 0) return io_error("cannot open the directory", dir, errno);

@@ -110,4 +110,12 @@ Result<formats::RowReader> open_rows(const std::filesystem::path& path);
 // fsyncs a directory so that renames and unlinks in it survive a crash.
 Status fsync_dir(const std::filesystem::path& dir);
 
+// The store's protocol for a small file (a volume's metadata sidecar, a phase table): `bytes`
+// written to `part` (a new file, never one that exists), fsynced, renamed to `final_path`, and
+// `final_path`'s directory fsynced, so that a reader sees the old file or the whole new one.
+// On an error `part` is removed and `final_path` untouched. Errors: "storage_full" (the
+// message names `what` and the size), "io_error".
+Status write_small_file(const std::filesystem::path& part, const std::filesystem::path& final_path,
+                        std::string_view bytes, std::string_view what);
+
 }  // namespace penumbra::store::volume_file

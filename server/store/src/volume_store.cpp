@@ -94,33 +94,10 @@ class VolumeStoreImpl {
   Status keep_meta(VolumeInfo& info, const protocol::VolumeMeta& meta) {
     if (meta.empty() || meta == info.meta) return Ok{};
     const fs::path part = tmp_dir / (info.id + "." + random_suffix() + ".meta");
-    const std::string text = protocol::to_json(meta).dump();
-    const int fd = ::open(part.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-    if (fd < 0) return io_error("cannot create", part, errno);
-    std::size_t written = 0;
-    while (written < text.size()) {
-      const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) break;
-      written += std::size_t(n);
-    }
-    const int err = written < text.size() ? (errno ? errno : EIO) : 0;
-    const bool synced = err == 0 && ::fsync(fd) == 0;
-    ::close(fd);
-    if (!synced) {
-      const int why = err ? err : errno;
-      ::unlink(part.c_str());
-      if (why == ENOSPC || why == EDQUOT)
-        return Error{"storage_full", "the data directory has no space for a volume's metadata", ""};
-      return io_error("cannot write", part, why);
-    }
-    const fs::path final_path = meta_path_of(info.id);
-    if (::rename(part.c_str(), final_path.c_str()) != 0) {
-      const int err = errno;
-      ::unlink(part.c_str());
-      return io_error("cannot rename " + part.string() + " to", final_path, err);
-    }
-    if (auto synced = volume_file::fsync_dir(volumes_dir); !synced) return synced.error();
+    if (Status written = volume_file::write_small_file(
+            part, meta_path_of(info.id), protocol::to_json(meta).dump(), "a volume's metadata");
+        !written)
+      return written.error();
     info.meta = meta;
     std::lock_guard lock(mutex);
     if (const auto it = index.find(info.id); it != index.end()) it->second.meta = meta;
