@@ -1,6 +1,6 @@
-# The rendering service: volume resolution, the bounded render queue and its one worker,
-# encoding, the frame cache, metrics. No HTTP here.
-add_library(penumbra_service src/render_service.cpp src/metrics.cpp)
+# The rendering service: volume resolution, encoding, the frame cache, metrics (render_service);
+# the bounded render queue, its one worker and the store's reader (render_queue). No HTTP here.
+add_library(penumbra_service src/render_service.cpp src/render_queue.cpp src/metrics.cpp)
 add_library(penumbra::service ALIAS penumbra_service)
 target_include_directories(penumbra_service PUBLIC include)
 target_link_libraries(penumbra_service PUBLIC penumbra::render penumbra::scene penumbra::image

@@ -1,11 +1,8 @@
 #include "penumbra/service/render_service.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <cstdio>
-#include <deque>
 #include <fstream>
 #include <future>
 #include <iomanip>
@@ -15,11 +12,11 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
-#include <thread>
 #include <unordered_map>
 
 #include "penumbra/image/frame.h"
 #include "penumbra/store/host_cache.h"
+#include "render_queue.h"
 
 namespace penumbra::service {
 namespace {
@@ -34,8 +31,6 @@ Error scene_not_found(const std::string& id) {
                "no scene with id " + (well_formed ? id : std::string("(malformed id)")), "id"};
 }
 
-using Clock = std::chrono::steady_clock;
-
 double ms_between(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
@@ -48,34 +43,6 @@ std::string path_stamp(const std::filesystem::path& file) {
   auto size = std::filesystem::file_size(file, ec);
   return ":" + std::to_string(time) + ":" + std::to_string(ec ? 0 : size);
 }
-
-struct Job {
-  scene::FrameSetup setup;
-  std::shared_ptr<const formats::Volume> volume;
-  std::string supersede_key;
-  Clock::time_point enqueued, deadline;
-  Clock::time_point started;  // set by the worker when the device takes the job
-  std::promise<Result<render::RenderOutput>> promise;
-  // Its request gave up (deadline, or the client left): not rendered if still queued, and
-  // cancelled between device submissions if rendering.
-  std::atomic<bool> abandoned{false};
-  // volume.series: the frames after this one, uploaded once it is done if the device is idle.
-  std::vector<std::string> prefetch;
-  // A plan, not a frame: `volume` is a low-resolution copy, and the frame queued after this
-  // job, of the full volume of this id and these dims, is planned on it while the full volume
-  // is read (Renderer::plan_on_copy). Its request does not wait for it.
-  std::string plan_for_id;
-  std::array<int, 3> plan_for_dims{};
-};
-
-// Marks a planning job abandoned when its frame's request ends, however it ends: a plan no
-// frame will take is not made (a frame that took it has finished it: the queue is in order).
-struct AbandonOnExit {
-  std::shared_ptr<Job> job;
-  ~AbandonOnExit() {
-    if (job) job->abandoned = true;
-  }
-};
 
 // The id of the stored volume a scene shows (its id, or its series' frame); empty for builtin
 // and path volumes.
@@ -112,26 +79,7 @@ class RenderServiceImpl {
   formats::LoadLimits load_limits;  // options.load_limits bounded by the device
   Metrics metrics;
 
-  mutable std::mutex queue_mutex;
-  std::condition_variable queue_cv;
-  std::deque<std::shared_ptr<Job>> queue;
-  bool stopping = false;
-  std::atomic<bool> rendering{false};  // the worker has a frame on the device
-  std::thread worker;
-  // A series' next frames read from the store into its host cache ahead of the worker's
-  // uploads (prefetch), on a thread of their own so that reading and rendering overlap: ids
-  // to read, newest request's first, under queue_mutex.
-  std::deque<std::string> to_read;
-  std::condition_variable read_cv;
-  std::thread reader;
-  // A preview frame shown from a volume's low-resolution copy asks for the full volume: the
-  // reader reads it (first, before to_read), then the worker uploads it while no frame waits,
-  // giving way to each frame that arrives. Under queue_mutex; the newest request's replaces.
-  std::string full_wanted;
-  std::shared_ptr<const formats::Volume> full_ready;
-  std::string full_reading;  // the reader is reading it now
-  std::deque<std::string> to_copy;  // volumes stored without a copy the policy now names
-  std::atomic<bool> stop_reads{false};
+  std::unique_ptr<RenderQueue> queue;  // after what it uses: stopped and gone first
 
   // Builtin and path volumes, least recently used first out once they pass
   // options.host_cache_bytes (a client walking through builtin sizes, or a file edited again
@@ -148,197 +96,6 @@ class RenderServiceImpl {
   std::unordered_map<std::string, std::list<std::pair<std::string, EncodedFrame>>::iterator>
       cache_index;
   std::uint64_t cache_bytes = 0;
-
-  ~RenderServiceImpl() { stop_worker(); }
-
-  void stop_worker() {
-    {
-      std::lock_guard lock(queue_mutex);
-      if (stopping && !worker.joinable()) return;
-      stopping = true;
-      stop_reads = true;
-      for (auto& job : queue)
-        job->promise.set_value(Error{"shutting_down", "the daemon is shutting down", ""});
-      queue.clear();
-    }
-    queue_cv.notify_all();
-    read_cv.notify_all();
-    if (worker.joinable()) worker.join();
-    if (reader.joinable()) reader.join();
-  }
-
-  // Prefetches only what a shutdown or a waiting frame can wait for: a store file up to this
-  // size (32 MiB reads in ~0.25 s here; a 1 GiB volume's frames are read when shown).
-  static constexpr std::uint64_t kMaxPrefetchBytes = std::uint64_t(256) << 20;
-  bool small_enough(const std::string& id) const {
-    const auto info = store->info(id);
-    return info && info->file_bytes <= kMaxPrefetchBytes;
-  }
-
-  void run_reader() {
-    for (;;) {
-      std::string id;
-      bool full = false, copy = false;
-      {
-        std::unique_lock lock(queue_mutex);
-        read_cv.wait(lock, [&] {
-          return stopping || !to_read.empty() || !full_wanted.empty() || !to_copy.empty();
-        });
-        if (stopping) return;
-        full = !full_wanted.empty();
-        if (full) {
-          id = std::exchange(full_wanted, {});
-          full_reading = id;
-        } else if (!to_copy.empty()) {
-          copy = true;
-          id = std::move(to_copy.front());
-          to_copy.pop_front();
-        } else {
-          id = std::move(to_read.front());
-          to_read.pop_front();
-        }
-      }
-      if (copy) {
-        // From the host cache, where the frame that asked for it has just put the volume.
-        if (store->ensure_preview(id)) ++metrics.copies_written;
-        continue;
-      }
-      if (!full) {
-        if (small_enough(id)) (void)store->get(id);  // into the host cache; errors: when shown
-        continue;
-      }
-      // Any size: a shutdown stops the read between chunks.
-      auto volume = store->get(id, [this] { return stop_reads.load(); });
-      {
-        std::lock_guard lock(queue_mutex);
-        full_reading.clear();
-        if (volume) full_ready = *volume;  // else its full frames will name the error
-      }
-      if (volume) queue_cv.notify_one();
-    }
-  }
-
-  // The copy a volume stored without one should have (the policy names one now), written by
-  // the reader after the frame that found it missing.
-  void want_copy(const std::string& id) {
-    {
-      std::lock_guard lock(queue_mutex);
-      if (stopping || std::find(to_copy.begin(), to_copy.end(), id) != to_copy.end()) return;
-      to_copy.push_back(id);
-    }
-    read_cv.notify_one();
-  }
-
-  // The full volume behind a preview copy's frame, loaded and uploaded behind it.
-  void want_full(const std::string& id) {
-    {
-      std::lock_guard lock(queue_mutex);
-      if (stopping || full_reading == id || (full_ready && full_ready->id == id)) return;
-      full_wanted = id;
-    }
-    read_cv.notify_one();
-  }
-
-  // Uploads full_ready while no frame waits; a frame that arrives stops it within a slab
-  // (render::RendererOptions::upload_slab_bytes), and it starts again once the device is idle.
-  void upload_full(std::shared_ptr<const formats::Volume> volume) {
-    const std::function<bool()> frame_waits = [this] {
-      std::lock_guard lock(queue_mutex);
-      return stopping || !queue.empty();
-    };
-    double upload_ms = 0.0;
-    const bool done = renderer->prefetch(*volume, &upload_ms, frame_waits, /*evict=*/true);
-    std::lock_guard lock(queue_mutex);
-    // Kept for the next idle moment only where a frame stopped it (not a failure to fit).
-    const bool stopped_by_frame = !done && (stopping || !queue.empty());
-    if (!stopped_by_frame && full_ready == volume) full_ready.reset();
-    if (done && upload_ms > 0.0) ++metrics.volumes_prefetched;
-  }
-
-  void read_ahead(const std::vector<std::string>& ids) {
-    {
-      std::lock_guard lock(queue_mutex);
-      if (stopping) return;
-      // The newest request's frames replace what an older one asked for (playback moved on).
-      to_read.assign(ids.begin(), ids.end());
-    }
-    read_cv.notify_one();
-  }
-
-  void run_worker() {
-    for (;;) {
-      std::shared_ptr<Job> job;
-      {
-        std::unique_lock lock(queue_mutex);
-        queue_cv.wait(lock, [&] { return stopping || !queue.empty() || full_ready; });
-        if (queue.empty() && stopping) return;  // stopping and drained
-        if (queue.empty()) {  // idle: the full volume behind a preview copy's frames
-          auto full = full_ready;
-          lock.unlock();
-          upload_full(std::move(full));
-          continue;
-        }
-        job = queue.front();
-        queue.pop_front();
-      }
-      if (!job->plan_for_id.empty()) {
-        plan_on_copy(*job);
-        continue;
-      }
-      // Its request already gave up (and counted its deadline_exceeded), or gives up now.
-      if (job->abandoned || Clock::now() > job->deadline) {
-        ++metrics.frames_abandoned;
-        job->promise.set_value(Error{"deadline_exceeded",
-                                     "the frame waited past its deadline in the render queue", ""});
-        continue;
-      }
-      job->started = Clock::now();
-      const std::function<bool()> cancelled = [&job] {
-        return job->abandoned || Clock::now() > job->deadline;
-      };
-      rendering = true;
-      auto output = renderer->render(job->setup, *job->volume, cancelled);
-      rendering = false;
-      if (!output && output.error().code == "cancelled") ++metrics.frames_abandoned;
-      job->promise.set_value(std::move(output));
-      prefetch(job->prefetch);
-    }
-  }
-
-  void plan_on_copy(Job& job) {
-    const std::function<bool()> cancelled = [&job] {
-      return job.abandoned || Clock::now() > job.deadline;
-    };
-    if (cancelled()) {
-      job.promise.set_value(Error{"cancelled", "the frame's request ended", ""});
-      return;
-    }
-    rendering = true;
-    auto planned = renderer->plan_on_copy(job.setup, *job.volume, job.plan_for_id,
-                                          job.plan_for_dims, cancelled);
-    rendering = false;
-    if (planned && planned->estimate_ms > 0.0) ++metrics.estimates_on_copy;
-    // Nobody waits for it: a failure leaves the frame to estimate on the full volume.
-    job.promise.set_value(planned ? Result<render::RenderOutput>(render::RenderOutput{{}, *planned})
-                                  : Result<render::RenderOutput>(planned.error()));
-  }
-
-  // A series' next frames, read (into the host cache) and uploaded while no frame waits, or
-  // where the frame that waits first is that one (it needs it: playback that asks for the next
-  // frame as soon as it has one). A frame that arrives meanwhile waits for one upload at most.
-  void prefetch(const std::vector<std::string>& ids) {
-    for (const std::string& id : ids) {
-      {
-        std::lock_guard lock(queue_mutex);
-        if (stopping || (!queue.empty() && queue.front()->volume->id != id)) return;
-      }
-      if (!small_enough(id)) continue;
-      auto volume = store->get(id);
-      if (!volume) continue;  // its frame will name the error
-      double upload_ms = 0.0;
-      if (renderer->prefetch(**volume, &upload_ms) && upload_ms > 0.0) ++metrics.volumes_prefetched;
-    }
-  }
 
   // A series is one grid over time: every frame stored, each with frame 0's dims and spacing
   // (playback, prefetch and a scene's clip box and camera all assume it). Metadata lookups
@@ -510,9 +267,8 @@ Result<std::unique_ptr<RenderService>> RenderService::create(const ServiceOption
       {.memory_budget = options.device_budget, .tile_voxels = glm::ivec3(options.tile_voxels)});
   if (!renderer) return renderer.error();
   impl->renderer = std::move(*renderer);
-  RenderServiceImpl* raw = impl.get();
-  impl->worker = std::thread([raw] { raw->run_worker(); });
-  impl->reader = std::thread([raw] { raw->run_reader(); });
+  impl->queue = std::make_unique<RenderQueue>(*impl->renderer, *impl->store, impl->metrics,
+                                              options.queue_length);
   return std::unique_ptr<RenderService>(new RenderService(std::move(impl)));
 }
 
@@ -564,11 +320,11 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
       if (found) {
         copy = *found;
         copied = {info->dims, info->range};
-        s.want_full(id);
+        s.queue->want_full(id);
       } else {
         // No copy (stored before copies were kept): the volume now, its copy written behind.
         if (copy_factors != std::array<int, 3>{1, 1, 1} && found.error().code == "not_found")
-          s.want_copy(id);
+          s.queue->want_copy(id);
         copy_factors = {1, 1, 1};
       }
     }
@@ -602,14 +358,8 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
         if (!supersede_key.empty()) job->supersede_key = supersede_key + "|plan";
         job->enqueued = Clock::now();
         job->deadline = start + budget;
-        std::lock_guard lock(s.queue_mutex);
-        // Room for the frame itself is kept: the plan never makes it queue_full.
-        if (!s.stopping && int(s.queue.size()) + 1 < s.options.queue_length) {
-          s.queue.push_back(job);
-          planning.job = std::move(job);
-        }
+        if (s.queue->push_plan(job)) planning.job = std::move(job);
       }
-      if (planning.job) s.queue_cv.notify_one();
     }
   }
   auto volume =
@@ -672,39 +422,13 @@ Result<EncodedFrame> RenderService::render(const protocol::Scene& scene,
   job->volume = *volume;
   if (scene.volume.kind == protocol::VolumeRef::Kind::series) {
     job->prefetch = frames_after(scene.volume, 2);
-    s.read_ahead(frames_after(scene.volume, 3));
+    s.queue->read_ahead(frames_after(scene.volume, 3));
   }
   job->supersede_key = supersede_key;
   job->enqueued = Clock::now();
   job->deadline = start + budget;
   auto future = job->promise.get_future();
-  {
-    std::lock_guard lock(s.queue_mutex);
-    if (s.stopping) return Error{"shutting_down", "the daemon is shutting down", ""};
-    if (!supersede_key.empty()) {
-      for (auto it = s.queue.begin(); it != s.queue.end();) {
-        // And the plans of older frames of it (this frame's own plan is kept).
-        if ((*it)->supersede_key == supersede_key ||
-            (it->get() != planning.job.get() && (*it)->supersede_key == supersede_key + "|plan")) {
-          if ((*it)->plan_for_id.empty()) ++s.metrics.superseded;  // frames, not plans
-          (*it)->promise.set_value(
-              Error{"superseded", "a newer frame of this scene was requested", ""});
-          it = s.queue.erase(it);
-        } else {
-          ++it;
-        }
-      }
-    }
-    if (int(s.queue.size()) >= s.options.queue_length) {
-      ++s.metrics.rejected_queue_full;
-      return Error{"queue_full",
-                   "the render queue is full (" + std::to_string(s.options.queue_length) +
-                       " frames); retry shortly",
-                   ""};
-    }
-    s.queue.push_back(job);
-  }
-  s.queue_cv.notify_one();
+  if (Status queued = s.queue->push_frame(job, planning.job.get()); !queued) return queued.error();
   // Waits for the frame, for the deadline, or (asked every 50 ms) for the client to leave: a
   // frame nobody will read is abandoned, not rendered if still queued, else cancelled.
   constexpr auto kClientPoll = std::chrono::milliseconds(50);
@@ -820,11 +544,8 @@ store::PhaseTableStore& RenderService::phase_tables() { return *impl_->phase_tab
 const render::DeviceReport& RenderService::device() const { return impl_->context->report(); }
 const formats::LoadLimits& RenderService::load_limits() const { return impl_->load_limits; }
 Metrics& RenderService::metrics() { return impl_->metrics; }
-int RenderService::queue_depth() const {
-  std::lock_guard lock(impl_->queue_mutex);
-  return int(impl_->queue.size());
-}
-bool RenderService::rendering() const { return impl_->rendering; }
+int RenderService::queue_depth() const { return impl_->queue->depth(); }
+bool RenderService::rendering() const { return impl_->queue->rendering(); }
 std::uint64_t RenderService::device_bytes() const { return impl_->renderer->device_bytes(); }
 std::uint64_t RenderService::device_budget() const { return impl_->options.device_budget; }
 std::uint64_t RenderService::loaded_volume_bytes() const {
@@ -835,6 +556,6 @@ std::uint64_t RenderService::frame_cache_bytes() const {
   std::lock_guard lock(impl_->cache_mutex);
   return impl_->cache_bytes;
 }
-void RenderService::shutdown() { impl_->stop_worker(); }
+void RenderService::shutdown() { impl_->queue->stop(); }
 
 }  // namespace penumbra::service
