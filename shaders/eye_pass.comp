@@ -154,9 +154,11 @@ vec3 volume_gradient(vec3 x, vec3 h) {
 }
 
 void main() {
-  ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
+  // Dispatched over params.eye_window only: every other pixel's ray misses the clip box, and
+  // the frame there was cleared to the background (render_frame.cpp).
+  ivec2 pixel = ivec2(gl_GlobalInvocationID.xy) + params.eye_window.xy;
   ivec2 size = ivec2(params.image_size.xy);
-  if (pixel.x >= size.x || pixel.y >= size.y) return;
+  if (pixel.x >= params.eye_window.z || pixel.y >= params.eye_window.w) return;
 
   int flags = chunk.range.z;
   bool first = (flags & PEN_FLAG_FIRST_CHUNK) != 0;

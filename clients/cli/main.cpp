@@ -117,6 +117,7 @@ nlohmann::json stats_json(const render::FrameStats& s, const render::DeviceRepor
       {"estimate_ms", s.estimate_ms},
       {"value_per_slab", s.value_per_slab},
       {"occupied_fraction", s.occupied_fraction},
+      {"eye_window_fraction", s.eye_window_fraction},
       {"upload_ms", s.upload_ms},
       {"render_ms", s.render_ms},
       {"light_ms", s.light_ms},

@@ -68,6 +68,8 @@ struct PenFrameParams {
                           // the scattering colour (early termination); z, w: -
   ivec4 volume_tiles;     // SPEC_TILED: xyz: the first tile's voxels along each axis (without
                           // the one voxel it shares with the next tile); w: tiles (at most 8)
+  ivec4 eye_window;       // the rendered pixels [x, z) x [y, w) the eye pass covers: those that
+                          // may see the clip box; the rest of the frame is the background
 };
 
 // Per-chunk push constants: the light-buffer array holds a bounded number of slices, so a frame

@@ -106,6 +106,86 @@ TEST_F(Acceleration, SkippingLeavesTheFrameUnchanged) {
   }
 }
 
+// The eye pass covers only the pixels whose rays may meet the clip box (its projection's
+// bounding rectangle, a pixel of margin); the frame is cleared to the background elsewhere.
+// That must be the frame the eye pass over every pixel makes, bit for bit: a small box far off
+// axis in perspective and in orthographic projection, float16 buffers, a background with
+// alpha < 1, a camera inside the volume (the whole frame) and a transparent transfer function
+// (no pixel). Each frame must also cover what it says it covers.
+TEST_F(Acceleration, TheEyePassOverTheClipBoxProjectionMakesTheWholeFrame) {
+  auto whole = render::Renderer::create(*context_, {.whole_frame_eye_pass = true});
+  ASSERT_TRUE(whole) << whole.error().message;
+  const formats::Volume cloud = builtin("cloud", 32);
+  struct Case {
+    const char* name;
+    protocol::Projection projection;
+    std::array<double, 3> position;
+    double opacity;
+    protocol::Precision precision;
+    double least, most;  // the bounds on the eye window's share of the frame
+  };
+  using P = protocol::Projection;
+  const Case cases[] = {
+      {"far off axis",
+       P::perspective,
+       {5.0, 3.5, 7.0},
+       0.4,
+       protocol::Precision::float32,
+       0.0,
+       0.2},
+      {"orthographic",
+       P::orthographic,
+       {1.4, 0.9, 2.2},
+       0.4,
+       protocol::Precision::float32,
+       0.1,
+       0.9},
+      {"float16", P::perspective, {5.0, 3.5, 7.0}, 0.4, protocol::Precision::float16, 0.0, 0.2},
+      {"camera inside",
+       P::perspective,
+       {0.05, 0.02, 0.1},
+       0.4,
+       protocol::Precision::float32,
+       1.0,
+       1.0},
+      {"transparent",
+       P::perspective,
+       {1.4, 0.9, 2.2},
+       0.0,
+       protocol::Precision::float32,
+       0.0,
+       0.0}};
+  for (const Case& c : cases) {
+    protocol::Scene s = scene_of("cloud", 32);
+    s.camera.projection = c.projection;
+    s.camera.position = c.position;
+    // Aimed away from the box's centre, so that the box lies off the frame's middle.
+    s.camera.target = {0.6, 0.3, 0.0};
+    if (c.projection == P::orthographic) s.camera.height = 3.0;
+    s.image.width = 64;
+    s.image.height = 40;
+    s.image.background = {0.2, 0.3, 0.4, 0.7};
+    s.transfer_function.points = {{0.0, {1, 1, 1}, 0.0, 0.0}, {1.0, {1, 0.8, 0.6}, c.opacity, 0.0}};
+    s.quality.slices = 48;
+    s.quality.precision = c.precision;
+    auto setup = scene::make_frame_setup(s, cloud);
+    ASSERT_TRUE(setup) << setup.error().message;
+    auto windowed = renderer_->render(*setup, cloud);
+    auto full = (*whole)->render(*setup, cloud);
+    ASSERT_TRUE(windowed && full) << c.name;
+    std::printf("    %-14s eye window %.3f of the frame\n", c.name,
+                windowed->stats.eye_window_fraction);
+    EXPECT_GE(windowed->stats.eye_window_fraction, c.least) << c.name;
+    EXPECT_LE(windowed->stats.eye_window_fraction, c.most) << c.name;
+    EXPECT_EQ(full->stats.eye_window_fraction, 1.0) << c.name;
+    ASSERT_EQ(windowed->frame.rgba.size(), full->frame.rgba.size());
+    std::size_t differing = 0;
+    for (std::size_t i = 0; i < full->frame.rgba.size(); ++i)
+      differing += windowed->frame.rgba[i] != full->frame.rgba[i];
+    EXPECT_EQ(differing, 0u) << c.name;
+  }
+}
+
 // A transfer function with an opacity spike 0.04 wide in value on the cloud, whose values move
 // by more than that between slices: the midpoint samples alias the spike into bands, the
 // pre-integrated slabs integrate it. The reference steps 0.04 voxel (its own error against

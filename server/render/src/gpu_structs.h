@@ -9,7 +9,7 @@ namespace penumbra::render::gpu {
 using namespace glm;
 #include "frame_params.glsl"
 
-static_assert(sizeof(PenFrameParams) == 41 * 16, "PenFrameParams: every member is one vec4");
+static_assert(sizeof(PenFrameParams) == 42 * 16, "PenFrameParams: every member is one vec4");
 static_assert(offsetof(PenFrameParams, slice_count) == 3 * 16);
 static_assert(offsetof(PenFrameParams, clip_max) == 18 * 16);
 static_assert(offsetof(PenFrameParams, viewport) == 20 * 16);

@@ -271,6 +271,23 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
   p.viewport = window ? glm::vec4(float(window->x0), float(window->y0), float(window->scale_x()),
                                   float(window->scale_y()))
                       : glm::vec4(0.0f, 0.0f, 1.0f, 1.0f);
+  // The eye pass covers the pixels whose rays may meet the clip box (its projection, a pixel of
+  // margin: preview_window); every other ray would march nothing and write the background, so
+  // the frame is cleared to it there instead (on lavapipe the invocations that miss cost about
+  // a sixth of the demo cloud's eye pass). A preview's window is that projection already.
+  glm::ivec4 eye_window(0, 0, width, height);
+  if (!window && !options.whole_frame_eye_pass) {
+    // An empty clip box (nothing visible) is met by no ray.
+    const bool no_box = !glm::all(glm::lessThan(clip_lo, clip_hi));
+    const PreviewWindow covered = preview_window(setup, clip_lo, clip_hi);
+    eye_window = no_box || covered.empty()
+                     ? glm::ivec4(0)
+                     : glm::ivec4(covered.x0, covered.y0, covered.x1, covered.y1);
+  }
+  p.eye_window = eye_window;
+  const glm::ivec2 eye_extent(eye_window.z - eye_window.x, eye_window.w - eye_window.y);
+  const bool eye_clears = eye_extent.x * eye_extent.y < width * height;
+  stats.eye_window_fraction = double(eye_extent.x) * eye_extent.y / (double(width) * height);
   // A bound on a per-sample phase function, for early termination: the renormalized forms
   // peak at 1, the normalized ones at their peak for the largest |g| a sample can have.
   const double phase_bound = setup.phase.normalization == protocol::Normalization::normalized
@@ -508,7 +525,16 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
           for (Image* image :
                {&fr.light_buffers, &fr.light_carry, &fr.eye_state, &fr.frame_out, &point_grid})
             image_barrier(cmd, *image->image, vk::ImageLayout::eUndefined, general, S::eTopOfPipe,
-                          {}, S::eComputeShader, A::eShaderRead | A::eShaderWrite);
+                          {}, S::eComputeShader | S::eTransfer,
+                          A::eShaderRead | A::eShaderWrite | A::eTransferWrite);
+          if (eye_clears) {  // the pixels outside the eye window: what their rays would write
+            const vk::ClearColorValue background(
+                std::array<float, 4>{float(bg[0]), float(bg[1]), float(bg[2]), float(bg[3])});
+            const vk::ImageSubresourceRange all{vk::ImageAspectFlagBits::eColor, 0, 1, 0, 1};
+            cmd.clearColorImage(*fr.frame_out.image, general, background, all);
+            memory_barrier(cmd, S::eTransfer, A::eTransferWrite, S::eComputeShader,
+                           A::eShaderWrite);
+          }
           if (timed) {
             cmd.resetQueryPool(*timestamps, 0, kMaxTimestamps);
             cmd.writeTimestamp(S::eComputeShader, *timestamps, query++);
@@ -546,7 +572,9 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
           cmd.bindDescriptorSets(vk::PipelineBindPoint::eCompute, *eye_layout, 0, *sets[1], {});
           cmd.pushConstants<gpu::PenChunk>(*eye_layout, vk::ShaderStageFlagBits::eCompute, 0,
                                            chunk);
-          cmd.dispatch((width + 7) / 8, (height + 7) / 8, 1);
+          if (eye_extent.x > 0 && eye_extent.y > 0)
+            cmd.dispatch(std::uint32_t(eye_extent.x + 7) / 8, std::uint32_t(eye_extent.y + 7) / 8,
+                         1);
           // The next chunk's light pass overwrites the buffers this eye pass read, and its eye
           // pass reads the state this one wrote.
           memory_barrier(cmd, S::eComputeShader, A::eShaderRead | A::eShaderWrite,

@@ -470,7 +470,7 @@ Status RendererImpl::ensure_frame(int width, int height, const SlicingPlan& plan
         fp16 ? vk::Format::eR16G16B16A16Sfloat : vk::Format::eR32G32B32A32Sfloat,
         {std::uint32_t(width), std::uint32_t(height), 1},
         1,
-        U::eStorage | U::eTransferSrc,
+        U::eStorage | U::eTransferSrc | U::eTransferDst,  // cleared where no ray meets the box
         vk::ImageViewType::e2D},
        "eye buffer"},
   };

@@ -65,6 +65,9 @@ struct RendererOptions {
   // (one slice at least): the staging memory, and how long a cancelled upload (a background
   // one that gives way to a frame) keeps the device. Tests set it small.
   std::uint64_t upload_slab_bytes = 16ull << 20;
+  // The eye pass over every pixel of a frame, not only those that may see the clip box (the
+  // frame is the same: tests and benchmarks compare the two).
+  bool whole_frame_eye_pass = false;
 };
 
 // One light's part of a frame of several (scene::FrameSetup::more_lights).
@@ -117,6 +120,9 @@ struct FrameStats {
   double value_per_slab = 0.0;     // typical (90th percentile) volume value change across a slab
   double tf_feature = 0.0;         // narrowest transfer-function opacity segment (value units)
   double occupied_fraction = 1.0;  // volume of the clip box / volume of the box
+  // The frame's pixels the eye pass covered: those whose rays may meet the clip box (its
+  // projection's bounding rectangle); the rest are the background.
+  double eye_window_fraction = 1.0;
   double upload_ms = 0.0;          // volume upload, 0 when resident
   double estimate_ms = 0.0;        // the error estimate (its small previews), 0 when cached
                                    // or not made
