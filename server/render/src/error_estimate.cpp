@@ -218,6 +218,8 @@ PreviewWindow preview_window(const scene::FrameSetup& setup, glm::dvec3 clip_lo,
                              glm::dvec3 clip_hi) {
   const scene::CameraSetup& cam = setup.camera;
   const int width = setup.image.width, height = setup.image.height;
+  // An empty clip box (nothing visible) is met by no ray.
+  if (!glm::all(glm::lessThan(clip_lo, clip_hi))) return {};
   // The clip box's corners in normalized device coordinates; a corner at or behind the eye
   // (a camera inside or next to the volume) makes the window the whole frame.
   const double inf = std::numeric_limits<double>::infinity();

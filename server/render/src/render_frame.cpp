@@ -273,16 +273,13 @@ Result<image::Frame> RendererImpl::dispatch(const FrameInputs& in, const FrameCh
                       : glm::vec4(0.0f, 0.0f, 1.0f, 1.0f);
   // The eye pass covers the pixels whose rays may meet the clip box (its projection, a pixel of
   // margin: preview_window); every other ray would march nothing and write the background, so
-  // the frame is cleared to it there instead (on lavapipe the invocations that miss cost about
-  // a sixth of the demo cloud's eye pass). A preview's window is that projection already.
+  // the frame is cleared to it there instead (on lavapipe an invocation that misses still
+  // costs about 30 ns). A preview's window is that projection already.
   glm::ivec4 eye_window(0, 0, width, height);
   if (!window && !options.whole_frame_eye_pass) {
-    // An empty clip box (nothing visible) is met by no ray.
-    const bool no_box = !glm::all(glm::lessThan(clip_lo, clip_hi));
     const PreviewWindow covered = preview_window(setup, clip_lo, clip_hi);
-    eye_window = no_box || covered.empty()
-                     ? glm::ivec4(0)
-                     : glm::ivec4(covered.x0, covered.y0, covered.x1, covered.y1);
+    eye_window = covered.empty() ? glm::ivec4(0)
+                                 : glm::ivec4(covered.x0, covered.y0, covered.x1, covered.y1);
   }
   p.eye_window = eye_window;
   const glm::ivec2 eye_extent(eye_window.z - eye_window.x, eye_window.w - eye_window.y);
