@@ -5,7 +5,8 @@
 // tests/bench/report/make_report.py turns into REPORT.md and frontier.png.
 //   bench_frontier [--out DIR] [--frames 5] [--quick] [--scenes demo_cloud,mri,...]
 //                  [--kinds max_error,grid,...] [--no-cache]
-// --kinds keeps only those configurations (for a quick look at one axis; not for the report).
+// --kinds keeps only those configurations (for a quick look at one axis; not for the report);
+// the demo cloud's feature costs run with no --kinds or with "feature" among them.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -407,7 +408,10 @@ int main(int argc, char** argv) {
     // the gradient surface term; two and four lights; the light as a point light and as a spot
     // where the sun is (its falloff making up for the distance), and a point light inside.
     // Timed alternately, several rounds.
-    if (b.name == "demo_cloud") {
+    const bool features_wanted =
+        options.kinds.empty() ||
+        std::find(options.kinds.begin(), options.kinds.end(), "feature") != options.kinds.end();
+    if (b.name == "demo_cloud" && features_wanted) {
       struct Feature {
         std::string label;
         protocol::Clip clip;
